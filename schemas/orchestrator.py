@@ -1,0 +1,107 @@
+"""Orchestrator contract: tasks (episodes) submitted over REST, their results and event log."""
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import Field
+
+from schemas.base import WireModel
+from schemas.tasks import TaskSpec
+
+PolicyName = Literal["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"]
+ClockName = Literal["realtime", "fast"]
+DetectorMode = Literal["service", "oracle"]
+TaskStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+StepOutcome = Literal["succeeded", "failed", "aborted_violation", "aborted_replan", "aborted_time_limit", "cancelled"]
+
+
+class BackendHints(WireModel):
+    """Optional per-task backend choices, passed to services that support per-request switching."""
+
+    planner: str | None = None
+    detector: str | None = None
+
+
+class TaskCreate(TaskSpec):
+    """``POST /v1/tasks``: one episode."""
+
+    policy: PolicyName = "doremi"
+    clock: ClockName = "fast"
+    detector: DetectorMode = Field(default="service", description="'oracle': ground truth answers (upper bound).")
+    detector_period_s: float = Field(default=0.2, gt=0.0, le=10.0, description="Δt of Algorithm 1 (4.3).")
+    ensemble_k: int = Field(default=2, ge=1, le=10, description="Consecutive 'no' answers that make a violation (B.4).")
+    replan_period_s: float = Field(default=3.0, gt=0.0, le=60.0, description="Periodic re-plan baseline interval (5.2.3).")
+    time_limit_s: float | None = Field(default=None, gt=0.0, le=600.0, description="20 s tabletop, 90 s room by default.")
+    backends: BackendHints = Field(default_factory=BackendHints)
+
+
+class Confusion(WireModel):
+    """Detector answers against ground truth; positive = constraint satisfied (C.3)."""
+
+    tp: int = 0
+    tn: int = 0
+    fp: int = 0
+    fn: int = 0
+
+
+class StepRecord(WireModel):
+    index: int = Field(ge=1)
+    skill: str
+    constraints: list[str] = Field(description="Constraints monitored while this step ran.")
+    outcome: StepOutcome
+    started_s: float
+    ended_s: float
+    violation: str | None = None
+    reason: str | None = None
+
+
+class Violation(WireModel):
+    constraint: str
+    step_index: int
+    raised_at_s: float
+    aborted_at_s: float | None = None
+    ground_truth_satisfied: bool | None = Field(default=None, description="False for a true detection, True for a false alarm.")
+
+
+class EpisodeResult(WireModel):
+    success: bool
+    exec_time_s: float = Field(description="Sim time from start to the end of the episode.")
+    wall_time_s: float
+    n_plans: int
+    steps: list[StepRecord]
+    violations: list[Violation]
+    detection_times_s: list[float] = Field(description="Misalignment event to violation raised.")
+    abort_latencies_s: list[float] = Field(description="Violation raised to skill aborted on the sim (wall time).")
+    detector_confusion: Confusion
+    missed_ticks: int = Field(default=0, description="Detector ticks that got no answer (see the fault policy).")
+    ended_reason: str
+
+
+class EpisodeEvent(WireModel):
+    seq: int = Field(ge=0)
+    task_id: str
+    kind: str
+    sim_time_s: float | None = None
+    wall_time: datetime
+    data: dict[str, Any] = Field(default_factory=dict)
+
+
+class TaskRecord(WireModel):
+    id: str
+    status: TaskStatus
+    created_at: datetime
+    started_at: datetime | None = None
+    ended_at: datetime | None = None
+    request: TaskCreate
+    result: EpisodeResult | None = None
+    error: str | None = None
+
+
+class TaskAccepted(WireModel):
+    id: str
+    status: TaskStatus
+    links: dict[str, str]
+
+
+class TaskList(WireModel):
+    tasks: list[TaskRecord]

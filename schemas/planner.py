@@ -1,0 +1,74 @@
+"""Planner service contract (paper 4.1, 4.2, appendix D)."""
+
+from typing import Literal
+
+from pydantic import Field
+
+from schemas.base import ModelWork, WireModel
+
+FeedbackKind = Literal["violation", "detector", "success", "scene"]
+
+
+class Feedback(WireModel):
+    """Feedback appended to a history entry, rendered as in the paper's prompts (D.2, D.3):
+
+    - ``violation``: ``[Constraint violation: <text>]`` (DoReMi's monitor)
+    - ``detector``: ``[Detector: <text>]`` (D.3's timeline)
+    - ``success``: ``[Success: yes|no]`` (Inner Monologue's success detector)
+    - ``scene``: ``[Scene: <text>]`` (Inner Monologue's scene descriptor)
+    """
+
+    kind: FeedbackKind
+    text: str = Field(max_length=500)
+
+
+class HistoryEntry(WireModel):
+    """One executed step: ``(n) <step>, [Constraint: <c1>, <c2>]`` plus its feedback."""
+
+    step: str = Field(min_length=1, max_length=200)
+    constraints: list[str] = Field(default_factory=list, max_length=32)
+    feedback: list[Feedback] = Field(default_factory=list, max_length=8)
+
+
+class PlanRequest(WireModel):
+    """``POST /v1/plan``: plan the next step and its constraints."""
+
+    instruction: str = Field(min_length=1, max_length=500)
+    scene: Literal["tabletop", "room"] = Field(description="Selects the few-shot examples.")
+    admissible_skills: list[str] = Field(min_length=1, max_length=512)
+    admissible_constraints: list[str] = Field(default_factory=list, max_length=2048)
+    history: list[HistoryEntry] = Field(default_factory=list, max_length=128)
+
+
+class CandidateScore(WireModel):
+    skill: str
+    logprob: float
+
+
+class PlanResponse(ModelWork):
+    step: str = Field(description="One of the admissible skills, or 'Done'.")
+    done: bool
+    constraints: list[str] = Field(description="The full constraint set to monitor while the next step runs.")
+    added: list[str] = Field(default_factory=list, description="Constraints this step adds (Table 10: '+').")
+    removed: list[str] = Field(default_factory=list, description="Constraints this step removes (Table 10: '-').")
+    scores: list[CandidateScore] | None = Field(default=None, description="Per-candidate scores, where the backend has them.")
+    prompt: str | None = Field(default=None, description="The prompt the backend saw.")
+
+
+class FullPlanRequest(WireModel):
+    """``POST /v1/plan/full``: an open-loop plan of the whole task (the SayCan baseline)."""
+
+    instruction: str = Field(min_length=1, max_length=500)
+    scene: Literal["tabletop", "room"]
+    admissible_skills: list[str] = Field(min_length=1, max_length=512)
+    admissible_constraints: list[str] = Field(default_factory=list, max_length=2048)
+    max_steps: int = Field(default=24, ge=1, le=64)
+
+
+class PlannedStep(WireModel):
+    step: str
+    constraints: list[str] = Field(default_factory=list)
+
+
+class FullPlanResponse(ModelWork):
+    steps: list[PlannedStep]

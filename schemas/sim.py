@@ -1,0 +1,138 @@
+"""Sim service contract: sessions, skills, stepping, frames, ground-truth state and checks."""
+
+from typing import Any, Literal
+
+from pydantic import Field
+
+from schemas.base import WireModel
+from schemas.tasks import TaskSpec
+
+SkillState = Literal["idle", "running", "succeeded", "failed", "aborted"]
+ImageFormat = Literal["jpeg", "png"]
+
+SimEventKind = Literal[
+    "skill_started",
+    "skill_succeeded",
+    "skill_failed",
+    "skill_aborted",
+    "grasped",  # the running skill picked an object up (its intended effect)
+    "released",  # the running skill let an object go where it meant to (its intended effect)
+    "drop",  # a held object fell (random drop disturbance)
+    "pick_failure",  # the pick disturbance made a pick fail
+    "place_noise",  # a place target was offset
+    "collapse",  # a stacked object left the object it was on
+    "obstacle_appeared",
+    "collision",
+]
+
+
+class SessionCreate(TaskSpec):
+    """``POST /v1/sessions``: the task spec; the sim builds the scene from it."""
+
+
+class SessionInfo(WireModel):
+    """What the orchestrator needs to plan over a session."""
+
+    session_id: str
+    scene: str
+    task: str
+    instruction: str = Field(description="The instruction, generated from the task params when none was given.")
+    goal: str = Field(description="Human-readable goal the sim judges success by.")
+    objects: list[str] = Field(description="Names of the task-relevant objects, e.g. 'red block', 'fixture'.")
+    admissible_skills: list[str] = Field(description="Every skill string the sim accepts now, in the paper's phrasing.")
+    admissible_constraints: list[str] = Field(
+        description="Constraint phrases the sim's checker understands for this scene (planner grounding)."
+    )
+    cameras: list[str]
+    physics_dt_s: float = Field(gt=0, description="MuJoCo timestep.")
+    sim_time_s: float = Field(ge=0)
+
+
+class SkillRequest(WireModel):
+    """``POST /v1/sessions/{id}/skill``: start a skill; fails with 409 while another runs."""
+
+    skill: str = Field(min_length=1, max_length=200, description="One of the session's admissible skills.")
+
+
+class SkillStatus(WireModel):
+    skill: str | None = None
+    state: SkillState = "idle"
+    reason: str | None = Field(default=None, description="Why it failed or was aborted.")
+    started_at_s: float | None = None
+    ended_at_s: float | None = None
+
+
+class SimEvent(WireModel):
+    kind: SimEventKind
+    sim_time_s: float
+    object: str | None = None
+    detail: dict[str, Any] = Field(default_factory=dict)
+
+
+class StepRequest(WireModel):
+    """``POST /v1/sessions/{id}/step``: advance sim time by ``dt_s`` (rounded to physics steps)."""
+
+    dt_s: float = Field(gt=0.0, le=5.0)
+
+
+class StepResponse(WireModel):
+    sim_time_s: float
+    skill: SkillStatus
+    events: list[SimEvent] = Field(default_factory=list, description="Events since the previous step call.")
+
+
+class AbortResponse(WireModel):
+    """``POST /v1/sessions/{id}/abort``: the skill that was stopped (state 'idle' if none ran)."""
+
+    skill: SkillStatus
+    sim_time_s: float
+
+
+class FrameQuery(WireModel):
+    """Query of ``GET /v1/sessions/{id}/frame``; the body is the image bytes."""
+
+    camera: str = "front"
+    width: int = Field(default=224, ge=16, le=1024)
+    height: int = Field(default=224, ge=16, le=1024)
+    format: ImageFormat = "jpeg"
+    quality: int = Field(default=90, ge=10, le=100, description="JPEG quality.")
+
+
+class BodyPose(WireModel):
+    name: str
+    pos: list[float] = Field(min_length=3, max_length=3)
+    quat: list[float] = Field(min_length=4, max_length=4, description="w, x, y, z")
+
+
+class PredicateValue(WireModel):
+    """A ground-truth predicate, e.g. ``holding(red block)`` or ``on(red block, blue block)``."""
+
+    name: str
+    args: list[str]
+    value: bool
+
+
+class StateResponse(WireModel):
+    sim_time_s: float
+    bodies: list[BodyPose]
+    held: str | None = Field(description="The object the robot holds, if any.")
+    predicates: list[PredicateValue]
+    goal_satisfied: bool = Field(description="The task goal judged from ground truth (never by a detector).")
+    skill: SkillStatus
+
+
+class CheckRequest(WireModel):
+    """``POST /v1/sessions/{id}/check``: constraint texts to judge against ground truth."""
+
+    constraints: list[str] = Field(min_length=1, max_length=32)
+
+
+class ConstraintTruth(WireModel):
+    constraint: str
+    satisfied: bool
+    predicates: list[str] = Field(description="The predicates the text was parsed into, e.g. ['on(red block, blue block)'].")
+
+
+class CheckResponse(WireModel):
+    sim_time_s: float
+    results: list[ConstraintTruth]

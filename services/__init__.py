@@ -1,0 +1,1 @@
+"""The three model/sim microservices (planner, detector, sim) and the kit they share."""

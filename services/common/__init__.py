@@ -1,0 +1,1 @@
+"""What every service shares: settings base, problem JSON, body limit, metrics, health, registry."""

@@ -1,0 +1,28 @@
+"""``/healthz`` (the process is alive) and ``/readyz`` (its backend is loaded)."""
+
+from fastapi import APIRouter, Request
+from fastapi.responses import JSONResponse
+
+from schemas.problem import Problem
+from services.common.errors import problem_response
+
+
+def health_router() -> APIRouter:
+    router = APIRouter()
+
+    @router.get("/healthz", include_in_schema=False)
+    async def healthz(request: Request) -> dict:
+        return {"status": "ok", "service": request.app.state.service_name}
+
+    @router.get("/readyz", include_in_schema=False)
+    async def readyz(request: Request) -> JSONResponse:
+        state = request.app.state
+        if not getattr(state, "ready", False):
+            reason = getattr(state, "not_ready_reason", None) or "backend is loading"
+            return problem_response(
+                Problem(title="Service not ready", status=503, detail=reason, instance=request.url.path),
+                headers={"Retry-After": "1"},
+            )
+        return JSONResponse({"status": "ready", "service": state.service_name, **getattr(state, "ready_info", {})})
+
+    return router

@@ -1,0 +1,31 @@
+"""Planner app factory and lifespan."""
+
+import asyncio
+
+from fastapi import FastAPI
+
+from services.common.app import build_app
+from services.planner.api import router
+from services.planner.backends import REGISTRY
+from services.planner.config import PlannerSettings, get_settings
+
+
+def create_app(settings: PlannerSettings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    async def load(app: FastAPI) -> dict:
+        factory = REGISTRY.resolve(settings.backend)
+        app.state.backend = await asyncio.to_thread(factory, settings)
+        return {"backend": app.state.backend.name, "model": app.state.backend.model_id}
+
+    async def close(app: FastAPI) -> None:
+        backend = getattr(app.state, "backend", None)
+        if backend is not None:
+            await backend.close()
+
+    return build_app("planner", settings, routers=[router], load=load, close=close)
+
+
+def app_factory() -> FastAPI:
+    """``uvicorn --factory services.planner.main:app_factory``: settings from the environment."""
+    return create_app()
