@@ -18,7 +18,7 @@ PredicateName = Literal["holding", "on", "in", "near", "obstacle_ahead"]
 SkillVerb = Literal["pick", "place", "go_to", "go_forward", "turn", "stand_still", "done"]
 
 # "place A" / "place B" are names (room scene), so an "a" right after "place" is no article.
-_ARTICLES = re.compile(r"(?<!place )\b(the|a|an)\b\s*", re.IGNORECASE)
+_ARTICLES = re.compile(r"(?:\bthe\b|(?<!place )\b(?:a|an)\b)\s*", re.IGNORECASE)
 _SPACES = re.compile(r"\s+")
 
 

@@ -7,12 +7,9 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from schemas.problem import PROBLEM_MEDIA_TYPE
 
 
-class BodyTooLarge(Exception):
-    pass
-
-
 class BodySizeLimitMiddleware:
-    """Pure ASGI middleware: checks Content-Length up front and counts streamed bytes.
+    """Pure ASGI middleware: checks Content-Length up front; a body without one (chunked) is
+    read here up to the limit before the app sees it.
 
     A body over ``max_body_bytes`` gets ``413`` problem JSON naming the limit; the app never
     sees a partial body.
@@ -31,29 +28,32 @@ class BodySizeLimitMiddleware:
             await self._refuse(scope, send, declared)
             return
 
-        received = 0
-        response_started = False
-
-        async def limited_receive() -> Message:
-            nonlocal received
-            message = await receive()
-            if message["type"] == "http.request":
+        if declared is None:
+            # Chunked upload: read it here (bounded), so the app never parses a partial body.
+            messages: list[Message] = []
+            received = 0
+            while True:
+                message = await receive()
+                messages.append(message)
+                if message["type"] != "http.request":
+                    break
                 received += len(message.get("body", b""))
                 if received > self.max_body_bytes:
-                    raise BodyTooLarge
-            return message
+                    await self._refuse(scope, send, received)
+                    return
+                if not message.get("more_body", False):
+                    break
+            replay = iter(messages)
 
-        async def tracking_send(message: Message) -> None:
-            nonlocal response_started
-            if message["type"] == "http.response.start":
-                response_started = True
-            await send(message)
+            async def replay_receive() -> Message:
+                try:
+                    return next(replay)
+                except StopIteration:
+                    return await receive()
 
-        try:
-            await self.app(scope, limited_receive, tracking_send)
-        except BodyTooLarge:
-            if not response_started:
-                await self._refuse(scope, send, received)
+            await self.app(scope, replay_receive, send)
+            return
+        await self.app(scope, receive, send)
 
     async def _refuse(self, scope: Scope, send: Send, size: int) -> None:
         body = json.dumps(

@@ -1,0 +1,55 @@
+"""The ``doremi`` command: each part of the project registers its own subcommands."""
+
+import argparse
+import importlib
+import importlib.util
+import logging
+import sys
+
+# Each module has ``register(subparsers)``; they import heavy libraries (torch, mujoco) only
+# inside their handlers, so ``doremi --help`` stays fast.
+COMMAND_MODULES = (
+    "doremi.launcher",
+    "doremi.demo",
+    "services.sim.cli",
+    "services.planner.cli",
+    "services.detector.cli",
+    "orchestrator.cli",
+    "evaluation.cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="doremi",
+        description="DoReMi: an LLM plans skills and constraints, a VLM checks the constraints every 0.2 s, "
+        "a violation aborts the skill and triggers a re-plan.",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module_name in COMMAND_MODULES:
+        if not _exists(module_name):
+            continue
+        importlib.import_module(module_name).register(subparsers)
+    return parser
+
+
+def _exists(module_name: str) -> bool:
+    try:
+        return importlib.util.find_spec(module_name) is not None
+    except ModuleNotFoundError:  # its parent package is not installed
+        return False
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,328 @@
+"""``doremi up`` / ``doremi down``: the four services as uvicorn processes on loopback.
+
+Each service runs in its own process group, so stopping it stops whatever it spawned. ``up``
+waits until every ``/readyz`` answers 200, prints where the services are, and on Ctrl-C or
+SIGTERM stops them all (SIGTERM, a grace period, then SIGKILL), leaving no process behind.
+``up --detach`` records the processes in ``<state-dir>/services.json`` for ``down``.
+"""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import httpx
+
+from doremi.services import SERVICES, START_ORDER
+
+DEFAULT_STATE_DIR = Path(".doremi")
+STATE_FILE = "services.json"
+
+
+class LaunchError(RuntimeError):
+    pass
+
+
+@dataclass
+class RunningService:
+    name: str
+    url: str
+    pid: int
+    log_path: Path
+    process: subprocess.Popen | None = field(default=None, repr=False)
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "url": self.url, "pid": self.pid, "log": str(self.log_path)}
+
+
+def port_is_free(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
+def service_urls(host: str, ports: Mapping[str, int]) -> dict[str, str]:
+    return {name: f"http://{host}:{port}" for name, port in ports.items()}
+
+
+def _service_env(name: str, host: str, ports: Mapping[str, int], extra_env: Mapping[str, str] | None) -> dict[str, str]:
+    spec = SERVICES[name]
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "osmesa")
+    env[f"{spec.env_prefix}HOST"] = host
+    env[f"{spec.env_prefix}PORT"] = str(ports[name])
+    if name == "orchestrator":
+        for other in ("planner", "detector", "sim"):
+            if other in ports:
+                env[f"ORCH_{other.upper()}_URL"] = f"http://{host}:{ports[other]}"
+    env.update(extra_env or {})
+    return env
+
+
+def spawn(name: str, host: str, ports: Mapping[str, int], log_dir: Path, extra_env: Mapping[str, str] | None = None) -> RunningService:
+    spec = SERVICES[name]
+    port = ports[name]
+    if not port_is_free(host, port):
+        raise LaunchError(f"{name}: port {port} on {host} is in use (choose another with --{name}-port)")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    log_path = log_dir / f"{name}.log"
+    cmd = [
+        sys.executable, "-m", "uvicorn", "--factory", spec.factory,
+        "--host", host, "--port", str(port), "--log-level", "warning", "--timeout-graceful-shutdown", "5",
+    ]
+    with open(log_path, "ab") as log:
+        process = subprocess.Popen(
+            cmd, env=_service_env(name, host, ports, extra_env), stdout=log, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, start_new_session=True,
+        )
+    return RunningService(name, f"http://{host}:{port}", process.pid, log_path, process)
+
+
+def wait_ready(services: Iterable[RunningService], timeout_s: float) -> dict[str, dict]:
+    """Poll every ``/readyz`` until 200; raise with the log tail of a service that died or stalled."""
+    pending = {s.name: s for s in services}
+    info: dict[str, dict] = {}
+    deadline = time.monotonic() + timeout_s
+    last_reason: dict[str, str] = {}
+    with httpx.Client(timeout=2.0) as client:
+        while pending:
+            for name, svc in list(pending.items()):
+                if svc.process is not None and svc.process.poll() is not None:
+                    raise LaunchError(f"{name} exited with code {svc.process.returncode}:\n{_tail(svc.log_path)}")
+                try:
+                    response = client.get(f"{svc.url}/readyz")
+                except httpx.HTTPError as exc:
+                    last_reason[name] = f"not answering ({type(exc).__name__})"
+                    continue
+                if response.status_code == 200:
+                    info[name] = response.json()
+                    del pending[name]
+                else:
+                    last_reason[name] = response.json().get("detail", response.text) if response.headers.get("content-type", "").endswith("json") else response.text
+            if not pending:
+                break
+            if time.monotonic() > deadline:
+                details = "; ".join(f"{n}: {last_reason.get(n, 'no answer')}" for n in pending)
+                raise LaunchError(f"not ready after {timeout_s:.0f} s: {details}")
+            time.sleep(0.1)
+    return info
+
+
+def stop(services: Iterable[RunningService], grace_s: float = 10.0) -> None:
+    """SIGTERM each process group, wait up to ``grace_s``, then SIGKILL what is left."""
+    services = list(services)
+    for svc in services:
+        _signal_group(svc.pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for svc in services:
+        while _alive(svc) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        if _alive(svc):
+            _signal_group(svc.pid, signal.SIGKILL)
+        if svc.process is not None:
+            try:
+                svc.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+def _alive(svc: RunningService) -> bool:
+    if svc.process is not None:
+        return svc.process.poll() is None
+    try:
+        os.kill(svc.pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return not _is_zombie(svc.pid)
+
+
+def _is_zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] == "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def _signal_group(pid: int, sig: signal.Signals) -> None:
+    try:
+        os.killpg(pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _tail(path: Path, lines: int = 30) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return "(no log)"
+
+
+class ServiceGroup:
+    """Start some services on loopback, wait for them, stop them on exit.
+
+    Used by ``doremi up`` and by commands that need services when no URLs are configured
+    (``doremi run``, ``doremi sim demo``): ``with ServiceGroup(["sim"]) as group: group.urls["sim"]``.
+    Ports default to free ephemeral ones.
+    """
+
+    def __init__(
+        self,
+        names: Iterable[str],
+        *,
+        host: str = "127.0.0.1",
+        ports: Mapping[str, int] | None = None,
+        log_dir: Path | None = None,
+        ready_timeout_s: float = 60.0,
+        extra_env: Mapping[str, Mapping[str, str]] | None = None,
+    ) -> None:
+        self.names = [n for n in START_ORDER if n in set(names)]
+        unknown = set(names) - set(SERVICES)
+        if unknown:
+            raise LaunchError(f"unknown services {sorted(unknown)}; valid: {', '.join(START_ORDER)}")
+        self.host = host
+        self.ports = {n: (ports or {}).get(n) or free_port(host) for n in self.names}
+        self.log_dir = log_dir or DEFAULT_STATE_DIR / "logs"
+        self.ready_timeout_s = ready_timeout_s
+        self.extra_env = extra_env or {}
+        self.running: list[RunningService] = []
+        self.ready_info: dict[str, dict] = {}
+
+    @property
+    def urls(self) -> dict[str, str]:
+        return service_urls(self.host, self.ports)
+
+    def start(self) -> "ServiceGroup":
+        try:
+            for name in self.names:
+                self.running.append(spawn(name, self.host, self.ports, self.log_dir, self.extra_env.get(name)))
+            self.ready_info = wait_ready(self.running, self.ready_timeout_s)
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def stop(self) -> None:
+        stop(self.running)
+        self.running = []
+
+    def __enter__(self) -> "ServiceGroup":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+# ---------------------------------------------------------------------------------------------
+# CLI
+
+
+def register(subparsers) -> None:
+    up = subparsers.add_parser("up", help="start the four services on loopback and wait until they are ready")
+    up.add_argument("--host", default="127.0.0.1")
+    for name in START_ORDER:
+        up.add_argument(f"--{name}-port", type=int, default=SERVICES[name].default_port, help=f"default {SERVICES[name].default_port}")
+    up.add_argument("--only", default=",".join(START_ORDER), help="comma-separated subset of services to start")
+    up.add_argument("--detach", action="store_true", help="start in the background; stop with `doremi down`")
+    up.add_argument("--state-dir", type=Path, default=DEFAULT_STATE_DIR, help="where logs and the process record go")
+    up.add_argument("--ready-timeout", type=float, default=120.0, help="seconds to wait for every /readyz")
+    up.set_defaults(func=cmd_up)
+
+    down = subparsers.add_parser("down", help="stop services started with `doremi up --detach`")
+    down.add_argument("--state-dir", type=Path, default=DEFAULT_STATE_DIR)
+    down.set_defaults(func=cmd_down)
+
+
+def cmd_up(args) -> int:
+    names = [n.strip() for n in args.only.split(",") if n.strip()]
+    state_file = args.state_dir / STATE_FILE
+    if args.detach and state_file.exists() and any(_pid_alive(s["pid"]) for s in json.loads(state_file.read_text())["services"]):
+        print(f"services already running (see {state_file}); run `doremi down` first", file=sys.stderr)
+        return 1
+    ports = {name: getattr(args, f"{name}_port") for name in START_ORDER}
+    group = ServiceGroup(names, host=args.host, ports=ports, log_dir=args.state_dir / "logs", ready_timeout_s=args.ready_timeout)
+
+    stopping = False
+
+    def _on_signal(signum, frame):  # noqa: ARG001
+        nonlocal stopping
+        stopping = True
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _on_signal)
+    started = time.monotonic()
+    try:
+        try:
+            group.start()
+        except LaunchError as exc:
+            print(f"doremi up failed: {exc}", file=sys.stderr)
+            return 1
+        print(f"ready in {time.monotonic() - started:.1f} s:")
+        for svc in group.running:
+            info = group.ready_info.get(svc.name, {})
+            extra = ", ".join(f"{k}={v}" for k, v in info.items() if k not in ("status", "service"))
+            print(f"  {svc.name:<12} {svc.url}  pid {svc.pid}  {extra}")
+        print(f"logs: {group.log_dir}")
+        if args.detach:
+            args.state_dir.mkdir(parents=True, exist_ok=True)
+            state_file.write_text(json.dumps({"services": [s.to_json() for s in group.running]}, indent=2))
+            print(f"detached; stop with `doremi down --state-dir {args.state_dir}`")
+            group.running = []  # keep them running past this process
+            return 0
+        print("press Ctrl-C to stop")
+        while True:
+            for svc in group.running:
+                if svc.process is not None and svc.process.poll() is not None:
+                    print(f"{svc.name} exited with code {svc.process.returncode}; stopping the others:\n{_tail(svc.log_path)}", file=sys.stderr)
+                    return 1
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("stopping...")
+        return 0
+    finally:
+        group.stop()
+        signal.signal(signal.SIGTERM, previous)
+
+
+def cmd_down(args) -> int:
+    state_file = args.state_dir / STATE_FILE
+    if not state_file.exists():
+        print(f"nothing to stop: no {state_file}")
+        return 0
+    recorded = json.loads(state_file.read_text())["services"]
+    services = [RunningService(s["name"], s["url"], s["pid"], Path(s["log"])) for s in recorded]
+    stop(services)
+    left = [s.name for s in services if _pid_alive(s.pid)]
+    state_file.unlink()
+    if left:
+        print(f"could not stop: {', '.join(left)}", file=sys.stderr)
+        return 1
+    print(f"stopped {', '.join(s.name for s in services)}")
+    return 0
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return not _is_zombie(pid)
