@@ -1,0 +1,117 @@
+# The four DoReMi services (DESIGN.md). `docker compose up` starts them; the orchestrator waits
+# until the planner, detector and sim report ready. Choose backends with env variables, e.g.
+#   PLANNER_BACKEND=hf PLANNER_HF_MODEL=lmsys/vicuna-13b-v1.5 DETECTOR_BACKEND=blip2 docker compose up
+# Ports, commands and variables here must agree with the Settings classes
+# (tests/foundation/test_compose.py checks that).
+name: doremi
+
+x-image: &image
+  build:
+    context: .
+    dockerfile: docker/Dockerfile
+  image: doremi-service:0.1.0
+  restart: unless-stopped
+
+services:
+  planner:
+    <<: *image
+    command: ["uvicorn", "--factory", "services.planner.main:app_factory", "--host", "0.0.0.0", "--port", "8101"]
+    environment:
+      PLANNER_HOST: 0.0.0.0
+      PLANNER_PORT: "8101"
+      PLANNER_BACKEND: ${PLANNER_BACKEND:-symbolic}
+      PLANNER_THREADS: ${PLANNER_THREADS:-1}
+    ports:
+      - "8101:8101"
+    volumes:
+      - model-cache:/cache
+    healthcheck:
+      test: ["CMD", "python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8101/readyz').status != 200)"]
+      interval: 5s
+      timeout: 3s
+      retries: 60
+      start_period: 30s
+    # On a GPU host, give the planner a GPU (hf backend with a 13B model):
+    # deploy:
+    #   resources:
+    #     reservations:
+    #       devices:
+    #         - driver: nvidia
+    #           count: 1
+    #           capabilities: [gpu]
+
+  detector:
+    <<: *image
+    command: ["uvicorn", "--factory", "services.detector.main:app_factory", "--host", "0.0.0.0", "--port", "8102"]
+    environment:
+      DETECTOR_HOST: 0.0.0.0
+      DETECTOR_PORT: "8102"
+      DETECTOR_BACKEND: ${DETECTOR_BACKEND:-compact}
+      DETECTOR_THREADS: ${DETECTOR_THREADS:-1}
+    ports:
+      - "8102:8102"
+    volumes:
+      - model-cache:/cache
+    healthcheck:
+      test: ["CMD", "python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8102/readyz').status != 200)"]
+      interval: 5s
+      timeout: 3s
+      retries: 60
+      start_period: 30s
+    # On a GPU host, give the detector a GPU (blip2 backend):
+    # deploy:
+    #   resources:
+    #     reservations:
+    #       devices:
+    #         - driver: nvidia
+    #           count: 1
+    #           capabilities: [gpu]
+
+  sim:
+    <<: *image
+    command: ["uvicorn", "--factory", "services.sim.main:app_factory", "--host", "0.0.0.0", "--port", "8103"]
+    environment:
+      SIM_HOST: 0.0.0.0
+      SIM_PORT: "8103"
+      SIM_THREADS: ${SIM_THREADS:-1}
+      MUJOCO_GL: ${MUJOCO_GL:-osmesa}
+    ports:
+      - "8103:8103"
+    healthcheck:
+      test: ["CMD", "python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8103/readyz').status != 200)"]
+      interval: 5s
+      timeout: 3s
+      retries: 30
+      start_period: 10s
+
+  orchestrator:
+    <<: *image
+    command: ["uvicorn", "--factory", "orchestrator.main:app_factory", "--host", "0.0.0.0", "--port", "8100"]
+    environment:
+      ORCH_HOST: 0.0.0.0
+      ORCH_PORT: "8100"
+      ORCH_PLANNER_URL: http://planner:8101
+      ORCH_DETECTOR_URL: http://detector:8102
+      ORCH_SIM_URL: http://sim:8103
+      ORCH_DB_PATH: /data/doremi.sqlite3
+    ports:
+      - "8100:8100"
+    volumes:
+      - orchestrator-data:/data
+    depends_on:
+      planner:
+        condition: service_healthy
+      detector:
+        condition: service_healthy
+      sim:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8100/readyz').status != 200)"]
+      interval: 5s
+      timeout: 3s
+      retries: 30
+      start_period: 10s
+
+volumes:
+  orchestrator-data:
+  model-cache:

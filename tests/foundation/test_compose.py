@@ -1,0 +1,109 @@
+"""docker-compose.yml validates with the compose v2 binary and agrees with the settings classes."""
+
+import importlib
+import json
+import shlex
+import subprocess
+from pathlib import Path
+
+import pytest
+from pydantic_settings import BaseSettings
+
+import compose as compose_pkg
+from doremi.services import SERVICES
+
+ROOT = Path(__file__).resolve().parents[2]
+COMPOSE_FILE = ROOT / "docker-compose.yml"
+# The PyPI wrapper script always exits 0; the binary inside the package tells the truth.
+COMPOSE_BIN = Path(compose_pkg.__file__).parent / "docker-compose"
+CONFIG_MODULES = {
+    "planner": "services.planner.config",
+    "detector": "services.detector.config",
+    "sim": "services.sim.config",
+    "orchestrator": "orchestrator.config",
+}
+
+
+def _compose(*args: str, file: Path = COMPOSE_FILE) -> subprocess.CompletedProcess:
+    return subprocess.run([str(COMPOSE_BIN), "-f", str(file), *args], capture_output=True, text=True, timeout=60, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def config() -> dict:
+    result = _compose("config", "--format", "json")
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout)
+
+
+def _settings_class(service: str) -> type[BaseSettings]:
+    module = importlib.import_module(CONFIG_MODULES[service])
+    classes = [
+        obj for obj in vars(module).values()
+        if isinstance(obj, type) and issubclass(obj, BaseSettings) and obj.__module__ == module.__name__
+    ]
+    assert len(classes) == 1, f"{module.__name__} should define exactly one Settings class"
+    return classes[0]
+
+
+def test_compose_file_is_valid():
+    result = _compose("config", "--quiet")
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_validator_rejects_a_broken_file(tmp_path):
+    broken = tmp_path / "docker-compose.yml"
+    broken.write_text("services:\n  planner:\n    image: x\n    depends_on:\n      ghost:\n        condition: service_healthy\n")
+    result = _compose("config", "--quiet", file=broken)
+    assert result.returncode != 0
+    assert "ghost" in result.stderr
+
+
+def test_the_same_four_services_as_the_launcher(config):
+    assert set(config["services"]) == set(SERVICES)
+
+
+@pytest.mark.parametrize("service", sorted(SERVICES))
+def test_command_port_and_env_agree_with_settings(config, service):
+    spec = SERVICES[service]
+    svc = config["services"][service]
+    command = svc["command"] if isinstance(svc["command"], list) else shlex.split(svc["command"])
+    assert command[:3] == ["uvicorn", "--factory", spec.factory]
+    port = int(command[command.index("--port") + 1])
+    assert port == spec.default_port
+
+    settings_cls = _settings_class(service)
+    fields = settings_cls.model_fields
+    assert fields["port"].default == spec.default_port
+    assert settings_cls.model_config["env_prefix"] == spec.env_prefix
+
+    env = svc["environment"]
+    assert int(env[f"{spec.env_prefix}PORT"]) == port
+    published = {int(p["target"]) for p in svc.get("ports", [])}
+    assert published == {port}
+    for name, value in env.items():
+        if name == "MUJOCO_GL":
+            continue
+        assert name.startswith(spec.env_prefix), f"{service}: {name} lacks the {spec.env_prefix} prefix"
+        field = name.removeprefix(spec.env_prefix).lower()
+        assert field in fields, f"{service}: {name} is no field of {settings_cls.__name__}"
+    # The values the file passes must be ones the settings accept.
+    settings_cls(**{name.removeprefix(spec.env_prefix).lower(): value for name, value in env.items() if name.startswith(spec.env_prefix)})
+
+
+@pytest.mark.parametrize("service", ["planner", "detector"])
+def test_backend_default_matches_settings(config, service):
+    spec = SERVICES[service]
+    env = config["services"][service]["environment"]
+    assert env[f"{spec.env_prefix}BACKEND"] == _settings_class(service).model_fields["backend"].default
+
+
+def test_orchestrator_waits_for_healthy_services_and_keeps_its_database(config):
+    orch = config["services"]["orchestrator"]
+    assert {name: dep["condition"] for name, dep in orch["depends_on"].items()} == {
+        "planner": "service_healthy", "detector": "service_healthy", "sim": "service_healthy",
+    }
+    for name in ("planner", "detector", "sim"):
+        assert config["services"][name]["healthcheck"]["test"]
+        assert orch["environment"][f"ORCH_{name.upper()}_URL"] == f"http://{name}:{SERVICES[name].default_port}"
+    db_dir = str(Path(orch["environment"]["ORCH_DB_PATH"]).parent)
+    assert any(v["type"] == "volume" and v["target"] == db_dir for v in orch["volumes"])

@@ -1,0 +1,109 @@
+"""`doremi up` runs the four real services as processes on loopback; stopping leaves none behind."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from doremi.launcher import free_port
+from doremi.services import START_ORDER
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _doremi(*args: str, **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "doremi.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180, **kwargs)
+
+
+def _port_args() -> tuple[list[str], dict[str, int]]:
+    ports = {name: free_port() for name in START_ORDER}
+    args = [a for name, port in ports.items() for a in (f"--{name}-port", str(port))]
+    return args, ports
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return not (stat.exists() and stat.read_text().split(")")[-1].split()[0] == "Z")
+
+
+def _bad_requests(base: dict[str, str]) -> list[tuple[str, httpx.Response]]:
+    """A wrong type, an extra field and an oversized body to one real route of each service."""
+    out = []
+    with httpx.Client(timeout=10) as client:
+        out.append(("planner wrong type", client.post(f"{base['planner']}/v1/plan", json={"instruction": 5, "scene": "tabletop", "admissible_skills": ["Done"]})))
+        out.append(("sim extra field", client.post(f"{base['sim']}/v1/sessions", json={"task": "pick_place", "colour": "red"})))
+        out.append(("orchestrator extra field", client.post(f"{base['orchestrator']}/v1/tasks", json={"task": "pick_place", "colour": "red"})))
+        out.append(("detector oversized", client.post(f"{base['detector']}/v1/detect", content=b"x" * (64 * 1024 * 1024), headers={"content-type": "application/octet-stream"})))
+    return out
+
+
+def test_up_detach_serves_all_four_then_down_stops_them(tmp_path):
+    port_args, ports = _port_args()
+    started = time.monotonic()
+    up = _doremi("up", "--detach", "--state-dir", str(tmp_path), *port_args)
+    assert up.returncode == 0, up.stdout + up.stderr
+    ready_after_s = time.monotonic() - started
+    record = json.loads((tmp_path / "services.json").read_text())["services"]
+    try:
+        assert {s["name"] for s in record} == set(START_ORDER)
+        base = {s["name"]: s["url"] for s in record}
+        with httpx.Client(timeout=5) as client:
+            for name, url in base.items():
+                assert client.get(f"{url}/healthz").json()["service"] == name
+                assert client.get(f"{url}/readyz").status_code == 200
+                assert "doremi_http_requests_total" in client.get(f"{url}/metrics").text
+        for label, response in _bad_requests(base):
+            assert 400 <= response.status_code < 500, label
+            assert response.headers["content-type"] == "application/problem+json", label
+            problem = response.json()
+            assert problem["errors"], label
+    finally:
+        down = _doremi("down", "--state-dir", str(tmp_path))
+    assert down.returncode == 0, down.stdout + down.stderr
+    assert not (tmp_path / "services.json").exists()
+    assert [s["name"] for s in record if _alive(s["pid"])] == []
+    print(f"doremi up --detach ready after {ready_after_s:.1f} s")
+
+
+def test_foreground_up_stops_everything_on_sigterm(tmp_path):
+    port_args, ports = _port_args()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "doremi.cli", "up", "--state-dir", str(tmp_path), *port_args],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    lines = []
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if "press Ctrl-C" in line:
+                break
+        output = "".join(lines)
+        assert "press Ctrl-C" in output, output
+        pids = [int(line.split(" pid ")[1].split()[0]) for line in lines if " pid " in line]
+        assert len(pids) == 4
+        with httpx.Client(timeout=5) as client:
+            for name, port in ports.items():
+                assert client.get(f"http://127.0.0.1:{port}/readyz").status_code == 200, name
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    time.sleep(0.2)
+    assert [pid for pid in pids if _alive(pid)] == []
