@@ -65,6 +65,10 @@ def _service_env(name: str, host: str, ports: Mapping[str, int], extra_env: Mapp
     spec = SERVICES[name]
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "osmesa")
+    # Thread pools size themselves at import; cap them before the process imports anything.
+    threads = env.get(f"{spec.env_prefix}THREADS", "1")
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS"):
+        env.setdefault(var, threads)
     env[f"{spec.env_prefix}HOST"] = host
     env[f"{spec.env_prefix}PORT"] = str(ports[name])
     if name == "orchestrator":
