@@ -1,0 +1,126 @@
+"""``doremi theory`` (Theorem 1) and ``doremi eval`` (the paper's sweeps)."""
+
+import argparse
+import json
+import sys
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    _register_theory(subparsers)
+    _register_eval(subparsers)
+
+
+def _register_theory(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "theory",
+        help="Theorem 1: closed forms (eq. 2, 3) beside a Monte-Carlo of Appendix A",
+        description="Expected time saving and success-rate gain of immediate detection and re-planning "
+        "(Theorem 1), closed forms beside a Monte-Carlo simulation; or, with --measured, the saving that "
+        "eq. (2) predicts from an eval run's measured parameters beside the saving measured in it.",
+    )
+    p.add_argument("--mu", type=float, help="mean skill duration μ (s)")
+    p.add_argument("--sigma", type=float, help="std of the skill duration σ (s)")
+    p.add_argument("--lam", type=float, help="misalignment rate λ (1/s)")
+    p.add_argument("--pd", type=float, help="probability p_d that a misalignment is detected")
+    p.add_argument("--dt", type=float, help="detector reaction time Δt (s)")
+    p.add_argument("--monte-carlo", type=int, default=1_000_000, metavar="N", help="simulated skills (default 1e6)")
+    p.add_argument("--seed", type=int, default=0, metavar="K")
+    p.add_argument("--measured", metavar="RESULTS", help="results.json (or its folder) of a doremi eval run")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=theory_command)
+
+
+def theory_command(args: argparse.Namespace) -> int:
+    from evaluation.theory import SkillModel, compare
+
+    if args.measured:
+        return _measured(args)
+    missing = [f"--{name}" for name in ("mu", "sigma", "lam", "pd", "dt") if getattr(args, name) is None]
+    if missing:
+        print(f"doremi theory: missing {', '.join(missing)} (or give --measured RESULTS)", file=sys.stderr)
+        return 2
+    try:
+        model = SkillModel(mu=args.mu, sigma=args.sigma, lam=args.lam, p_d=args.pd, dt=args.dt)
+        out = compare(model, n=args.monte_carlo, seed=args.seed)
+    except ValueError as exc:
+        print(f"doremi theory: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    cf, mc, err = out["closed_form"], out["monte_carlo"], out["errors"]
+    print(f"Theorem 1 for μ={args.mu} s, σ={args.sigma} s, λ={args.lam}/s, p_d={args.pd}, Δt={args.dt} s "
+          f"(Monte-Carlo: {args.monte_carlo} skills, seed {args.seed})")
+    print(f"  time saving   eq. (2) {cf['time_saving_s']:.5f} s   Monte-Carlo {mc['time_saving_s']:.5f} s "
+          f"(±{mc['time_saving_se']:.5f})   rel. diff {err['time_saving_mc_vs_eq2_rel']:+.2%}")
+    print(f"  capped cost   exact   {cf['exact_capped_time_saving_s']:.5f} s   Monte-Carlo {mc['capped_time_saving_s']:.5f} s")
+    print(f"  success gain  exact   {cf['exact_success_gain']:.5f}     Monte-Carlo {mc['success_gain']:.5f} "
+          f"(±{mc['success_gain_se']:.5f})   rel. diff {err['success_gain_mc_vs_exact_rel']:+.2%}")
+    print(f"                eq. (3) {cf['success_gain']:.5f}     error of the second-order formula "
+          f"{err['success_gain_eq3_vs_exact_rel']:+.2%}")
+    return 0
+
+
+def _measured(args: argparse.Namespace) -> int:
+    from evaluation.measured import compare_measured
+    from evaluation.report import load_results
+
+    try:
+        document = load_results(args.measured)
+    except (OSError, ValueError) as exc:
+        print(f"doremi theory: cannot read {args.measured}: {exc}", file=sys.stderr)
+        return 2
+    overrides = {"mu": args.mu, "sigma": args.sigma, "lam": args.lam, "p_d": args.pd, "dt": args.dt}
+    rows = compare_measured(document, overrides=overrides)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    if not rows:
+        print("no level with a drop rate and both DoReMi and IM episodes in this run", file=sys.stderr)
+        return 1
+    for row in rows:
+        p = row["params"]
+        measured = "-" if row["measured_saving_s"] is None else f"{row['measured_saving_s']:.2f}"
+        print(f"{row['setting']} {row['level']}: μ={p['mu']:.2f} σ={p['sigma']:.2f} λ={p['lam']:g} p_d={p['p_d']:.2f} "
+              f"Δt={p['dt']:g}  predicted {row['predicted_saving_s']:.2f} s/episode, measured {measured} s "
+              f"({row['paired_episodes']} paired episodes)")
+    return 0
+
+
+def _register_eval(subparsers: argparse._SubParsersAction) -> None:
+    from evaluation.suites import ALL_SUITES
+
+    p = subparsers.add_parser(
+        "eval",
+        help="run one of the paper's experiment sweeps in the fast clock",
+        description="Runs a sweep (policies × disturbance levels × seeds × episodes) in the fast clock with "
+        "parallel workers and writes results.json, table.md (the paper's layout) and plots/*.png.",
+    )
+    p.add_argument("--suite", required=True, choices=[*ALL_SUITES, "all"])
+    p.add_argument("--seeds", type=int, default=1, metavar="S")
+    p.add_argument("--episodes", type=int, default=1, metavar="E", help="episodes per seed")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--workers", type=int, default=1, metavar="W", help="local worker processes")
+    p.add_argument("--ray-address", metavar="ADDR", help="run on an existing Ray cluster instead (needs ray)")
+    p.add_argument("--base-seed", type=int, default=0)
+    p.add_argument("--max-levels", type=int, metavar="L", help="only the first L (smallest) levels of each setting")
+    p.add_argument("--runner", default=None, metavar="MODULE:CALLABLE", help="episode runner factory")
+    p.add_argument("--planner-backend", default=None, help="planner backend of the in-process stack")
+    p.add_argument("--detector-backend", default=None, help="detector backend of the in-process stack")
+    p.set_defaults(func=eval_command)
+
+
+def eval_command(args: argparse.Namespace) -> int:
+    from evaluation.sweep import SweepOptions, run_suites
+
+    options = SweepOptions(
+        seeds=args.seeds, episodes=args.episodes, workers=args.workers, ray_address=args.ray_address,
+        base_seed=args.base_seed, max_levels=args.max_levels, runner=args.runner,
+        planner_backend=args.planner_backend, detector_backend=args.detector_backend,
+        command="doremi " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("doremi") else " ".join(sys.argv),
+    )
+    try:
+        return run_suites(args.suite, args.out, options)
+    except ValueError as exc:
+        print(f"doremi eval: {exc}", file=sys.stderr)
+        return 2

@@ -1,0 +1,193 @@
+"""Sweep outputs: results.json, a Markdown table in the paper's layout, PNG plots."""
+
+import json
+import re
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from evaluation.aggregate import AcceptanceCheck, CellSummary, EpisodeRecord, MeanStd, acceptance, summarize
+from evaluation.suites import Suite
+
+RESULTS_FILE = "results.json"
+TABLE_FILE = "table.md"
+PLOTS_DIR = "plots"
+
+
+def results_document(suite: Suite, records: Sequence[EpisodeRecord], meta: dict[str, Any]) -> dict[str, Any]:
+    cells = summarize(records)
+    return {
+        "suite": suite.name,
+        "title": suite.title,
+        **meta,
+        "cells": [asdict(cell) for cell in cells],
+        "acceptance": [asdict(check) for check in acceptance(records)] if "success" in suite.metrics else [],
+        "episodes": [asdict(record) for record in records],
+    }
+
+
+def load_results(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if path.is_dir():
+        path = path / RESULTS_FILE
+    return json.loads(path.read_text())
+
+
+def records_of(document: dict[str, Any]) -> list[EpisodeRecord]:
+    return [EpisodeRecord(**row) for row in document["episodes"]]
+
+
+def _pct(value: MeanStd) -> str:
+    return "-" if value.mean is None else f"{value.mean:.0f} (±{value.std:.0f})"
+
+
+def _seconds(value: MeanStd) -> str:
+    return "-" if value.mean is None else f"{value.mean:.1f} (±{value.std:.1f})"
+
+
+def _rate(value: float | None) -> str:
+    return "N/A" if value is None else f"{value:.2f}"
+
+
+def _row(cells: Sequence[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
+    """The suite's table: rows = setting × level, columns = variants per metric (paper layout)."""
+    index = {(c.setting, c.level, c.variant): c for c in cells}
+    levels = list(dict.fromkeys((c.setting, c.level) for c in cells))
+    variants = [v for v in suite.variants if any(c.variant == v.name for c in cells)]
+    if suite.metrics == ("confusion",):
+        header = ["Task", "Level", "TP", "TN", "FP", "FN", "TPR", "TNR", "PPV", "NPV"]
+        lines = [_row(header), _row(["---"] * len(header))]
+        for setting, level in levels:
+            for variant in variants:
+                cell = index[(setting, level, variant.name)]
+                k = cell.confusion
+                lines.append(_row([setting, level, str(k.tp), str(k.tn), str(k.fp), str(k.fn),
+                                   _rate(k.tpr), _rate(k.tnr), _rate(k.ppv), _rate(k.npv)]))
+        return "\n".join(lines) + "\n"
+    columns: list[tuple[str, str]] = []
+    for metric in suite.metrics:
+        for variant in variants:
+            if metric == "exec_time" and not variant.timed:
+                continue
+            columns.append((metric, variant.name))
+    label = {"success": "SR % ", "exec_time": "Time s ", "n_plans": "Plans "}
+    header = ["Task", "Level"] + [f"{label[m]}{v}" for m, v in columns]
+    lines = [_row(header), _row(["---"] * len(header))]
+    for setting, level in levels:
+        row = [setting, level]
+        for metric, variant_name in columns:
+            cell = index.get((setting, level, variant_name))
+            if cell is None:
+                row.append("")
+            elif metric == "success":
+                row.append(_pct(cell.success_pct))
+            elif metric == "exec_time":
+                row.append(_seconds(cell.exec_time_s))
+            else:
+                row.append(_seconds(cell.n_plans))
+        lines.append(_row(row))
+    return "\n".join(lines) + "\n"
+
+
+def acceptance_table(checks: Sequence[AcceptanceCheck]) -> str:
+    if not checks:
+        return ""
+    header = ["Task", "Level", "Baseline", "SR DoReMi", "SR baseline", "SR ok",
+              "Paired", "Time DoReMi", "Time baseline", "Time ok"]
+    lines = [_row(header), _row(["---"] * len(header))]
+    for c in checks:
+        lines.append(_row([
+            c.setting, c.level, c.baseline, _num(c.doremi_success_pct, 0), _num(c.baseline_success_pct, 0),
+            "yes" if c.success_ok else "NO", str(c.paired_episodes),
+            _num(c.doremi_paired_time_s, 1), _num(c.baseline_paired_time_s, 1),
+            "-" if c.time_ok is None else ("yes" if c.time_ok else "NO"),
+        ]))
+    return "\n".join(lines) + "\n"
+
+
+def _num(value: float | None, digits: int) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
+    records = records_of(document)
+    cells = summarize(records)
+    errors = sum(c.errors for c in cells)
+    parts = [
+        f"# {suite.title}\n",
+        f"Seeds × episodes per cell: {document['seeds']} × {document['episodes_per_seed']} "
+        f"(paper: {suite.paper_seeds} × {suite.paper_episodes}). Mean (± std over seeds); execution time over "
+        "successful episodes.\n",
+        f"Command: `{document.get('command', '')}`  \nDate: {document.get('date', '')}  \n"
+        f"Machine: {document.get('machine', '')}\n",
+    ]
+    if errors:
+        parts.append(f"Episodes that crashed (counted as failures): {errors}\n")
+    parts.append(markdown_table(suite, cells))
+    checks = [AcceptanceCheck(**row) for row in document.get("acceptance", [])]
+    if checks:
+        parts.append("\n## DoReMi against each baseline at disturbed levels\n")
+        parts.append(acceptance_table(checks))
+    return "\n".join(parts)
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
+
+
+def write_plots(suite: Suite, cells: Sequence[CellSummary], folder: Path) -> list[Path]:
+    """Per setting: success rate (and execution time) against the disturbance level, one line per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    metrics = [m for m in suite.metrics if m in ("success", "exec_time", "n_plans")]
+    if not metrics:
+        return written
+    untimed = {v.name for v in suite.variants if not v.timed}
+    for setting in dict.fromkeys(c.setting for c in cells):
+        rows = [c for c in cells if c.setting == setting]
+        levels = list(dict.fromkeys(c.level for c in rows))
+        fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6), squeeze=False)
+        for axis, metric in zip(axes[0], metrics):
+            for variant in dict.fromkeys(c.variant for c in rows):
+                if metric == "exec_time" and variant in untimed:
+                    continue
+                points = [(levels.index(c.level), _metric(c, metric)) for c in rows if c.variant == variant]
+                points = [(x, v) for x, v in points if v.mean is not None]
+                if points:
+                    axis.errorbar([p[0] for p in points], [p[1].mean for p in points],
+                                  yerr=[p[1].std for p in points], marker="o", capsize=3, label=variant)
+            axis.set_xticks(range(len(levels)), levels)
+            axis.set_ylabel({"success": "success rate (%)", "exec_time": "execution time (s)",
+                             "n_plans": "planning calls"}[metric])
+            axis.grid(alpha=0.3)
+        axes[0][0].legend(fontsize=7)
+        fig.suptitle(setting, fontsize=10)
+        fig.tight_layout()
+        path = folder / f"{suite.name}_{_slug(setting)}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _metric(cell: CellSummary, metric: str) -> MeanStd:
+    return {"success": cell.success_pct, "exec_time": cell.exec_time_s, "n_plans": cell.n_plans}[metric]
+
+
+def write_outputs(suite: Suite, records: Sequence[EpisodeRecord], meta: dict[str, Any], out: Path) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    document = results_document(suite, records, meta)
+    (out / RESULTS_FILE).write_text(json.dumps(document, indent=1, default=str))
+    (out / TABLE_FILE).write_text(markdown_report(suite, document))
+    write_plots(suite, summarize(records), out / PLOTS_DIR)
+    return document

@@ -1,0 +1,84 @@
+"""``doremi eval``: one suite or all of them, from jobs to results.json, table.md and plots."""
+
+import datetime
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from evaluation.aggregate import EpisodeRecord
+from evaluation.report import TABLE_FILE, write_outputs
+from evaluation.runner import DEFAULT_FACTORY, run_jobs
+from evaluation.suites import ALL_SUITES, EPISODE_SUITES, get_suite, jobs
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    seeds: int = 1
+    episodes: int = 1
+    workers: int = 1
+    ray_address: str | None = None
+    base_seed: int = 0
+    max_levels: int | None = None
+    runner: str | None = None
+    planner_backend: str | None = None
+    detector_backend: str | None = None
+    command: str = ""
+    quiet: bool = False
+
+    def factory_kwargs(self) -> dict[str, Any]:
+        return {k: v for k, v in (("planner_backend", self.planner_backend),
+                                  ("detector_backend", self.detector_backend)) if v is not None}
+
+
+def machine_description() -> str:
+    return f"{platform.system()} {platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}"
+
+
+def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
+    if name == "constraints":
+        from evaluation.consistency import run_consistency
+
+        return run_consistency(out, options)
+    suite = get_suite(name)
+    job_list = list(jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels))
+    started = time.monotonic()
+
+    def progress(done: int, total: int, record: EpisodeRecord) -> None:
+        if not options.quiet:
+            outcome = "error" if record.error else ("ok" if record.success else "fail")
+            print(f"[{name} {done}/{total}] {record.setting} {record.level} {record.variant} "
+                  f"seed {record.seed}: {outcome}", file=sys.stderr)
+
+    records = run_jobs(job_list, options.workers, options.runner or DEFAULT_FACTORY,
+                       options.factory_kwargs(), options.ray_address, progress)
+    meta = {
+        "command": options.command,
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "machine": machine_description(),
+        "seeds": options.seeds,
+        "episodes_per_seed": options.episodes,
+        "base_seed": options.base_seed,
+        "max_levels": options.max_levels,
+        "workers": options.workers,
+        "runner": options.runner or DEFAULT_FACTORY,
+        "backends": options.factory_kwargs(),
+        "wall_s": round(time.monotonic() - started, 3),
+    }
+    return write_outputs(suite, records, meta, out)
+
+
+def run_suites(name: str, out: str | Path, options: SweepOptions) -> int:
+    if name not in (*ALL_SUITES, "all"):
+        raise ValueError(f"unknown suite {name!r}; valid: {', '.join(ALL_SUITES)}, all")
+    out = Path(out)
+    names = list(ALL_SUITES) if name == "all" else [name]
+    for suite_name in names:
+        folder = out / suite_name if name == "all" else out
+        run_suite(suite_name, folder, options)
+        if not options.quiet and suite_name in EPISODE_SUITES:
+            print((folder / TABLE_FILE).read_text())
+    return 0
