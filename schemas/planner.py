@@ -51,6 +51,15 @@ class PlanResponse(ModelWork):
     constraints: list[str] = Field(description="The full constraint set to monitor while the next step runs.")
     added: list[str] = Field(default_factory=list, description="Constraints this step adds (Table 10: '+').")
     removed: list[str] = Field(default_factory=list, description="Constraints this step removes (Table 10: '-').")
+    active_constraints: list[str] = Field(
+        default_factory=list,
+        description=(
+            "The set to monitor while the planned step itself runs: the previous step's set, corrected "
+            "by the misalignments reported for it (violated constraints, what stood on them, and the "
+            "block an interrupted place let go of are dropped); for step 1 the '(0) Start' set. "
+            "`added`/`removed` are relative to it."
+        ),
+    )
     scores: list[CandidateScore] | None = Field(default=None, description="Per-candidate scores, where the backend has them.")
     prompt: str | None = Field(default=None, description="The prompt the backend saw.")
 

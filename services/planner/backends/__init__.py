@@ -6,5 +6,7 @@ REGISTRY = BackendRegistry(
     "planner",
     {
         "symbolic": "services.planner.backends.symbolic:SymbolicPlanner",
+        "hf": "services.planner.backends.hf:HFPlanner",
+        "openai": "services.planner.backends.openai:OpenAIPlanner",
     },
 )

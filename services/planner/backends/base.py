@@ -1,8 +1,16 @@
 """The interface every planner backend implements (vLLM's engine-protocol shape)."""
 
+import time
 from abc import ABC, abstractmethod
 
-from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
+from schemas.planner import (
+    FullPlanRequest,
+    FullPlanResponse,
+    HistoryEntry,
+    PlannedStep,
+    PlanRequest,
+    PlanResponse,
+)
 
 
 class PlannerBackend(ABC):
@@ -14,8 +22,31 @@ class PlannerBackend(ABC):
         """The next step and its constraints."""
 
     async def plan_full(self, request: FullPlanRequest) -> FullPlanResponse:
-        """An open-loop plan of the whole task (the SayCan baseline)."""
-        raise NotImplementedError(f"backend {self.name!r} has no open-loop planning")
+        """An open-loop plan of the whole task (the SayCan baseline, paper 5.1).
+
+        Each step is planned after the previous ones as if every step succeeded: no feedback
+        enters the history, which is what makes SayCan open loop.
+        """
+        start = time.perf_counter()
+        history: list[HistoryEntry] = []
+        steps: list[PlannedStep] = []
+        for _ in range(request.max_steps):
+            answer = await self.plan(
+                PlanRequest(
+                    instruction=request.instruction,
+                    scene=request.scene,
+                    admissible_skills=request.admissible_skills,
+                    admissible_constraints=request.admissible_constraints,
+                    history=history,
+                )
+            )
+            steps.append(PlannedStep(step=answer.step, constraints=answer.constraints))
+            if answer.done:
+                break
+            history.append(HistoryEntry(step=answer.step, constraints=answer.constraints))
+        return FullPlanResponse(
+            steps=steps, backend=self.name, model=self.model_id, latency_ms=(time.perf_counter() - start) * 1000
+        )
 
     async def check_health(self) -> None:
         """Raise if the backend cannot serve."""

@@ -1,0 +1,111 @@
+"""The symbolic planner's belief state, replayed from the history (paper D.3).
+
+A step's intended effect is believed when it ran to its end; a step interrupted by a
+misalignment (``[Constraint violation: ...]``, ``[Detector: ...]``) or judged failed
+(``[Success: no]``) is not, and every reported text that parses as a predicate
+(violations, detector reports, scene descriptions) overrides what was believed.
+"""
+
+from dataclasses import dataclass, field
+
+from doremi.language import Predicate, Skill
+from schemas.planner import HistoryEntry
+
+from services.planner.constraint_sets import MISALIGNMENT_KINDS, interrupted, try_parse
+from services.planner.skills import try_parse_skill
+
+_SIDES = ("left", "right", "front")
+
+
+@dataclass
+class Belief:
+    holding: str | None = None
+    relations: dict[tuple[str, str, str], bool] = field(default_factory=dict)
+    near: str | None = None
+    heading: int = 0
+    """Obstacle detours: quarter turns away from the task's heading (right +1, left -1)."""
+    last_step: Skill | None = None
+    last_interrupted: bool = False
+    obstacle_side: str | None = None
+    """Where the last misalignment put an obstacle, when it said so."""
+
+    def holds(self, rel: str, x: str, y: str) -> bool:
+        return self.relations.get((rel, x, y), False)
+
+    def set_relation(self, rel: str, x: str, y: str, value: bool) -> None:
+        self.relations[(rel, x, y)] = value
+        if not value:
+            self._drop_what_stood_on(x)
+
+    def _drop_what_stood_on(self, obj: str) -> None:
+        """A block that left its support takes whatever was stacked on it along (D.3)."""
+        for (rel, x, y), value in list(self.relations.items()):
+            if value and rel == "on" and y == obj:
+                self.relations[(rel, x, y)] = False
+                self._drop_what_stood_on(x)
+
+
+def _apply_effect(belief: Belief, skill: Skill, completed: bool) -> None:
+    if skill.verb == "pick" and skill.obj:
+        if completed:
+            belief.holding = skill.obj
+            for key, value in list(belief.relations.items()):
+                if value and key[1] == skill.obj:
+                    belief.set_relation(key[0], key[1], key[2], False)
+    elif skill.verb == "place" and skill.obj and skill.target:
+        # An interrupted place has let its block go as well (D.3 re-picks the lower block next).
+        if belief.holding == skill.obj:
+            belief.holding = None
+        rel = "in" if skill.target == "fixture" else "on"
+        if completed:
+            belief.set_relation(rel, skill.obj, skill.target, True)
+            belief.near = skill.target
+    elif skill.verb == "go_to":
+        belief.near = skill.target if completed else None
+    elif skill.verb == "turn":
+        belief.heading += 1 if skill.direction == "right" else -1
+
+
+def _apply_report(belief: Belief, text: str) -> None:
+    lowered = text.lower()
+    if "obstacle" in lowered and not lowered.strip().startswith("no "):
+        belief.obstacle_side = next((side for side in _SIDES if side in lowered), "front")
+        return
+    predicate = try_parse(text)
+    if predicate is not None:
+        apply_predicate(belief, predicate)
+
+
+def apply_predicate(belief: Belief, p: Predicate) -> None:
+    if p.name == "holding":
+        obj = p.args[0]
+        if not p.negated:
+            belief.holding = obj
+        elif belief.holding == obj:
+            belief.holding = None
+            belief.near = obj  # a dropped object lies where the robot is (D.2: it picks it up again)
+    elif p.name in ("on", "in"):
+        belief.set_relation(p.name, p.args[0], p.args[1], not p.negated)
+    elif p.name == "near":
+        belief.near = None if p.negated else p.args[0]
+
+
+def replay(history: list[HistoryEntry]) -> Belief:
+    belief = Belief()
+    for entry in history:
+        skill = try_parse_skill(entry.step)
+        stopped = interrupted(entry)
+        belief.obstacle_side = None
+        if skill is not None:
+            _apply_effect(belief, skill, completed=not stopped)
+        for feedback in entry.feedback:
+            if feedback.kind in MISALIGNMENT_KINDS:
+                _apply_report(belief, feedback.text)
+            elif feedback.kind == "scene":
+                for part in feedback.text.split(","):
+                    predicate = try_parse(part)
+                    if predicate is not None and predicate.name != "obstacle_ahead":
+                        apply_predicate(belief, predicate)
+        belief.last_step = skill
+        belief.last_interrupted = stopped
+    return belief

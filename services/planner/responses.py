@@ -1,0 +1,42 @@
+"""Assembling a PlanResponse: the step, the constraint set and its +/- against the active set."""
+
+import time
+
+from schemas.planner import CandidateScore, PlanRequest, PlanResponse
+
+from services.planner.constraint_sets import corrected_constraints, diff
+from services.planner.prompt import DONE, build_prompt
+
+
+def plan_response(
+    request: PlanRequest,
+    step: str,
+    constraints: list[str],
+    *,
+    backend: str,
+    model: str,
+    started: float,
+    scores: list[CandidateScore] | None = None,
+    prompt: str | None = None,
+    include_prompt: bool = False,
+) -> PlanResponse:
+    """``constraints`` is the set written with ``step`` (monitored while the step after it runs)."""
+    done = step == DONE
+    active = corrected_constraints(request.instruction, request.history)
+    constraints = [] if done else constraints
+    added, removed = diff(active, constraints)
+    if include_prompt and prompt is None:
+        prompt = build_prompt(request.scene, request.instruction, request.history)
+    return PlanResponse(
+        step=step,
+        done=done,
+        constraints=constraints,
+        added=added,
+        removed=removed,
+        active_constraints=active,
+        scores=scores,
+        prompt=prompt if include_prompt else None,
+        backend=backend,
+        model=model,
+        latency_ms=(time.perf_counter() - started) * 1000,
+    )

@@ -1,0 +1,203 @@
+"""The symbolic planner: D.3's timeline, the room families, recovery after violations."""
+
+import pytest
+
+from schemas.planner import Feedback, FullPlanRequest, HistoryEntry, PlanRequest
+from services.common.errors import ServiceError
+from services.planner.backends.symbolic import SymbolicPlanner
+from services.planner.config import PlannerSettings
+from services.planner.tasks import parse_task, vocabulary
+
+from tests.planner.conftest import D3_INSTRUCTION
+
+
+@pytest.fixture
+def planner() -> SymbolicPlanner:
+    return SymbolicPlanner(PlannerSettings(backend="symbolic"))
+
+
+def request_for(instruction: str, history: list[HistoryEntry]) -> PlanRequest:
+    task = parse_task(instruction)
+    skills, constraints = vocabulary(task)
+    return PlanRequest(
+        instruction=instruction,
+        scene=task.scene,
+        admissible_skills=skills,
+        admissible_constraints=constraints,
+        history=history,
+    )
+
+
+async def rollout(planner, instruction: str, feedback: dict[int, str], limit: int = 30) -> list[tuple[str, list[str]]]:
+    """Plan to Done, attaching a violation report to the steps named in ``feedback``."""
+    history: list[HistoryEntry] = []
+    steps = []
+    for n in range(1, limit + 1):
+        answer = await planner.plan(request_for(instruction, history))
+        steps.append((answer.step, answer.constraints))
+        if answer.done:
+            return steps
+        entry = HistoryEntry(step=answer.step, constraints=answer.constraints)
+        if n in feedback:
+            entry.feedback.append(Feedback(kind="violation", text=feedback[n]))
+        history.append(entry)
+    raise AssertionError(f"no Done within {limit} steps: {steps}")
+
+
+async def test_d3_timeline_without_misalignment(planner):
+    steps = await rollout(planner, D3_INSTRUCTION, {})
+    assert steps == [
+        ("Pick the red block", ["The robot is holding red block"]),
+        ("Place the red block on the brown block", ["The red block is on the brown block"]),
+        ("Pick the green block", ["The robot is holding green block", "The red block is on the brown block"]),
+        ("Place the green block on the red block", ["The red block is on the brown block", "The green block is on the red block"]),
+        ("Done", []),
+    ]
+
+
+async def test_d3_re_plan_after_detector_report(planner, d3_history):
+    answer = await planner.plan(request_for(D3_INSTRUCTION, d3_history))
+    assert answer.step == "Pick the red block"
+    assert answer.constraints == ["The robot is holding red block"]
+    assert answer.active_constraints == []
+    assert answer.added == ["The robot is holding red block"] and answer.removed == []
+
+
+async def test_d3_timeline_continues_to_done_after_recovery(planner, d3_history):
+    history = list(d3_history)
+    expected = [
+        ("Pick the red block", ["The robot is holding red block"]),
+        ("Place the red block on the brown block", ["The red block is on the brown block"]),
+        ("Pick the green block", ["The robot is holding green block", "The red block is on the brown block"]),
+        ("Place the green block on the red block", ["The red block is on the brown block", "The green block is on the red block"]),
+    ]
+    for step, constraints in expected:
+        answer = await planner.plan(request_for(D3_INSTRUCTION, history))
+        assert (answer.step, answer.constraints) == (step, constraints)
+        history.append(HistoryEntry(step=answer.step, constraints=answer.constraints))
+    assert (await planner.plan(request_for(D3_INSTRUCTION, history))).done
+
+
+async def test_place_adds_relation_and_removes_holding_table10(planner):
+    history = [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
+    ]
+    answer = await planner.plan(request_for(D3_INSTRUCTION, history))
+    assert answer.active_constraints == ["The robot is holding red block"]
+    assert answer.added == ["The red block is on the brown block"]
+    assert answer.removed == ["The robot is holding red block"]
+
+
+async def test_drop_during_place_re_picks_the_block(planner):
+    steps = await rollout(planner, "Pick the red block and place it in the fixture", {2: "The robot is not holding red block"})
+    assert [s for s, _ in steps] == [
+        "Pick the red block",
+        "Place the red block in the fixture",
+        "Pick the red block",
+        "Place the red block in the fixture",
+        "Done",
+    ]
+
+
+async def test_collapse_under_the_top_block_rebuilds_from_the_broken_level(planner):
+    instruction = "Stack blocks in the order of blue, red, and green"
+    steps = await rollout(planner, instruction, {4: "The red block is not on the blue block"})
+    assert [s for s, _ in steps][4:] == [
+        "Pick the red block",
+        "Place the red block on the blue block",
+        "Pick the green block",
+        "Place the green block on the red block",
+        "Done",
+    ]
+
+
+async def test_scene_feedback_of_a_held_block_is_put_down_first(planner):
+    history = [
+        HistoryEntry(
+            step="Pick the red block",
+            constraints=["The robot is holding red block"],
+            feedback=[Feedback(kind="scene", text="The robot is holding green block")],
+        )
+    ]
+    answer = await planner.plan(request_for(D3_INSTRUCTION, history))
+    assert answer.step == "Place the green block on the table"
+
+
+async def test_failed_success_detection_repeats_the_step(planner):
+    history = [HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"], feedback=[Feedback(kind="success", text="no")])]
+    assert (await planner.plan(request_for(D3_INSTRUCTION, history))).step == "Pick the red block"
+
+
+async def test_obstacle_detour_as_in_d2(planner):
+    steps = await rollout(planner, "Reach the finish line which is 15m in front of you", {1: "There is an obstacle in the front"})
+    assert steps == [
+        ("Go forward 15m", []),
+        ("Turn right", ["no obstacle in the front"]),
+        ("Go forward", []),
+        ("Turn left", ["no obstacle in the front"]),
+        ("Go forward 15m", []),
+        ("Done", []),
+    ]
+
+
+async def test_obstacle_first_step_is_monitored_by_the_start_set(planner):
+    answer = await planner.plan(request_for("Reach the finish line which is 15m in front of you", []))
+    assert answer.active_constraints == ["no obstacle in the front"]
+
+
+async def test_obstacle_on_the_right_turns_left(planner):
+    history = [HistoryEntry(step="Go forward 15m", constraints=[], feedback=[Feedback(kind="violation", text="obstacle on the right")])]
+    answer = await planner.plan(request_for("Reach the finish line which is 15m in front of you", history))
+    assert answer.step == "Turn left"
+
+
+async def test_move_box_recovers_from_a_drop_like_d2(planner):
+    steps = await rollout(planner, "Move the red box from place A to place B", {3: "The robot is not holding red box"})
+    assert [s for s, _ in steps] == [
+        "Go to red box",
+        "Pick up red box",
+        "Go to place B",
+        "Pick up red box",
+        "Go to place B",
+        "Put red box on place B",
+        "Done",
+    ]
+    assert steps[1][1] == ["The robot is holding red box"]
+    assert steps[5][1] == []
+
+
+async def test_prepare_food_puts_every_food_on_the_plate(planner):
+    steps = await rollout(planner, "Put the apple, banana and lemon on the plate", {})
+    names = [s for s, _ in steps]
+    assert names.count("Go to plate") == 3
+    assert [s for s in names if s.startswith("Put")] == ["Put apple on plate", "Put banana on plate", "Put lemon on plate"]
+    assert names[-1] == "Done"
+
+
+async def test_unknown_instruction_is_a_422_naming_the_field(planner):
+    with pytest.raises(ServiceError) as info:
+        await planner.plan(PlanRequest(instruction="Juggle the spoons", scene="tabletop", admissible_skills=["Pick the red block"]))
+    assert info.value.status == 422 and info.value.errors[0].field == "instruction"
+
+
+async def test_inadmissible_planned_step_is_a_422_naming_the_skills(planner):
+    with pytest.raises(ServiceError) as info:
+        await planner.plan(PlanRequest(instruction=D3_INSTRUCTION, scene="tabletop", admissible_skills=["Pick the blue block"]))
+    assert info.value.errors[0].field == "admissible_skills"
+    assert "pick red block" in info.value.detail
+
+
+async def test_full_plan_is_the_open_loop_sequence(planner):
+    task = parse_task(D3_INSTRUCTION)
+    skills, constraints = vocabulary(task)
+    plan = await planner.plan_full(
+        FullPlanRequest(instruction=D3_INSTRUCTION, scene="tabletop", admissible_skills=skills, admissible_constraints=constraints)
+    )
+    assert [s.step for s in plan.steps] == [
+        "Pick the red block",
+        "Place the red block on the brown block",
+        "Pick the green block",
+        "Place the green block on the red block",
+        "Done",
+    ]
+    assert plan.backend == "symbolic"
