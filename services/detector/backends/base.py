@@ -1,0 +1,72 @@
+"""The interface every detector backend implements.
+
+A detection is three steps, as in transformers pipelines: ``preprocess`` (the frame and the
+questions → model inputs, the image prepared once), ``forward`` (one batched forward over every
+question of the frame) and ``postprocess`` (raw outputs → one P('yes') per question).
+"""
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from doremi.language import Predicate, question_for
+
+
+class DetectorBackend(ABC):
+    name: str
+    model_id: str
+
+    @abstractmethod
+    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> Any:
+        """``image`` is H×W×3 uint8 RGB; ``questions`` read 'Question: ... Answer:' (paper 4.3)."""
+
+    @abstractmethod
+    def forward(self, inputs: Any) -> Any:
+        """One batched forward over all questions of the frame."""
+
+    @abstractmethod
+    def postprocess(self, outputs: Any) -> list[float]:
+        """P('yes') per question, in the order of the questions."""
+
+    def answer(self, image: np.ndarray, questions: Sequence[str]) -> list[float]:
+        """P('yes') per question; blocking, so the service calls it off the event loop."""
+        return self.postprocess(self.forward(self.preprocess(image, questions)))
+
+    def describe(self, image: np.ndarray, objects: Sequence[str], threshold: float) -> str:
+        """An open-ended scene description for the Inner Monologue baseline (paper 5.1).
+
+        The default asks a bank of yes/no questions over the scene's objects and writes the
+        positive answers; captioning backends override it.
+        """
+        bank = question_bank(objects)
+        if not bank:
+            return "No objects to describe."
+        p_yes = self.answer(image, [question_for(p) for p in bank])
+        facts = [describe_fact(pred) for pred, p in zip(bank, p_yes) if p >= threshold]
+        return " ".join(facts) if facts else "The robot is holding nothing and no object is on another."
+
+    def check_health(self) -> None:
+        """Raise if the backend cannot serve."""
+
+    def close(self) -> None:
+        """Release what the backend holds."""
+
+
+MAX_BANK_OBJECTS = 8
+
+
+def question_bank(objects: Sequence[str]) -> list[Predicate]:
+    """holding(x) for every object and on(x, y) for every ordered pair of the first few objects."""
+    names = list(dict.fromkeys(o.strip().lower() for o in objects if o.strip()))
+    bank = [Predicate("holding", (x,)) for x in names]
+    head = names[:MAX_BANK_OBJECTS]
+    bank += [Predicate("on", (x, y)) for x in head for y in head if x != y]
+    return bank
+
+
+def describe_fact(p: Predicate) -> str:
+    if p.name == "holding":
+        return f"The robot is holding the {p.args[0]}."
+    return f"The {p.args[0]} is {p.name} the {p.args[1]}."

@@ -1,0 +1,69 @@
+"""Detector settings (env prefix ``DETECTOR_``)."""
+
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import SettingsConfigDict
+
+from schemas.detector import MAX_CONSTRAINTS_PER_FRAME
+from services.common.settings import ServiceSettings
+from services.detector.backends import REGISTRY
+
+DEFAULT_COMPACT_WEIGHTS = Path(__file__).resolve().parent / "weights"
+# The paper's detector is BLIP-2 ViT-g Flan-T5-XL (B.4); the others are its VLM ablation (Table 5).
+DEFAULT_MODELS = {
+    "compact": str(DEFAULT_COMPACT_WEIGHTS),
+    "blip2": "Salesforce/blip2-flan-t5-xl",
+    "instructblip": "Salesforce/instructblip-flan-t5-xl",
+    "blip": "Salesforce/blip-vqa-base",
+}
+
+Dtype = Literal["auto", "float32", "float16", "bfloat16"]
+
+
+class DetectorSettings(ServiceSettings):
+    model_config = SettingsConfigDict(env_prefix="DETECTOR_", extra="forbid", validate_default=True)
+
+    port: int = Field(default=8102, ge=1, le=65535)
+    max_body_bytes: int = Field(default=4 * 1_048_576, ge=1024, description="Whole multipart body; larger gets 413.")
+    backend: str = Field(default="compact", description="Detector backend: " + ", ".join(REGISTRY.names()))
+    model: str | None = Field(
+        default=None,
+        description="Hub id or local path. compact: the weights folder (default: the committed weights); "
+        "blip2/instructblip/blip: a transformers checkpoint (default: " + ", ".join(f"{k} {v}" for k, v in DEFAULT_MODELS.items() if k != "compact") + ").",
+    )
+    lora_adapter: Path | None = Field(default=None, description="A peft LoRA adapter folder applied to blip-family models.")
+    merge_lora: bool = Field(default=True, description="Merge the adapter into the weights at load (faster forwards).")
+    device: str = Field(default="cpu", pattern=r"^(cpu|cuda(:\d+)?|mps)$")
+    dtype: Dtype = Field(default="auto", description="auto: bfloat16 (or float16) on a GPU, float32 on the CPU.")
+    max_frame_bytes: int = Field(default=2 * 1_048_576, ge=1024, description="Larger frames get a 413 problem naming 'frame'.")
+    max_frame_pixels: int = Field(default=4096 * 4096, ge=16 * 16, description="Decoded width × height above this is refused.")
+    max_constraints: int = Field(default=MAX_CONSTRAINTS_PER_FRAME, ge=1, le=MAX_CONSTRAINTS_PER_FRAME)
+    max_constraint_chars: int = Field(default=200, ge=8, le=1000)
+    threshold: float = Field(default=0.5, gt=0.0, lt=1.0, description="answer = 'yes' when p_yes >= threshold.")
+    describe_max_tokens: int = Field(default=30, ge=1, le=200, description="Caption length of /v1/describe (blip family).")
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, name: str) -> str:
+        return REGISTRY.check(name)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "DetectorSettings":
+        if self.lora_adapter is not None and self.backend == "compact":
+            raise ValueError("lora_adapter applies to the blip2, instructblip and blip backends, not compact")
+        if self.lora_adapter is not None and not self.lora_adapter.is_dir():
+            raise ValueError(f"lora_adapter {str(self.lora_adapter)!r} is not a folder")
+        if self.device == "cpu" and self.dtype == "float16":
+            raise ValueError("float16 is for GPUs; use float32 or bfloat16 on the CPU")
+        return self
+
+    def model_or_default(self) -> str:
+        return self.model or DEFAULT_MODELS[self.backend]
+
+
+@lru_cache
+def get_settings() -> DetectorSettings:
+    return DetectorSettings()

@@ -1,0 +1,57 @@
+"""The detector's request flow: decode the frame, pose the questions, one batched forward, answers.
+
+Forwards run off the event loop, one at a time: the backend's thread pool is sized by
+``threads``, and two concurrent forwards on it would only slow each other down.
+"""
+
+import asyncio
+import time
+
+from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
+from doremi.language import satisfied_from_answer
+from services.detector.backends.base import DetectorBackend
+from services.detector.config import DetectorSettings
+from services.detector.frames import decode_frame
+from services.detector.questions import pose_questions
+
+
+class Detector:
+    def __init__(self, backend: DetectorBackend, settings: DetectorSettings) -> None:
+        self.backend = backend
+        self.settings = settings
+        self._lock = asyncio.Lock()
+
+    def _decode(self, frame: bytes):
+        return decode_frame(frame, max_bytes=self.settings.max_frame_bytes, max_pixels=self.settings.max_frame_pixels)
+
+    async def detect(self, frame: bytes, request: DetectRequest) -> DetectResponse:
+        posed = pose_questions(
+            request.constraints, max_constraints=self.settings.max_constraints, max_chars=self.settings.max_constraint_chars
+        )
+        start = time.perf_counter()
+        image = self._decode(frame)
+        async with self._lock:
+            p_yes = await asyncio.to_thread(self.backend.answer, image, [q.question for q in posed])
+        latency_ms = (time.perf_counter() - start) * 1000.0
+        answers = []
+        for q, p in zip(posed, p_yes, strict=True):
+            yes = p >= self.settings.threshold
+            answers.append(
+                ConstraintAnswer(
+                    constraint=q.constraint,
+                    question=q.question,
+                    p_yes=min(max(float(p), 0.0), 1.0),
+                    answer="yes" if yes else "no",
+                    negated=q.predicate.negated,
+                    satisfied=satisfied_from_answer(q.predicate, yes),  # a negated constraint holds on 'no'
+                )
+            )
+        return DetectResponse(backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, answers=answers)
+
+    async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
+        start = time.perf_counter()
+        image = self._decode(frame)
+        async with self._lock:
+            text = await asyncio.to_thread(self.backend.describe, image, request.objects, self.settings.threshold)
+        latency_ms = (time.perf_counter() - start) * 1000.0
+        return DescribeResponse(backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, description=text)
