@@ -1,0 +1,69 @@
+"""Records an episode for its video: the frames the detector saw, the running skill and its
+constraints from the episode's event stream, and each frame's verdict from the detector tick
+that looked at it (green: every constraint answered "yes"; red: some answered "no", C.4).
+
+Wire it to an episode with two callbacks: ``on_event(kind, sim_time_s, data)`` as (or beside)
+the episode's event sink, and ``on_frame(image, sim_time_s)`` wherever the engine fetches a frame
+for the detector. Frames not followed by a detector tick (a success check, a scene description)
+stay unbordered.
+"""
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaluation.video import VideoFormat, VideoFrame, encode_video, write_video
+
+_SAME_INSTANT_S = 1e-6
+
+
+class EpisodeVideoRecorder:
+    def __init__(self, max_frames: int = 5000) -> None:
+        self.max_frames = max_frames
+        self.skill: str | None = None
+        self.constraints: tuple[str, ...] = ()
+        self._frames: list[VideoFrame] = []
+        self.dropped = 0
+
+    def on_frame(self, image: np.ndarray | bytes, sim_time_s: float | None) -> None:
+        if len(self._frames) >= self.max_frames:
+            self.dropped += 1
+            return
+        time_s = sim_time_s if sim_time_s is not None else (self._frames[-1].time_s if self._frames else 0.0)
+        self._frames.append(VideoFrame(image, time_s, self.skill, self.constraints))
+
+    def on_event(self, kind: str, sim_time_s: float | None, data: dict[str, Any]) -> None:
+        if kind == "step_started":
+            self.skill = data.get("skill")
+            self.constraints = tuple(data.get("constraints") or ())
+        elif kind == "step_ended":
+            self.skill = None
+        elif kind == "detector_tick":
+            self._attach_verdict(sim_time_s, data.get("answers") or [])
+
+    def _attach_verdict(self, sim_time_s: float | None, answers: Sequence[dict[str, Any]]) -> None:
+        if not self._frames or not answers:
+            return
+        last = self._frames[-1]
+        if last.verdict is not None:
+            return
+        if sim_time_s is not None and abs(last.time_s - sim_time_s) > _SAME_INSTANT_S:
+            return
+        violated = tuple(a["constraint"] for a in answers if not a.get("satisfied"))
+        asked = tuple(a["constraint"] for a in answers)
+        self._frames[-1] = VideoFrame(
+            last.image, last.time_s, last.skill, asked or last.constraints,
+            "violation" if violated else "satisfied", violated,
+        )
+
+    @property
+    def frames(self) -> list[VideoFrame]:
+        return list(self._frames)
+
+    def write(self, path: str | Path, fps: float = 5.0) -> Path:
+        return write_video(self._frames, path, fps)
+
+    def encode(self, fmt: VideoFormat = "mp4", fps: float = 5.0) -> bytes:
+        return encode_video(self._frames, fmt, fps)
