@@ -60,6 +60,8 @@ class Violation(WireModel):
     step_index: int
     raised_at_s: float
     aborted_at_s: float | None = None
+    detection_time_s: float | None = Field(default=None, description="Misalignment event to this violation (sim time); None for a false alarm.")
+    abort_latency_s: float | None = Field(default=None, description="This violation raised to the skill aborted on the sim (wall time).")
     ground_truth_satisfied: bool | None = Field(default=None, description="False for a true detection, True for a false alarm.")
 
 
@@ -67,13 +69,16 @@ class EpisodeResult(WireModel):
     success: bool
     exec_time_s: float = Field(description="Sim time from start to the end of the episode.")
     wall_time_s: float
-    n_plans: int
+    n_plans: int = Field(description="Steps the planner produced ('Done' excluded; Table 6's number of planning).")
+    n_planner_calls: int = Field(default=0, description="Planner requests, 'Done' answers included.")
     steps: list[StepRecord]
     violations: list[Violation]
     detection_times_s: list[float] = Field(description="Misalignment event to violation raised.")
     abort_latencies_s: list[float] = Field(description="Violation raised to skill aborted on the sim (wall time).")
     detector_confusion: Confusion
     missed_ticks: int = Field(default=0, description="Detector ticks that got no answer (see the fault policy).")
+    detector_ticks: int = Field(default=0, description="Monitor ticks the detector answered.")
+    misalignment_events: int = Field(default=0, description="Drops, pick failures, collapses and obstacles the sim reported.")
     ended_reason: str
 
 

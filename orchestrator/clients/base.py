@@ -1,0 +1,91 @@
+"""The shared request path of the service clients: timeouts, bounded backoff, problem JSON.
+
+Retry policy (the fault policy of the orchestrator):
+
+- a *safe* call (idempotent: planning, detection, frames, state, checks, abort, close) is retried
+  after a timeout, a dropped connection or a 5xx answer, up to ``retries`` times, with a delay
+  that doubles from ``backoff_base_s`` and is capped at ``backoff_max_s``;
+- an *unsafe* call (it changes the world: create a session, start a skill, step the sim) is
+  retried only when the connection could not be opened, i.e. the request never left;
+- a 4xx answer is never retried: the request itself is wrong.
+"""
+
+import asyncio
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import httpx
+
+log = logging.getLogger("doremi.orchestrator.clients")
+
+RETRYABLE_STATUS = frozenset({500, 502, 503, 504})
+
+
+@dataclass(frozen=True)
+class RetryPolicy:
+    retries: int = 3
+    backoff_base_s: float = 0.05
+    backoff_max_s: float = 1.0
+
+    def delay(self, attempt: int) -> float:
+        return min(self.backoff_max_s, self.backoff_base_s * (2**attempt))
+
+
+class ServiceCallError(Exception):
+    """A call to a service that failed for good (after the retries its policy allows)."""
+
+    def __init__(self, service: str, operation: str, detail: str, *, status: int | None = None) -> None:
+        super().__init__(f"{service} {operation} failed: {detail}")
+        self.service = service
+        self.operation = operation
+        self.detail = detail
+        self.status = status
+
+
+def _problem_detail(response: httpx.Response) -> str:
+    try:
+        body = response.json()
+    except ValueError:
+        return f"HTTP {response.status_code}: {response.text[:200]}"
+    if isinstance(body, dict):
+        parts = [str(body.get(k)) for k in ("title", "detail") if body.get(k)]
+        return f"HTTP {response.status_code}: {' - '.join(parts) or body}"
+    return f"HTTP {response.status_code}: {body}"
+
+
+class ServiceClient:
+    """Base of the three clients; ``http`` may be any ``httpx.AsyncClient`` (a real URL or ASGI)."""
+
+    service = "service"
+
+    def __init__(self, http: httpx.AsyncClient, *, timeout_s: float, retry: RetryPolicy) -> None:
+        self.http = http
+        self.timeout_s = timeout_s
+        self.retry = retry
+        self.retries_done = 0
+
+    async def request(self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None = None, **kwargs: Any) -> httpx.Response:
+        attempt = 0
+        while True:
+            try:
+                response = await self.http.request(method, path, timeout=timeout_s or self.timeout_s, **kwargs)
+            except httpx.ConnectError as exc:
+                failure = f"cannot connect: {exc!r}"
+            except (httpx.TimeoutException, httpx.TransportError) as exc:
+                if not safe:
+                    raise ServiceCallError(self.service, operation, f"{type(exc).__name__}: {exc}") from exc
+                failure = f"{type(exc).__name__}: {exc}"
+            else:
+                if response.status_code < 400:
+                    return response
+                if response.status_code not in RETRYABLE_STATUS or not safe:
+                    raise ServiceCallError(self.service, operation, _problem_detail(response), status=response.status_code)
+                failure = _problem_detail(response)
+            if attempt >= self.retry.retries:
+                raise ServiceCallError(self.service, operation, f"{failure} (after {attempt} retries)")
+            delay = self.retry.delay(attempt)
+            log.warning("%s %s failed (%s); retry %d in %.3f s", self.service, operation, failure, attempt + 1, delay)
+            self.retries_done += 1
+            attempt += 1
+            await asyncio.sleep(delay)

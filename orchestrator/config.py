@@ -1,0 +1,52 @@
+"""Orchestrator settings (env prefix ``ORCH_``)."""
+
+from functools import lru_cache
+
+from pydantic import Field, model_validator
+from pydantic_settings import SettingsConfigDict
+
+from services.common.settings import ServiceSettings
+
+
+class OrchestratorSettings(ServiceSettings):
+    model_config = SettingsConfigDict(env_prefix="ORCH_", extra="forbid", validate_default=True)
+
+    port: int = Field(default=8100, ge=1, le=65535)
+    planner_url: str = Field(default="http://127.0.0.1:8101", description="Base URL of the planner service.")
+    detector_url: str = Field(default="http://127.0.0.1:8102", description="Base URL of the detector service.")
+    sim_url: str = Field(default="http://127.0.0.1:8103", description="Base URL of the sim service.")
+    db_path: str = Field(default="doremi-orchestrator.sqlite3", description="SQLite file of tasks, results and events (':memory:' for none).")
+    max_concurrent_episodes: int = Field(default=2, ge=1, le=256, description="Episodes that run at once; the rest wait in a queue.")
+    max_queued_tasks: int = Field(default=1000, ge=1, description="Submissions beyond this get a 429 problem.")
+
+    time_limit_tabletop_s: float = Field(default=20.0, gt=0, description="Episode limit of the tabletop tasks (5.1).")
+    time_limit_room_s: float = Field(default=90.0, gt=0, description="Episode limit of the room tasks.")
+    sim_step_s: float = Field(default=0.05, gt=0, le=1.0, description="Sim time advanced by one step call while a skill runs.")
+    realtime_rate: float = Field(default=1.0, gt=0, le=100.0, description="Sim seconds per wall second in the realtime clock.")
+    frame_camera: str = Field(default="front", description="Camera the detector looks through.")
+    frame_size: int = Field(default=224, ge=16, le=1024)
+
+    planner_timeout_s: float = Field(default=30.0, gt=0)
+    detector_timeout_s: float = Field(default=5.0, gt=0)
+    sim_timeout_s: float = Field(default=10.0, gt=0)
+    retries: int = Field(default=3, ge=0, le=10, description="Retries of a safe call after a timeout, 5xx or dropped connection.")
+    backoff_base_s: float = Field(default=0.05, ge=0, description="First retry delay; doubles each retry.")
+    backoff_max_s: float = Field(default=1.0, ge=0, description="Cap of one retry delay.")
+    max_consecutive_missed_ticks: int = Field(
+        default=5, ge=1, le=1000,
+        description="Detector ticks in a row without an answer after which the episode fails (fault policy).",
+    )
+
+    @model_validator(mode="after")
+    def _backoff_consistent(self) -> "OrchestratorSettings":
+        if self.backoff_max_s < self.backoff_base_s:
+            raise ValueError("backoff_max_s must be >= backoff_base_s")
+        return self
+
+    def time_limit_for(self, scene: str) -> float:
+        return self.time_limit_room_s if scene == "room" else self.time_limit_tabletop_s
+
+
+@lru_cache
+def get_settings() -> OrchestratorSettings:
+    return OrchestratorSettings()

@@ -1,0 +1,279 @@
+"""One episode (Algorithm 1; DESIGN.md "One episode"): open a sim session, let the policy plan and
+execute steps through the primitives below, and judge success from the sim's ground truth."""
+
+import asyncio
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
+from schemas.planner import FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
+from schemas.sim import SessionCreate, SkillStatus
+from doremi.language import ConstraintParseError, SkillParseError, parse_constraint, parse_skill, render_constraint
+from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
+from orchestrator.clock import SIM_TIME_EPS_S, Clock
+from orchestrator.config import OrchestratorSettings
+from orchestrator.engine.errors import DetectorUnavailable, TimeLimitReached
+from orchestrator.engine.observe import Observer
+from orchestrator.engine.recorder import EpisodeRecorder
+from orchestrator.engine.step import StepResult, StepRunner
+
+log = logging.getLogger("doremi.orchestrator.episode")
+
+EventSink = Callable[[str, float | None, dict[str, Any]], None]
+
+
+@dataclass
+class EpisodeServices:
+    planner: PlannerClient
+    detector: DetectorClient | None
+    sim: SimClient
+
+
+def negation_of(constraint: str) -> str:
+    """The violation text for the planner: the violated constraint negated, in canonical phrasing (D.2)."""
+    try:
+        predicate = parse_constraint(constraint)
+    except ConstraintParseError:
+        return f"not: {constraint}"
+    return render_constraint(type(predicate)(predicate.name, predicate.args, not predicate.negated))
+
+
+def success_constraint(skill: str) -> str | None:
+    """The success question of a step, from its intended effect (the success detector of CLIPort/IM)."""
+    try:
+        parsed = parse_skill(skill)
+    except SkillParseError:
+        return None
+    if parsed.verb == "pick" and parsed.obj:
+        return render_constraint(parse_constraint(f"robot is holding {parsed.obj}"))
+    if parsed.verb == "place" and parsed.obj and parsed.target:
+        relation = "in" if parsed.target in ("fixture", "plate") else "on"
+        return render_constraint(parse_constraint(f"{parsed.obj} is {relation} {parsed.target}"))
+    if parsed.verb == "go_to" and parsed.target:
+        return render_constraint(parse_constraint(f"robot is near {parsed.target}"))
+    return None
+
+
+class Episode:
+    """The state of one running episode and the primitives a policy is written in."""
+
+    def __init__(
+        self, spec: TaskCreate, services: EpisodeServices, clock: Clock, settings: OrchestratorSettings,
+        *, emit: EventSink | None = None, task_id: str = "local",
+    ) -> None:
+        from orchestrator.policies import make_policy
+
+        self.spec = spec
+        self.services = services
+        self.clock = clock
+        self.settings = settings
+        self.task_id = task_id
+        self._emit = emit
+        self.policy = make_policy(spec.policy, spec)
+        self.recorder = EpisodeRecorder()
+        self.history: list[HistoryEntry] = []
+        self.n_plans = 0
+        self.n_planner_calls = 0
+        self.sim_time_s = 0.0
+        self.start_sim_s = 0.0
+        self.time_limit_s = spec.time_limit_s or settings.time_limit_for(spec.scene or "tabletop")
+        self.session: SimSession | None = None
+        self.observer: Observer | None = None
+        self.ended_reason = "not started"
+        self.success = False
+        self._wall_start = clock.wall.now()
+
+    # -- events ------------------------------------------------------------------------------
+
+    def emit(self, kind: str, sim_time_s: float | None, data: dict[str, Any] | None = None) -> None:
+        if self._emit is not None:
+            self._emit(kind, sim_time_s, data or {})
+
+    # -- the episode -------------------------------------------------------------------------
+
+    async def run(self) -> EpisodeResult:
+        """Run to the end. A cancellation still closes the session and leaves :meth:`result` usable."""
+        self._wall_start = self.clock.wall.now()
+        self.emit("episode_started", None, {"policy": self.spec.policy, "clock": self.clock.name, "detector": self.spec.detector})
+        create = SessionCreate.model_validate(self.spec.model_dump(include=set(SessionCreate.model_fields)))
+        self.session = await self.services.sim.create_session(create)
+        info = self.session.info
+        self.sim_time_s = self.start_sim_s = info.sim_time_s
+        self.observer = Observer(
+            self.session, self.services.detector, self.spec.detector,
+            camera=self.settings.frame_camera if self.settings.frame_camera in info.cameras or not info.cameras else info.cameras[0],
+            size=self.settings.frame_size, scene=info.scene,
+        )
+        self.emit("session_opened", self.sim_time_s, {"session_id": info.session_id, "instruction": info.instruction, "goal": info.goal, "objects": info.objects})
+        try:
+            try:
+                self.ended_reason = await self.policy.run(self)
+            except TimeLimitReached:
+                self.ended_reason = "time_limit"
+            except DetectorUnavailable as exc:
+                self.ended_reason = f"detector unavailable: {exc}"
+            except ServiceCallError as exc:
+                self.ended_reason = f"{exc.service} failure: {exc}"
+            if not self.ended_reason.startswith("sim failure"):
+                await self._judge()
+        except asyncio.CancelledError:
+            self.ended_reason = "cancelled"
+            raise
+        finally:
+            await asyncio.shield(self._close())
+            self.emit("episode_ended", self.sim_time_s, {"success": self.success, "ended_reason": self.ended_reason})
+        return self.result()
+
+    async def _judge(self) -> None:
+        """Success from the sim's ground truth of the goal, never from the detector (DESIGN.md)."""
+        try:
+            state = await self.session.state()
+        except ServiceCallError as exc:
+            self.ended_reason = f"sim failure: {exc}"
+            return
+        completed = self.ended_reason in ("done", "plan_complete")
+        self.success = completed and state.goal_satisfied
+        self.emit("goal_checked", state.sim_time_s, {"goal_satisfied": state.goal_satisfied, "success": self.success})
+
+    async def _close(self) -> None:
+        if self.session is None:
+            return
+        try:
+            await self.session.close()
+        except ServiceCallError as exc:
+            log.warning("episode %s: closing sim session %s failed: %s", self.task_id, self.session.id, exc)
+
+    def result(self) -> EpisodeResult:
+        r = self.recorder
+        return EpisodeResult(
+            success=self.success,
+            exec_time_s=round(self.sim_time_s - self.start_sim_s, 6),
+            wall_time_s=round(self.clock.wall.now() - self._wall_start, 6),
+            n_plans=self.n_plans,
+            n_planner_calls=self.n_planner_calls,
+            steps=list(r.steps),
+            violations=list(r.violations),
+            detection_times_s=list(r.detection_times_s),
+            abort_latencies_s=list(r.abort_latencies_s),
+            detector_confusion=r.confusion.model_copy(),
+            missed_ticks=r.missed_ticks,
+            detector_ticks=r.detector_ticks,
+            misalignment_events=len(r.misalignments),
+            ended_reason=self.ended_reason,
+        )
+
+    # -- primitives for policies -------------------------------------------------------------
+
+    @property
+    def deadline_s(self) -> float:
+        return self.start_sim_s + self.time_limit_s
+
+    def _check_time(self) -> None:
+        if self.sim_time_s >= self.deadline_s - SIM_TIME_EPS_S:
+            raise TimeLimitReached()
+
+    async def think(self, work):
+        """Await planner/describe work; the clock decides whether the world moves meanwhile."""
+        result = await self.clock.while_thinking(work, self.advance, self.settings.sim_step_s)
+        self._check_time()
+        return result
+
+    async def plan(self) -> PlanResponse:
+        self._check_time()
+        info = self.session.info
+        request = PlanRequest(
+            instruction=info.instruction, scene=info.scene, admissible_skills=info.admissible_skills,
+            admissible_constraints=info.admissible_constraints, history=self.history[-128:],
+        )
+        response = await self.think(self.services.planner.plan(request))
+        self.n_planner_calls += 1
+        if not response.done:
+            self.n_plans += 1
+        self.emit("plan", self.sim_time_s, {
+            "step": response.step, "done": response.done, "constraints": response.constraints,
+            "added": response.added, "removed": response.removed, "latency_ms": response.latency_ms,
+            "history_len": len(self.history),
+        })
+        return response
+
+    async def plan_full(self) -> FullPlanResponse:
+        self._check_time()
+        info = self.session.info
+        request = FullPlanRequest(
+            instruction=info.instruction, scene=info.scene, admissible_skills=info.admissible_skills,
+            admissible_constraints=info.admissible_constraints,
+        )
+        response = await self.think(self.services.planner.plan_full(request))
+        self.n_planner_calls += 1
+        self.n_plans += len(response.steps)
+        self.emit("plan_full", self.sim_time_s, {"steps": [s.step for s in response.steps], "latency_ms": response.latency_ms})
+        return response
+
+    async def advance(self, dt_s: float, on_event: Callable[[str, str | None], None] | None = None) -> SkillStatus:
+        """Step the sim by ``dt_s``; record its events; return the skill status."""
+        response = await self.session.step(dt_s)
+        self.sim_time_s = response.sim_time_s
+        for event in response.events:
+            self.recorder.sim_event(event)
+            if event.kind in ("grasped", "released") and on_event is not None:
+                on_event(event.kind, event.object)
+            if event.kind not in ("skill_started",):
+                self.emit("sim_event", event.sim_time_s, {"kind": event.kind, "object": event.object, **({"detail": event.detail} if event.detail else {})})
+        return response.skill
+
+    async def execute(self, skill: str, monitor: list[str] | None = None, *, replan_at_s: float | None = None) -> StepResult:
+        """Run one step (the monitor watches ``monitor`` while the policy monitors at all)."""
+        self._check_time()
+        index = len(self.recorder.steps) + 1
+        deadline, kind = self.deadline_s, "time_limit"
+        if replan_at_s is not None and replan_at_s < deadline:
+            deadline, kind = replan_at_s, "replan"
+        runner = StepRunner(self, index, skill, list(monitor or []), deadline, kind)
+        try:
+            result = await runner.run()
+        except asyncio.CancelledError:
+            self._record_step(index, skill, runner.constraints, StepResult("cancelled", None, self.sim_time_s, self.sim_time_s, reason="cancelled"))
+            raise
+        self._record_step(index, skill, runner.constraints, result)
+        if result.outcome == "aborted_time_limit":
+            raise TimeLimitReached()
+        return result
+
+    def _record_step(self, index: int, skill: str, constraints: list[str], result: StepResult) -> None:
+        violation = result.violation
+        self.recorder.steps.append(StepRecord(
+            index=index, skill=skill, constraints=constraints, outcome=result.outcome,
+            started_s=round(result.started_s, 6), ended_s=round(result.ended_s, 6),
+            violation=violation.constraint if violation else None, reason=result.reason,
+        ))
+        if violation is not None:
+            detection = self.recorder.violation_raised(violation.sim_time_s)
+            latency = self.recorder.abort_latencies_s[-1] if self.recorder.abort_latencies_s else None
+            self.recorder.violations.append(Violation(
+                constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
+                aborted_at_s=round(result.ended_s, 6), abort_latency_s=latency, detection_time_s=detection,
+                ground_truth_satisfied=violation.truth,
+            ))
+            self.emit("violation", violation.sim_time_s, {
+                "step": index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint),
+                "detection_time_s": detection, "abort_latency_s": latency,
+            })
+        self.emit("step_ended", result.ended_s, {"step": index, "skill": skill, "outcome": result.outcome, "reason": result.reason})
+
+    async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:
+        """The success detector: the step's effect asked of the detector (or of the ground truth)."""
+        constraint = success_constraint(skill)
+        if constraint is None:
+            return None
+        observation = await self.think(self.observer.observe([constraint], mode="oracle" if oracle else None))
+        answer = observation.answers[0]
+        self.recorder.label(answer.satisfied, answer.truth)
+        self.emit("success_check", observation.sim_time_s, {"skill": skill, "question": constraint, "success": answer.satisfied, "truth": answer.truth})
+        return answer.satisfied
+
+    async def describe_scene(self, *, oracle: bool = False) -> str:
+        text = await self.think(self.observer.describe(self.session.info.objects, mode="oracle" if oracle else None))
+        self.emit("scene_description", self.sim_time_s, {"description": text, "oracle": oracle})
+        return text

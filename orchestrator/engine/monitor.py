@@ -1,0 +1,97 @@
+"""The monitor task: every Δt of sim time, ask the detector about the active constraints
+(Algorithm 1 lines 5-9) and raise :class:`ConstraintViolated` after k consecutive "no" (C.1).
+
+Missed ticks (the detector failed after its retries, or a realtime tick overran its deadline) are
+neither a "yes" nor a "no": the streaks stay as they are, the miss is logged as an event and
+counted, and after ``max_consecutive_missed_ticks`` misses in a row the episode fails with
+:class:`DetectorUnavailable`. A miss never passes as a satisfied constraint.
+"""
+
+import logging
+from typing import TYPE_CHECKING
+
+from orchestrator.clients import ServiceCallError
+from orchestrator.clock import Pacer
+from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable
+
+if TYPE_CHECKING:
+    from orchestrator.engine.episode import Episode
+
+log = logging.getLogger("doremi.orchestrator.monitor")
+
+
+class Monitor:
+    def __init__(self, episode: "Episode", constraints: list[str], suppressed: set[str], step_index: int) -> None:
+        self.episode = episode
+        self.constraints = constraints
+        self.suppressed = suppressed  # ended by the running skill's own effect (DESIGN.md)
+        self.step_index = step_index
+        self.streaks = {c: 0 for c in constraints}
+        self.last_unsatisfied: set[str] = set()
+        self.consecutive_missed = 0
+
+    def active(self) -> list[str]:
+        return [c for c in self.constraints if c not in self.suppressed]
+
+    async def run(self, pacer: Pacer) -> None:
+        ep = self.episode
+        while True:
+            tick = await pacer.next_tick()
+            ep.recorder.tick_lateness_s.append(tick.lateness_s)
+            if tick.missed:
+                self._missed(tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=True)
+            active = self.active()
+            if not active:
+                pacer.tick_done()
+                continue
+            try:
+                observation = await ep.observer.observe(active)
+            except ServiceCallError as exc:
+                if exc.service != "detector":
+                    raise
+                self._missed(1, str(exc), tick.index)
+                pacer.tick_done()
+                continue
+            self.consecutive_missed = 0
+            ep.recorder.detector_ticks += 1
+            violated = self._update(observation.answers)
+            ep.emit("detector_tick", observation.sim_time_s, {
+                "step": self.step_index,
+                "tick": tick.index,
+                "answers": [{"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes} for a in observation.answers],
+            })
+            if violated is not None:
+                truth = next(a.truth for a in observation.answers if a.constraint == violated)
+                raise ConstraintViolated(violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth)
+            pacer.tick_done()
+
+    def _update(self, answers) -> str | None:
+        k = self.episode.spec.ensemble_k
+        violated = None
+        self.last_unsatisfied = set()
+        for answer in answers:
+            self.episode.recorder.label(answer.satisfied, answer.truth)
+            if answer.constraint in self.suppressed:
+                # the skill ended it itself between the frame and now
+                self.streaks[answer.constraint] = 0
+                continue
+            if answer.satisfied:
+                self.streaks[answer.constraint] = 0
+                continue
+            self.last_unsatisfied.add(answer.constraint)
+            self.streaks[answer.constraint] += 1
+            if self.streaks[answer.constraint] >= k and violated is None:
+                violated = answer.constraint
+        return violated
+
+    def _missed(self, n: int, reason: str, tick_index: int, *, answered: bool = False) -> None:
+        """Count and log ``n`` missed ticks; ``answered``: the detector answers, only too late for them."""
+        ep = self.episode
+        ep.recorder.missed_ticks += n
+        if not answered:
+            self.consecutive_missed += n
+        log.warning("episode %s: detector tick %d missed (%s)", ep.task_id, tick_index, reason)
+        ep.emit("detector_tick_missed", ep.sim_time_s, {"step": self.step_index, "tick": tick_index, "missed": n, "reason": reason})
+        if self.consecutive_missed >= ep.settings.max_consecutive_missed_ticks:
+            raise DetectorUnavailable(f"{self.consecutive_missed} detector ticks in a row got no answer; last: {reason}")
+

@@ -1,0 +1,78 @@
+"""One look at the scene: the frame, the detector's answers, and the ground truth that labels them.
+
+Every detector answer is labelled with the sim's own check of the same constraint texts at the
+same moment (the frame and the check are fetched together; in the fast clock the sim is paused,
+so they see the same state). With ``detector="oracle"`` the ground truth is the answer.
+"""
+
+import asyncio
+from dataclasses import dataclass
+
+from schemas.detector import DescribeRequest, DetectRequest
+from schemas.orchestrator import DetectorMode
+from schemas.sim import StateResponse
+from doremi.language import Predicate, render_constraint
+from orchestrator.clients import DetectorClient, SimSession
+
+
+@dataclass(frozen=True)
+class Answer:
+    constraint: str
+    satisfied: bool
+    truth: bool
+    p_yes: float | None
+
+
+@dataclass(frozen=True)
+class Observation:
+    sim_time_s: float
+    answers: list[Answer]
+
+
+class Observer:
+    def __init__(self, session: SimSession, detector: DetectorClient | None, mode: DetectorMode, *, camera: str, size: int, scene: str) -> None:
+        self.session = session
+        self.detector = detector
+        self.mode = mode
+        self.camera = camera
+        self.size = size
+        self.scene = scene
+
+    async def observe(self, constraints: list[str], *, mode: DetectorMode | None = None) -> Observation:
+        mode = mode or self.mode
+        if mode == "oracle":
+            truth = await self.session.check(constraints)
+            answers = [Answer(r.constraint, r.satisfied, r.satisfied, None) for r in truth.results]
+            return Observation(truth.sim_time_s, answers)
+        if self.detector is None:
+            raise RuntimeError("detector mode 'service' needs a detector client")
+        frame, truth = await asyncio.gather(self.session.frame(camera=self.camera, size=self.size), self.session.check(constraints))
+        detected = await self.detector.detect(frame.image, DetectRequest(constraints=constraints, scene=self.scene), media_type=frame.media_type)
+        answers = [
+            Answer(c, a.satisfied, t.satisfied, a.p_yes)
+            for c, a, t in zip(constraints, detected.answers, truth.results, strict=True)
+        ]
+        return Observation(frame.sim_time_s if frame.sim_time_s is not None else truth.sim_time_s, answers)
+
+    async def describe(self, objects: list[str], *, mode: DetectorMode | None = None) -> str:
+        """Inner Monologue's scene descriptor: the VLM's description, or the ground truth (IM-Oracle)."""
+        mode = mode or self.mode
+        if mode == "oracle":
+            return describe_state(await self.session.state())
+        if self.detector is None:
+            raise RuntimeError("detector mode 'service' needs a detector client")
+        frame = await self.session.frame(camera=self.camera, size=self.size)
+        answer = await self.detector.describe(frame.image, DescribeRequest(objects=objects, scene=self.scene), media_type=frame.media_type)
+        return answer.description
+
+
+def describe_state(state: StateResponse) -> str:
+    """Ground-truth scene text from the sim's true predicates, in the constraints' phrasing."""
+    facts = [
+        render_constraint(Predicate(p.name, tuple(p.args)))  # type: ignore[arg-type]
+        for p in state.predicates
+        if p.value and p.name in ("holding", "on", "in", "near", "obstacle_ahead")
+    ]
+    if state.held and not any(p.name == "holding" and p.value for p in state.predicates):
+        facts.insert(0, render_constraint(Predicate("holding", (state.held,))))
+    return ", ".join(facts) if facts else "nothing of note"

@@ -1,0 +1,49 @@
+"""What an episode measures: detector confusion, detection times, abort latencies, steps."""
+
+from dataclasses import dataclass, field
+
+from schemas.orchestrator import Confusion, StepRecord, Violation
+from schemas.sim import SimEvent
+
+# Sim events that misalign plan and execution (5.1, 5.2.1): each one starts a detection-time clock.
+MISALIGNMENT_EVENTS = frozenset({"drop", "pick_failure", "collapse", "obstacle_appeared"})
+
+
+@dataclass
+class EpisodeRecorder:
+    confusion: Confusion = field(default_factory=Confusion)
+    steps: list[StepRecord] = field(default_factory=list)
+    violations: list[Violation] = field(default_factory=list)
+    detection_times_s: list[float] = field(default_factory=list)
+    abort_latencies_s: list[float] = field(default_factory=list)
+    tick_lateness_s: list[float] = field(default_factory=list)
+    pending_misalignments: list[SimEvent] = field(default_factory=list)
+    misalignments: list[SimEvent] = field(default_factory=list)
+    missed_ticks: int = 0
+    detector_ticks: int = 0
+
+    def label(self, detected_satisfied: bool, truly_satisfied: bool) -> None:
+        """C.3: positive = the constraint holds. TP: no violation, correctly; TN: a violation, correctly."""
+        if detected_satisfied and truly_satisfied:
+            self.confusion.tp += 1
+        elif not detected_satisfied and not truly_satisfied:
+            self.confusion.tn += 1
+        elif detected_satisfied:
+            self.confusion.fp += 1
+        else:
+            self.confusion.fn += 1
+
+    def sim_event(self, event: SimEvent) -> None:
+        if event.kind in MISALIGNMENT_EVENTS:
+            self.pending_misalignments.append(event)
+            self.misalignments.append(event)
+
+    def violation_raised(self, sim_time_s: float) -> float | None:
+        """Detection time of the earliest misalignment not yet detected; None for a false alarm."""
+        earlier = [e for e in self.pending_misalignments if e.sim_time_s <= sim_time_s + 1e-9]
+        if not earlier:
+            return None
+        self.pending_misalignments = [e for e in self.pending_misalignments if e not in earlier]
+        detection = sim_time_s - earlier[0].sim_time_s
+        self.detection_times_s.append(round(detection, 6))
+        return detection

@@ -1,0 +1,142 @@
+"""One step as structured concurrency (DESIGN.md "One episode", STYLE.md "asyncio"): a TaskGroup
+of the skill task and the monitor task. The first of them to end the step raises — the monitor
+:class:`ConstraintViolated`, the skill task the private :class:`_SkillFinished` or
+:class:`StepDeadline` — and the TaskGroup cancels the other at once. The sim's skill is aborted
+in a ``finally`` under ``asyncio.shield``, so a cancelled episode aborts it too.
+"""
+
+import asyncio
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from schemas.orchestrator import StepOutcome
+from schemas.sim import SkillStatus
+from doremi.language import ConstraintParseError, SkillParseError, ended_by_own_effect, parse_constraint, parse_skill
+from orchestrator.clock import SIM_TIME_EPS_S, Pacer
+from orchestrator.engine.errors import ConstraintViolated, StepDeadline
+from orchestrator.engine.monitor import Monitor
+
+if TYPE_CHECKING:
+    from orchestrator.engine.episode import Episode
+
+
+class _SkillFinished(Exception):
+    def __init__(self, status: SkillStatus) -> None:
+        super().__init__(status.state)
+        self.status = status
+
+
+@dataclass
+class StepResult:
+    outcome: StepOutcome
+    skill: SkillStatus | None
+    started_s: float
+    ended_s: float
+    violation: ConstraintViolated | None = None
+    reason: str | None = None
+    still_trusted: list[str] = field(default_factory=list)
+
+
+class StepRunner:
+    def __init__(self, episode: "Episode", index: int, skill: str, constraints: list[str], deadline_s: float, deadline_kind: str) -> None:
+        self.episode = episode
+        self.index = index
+        self.skill_text = skill
+        self.deadline_s = deadline_s
+        self.deadline_kind = deadline_kind
+        self.constraints, self.predicates = self._parse(constraints)
+        self.suppressed: set[str] = set()
+        self._inflight: asyncio.Future | None = None
+        try:
+            self.skill = parse_skill(skill)
+        except SkillParseError:
+            self.skill = None
+
+    def _parse(self, constraints: list[str]):
+        kept, predicates = [], {}
+        for text in dict.fromkeys(constraints):
+            try:
+                predicates[text] = parse_constraint(text)
+            except ConstraintParseError as exc:
+                self.episode.emit("constraint_unmonitorable", self.episode.sim_time_s, {"constraint": text, "reason": exc.reason})
+                continue
+            kept.append(text)
+        return kept, predicates
+
+    async def run(self) -> StepResult:
+        ep = self.episode
+        started = ep.sim_time_s
+        status = await ep.session.start_skill(self.skill_text)
+        ep.emit("step_started", started, {"step": self.index, "skill": self.skill_text, "constraints": self.constraints, "state": status.state})
+        if status.state in ("failed", "succeeded"):
+            return StepResult("failed" if status.state == "failed" else "succeeded", status, started, ep.sim_time_s, reason=status.reason)
+
+        monitored = bool(self.constraints) and ep.policy.monitors
+        pacer = ep.clock.pacer(sim_start_s=started, period_s=ep.spec.detector_period_s, step_s=ep.settings.sim_step_s, monitored=monitored)
+        monitor = Monitor(ep, self.constraints, self.suppressed, self.index) if monitored else None
+        violation: ConstraintViolated | None = None
+        finished: _SkillFinished | None = None
+        deadline: StepDeadline | None = None
+        try:
+            try:
+                async with asyncio.TaskGroup() as group:
+                    group.create_task(self._skill_task(pacer), name=f"skill-{self.index}")
+                    if monitor is not None:
+                        group.create_task(monitor.run(pacer), name=f"monitor-{self.index}")
+            except* ConstraintViolated as eg:
+                violation = eg.exceptions[0]
+            except* _SkillFinished as eg:
+                finished = eg.exceptions[0]
+            except* StepDeadline as eg:
+                deadline = eg.exceptions[0]
+        except BaseExceptionGroup as eg:
+            raise eg.exceptions[0] from None  # a service failure: the episode decides what it means
+        finally:
+            if finished is None:
+                await asyncio.shield(self._stop_skill(violation))
+
+        if violation is not None:
+            trusted = [c for c in self.constraints if c not in self.suppressed and c not in set(violation.unsatisfied) and c != violation.constraint]
+            return StepResult("aborted_violation", finished.status if finished else None, started, ep.sim_time_s, violation, f"constraint violated: {violation.constraint}", trusted)
+        if finished is not None:
+            state = finished.status.state
+            outcome: StepOutcome = "succeeded" if state == "succeeded" else "failed"
+            return StepResult(outcome, finished.status, started, ep.sim_time_s, reason=finished.status.reason)
+        assert deadline is not None
+        outcome = "aborted_time_limit" if deadline.kind == "time_limit" else "aborted_replan"
+        return StepResult(outcome, None, started, ep.sim_time_s, reason=str(deadline))
+
+    async def _skill_task(self, pacer: Pacer) -> None:
+        ep = self.episode
+        while True:
+            dt = await pacer.before_step(ep.sim_time_s)
+            remaining = self.deadline_s - ep.sim_time_s
+            if remaining <= SIM_TIME_EPS_S:
+                raise StepDeadline(self.deadline_kind, ep.sim_time_s)
+            # shielded: a cancelled step call still delivers its events (collected in _stop_skill)
+            self._inflight = asyncio.ensure_future(ep.advance(min(dt, remaining), on_event=self._own_effect))
+            status = await asyncio.shield(self._inflight)
+            self._inflight = None
+            if status.state in ("succeeded", "failed", "aborted"):
+                raise _SkillFinished(status)
+
+    def _own_effect(self, kind: str, obj: str | None) -> None:
+        """A 'grasped'/'released' of the running skill ends the constraints it is meant to end."""
+        if self.skill is None:
+            return
+        for text, predicate in self.predicates.items():
+            if text not in self.suppressed and ended_by_own_effect(self.skill, predicate, kind, obj):
+                self.suppressed.add(text)
+                self.episode.emit("constraint_ended_by_skill", self.episode.sim_time_s, {"step": self.index, "constraint": text, "event": kind})
+
+    async def _stop_skill(self, violation: ConstraintViolated | None) -> None:
+        ep = self.episode
+        inflight = self._inflight
+        if inflight is not None:
+            await asyncio.gather(inflight, return_exceptions=True)
+        aborted = await ep.session.abort()
+        latency = None
+        if violation is not None:
+            latency = ep.clock.wall.now() - violation.wall_time
+            ep.recorder.abort_latencies_s.append(round(latency, 6))
+        ep.emit("skill_aborted", aborted.sim_time_s, {"step": self.index, "skill": aborted.skill.skill, "state": aborted.skill.state, "abort_latency_s": latency})

@@ -1,0 +1,29 @@
+"""Periodic re-plan (5.2.3): re-plan every ``period_s`` of sim time (3 s) — the running skill is
+aborted for it — and after every step, with the scene descriptor's feedback in the history."""
+
+from typing import TYPE_CHECKING
+
+from schemas.planner import Feedback, HistoryEntry
+from orchestrator.policies.base import Policy
+
+if TYPE_CHECKING:
+    from orchestrator.engine.episode import Episode
+
+
+class PeriodicReplan(Policy):
+    name = "periodic"
+
+    def __init__(self, period_s: float = 3.0) -> None:
+        self.period_s = period_s
+
+    async def run(self, episode: "Episode") -> str:
+        next_replan = episode.sim_time_s + self.period_s
+        while True:
+            plan = await episode.plan()
+            if plan.done:
+                return "done"
+            await episode.execute(plan.step, replan_at_s=next_replan)
+            while next_replan <= episode.sim_time_s + 1e-9:
+                next_replan += self.period_s
+            scene = await episode.describe_scene()
+            episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=[Feedback(kind="scene", text=scene[:500])]))

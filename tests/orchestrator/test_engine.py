@@ -1,0 +1,144 @@
+"""The episode engine over fake services: Algorithm 1's loop, the monitor, the abort, the clocks."""
+
+import asyncio
+
+from tests.orchestrator.conftest import run_episode, stack_task
+from tests.orchestrator.fakes import FakeSim
+
+
+def kinds(events, kind):
+    return [e for e in events if e[0] == kind]
+
+
+async def test_noise_free_stack_succeeds_without_violations(fake_stack, settings):
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert result.ended_reason == "done"
+    assert result.violations == []
+    assert result.n_plans == len(result.steps) == 4
+    assert result.n_planner_calls == 5  # the fifth answers Done
+    assert [s.skill for s in result.steps] == [
+        "Pick the red block", "Place the red block on the blue block", "Pick the green block", "Place the green block on the red block",
+    ]
+    # paper D: the constraints planned with step n are monitored while step n+1 runs
+    assert result.steps[0].constraints == []
+    assert result.steps[1].constraints == ["The robot is holding red block"]
+    assert result.steps[2].constraints == ["The red block is on the blue block"]
+    assert result.steps[3].constraints == ["The robot is holding green block", "The red block is on the blue block"]
+    c = result.detector_confusion
+    assert (c.fp, c.fn, c.tn) == (0, 0, 0) and c.tp > 0
+    # pick 1.0 s, place 0.8 s (fake sim), no sim time spent planning in the fast clock
+    assert abs(result.exec_time_s - 3.6) < 1e-6
+
+
+async def test_own_release_is_not_a_violation(fake_stack, settings):
+    events = []
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(), stack.services(), settings, events)
+    ended = kinds(events, "constraint_ended_by_skill")
+    assert [e[2]["constraint"] for e in ended] == ["The robot is holding red block", "The robot is holding green block"]
+    assert result.violations == []
+
+
+async def test_violation_mid_skill_aborts_within_one_tick_and_recovers(fake_stack, settings):
+    # the place of the red block runs 1.0-1.8 s with "holding red" monitored; it drops at 1.1 s
+    events = []
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    _, result = await run_episode(stack_task(), stack.services(), settings, events)
+    assert result.success, result.ended_reason
+    [violation] = result.violations
+    assert violation.constraint == "The robot is holding red block"
+    assert violation.step_index == 2
+    # ticks at 1.2 and 1.4 s answer "no": k = 2 raises at 1.4 s
+    assert abs(violation.raised_at_s - 1.4) < 1e-6
+    assert violation.ground_truth_satisfied is False
+    assert abs(result.detection_times_s[0] - 0.3) < 1e-6
+    # the sim received the abort at the violation's tick: the skill task was cancelled at once
+    [aborted] = kinds(events, "skill_aborted")
+    assert aborted[1] == violation.raised_at_s and aborted[2]["state"] == "aborted"
+    assert "abort" in stack.sim.calls
+    assert result.steps[1].outcome == "aborted_violation"
+    assert len(result.abort_latencies_s) == 1 and result.abort_latencies_s[0] >= 0
+    # the re-plan saw the violation in the history (Algorithm 1 line 8) and re-picked the red block
+    replan = stack.planner.requests[2]
+    assert replan.history[-1].feedback[0].kind == "violation"
+    assert replan.history[-1].feedback[0].text == "The robot is not holding red block"
+    assert result.steps[2].skill == "Pick the red block"
+    # the recovery step runs without the broken constraint
+    assert result.steps[2].constraints == []
+    assert result.n_plans == len(result.steps) == 6
+
+
+async def test_collapse_is_detected_and_the_stack_rebuilt(fake_stack, settings):
+    # "red on blue" is monitored while the green block is picked (3.6-4.6 s... here 1.8-2.8 s); it collapses at 2.0 s
+    stack = fake_stack(sim=FakeSim(collapse_at_s=[2.0]))
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert [v.constraint for v in result.violations] == ["The red block is on the blue block"]
+    assert abs(result.detection_times_s[0] - 0.2) < 1e-6
+
+
+async def test_normal_skill_end_stops_the_monitor(fake_stack, settings):
+    events = []
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(), stack.services(), settings, events)
+    for step in result.steps:
+        ticks = [e for e in kinds(events, "detector_tick") if e[2]["step"] == step.index]
+        assert all(step.started_s - 1e-9 <= t[1] <= step.ended_s + 1e-9 for t in ticks)
+    calls = stack.detector.calls
+    await asyncio.sleep(0.05)
+    assert stack.detector.calls == calls
+    assert not [t for t in asyncio.all_tasks() if t.get_name().startswith(("skill-", "monitor-"))]
+
+
+async def test_ensemble_of_two_ignores_a_single_no(fake_stack, settings):
+    lie_once = lambda index, constraint: index == 3  # noqa: E731
+    stack = fake_stack(lie=lie_once)
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success and result.violations == []
+    assert result.detector_confusion.fn == 1  # the lie is counted: detected violated, truly satisfied
+
+    stack = fake_stack(lie=lie_once)
+    _, result = await run_episode(stack_task(ensemble_k=1), stack.services(), settings)
+    assert len(result.violations) == 1
+    assert result.violations[0].ground_truth_satisfied is True  # a false alarm
+    assert result.detection_times_s == []
+
+
+async def test_oracle_detector_is_exact(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    _, result = await run_episode(stack_task(detector="oracle"), stack.services(), settings)
+    assert result.success
+    assert stack.detector.calls == 0
+    assert result.detector_confusion.fp == result.detector_confusion.fn == 0
+    assert result.detector_confusion.tn == 2
+
+
+async def test_fast_clock_is_deterministic_per_seed(fake_stack, settings):
+    results = []
+    for _ in range(2):
+        stack = fake_stack()
+        _, result = await run_episode(stack_task(seed=11, disturbances={"drop_p": 0.5}), stack.services(), settings)
+        results.append(result.model_dump(exclude={"wall_time_s", "abort_latencies_s", "violations"}))
+    assert results[0] == results[1]
+
+
+async def test_time_limit_ends_the_episode_as_failed(fake_stack, settings):
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(time_limit_s=2.5), stack.services(), settings)
+    assert not result.success
+    assert result.ended_reason == "time_limit"
+    assert result.steps[-1].outcome == "aborted_time_limit"
+    assert abs(result.exec_time_s - 2.5) < 1e-6
+    assert stack.sim.closed
+
+
+async def test_realtime_clock_runs_the_same_logic(fake_stack, settings):
+    settings = settings.model_copy(update={"realtime_rate": 4.0})
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    _, result = await run_episode(stack_task(clock="realtime"), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert [v.constraint for v in result.violations] == ["The robot is holding red block"]
+    assert 0.1 <= result.detection_times_s[0] <= 0.6
+    assert result.wall_time_s >= result.exec_time_s / 4.0 * 0.9
