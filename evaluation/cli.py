@@ -106,7 +106,9 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--max-levels", type=int, metavar="L", help="only the first L (smallest) levels of each setting")
     p.add_argument("--runner", default=None, metavar="MODULE:CALLABLE", help="episode runner factory")
     p.add_argument("--planner-backend", default=None, help="planner backend of the in-process stack")
-    p.add_argument("--detector-backend", default=None, help="detector backend of the in-process stack")
+    p.add_argument("--detector-backend", default=None, help="detector backend of the in-process stack ('none': load none)")
+    p.add_argument("--detector-mode", choices=["service", "oracle"], default=None,
+                   help="override every column's detector: 'oracle' answers from the sim's ground truth")
     p.set_defaults(func=eval_command)
 
 
@@ -116,7 +118,7 @@ def eval_command(args: argparse.Namespace) -> int:
     options = SweepOptions(
         seeds=args.seeds, episodes=args.episodes, workers=args.workers, ray_address=args.ray_address,
         base_seed=args.base_seed, max_levels=args.max_levels, runner=args.runner,
-        planner_backend=args.planner_backend, detector_backend=args.detector_backend,
+        planner_backend=args.planner_backend, detector_backend=args.detector_backend, detector_mode=args.detector_mode,
         command="doremi " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("doremi") else " ".join(sys.argv),
     )
     try:

@@ -6,7 +6,9 @@ Mapping of the model onto an episode (a coarse check, stated in docs/theory.md):
 - t: the duration of one skill as the baseline runs it (Inner Monologue runs every skill to its
   end), so μ, σ are the mean and std of IM's step durations at that level;
 - λ: the level's drop rate (``drop_p``, per second, 5.1), the misalignment rate of the model;
-- p_d: DoReMi's per-tick true-negative rate TNR = TN / (TN + FP) (C.3), 1 when it saw no violation;
+- p_d: the fraction of DoReMi's misalignment events (drops, collapses, ... the sim reported) that
+  a violation detected; without event counts, its per-tick true-negative rate TNR = TN / (TN + FP)
+  (C.3); 1 when neither is defined;
 - Δt: DoReMi's detection period;
 - predicted saving per episode: IM's steps per episode × eq. (2);
 - measured saving: mean over the episodes both solved (same seed) of IM's time − DoReMi's.
@@ -38,12 +40,11 @@ def compare_measured(
         lam = overrides.get("lam", float(task["disturbances"].get("drop_p", 0.0)))
         if lam <= 0 or base.step_duration_s.mean is None or base.steps_per_episode is None:
             continue
-        tnr = ours.confusion.tnr
         model = SkillModel(
             mu=overrides.get("mu", base.step_duration_s.mean),
             sigma=overrides.get("sigma", base.step_duration_s.std or 0.0),
             lam=lam,
-            p_d=overrides.get("p_d", 1.0 if tnr is None else tnr),
+            p_d=overrides.get("p_d", _detection_probability(records, setting, level, doremi)),
             dt=overrides.get("dt", float(task.get("detector_period_s", 0.2))),
         )
         per_skill = closed_form_time_saving(model)
@@ -59,6 +60,16 @@ def compare_measured(
             "paired_episodes": pairs,
         })
     return rows
+
+
+def _detection_probability(records: list[EpisodeRecord], setting: str, level: str, doremi: str) -> float:
+    results = [r.result for r in records if (r.setting, r.level, r.variant) == (setting, level, doremi) and r.result]
+    events = sum(res.get("misalignment_events", 0) for res in results)
+    if events:
+        return min(1.0, sum(len(res["detection_times_s"]) for res in results) / events)
+    tn = sum(res["detector_confusion"]["tn"] for res in results)
+    fp = sum(res["detector_confusion"]["fp"] for res in results)
+    return tn / (tn + fp) if tn + fp else 1.0
 
 
 def _paired_saving(records: list[EpisodeRecord], setting: str, level: str, doremi: str, baseline: str) -> tuple[float | None, int]:

@@ -11,8 +11,9 @@ from typing import Any
 
 from evaluation.aggregate import EpisodeRecord
 from evaluation.report import TABLE_FILE, write_outputs
+from evaluation.engine import NO_DETECTOR
 from evaluation.runner import DEFAULT_FACTORY, run_jobs
-from evaluation.suites import ALL_SUITES, EPISODE_SUITES, get_suite, jobs
+from evaluation.suites import ALL_SUITES, EPISODE_SUITES, EpisodeJob, get_suite, jobs
 
 
 @dataclass(frozen=True)
@@ -26,12 +27,44 @@ class SweepOptions:
     runner: str | None = None
     planner_backend: str | None = None
     detector_backend: str | None = None
+    detector_mode: str | None = None
     command: str = ""
     quiet: bool = False
 
     def factory_kwargs(self) -> dict[str, Any]:
+        detector = self.detector_backend
+        if detector is None and self.detector_mode == "oracle":
+            detector = NO_DETECTOR
         return {k: v for k, v in (("planner_backend", self.planner_backend),
-                                  ("detector_backend", self.detector_backend)) if v is not None}
+                                  ("detector_backend", detector)) if v is not None}
+
+    def task_options(self) -> dict[str, Any]:
+        return {"detector": self.detector_mode} if self.detector_mode else {}
+
+
+def _kwargs_for(job: EpisodeJob, base: dict[str, Any]) -> dict[str, Any]:
+    """A job that names its own backends (Table 5) gets a stack with those backends loaded."""
+    hints = job.task.backends
+    kwargs = dict(base)
+    if hints.planner:
+        kwargs["planner_backend"] = hints.planner
+    if hints.detector:
+        kwargs["detector_backend"] = hints.detector
+    return kwargs
+
+
+def run_grouped(job_list: list[EpisodeJob], options: "SweepOptions", progress) -> list[EpisodeRecord]:
+    """Jobs grouped by the stack they need, each group on its own pool; records in job order."""
+    groups: dict[tuple, list[int]] = {}
+    for i, job in enumerate(job_list):
+        groups.setdefault(tuple(sorted(_kwargs_for(job, options.factory_kwargs()).items())), []).append(i)
+    records: list[EpisodeRecord | None] = [None] * len(job_list)
+    for key, indices in groups.items():
+        done = run_jobs([job_list[i] for i in indices], options.workers, options.runner or DEFAULT_FACTORY,
+                        dict(key), options.ray_address, progress)
+        for i, record in zip(indices, done, strict=True):
+            records[i] = record
+    return [r for r in records if r is not None]
 
 
 def machine_description() -> str:
@@ -44,7 +77,10 @@ def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
 
         return run_consistency(out, options)
     suite = get_suite(name)
-    job_list = list(jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels))
+    if options.detector_mode == "oracle" and any("backends" in v.options for v in suite.variants):
+        raise ValueError(f"suite {name} compares detector backends; it cannot run with --detector-mode oracle")
+    job_list = list(jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels,
+                         options.task_options()))
     started = time.monotonic()
 
     def progress(done: int, total: int, record: EpisodeRecord) -> None:
@@ -53,8 +89,7 @@ def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
             print(f"[{name} {done}/{total}] {record.setting} {record.level} {record.variant} "
                   f"seed {record.seed}: {outcome}", file=sys.stderr)
 
-    records = run_jobs(job_list, options.workers, options.runner or DEFAULT_FACTORY,
-                       options.factory_kwargs(), options.ray_address, progress)
+    records = run_grouped(job_list, options, progress)
     meta = {
         "command": options.command,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -66,6 +101,7 @@ def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
         "workers": options.workers,
         "runner": options.runner or DEFAULT_FACTORY,
         "backends": options.factory_kwargs(),
+        "detector_mode": options.detector_mode or "per suite (service unless a column says oracle)",
         "wall_s": round(time.monotonic() - started, 3),
     }
     return write_outputs(suite, records, meta, out)

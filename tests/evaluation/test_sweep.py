@@ -138,3 +138,25 @@ def test_all_suites_layout(tmp_path) -> None:
     for name in ("table2", "table5", "table6", "table7", "table8"):
         run_suites(name, tmp_path / name, options)
         assert (tmp_path / name / "table.md").read_text().count("\n| ") >= 2
+
+
+def test_backend_columns_get_their_own_stack(tmp_path) -> None:
+    options = SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:BackendEchoRunner", max_levels=1,
+                           quiet=True)
+    run_suites("table5", tmp_path, options)
+    records = records_of(load_results(tmp_path))
+    by_variant = {r.variant: r.result["ended_reason"] for r in records}
+    assert by_variant["DoReMi (compact)"] == "detector=compact"
+    assert by_variant["DoReMi (blip2)"] == "detector=blip2"
+    assert by_variant["DoReMi (oracle)"] == "detector=default"
+
+
+def test_oracle_mode_reaches_every_task_and_skips_the_detector(tmp_path) -> None:
+    options = SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:BackendEchoRunner", max_levels=1,
+                           detector_mode="oracle", quiet=True)
+    run_suites("table8", tmp_path, options)
+    records = records_of(load_results(tmp_path))
+    assert all(r.task["detector"] == "oracle" for r in records)
+    assert all(r.result["ended_reason"] == "detector=none" for r in records)
+    with pytest.raises(ValueError, match="compares detector backends"):
+        run_suites("table5", tmp_path / "t5", options)

@@ -48,3 +48,11 @@ class ToyRunner:
 
     def close(self) -> None:
         self.closed = True
+
+
+class BackendEchoRunner(ToyRunner):
+    """Says in ``ended_reason`` which detector backend its stack was built with."""
+
+    def run(self, task: TaskCreate) -> EpisodeResult:
+        result = super().run(task)
+        return result.model_copy(update={"ended_reason": f"detector={self.backends.get('detector_backend', 'default')}"})

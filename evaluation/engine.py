@@ -1,0 +1,88 @@
+"""The episode runner of a sweep: the planner, detector and sim apps in this process behind ASGI
+transports, and the orchestrator's episode engine over them (no sockets, no REST hops between
+processes). Each worker process of a sweep builds one stack and runs its episodes one by one on
+its own event loop.
+
+``detector_backend="none"`` loads no detector: every task must then ask for ``detector="oracle"``
+(ground-truth answers), which is what a machine without a usable VLM can still evaluate.
+"""
+
+import asyncio
+from contextlib import AsyncExitStack
+from typing import Any
+
+from schemas.orchestrator import EpisodeResult, TaskCreate
+
+NO_DETECTOR = "none"
+
+
+class InProcessStack:
+    def __init__(
+        self,
+        planner_backend: str | None = None,
+        detector_backend: str | None = None,
+        orchestrator_overrides: dict[str, Any] | None = None,
+    ) -> None:
+        from orchestrator.config import OrchestratorSettings
+
+        self.planner_backend = planner_backend
+        self.detector_backend = detector_backend
+        self.settings = OrchestratorSettings(db_path=":memory:", **(orchestrator_overrides or {}))
+        self._loop = asyncio.Runner()
+        self._exit = AsyncExitStack()
+        self.services = None
+        try:
+            self._loop.run(self._open())
+        except BaseException:
+            self.close()
+            raise
+
+    async def _open(self) -> None:
+        from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient
+        from orchestrator.engine import EpisodeServices
+        from services.common.testing import running_app
+        from services.planner.config import PlannerSettings
+        from services.planner.main import create_app as planner_app
+        from services.sim.config import SimSettings
+        from services.sim.main import create_app as sim_app
+
+        s = self.settings
+        retry = RetryPolicy(s.retries, s.backoff_base_s, s.backoff_max_s)
+        planner_settings = PlannerSettings(**({"backend": self.planner_backend} if self.planner_backend else {}))
+        planner_http = await self._exit.enter_async_context(running_app(planner_app(planner_settings), base_url="http://planner"))
+        sim_http = await self._exit.enter_async_context(running_app(sim_app(SimSettings()), base_url="http://sim"))
+        detector = None
+        if self.detector_backend != NO_DETECTOR:
+            from services.detector.config import DetectorSettings
+            from services.detector.main import create_app as detector_app
+
+            detector_settings = DetectorSettings(**({"backend": self.detector_backend} if self.detector_backend else {}))
+            detector_http = await self._exit.enter_async_context(
+                running_app(detector_app(detector_settings), base_url="http://detector"))
+            detector = DetectorClient(detector_http, timeout_s=s.detector_timeout_s, retry=retry)
+        self.services = EpisodeServices(
+            planner=PlannerClient(planner_http, timeout_s=s.planner_timeout_s, retry=retry),
+            detector=detector,
+            sim=SimClient(sim_http, timeout_s=s.sim_timeout_s, retry=retry),
+        )
+
+    def run(self, task: TaskCreate, emit=None) -> EpisodeResult:
+        if self.services is None:
+            raise RuntimeError("the in-process stack is closed")
+        if self.services.detector is None and task.detector != "oracle":
+            raise ValueError("this stack has no detector (detector_backend='none'): the task needs detector='oracle'")
+        return self._loop.run(self._episode(task, emit))
+
+    async def _episode(self, task: TaskCreate, emit) -> EpisodeResult:
+        from orchestrator.clock import make_clock
+        from orchestrator.engine import Episode
+
+        episode = Episode(task, self.services, make_clock(task.clock), self.settings, emit=emit)
+        return await episode.run()
+
+    def close(self) -> None:
+        try:
+            self._loop.run(self._exit.aclose())
+        finally:
+            self.services = None
+            self._loop.close()
