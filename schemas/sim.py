@@ -136,3 +136,9 @@ class ConstraintTruth(WireModel):
 class CheckResponse(WireModel):
     sim_time_s: float
     results: list[ConstraintTruth]
+
+
+class SessionList(WireModel):
+    """``GET /v1/sessions``: the ids of the open sessions."""
+
+    sessions: list[str]

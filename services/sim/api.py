@@ -1,0 +1,143 @@
+"""Sim routes: thin; physics runs off the event loop, frames on the render thread.
+
+Errors: an unknown session is a 404 problem; an unknown skill, object, camera or constraint a
+422 problem naming the field; a skill started while one runs a 409 problem; a skill whose
+precondition fails starts and ends at once in state 'failed' with the reason (200).
+"""
+
+import asyncio
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Query, Request, Response
+
+from schemas.sim import (
+    AbortResponse,
+    CheckRequest,
+    CheckResponse,
+    FrameQuery,
+    SessionCreate,
+    SessionInfo,
+    SessionList,
+    SkillRequest,
+    SkillStatus,
+    StateResponse,
+    StepRequest,
+    StepResponse,
+)
+from services.common.app import require_ready
+from services.common.errors import ServiceError
+from services.common.registry import UnknownBackendError
+from services.sim.predicates import ConstraintCheckError
+from services.sim.render import MEDIA_TYPES, FrameRenderer, SessionClosed
+from services.sim.scenes.base import SceneError
+from services.sim.session import Session, SkillBusy
+from services.sim.sessions import SessionManager, SessionNotFound, TooManySessions
+
+router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
+
+
+def _manager(request: Request) -> SessionManager:
+    return request.app.state.sessions
+
+
+def _session(session_id: str, request: Request) -> Session:
+    try:
+        return _manager(request).get(session_id)
+    except SessionNotFound:
+        raise ServiceError(404, "Session not found", f"no session {session_id!r}") from None
+
+
+def _scene_error(exc: SceneError, prefix: str = "body") -> ServiceError:
+    return ServiceError.bad_field(f"{prefix}.{exc.field}", exc.reason)
+
+
+@router.post("/sessions", status_code=201, response_model=SessionInfo)
+async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
+    try:
+        session = await asyncio.to_thread(_manager(request).create, body)
+    except TooManySessions as exc:
+        raise ServiceError(429, "Too many sessions", str(exc)) from None
+    except UnknownBackendError as exc:
+        raise ServiceError.bad_field("body.scene", str(exc)) from None
+    except SceneError as exc:
+        raise _scene_error(exc) from None
+    return await asyncio.to_thread(session.info)
+
+
+@router.get("/sessions", response_model=SessionList)
+async def list_sessions(request: Request) -> SessionList:
+    return SessionList(sessions=_manager(request).ids())
+
+
+@router.get("/sessions/{session_id}", response_model=SessionInfo)
+async def get_session(session_id: str, request: Request) -> SessionInfo:
+    return await asyncio.to_thread(_session(session_id, request).info)
+
+
+@router.post("/sessions/{session_id}/skill", response_model=SkillStatus)
+async def start_skill(session_id: str, body: SkillRequest, request: Request) -> SkillStatus:
+    session = _session(session_id, request)
+    try:
+        return await asyncio.to_thread(session.start_skill, body.skill)
+    except SkillBusy as exc:
+        raise ServiceError(409, "A skill is running", str(exc)) from None
+    except SceneError as exc:
+        raise ServiceError.bad_field("body.skill", f"{body.skill!r}: {exc.reason}") from None
+
+
+@router.post("/sessions/{session_id}/abort", response_model=AbortResponse)
+async def abort_skill(session_id: str, request: Request) -> AbortResponse:
+    return await asyncio.to_thread(_session(session_id, request).abort)
+
+
+@router.post("/sessions/{session_id}/step", response_model=StepResponse)
+async def step(session_id: str, body: StepRequest, request: Request) -> StepResponse:
+    return await asyncio.to_thread(_session(session_id, request).step, body.dt_s)
+
+
+@router.get("/sessions/{session_id}/frame", response_class=Response)
+async def frame(session_id: str, query: Annotated[FrameQuery, Query()], request: Request) -> Response:
+    session = _session(session_id, request)
+    if query.camera not in session.scene.cameras:
+        raise ServiceError.bad_field(
+            "query.camera", f"unknown camera {query.camera!r}; cameras: {', '.join(session.scene.cameras)}"
+        )
+    settings = request.app.state.settings
+    updates = {}
+    if "width" not in query.model_fields_set:
+        updates["width"] = settings.frame_width
+    if "height" not in query.model_fields_set:
+        updates["height"] = settings.frame_height
+    if updates:
+        query = query.model_copy(update=updates)
+    renderer: FrameRenderer = request.app.state.renderer
+    try:
+        image, sim_time = await renderer.run(renderer.frame, session, query)
+    except SessionClosed:
+        raise ServiceError(404, "Session not found", f"session {session_id!r} was closed") from None
+    return Response(content=image, media_type=MEDIA_TYPES[query.format], headers={"X-Sim-Time-S": f"{sim_time:.6f}"})
+
+
+@router.get("/sessions/{session_id}/state", response_model=StateResponse)
+async def state(session_id: str, request: Request) -> StateResponse:
+    return await asyncio.to_thread(_session(session_id, request).state)
+
+
+@router.post("/sessions/{session_id}/check", response_model=CheckResponse)
+async def check(session_id: str, body: CheckRequest, request: Request) -> CheckResponse:
+    session = _session(session_id, request)
+    try:
+        return await asyncio.to_thread(session.check, body.constraints)
+    except ConstraintCheckError as exc:
+        raise ServiceError.bad_field(f"body.constraints.{exc.index}", f"{exc.text!r}: {exc.reason}") from None
+
+
+@router.delete("/sessions/{session_id}", status_code=204, response_class=Response)
+async def close_session(session_id: str, request: Request) -> Response:
+    try:
+        await asyncio.to_thread(_manager(request).remove, session_id)
+    except SessionNotFound:
+        raise ServiceError(404, "Session not found", f"no session {session_id!r}") from None
+    renderer: FrameRenderer = request.app.state.renderer
+    await renderer.run(renderer.forget, session_id)
+    return Response(status_code=204)

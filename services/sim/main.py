@@ -1,0 +1,36 @@
+"""Sim app factory and lifespan; the 'backend' load proves offscreen rendering works."""
+
+from fastapi import FastAPI
+
+from services.common.app import build_app
+from services.sim.api import router
+from services.sim.config import SimSettings, get_settings
+from services.sim.render import FrameRenderer
+from services.sim.scenes import SCENES
+from services.sim.sessions import SessionManager
+
+
+def create_app(settings: SimSettings | None = None) -> FastAPI:
+    settings = settings or get_settings()
+
+    async def load(app: FastAPI) -> dict:
+        renderer = FrameRenderer()
+        app.state.renderer = renderer
+        info = await renderer.run(renderer.self_test)
+        app.state.sessions = SessionManager(settings)
+        return {"backend": "mujoco", "model": f"mujoco-{info['mujoco']}", "gl": info["gl"], "scenes": SCENES.names()}
+
+    async def close(app: FastAPI) -> None:
+        sessions = getattr(app.state, "sessions", None)
+        renderer = getattr(app.state, "renderer", None)
+        if sessions is not None:
+            sessions.close_all()
+        if renderer is not None:
+            renderer.close()
+
+    return build_app("sim", settings, routers=[router], load=load, close=close)
+
+
+def app_factory() -> FastAPI:
+    """``uvicorn --factory services.sim.main:app_factory``: settings from the environment."""
+    return create_app()

@@ -1,0 +1,1 @@
+"""Robot models (MJCF fragments) and their kinematics, one module per robot."""

@@ -1,0 +1,85 @@
+"""The interface every scene implements; the session, API and checker know only this.
+
+A scene owns one MuJoCo model and its data, its robot, its objects, its task (goal and success
+from ground truth) and its disturbances. The session steps the physics and calls
+:meth:`Scene.control_tick` and the running skill's ``tick`` at the control rate.
+"""
+
+from abc import ABC, abstractmethod
+
+import mujoco
+
+from doremi.language import Predicate, Skill
+from schemas.sim import BodyPose, PredicateValue
+from services.sim.events import EventLog
+from services.sim.skills.base import SkillController
+
+
+class SceneError(ValueError):
+    """A request that names something the scene does not have; becomes a 422 problem naming ``field``."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(reason)
+        self.field = field
+        self.reason = reason
+
+
+class Scene(ABC):
+    """One simulated world: model building, objects, skills, ground-truth predicates, task goal."""
+
+    name: str
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    events: EventLog
+    cameras: list[str]
+    control_dt: float
+    task: str
+    instruction: str
+    goal: str
+
+    @property
+    @abstractmethod
+    def objects(self) -> list[str]:
+        """Names of the objects skills and constraints may name, e.g. 'red block', 'fixture'."""
+
+    @abstractmethod
+    def admissible_skills(self) -> list[str]:
+        """Every skill string the scene accepts, in the paper's phrasing (D.2)."""
+
+    @abstractmethod
+    def admissible_constraints(self) -> list[str]:
+        """Canonical constraint texts (``doremi.language.render_constraint``) over the objects."""
+
+    @abstractmethod
+    def make_skill(self, skill: Skill, text: str) -> SkillController:
+        """A controller for a parsed skill; raises :class:`SceneError` for an unknown object or verb."""
+
+    @abstractmethod
+    def resolve_object(self, name: str) -> str:
+        """A name as written in a text → the scene's object name; raises :class:`SceneError`."""
+
+    @abstractmethod
+    def evaluate(self, predicate: Predicate) -> bool:
+        """Ground truth of a positive predicate over resolved object names."""
+
+    @abstractmethod
+    def predicates(self) -> list[PredicateValue]:
+        """Every ground-truth predicate of the scene now (state endpoint)."""
+
+    @abstractmethod
+    def goal_satisfied(self) -> bool:
+        """The task goal, judged from ground truth."""
+
+    @abstractmethod
+    def held(self) -> str | None:
+        """The object the robot holds."""
+
+    @abstractmethod
+    def bodies(self) -> list[BodyPose]:
+        """Poses of the objects and the robot's end effector."""
+
+    def control_tick(self, t: float) -> None:
+        """Disturbances and monitors that run every control tick (drops, collapses)."""
+
+    def close(self) -> None:
+        """Release what the scene holds beyond its model and data."""

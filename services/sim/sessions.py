@@ -1,0 +1,64 @@
+"""The session manager: open, find and close isolated sessions, at most ``max_sessions`` at once."""
+
+import secrets
+import threading
+
+from schemas.tasks import TaskSpec
+from services.sim.config import SimSettings
+from services.sim.scenes import SCENES
+from services.sim.session import Session
+
+
+class SessionNotFound(KeyError):
+    pass
+
+
+class TooManySessions(RuntimeError):
+    pass
+
+
+class SessionManager:
+    def __init__(self, settings: SimSettings) -> None:
+        self.settings = settings
+        self._sessions: dict[str, Session] = {}
+        self._lock = threading.Lock()
+
+    def create(self, spec: TaskSpec) -> Session:
+        """Build the scene (blocking: call off the event loop); raises SceneError for a bad spec."""
+        with self._lock:
+            if len(self._sessions) >= self.settings.max_sessions:
+                raise TooManySessions(f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})")
+        factory = SCENES.resolve(spec.scene)
+        scene = factory(spec, physics_dt=self.settings.physics_dt_s, control_dt=self.settings.control_dt_s)
+        session = Session(secrets.token_hex(8), scene)
+        with self._lock:
+            if len(self._sessions) >= self.settings.max_sessions:
+                raise TooManySessions(f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})")
+            self._sessions[session.id] = session
+        return session
+
+    def get(self, session_id: str) -> Session:
+        with self._lock:
+            session = self._sessions.get(session_id)
+        if session is None:
+            raise SessionNotFound(session_id)
+        return session
+
+    def ids(self) -> list[str]:
+        with self._lock:
+            return list(self._sessions)
+
+    def remove(self, session_id: str) -> Session:
+        with self._lock:
+            session = self._sessions.pop(session_id, None)
+        if session is None:
+            raise SessionNotFound(session_id)
+        session.close()
+        return session
+
+    def close_all(self) -> list[str]:
+        with self._lock:
+            sessions, self._sessions = list(self._sessions.values()), {}
+        for session in sessions:
+            session.close()
+        return [s.id for s in sessions]

@@ -1,0 +1,130 @@
+"""The skill controller every scene's skills derive from: lifecycle, timeout, stall, abort.
+
+A skill is a controller ticked at the control rate while the physics runs (paper 5.1: "pick obj"
+and "place obj on receptacle" are low-level primitives). Its state moves
+idle → running → succeeded | failed | aborted, and each end carries a reason where there is one.
+Preconditions are checked against ground truth when the skill starts (as SayCan's affordances
+from ground-truth object information, C.1); a skill whose precondition fails starts and ends at
+once in state ``failed`` with the reason, so the caller learns why in the same response.
+The controllers are open loop beyond what a controller knows of itself (its own joint tracking,
+reach and clock), as the paper's primitives are: whether a block is really held is for the
+detector to find out.
+"""
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+from schemas.sim import SkillState, SkillStatus
+
+EmitFn = Callable[..., None]
+
+
+class StallDetector:
+    """Fails a motion whose distance to its goal stops shrinking.
+
+    Stalled = not arrived, and over the last ``window_s`` the best distance seen did not improve
+    by ``min_progress``. Scene-agnostic: an arm feeds tip-to-target metres, a base feeds metres
+    to its waypoint.
+    """
+
+    def __init__(self, window_s: float = 0.4, min_progress: float = 0.002) -> None:
+        self.window_s = window_s
+        self.min_progress = min_progress
+        self.reset(0.0)
+
+    def reset(self, t: float) -> None:
+        self._best = float("inf")
+        self._best_at = t
+
+    def update(self, t: float, distance: float) -> bool:
+        if distance < self._best - self.min_progress:
+            self._best = distance
+            self._best_at = t
+            return False
+        return t - self._best_at > self.window_s
+
+
+class SkillController(ABC):
+    """Lifecycle of one skill; subclasses implement the motion in :meth:`on_start` / :meth:`on_tick`."""
+
+    verb: str = "skill"
+
+    def __init__(self, text: str, *, emit: EmitFn, timeout_s: float) -> None:
+        self.text = text
+        self.emit = emit
+        self.timeout_s = timeout_s
+        self.state: SkillState = "idle"
+        self.reason: str | None = None
+        self.started_at: float | None = None
+        self.ended_at: float | None = None
+
+    # -- what subclasses implement
+    def precondition_failure(self) -> str | None:
+        """Why the skill cannot start now (ground truth), or None."""
+        return None
+
+    @abstractmethod
+    def on_start(self, t: float) -> None:
+        """Plan the motion; may call :meth:`fail`."""
+
+    @abstractmethod
+    def on_tick(self, t: float) -> None:
+        """Advance the motion one control tick; calls :meth:`succeed` or :meth:`fail` at its end."""
+
+    @abstractmethod
+    def on_stop(self) -> None:
+        """Bring the robot to a safe stop where it is (abort); whatever is held stays held."""
+
+    # -- lifecycle
+    @property
+    def running(self) -> bool:
+        return self.state == "running"
+
+    def start(self, t: float) -> None:
+        self.state = "running"
+        self.started_at = t
+        self.emit("skill_started", t, detail={"skill": self.text})
+        reason = self.precondition_failure()
+        if reason is not None:
+            self.fail(t, reason)
+            return
+        self.on_start(t)
+
+    def tick(self, t: float) -> None:
+        if not self.running:
+            return
+        if self.started_at is not None and t - self.started_at > self.timeout_s:
+            self.fail(t, f"timed out after {self.timeout_s:g} s")
+            return
+        self.on_tick(t)
+
+    def abort(self, t: float, reason: str = "aborted by request") -> None:
+        if not self.running:
+            return
+        self.on_stop()
+        self._end("aborted", t, reason)
+
+    def succeed(self, t: float) -> None:
+        self._end("succeeded", t, None)
+
+    def fail(self, t: float, reason: str) -> None:
+        if self.running:
+            self.on_stop()
+        self._end("failed", t, reason)
+
+    def _end(self, state: SkillState, t: float, reason: str | None) -> None:
+        if not self.running:
+            return
+        self.state = state
+        self.reason = reason
+        self.ended_at = t
+        detail = {"skill": self.text}
+        if reason:
+            detail["reason"] = reason
+        self.emit(f"skill_{state}", t, detail=detail)
+
+    def status(self) -> SkillStatus:
+        return SkillStatus(
+            skill=self.text, state=self.state, reason=self.reason,
+            started_at_s=self.started_at, ended_at_s=self.ended_at,
+        )

@@ -1,0 +1,1 @@
+"""Tasks: goal, instruction ↔ parameters, success from ground truth; one module per scene."""

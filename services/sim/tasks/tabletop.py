@@ -1,0 +1,115 @@
+"""Tabletop tasks (paper 5.1): pick-and-place into the fixture, and stacking blocks in order.
+
+Each task turns an instruction into parameters and parameters into an instruction (both ways),
+names the blocks the scene must contain, and judges its goal from ground-truth predicates.
+"""
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from doremi.language import Predicate
+from schemas.tasks import TaskSpec
+from services.sim.scenes.base import SceneError
+
+Evaluate = Callable[[Predicate], bool]
+
+_STACK = re.compile(r"^stack\s+(?:the\s+)?blocks?\s+in\s+(?:the\s+)?order\s+(?:of\s+)?(?P<list>.+?)\.?$")
+_PICK_PLACE = [
+    re.compile(r"^pick\s+(?:up\s+)?(?:the\s+)?(?P<c>\w+)\s+block\s+and\s+(?:place|put)\s+it\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"),
+    re.compile(r"^(?:place|put)\s+(?:the\s+)?(?P<c>\w+)\s+block\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"),
+]
+
+
+def _split_list(text: str) -> list[str]:
+    parts = re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text.strip())
+    return [p.strip().removesuffix(" block").removesuffix(" blocks") for p in parts if p.strip()]
+
+
+def stack_instruction(colors: list[str]) -> str:
+    """['blue', 'red', 'green'] → 'Stack blocks in the order of blue, red, and green' (D.2, first = bottom)."""
+    if len(colors) == 2:
+        listed = f"{colors[0]} and {colors[1]}"
+    else:
+        listed = ", ".join(colors[:-1]) + f", and {colors[-1]}"
+    return f"Stack blocks in the order of {listed}"
+
+
+def pick_place_instruction(color: str) -> str:
+    return f"Pick the {color} block and place it in the fixture"
+
+
+@dataclass(frozen=True)
+class TabletopTask:
+    """A tabletop task instance: the named blocks (colours), the instruction and the goal."""
+
+    name: str
+    colors: tuple[str, ...]
+    instruction: str
+
+    @property
+    def goal(self) -> str:
+        if self.name == "pick_place":
+            return f"the {self.colors[0]} block is in the fixture"
+        tower = ", ".join(f"the {a} block on the {b} block" for b, a in zip(self.colors, self.colors[1:]))
+        return f"the {self.colors[0]} block on the table, {tower}"
+
+    def satisfied(self, evaluate: Evaluate) -> bool:
+        blocks = [f"{c} block" for c in self.colors]
+        if self.name == "pick_place":
+            return evaluate(Predicate("in", (blocks[0], "fixture")))
+        return evaluate(Predicate("on", (blocks[0], "table"))) and all(
+            evaluate(Predicate("on", (upper, lower))) for lower, upper in zip(blocks, blocks[1:])
+        )
+
+
+def parse_instruction(task: str, instruction: str) -> list[str]:
+    """Instruction → block colours; raises :class:`SceneError` on field 'instruction'."""
+    text = instruction.strip().lower()
+    if task == "stack_in_order":
+        m = _STACK.match(text)
+        if m:
+            return _split_list(m.group("list"))
+        raise SceneError("instruction", "expected 'Stack blocks in the order of A, B, and C' (first = bottom)")
+    for pattern in _PICK_PLACE:
+        m = pattern.match(text)
+        if m:
+            return [m.group("c")]
+    raise SceneError("instruction", "expected 'Pick the X block and place it in the fixture'")
+
+
+def make_task(spec: TaskSpec, palette: dict[str, tuple[float, float, float]], rng: np.random.Generator,
+              seen: list[str]) -> TabletopTask:
+    """Task from the spec: params, else the instruction, else colours drawn from the seed.
+
+    ``palette`` is every colour the scene can render; ``seen`` the set drawn from when the spec
+    names none. When both instruction and params are given they must agree.
+    """
+    params = spec.params
+    if spec.task == "pick_place":
+        named = [params.block] if params.block else None
+        field = "params.block"
+    else:
+        named = list(params.blocks) if params.blocks else None
+        field = "params.blocks"
+    from_text = parse_instruction(spec.task, spec.instruction) if spec.instruction else None
+    if named is not None and from_text is not None and [c.lower() for c in named] != from_text:
+        raise SceneError("instruction", f"the instruction names {from_text} but {field} says {named}")
+    colors = [c.strip().lower() for c in (named or from_text or [])]
+    if not colors:
+        k = 1 if spec.task == "pick_place" else 3
+        colors = [str(c) for c in rng.choice(seen, size=k, replace=False)]
+        field = "params"
+    for c in colors:
+        if c not in palette:
+            raise SceneError(field if named else "instruction", f"unknown block colour {c!r}; colours: {', '.join(palette)}")
+    if len(set(colors)) != len(colors):
+        raise SceneError(field if named else "instruction", f"a block colour is named twice: {colors}")
+    if spec.task == "stack_in_order" and not 2 <= len(colors) <= 4:
+        raise SceneError(field if named else "instruction", f"stack_in_order takes 2 to 4 blocks, got {len(colors)}")
+    instruction = spec.instruction or (
+        pick_place_instruction(colors[0]) if spec.task == "pick_place" else stack_instruction(colors)
+    )
+    return TabletopTask(spec.task, tuple(colors), instruction)
