@@ -1,0 +1,104 @@
+"""``hf``: any transformers causal LM plans by SayCan scoring and writes constraints by
+constrained decoding (paper 4.1, 4.2; Vicuna-13B in the paper, SmolLM2-135M offline here).
+
+1. The prompt (D.2 header + few-shot examples + the task's history) runs once. The header and
+   examples are the same for every call of a scene, so their KV cache is kept across calls.
+2. Every admissible skill (and "Done") is scored by the summed log-probability of its tokens
+   after the prompt, in batches that share the prompt's KV cache; the step is the argmax.
+3. The constraints continue "<step>, [Constraint:" by greedy decoding restricted to the scene's
+   admissible constraint phrases (``constrained.py``), ended by "]".
+"""
+
+import asyncio
+import threading
+import time
+
+from schemas.planner import CandidateScore, PlanRequest, PlanResponse
+
+from services.planner.backends.base import PlannerBackend
+from services.planner.config import PlannerSettings
+from services.planner.prompt import DONE, render_task, static_prefix
+from services.planner.responses import plan_response
+
+
+class HFPlanner(PlannerBackend):
+    name = "hf"
+
+    def __init__(self, settings: PlannerSettings) -> None:
+        from services.planner.hf_loading import load_model
+
+        self.settings = settings
+        self.model, self.tokenizer, self.model_id = load_model(settings)
+        self._lock = threading.Lock()
+        self._static: dict[str, object] = {}
+        self._separator = self._ids(",")
+        self._end = self._ids("]")
+        self._open_constraints = self._ids(" [Constraint:")
+        pad = self.tokenizer.pad_token_id
+        self._pad_id = pad if pad is not None else (self.tokenizer.eos_token_id or 0)
+
+    def _ids(self, text: str) -> list[int]:
+        return self.tokenizer(text, add_special_tokens=False)["input_ids"]
+
+    def _static_state(self, scene: str):
+        from services.planner.scoring import run_prefix
+
+        if scene not in self._static:
+            ids = self.tokenizer(static_prefix(scene))["input_ids"]
+            self._static[scene] = run_prefix(self.model, ids)
+        return self._static[scene]
+
+    @staticmethod
+    def candidate_text(skill: str) -> str:
+        """How a skill continues the prompt's "(n+1)": " Pick the red block," / " Done."."""
+        return f" {DONE}." if skill == DONE else f" {skill},"
+
+    def prompt_state(self, request: PlanRequest):
+        from services.planner.scoring import run_prefix
+
+        task_ids = self._ids(render_task(request.instruction, request.history))
+        return run_prefix(self.model, task_ids, self._static_state(request.scene))
+
+    def score(self, request: PlanRequest, prompt_state) -> list[tuple[str, float, list[int]]]:
+        from services.planner.scoring import score_with_cache
+
+        skills = [s for s in request.admissible_skills if s != DONE] + [DONE]
+        ids = [self._ids(self.candidate_text(s)) for s in skills]
+        scores = score_with_cache(self.model, prompt_state, ids, self._pad_id, self.settings.hf_candidate_batch)
+        return list(zip(skills, scores, ids))
+
+    def constraints(self, request: PlanRequest, prompt_state, step_ids: list[int]) -> list[str]:
+        from services.planner.constrained import DecodeLimits, PhraseTrie, decode_constraints
+        from services.planner.scoring import run_prefix
+
+        phrases = list(dict.fromkeys(request.admissible_constraints))
+        if not phrases or self.settings.hf_max_constraints == 0:
+            return []
+        trie = PhraseTrie(phrases, [self._ids(f" {p}") for p in phrases])
+        state = run_prefix(self.model, step_ids + self._open_constraints, prompt_state)
+        limits = DecodeLimits(self.settings.hf_max_constraints, self.settings.hf_max_constraint_tokens)
+        return decode_constraints(self.model, state, trie, self._separator, self._end, limits)
+
+    def _plan_sync(self, request: PlanRequest) -> PlanResponse:
+        start = time.perf_counter()
+        with self._lock:
+            state = self.prompt_state(request)
+            scored = self.score(request, state)
+            step, _, step_ids = max(scored, key=lambda item: item[1])
+            constraints = [] if step == DONE else self.constraints(request, state, step_ids)
+        return plan_response(
+            request,
+            step,
+            constraints,
+            backend=self.name,
+            model=self.model_id,
+            started=start,
+            scores=[CandidateScore(skill=s, logprob=lp) for s, lp, _ in scored],
+            include_prompt=self.settings.include_prompt,
+        )
+
+    async def plan(self, request: PlanRequest) -> PlanResponse:
+        return await asyncio.to_thread(self._plan_sync, request)
+
+    async def close(self) -> None:
+        self._static.clear()

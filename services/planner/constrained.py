@@ -1,0 +1,106 @@
+"""Constrained greedy decoding of the constraint list (paper 4.2: generation continues after
+"Constraint:"), restricted to the scene's admissible constraint phrases.
+
+The grammar is ``"]"`` or ``item ("," item)* "]"`` where each item is one admissible phrase
+(tokenised with its leading space), tracked by a trie over token ids. Every token the model may
+choose keeps the output inside the grammar, so the result always parses and is grounded; a
+phrase is written at most once.
+"""
+
+from dataclasses import dataclass, field
+
+import torch
+
+from services.planner.scoring import PrefixState
+
+
+@dataclass
+class TrieNode:
+    children: dict[int, "TrieNode"] = field(default_factory=dict)
+    phrase: int | None = None
+    """Index of the phrase that ends here, if one does."""
+    below: set[int] = field(default_factory=set)
+    """Indices of every phrase that ends in this subtree."""
+
+
+class PhraseTrie:
+    def __init__(self, phrases: list[str], token_ids: list[list[int]]) -> None:
+        self.phrases = phrases
+        self.root = TrieNode()
+        for index, ids in enumerate(token_ids):
+            node = self.root
+            node.below.add(index)
+            for token in ids:
+                node = node.children.setdefault(token, TrieNode())
+                node.below.add(index)
+            node.phrase = index
+
+
+@dataclass
+class DecodeLimits:
+    max_items: int
+    max_tokens: int
+
+
+def _viable(children: dict[int, TrieNode], used: set[int]) -> list[int]:
+    return [token for token, child in children.items() if child.below - used]
+
+
+@torch.inference_mode()
+def decode_constraints(
+    model,
+    prefix: PrefixState,
+    trie: PhraseTrie,
+    separator: list[int],
+    end: list[int],
+    limits: DecodeLimits,
+) -> list[str]:
+    """Greedy decoding inside the grammar, from a prompt ending in ``[Constraint:``."""
+    device = model.device
+    cache, logprobs, length = prefix.cache, prefix.next_logprobs, prefix.length
+    chosen: list[int] = []
+    node: TrieNode | None = None  # None: between items (at the list start or after a separator)
+    emitted = 0
+
+    def feed(tokens: list[int]) -> None:
+        nonlocal cache, logprobs, length
+        ids = torch.tensor([tokens], device=device)
+        mask = torch.ones(1, length + len(tokens), dtype=torch.long, device=device)
+        out = model(input_ids=ids, cache=cache, attention_mask=mask, use_cache=True)
+        cache, logprobs, length = out.cache, torch.log_softmax(out.logits[0, -1].float(), dim=-1), length + len(tokens)
+
+    def finish() -> list[str]:
+        if node is not None and node.phrase is not None and node.phrase not in chosen:
+            chosen.append(node.phrase)
+        return [trie.phrases[i] for i in chosen]
+
+    while True:
+        used = set(chosen)
+        options: dict[int, str] = {}
+        if node is None:
+            if len(chosen) < limits.max_items:
+                options = {token: "item" for token in _viable(trie.root.children, used)}
+            if not chosen:
+                options.setdefault(end[0], "end")  # "[Constraint:]": no constraint
+        else:
+            options = {token: "item" for token in _viable(node.children, used)}
+            if node.phrase is not None and node.phrase not in used:
+                rest = _viable(trie.root.children, used | {node.phrase})
+                if rest and len(chosen) + 1 < limits.max_items:
+                    options.setdefault(separator[0], "separator")
+                options.setdefault(end[0], "end")
+        if emitted >= limits.max_tokens or not options:
+            return finish()
+        candidates = torch.tensor(list(options), device=device)
+        token = int(candidates[torch.argmax(logprobs[candidates])].item())
+        kind = options[token]
+        emitted += 1
+        if kind == "end":
+            return finish()
+        if kind == "separator":
+            chosen.append(node.phrase)
+            node = None
+            feed(separator)
+        else:
+            node = (trie.root if node is None else node).children[token]
+            feed([token])
