@@ -3,6 +3,9 @@ transports, and the orchestrator's episode engine over them (no sockets, no REST
 processes). Each worker process of a sweep builds one stack and runs its episodes one by one on
 its own event loop.
 
+``apps`` replaces the three services by prebuilt ASGI apps (``planner``, ``sim``, optionally
+``detector``), e.g. test doubles; they are entered without waiting for a backend load.
+
 ``detector_backend="none"`` loads no detector: every task must then ask for ``detector="oracle"``
 (ground-truth answers), which is what a machine without a usable VLM can still evaluate.
 """
@@ -10,6 +13,8 @@ its own event loop.
 import asyncio
 from contextlib import AsyncExitStack
 from typing import Any
+
+from fastapi import FastAPI
 
 from schemas.orchestrator import EpisodeResult, TaskCreate
 
@@ -22,11 +27,13 @@ class InProcessStack:
         planner_backend: str | None = None,
         detector_backend: str | None = None,
         orchestrator_overrides: dict[str, Any] | None = None,
+        apps: dict[str, FastAPI] | None = None,
     ) -> None:
         from orchestrator.config import OrchestratorSettings
 
         self.planner_backend = planner_backend
         self.detector_backend = detector_backend
+        self.apps = apps
         self.settings = OrchestratorSettings(db_path=":memory:", **(orchestrator_overrides or {}))
         self._loop = asyncio.Runner()
         self._exit = AsyncExitStack()
@@ -37,29 +44,42 @@ class InProcessStack:
             self.close()
             raise
 
-    async def _open(self) -> None:
-        from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient
-        from orchestrator.engine import EpisodeServices
-        from services.common.testing import running_app
+    def _service_apps(self) -> dict[str, FastAPI]:
         from services.planner.config import PlannerSettings
         from services.planner.main import create_app as planner_app
         from services.sim.config import SimSettings
         from services.sim.main import create_app as sim_app
 
-        s = self.settings
-        retry = RetryPolicy(s.retries, s.backoff_base_s, s.backoff_max_s)
-        planner_settings = PlannerSettings(**({"backend": self.planner_backend} if self.planner_backend else {}))
-        planner_http = await self._exit.enter_async_context(running_app(planner_app(planner_settings), base_url="http://planner"))
-        sim_http = await self._exit.enter_async_context(running_app(sim_app(SimSettings()), base_url="http://sim"))
-        detector = None
+        apps = {
+            "planner": planner_app(PlannerSettings(**({"backend": self.planner_backend} if self.planner_backend else {}))),
+            "sim": sim_app(SimSettings()),
+        }
         if self.detector_backend != NO_DETECTOR:
             from services.detector.config import DetectorSettings
             from services.detector.main import create_app as detector_app
 
-            detector_settings = DetectorSettings(**({"backend": self.detector_backend} if self.detector_backend else {}))
-            detector_http = await self._exit.enter_async_context(
-                running_app(detector_app(detector_settings), base_url="http://detector"))
-            detector = DetectorClient(detector_http, timeout_s=s.detector_timeout_s, retry=retry)
+            apps["detector"] = detector_app(DetectorSettings(**({"backend": self.detector_backend} if self.detector_backend else {})))
+        return apps
+
+    async def _open(self) -> None:
+        from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient
+        from orchestrator.engine import EpisodeServices
+        from services.common.testing import running_app
+
+        s = self.settings
+        retry = RetryPolicy(s.retries, s.backoff_base_s, s.backoff_max_s)
+        prebuilt = self.apps is not None
+        apps = dict(self.apps) if prebuilt else self._service_apps()
+        if self.detector_backend == NO_DETECTOR:
+            apps.pop("detector", None)
+        http = {
+            name: await self._exit.enter_async_context(running_app(app, base_url=f"http://{name}", wait_ready=not prebuilt))
+            for name, app in apps.items()
+        }
+        planner_http, sim_http = http["planner"], http["sim"]
+        detector = None
+        if "detector" in http:
+            detector = DetectorClient(http["detector"], timeout_s=s.detector_timeout_s, retry=retry)
         self.services = EpisodeServices(
             planner=PlannerClient(planner_http, timeout_s=s.planner_timeout_s, retry=retry),
             detector=detector,

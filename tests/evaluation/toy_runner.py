@@ -56,3 +56,13 @@ class BackendEchoRunner(ToyRunner):
     def run(self, task: TaskCreate) -> EpisodeResult:
         result = super().run(task)
         return result.model_copy(update={"ended_reason": f"detector={self.backends.get('detector_backend', 'default')}"})
+
+
+def engine_on_fakes(**backends: str):
+    """The real episode engine and in-process stack over the orchestrator's fake tabletop services."""
+    from evaluation.engine import InProcessStack
+    from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim
+
+    sim = FakeSim()
+    apps = {"planner": FakePlanner().app, "sim": sim.app, "detector": FakeDetector(sim).app}
+    return InProcessStack(apps=apps, **backends)
