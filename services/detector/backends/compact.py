@@ -1,0 +1,41 @@
+"""The embedded default detector: CompactNet with committed weights, fast on one CPU core."""
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+from services.detector.backends.base import DetectorBackend
+from services.detector.compact.model import CompactNet, load_compact
+from services.detector.compact.text import QuestionEncoder
+from services.detector.config import DetectorSettings
+
+
+def frame_tensor(images: Sequence[np.ndarray], size: int) -> torch.Tensor:
+    """H×W×3 uint8 RGB frames → [n, 3, size, size] floats in [0, 1] (area-averaged resize)."""
+    resized = [cv2.resize(im, (size, size), interpolation=cv2.INTER_AREA) if im.shape[:2] != (size, size) else im for im in images]
+    return torch.from_numpy(np.stack(resized)).permute(0, 3, 1, 2).float().div_(255.0)
+
+
+class CompactDetector(DetectorBackend):
+    name = "compact"
+
+    def __init__(self, settings: DetectorSettings, *, model: CompactNet | None = None, encoder: QuestionEncoder | None = None) -> None:
+        folder = Path(settings.model_or_default())
+        self.model_id = f"compact:{folder.name}"
+        self.model = (model or load_compact(folder)).eval()
+        self.encoder = encoder or QuestionEncoder()
+        self.image_size = self.model.config.image_size
+
+    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
+        return frame_tensor([image], self.image_size), self.encoder(questions)
+
+    def forward(self, inputs: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        images, text = inputs
+        with torch.inference_mode():
+            return self.model.answer_logits(self.model.encode_image(images), text)
+
+    def postprocess(self, outputs: torch.Tensor) -> list[float]:
+        return torch.sigmoid(outputs).tolist()

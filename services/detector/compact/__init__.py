@@ -1,0 +1,1 @@
+"""The compact detector: a small question-conditioned CNN trained on labelled sim frames."""

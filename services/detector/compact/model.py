@@ -1,0 +1,126 @@
+"""CompactNet: a small CNN over the frame, conditioned on the question by FiLM.
+
+The frame is encoded once by a strided stem; each question's sentence embedding (MiniLM, 384-d)
+produces per-channel scales and shifts (FiLM: Perez et al., 2018) for a few residual blocks over
+the stem's feature map with coordinate channels, so "red block on blue block" can attend to where
+each colour is. Every question of a frame shares the stem: the same "image encoded once, questions
+batched" shape as the BLIP-2 backend (paper 4.3).
+"""
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+from torch import nn
+
+WEIGHTS_FILE = "compact.safetensors"
+CONFIG_FILE = "compact.json"
+
+
+@dataclass(frozen=True)
+class CompactConfig:
+    image_size: int = 96
+    stem_channels: tuple[int, ...] = (24, 48, 64)
+    film_blocks: int = 2
+    text_dim: int = 384
+    text_hidden: int = 128
+    head_hidden: int = 64
+    mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    std: tuple[float, float, float] = (0.25, 0.25, 0.25)
+    text_model: str = "sentence-transformers/all-MiniLM-L6-v2"
+    training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
+
+    @classmethod
+    def load(cls, path: Path) -> "CompactConfig":
+        raw = json.loads(path.read_text())
+        raw["stem_channels"] = tuple(raw["stem_channels"])
+        raw["mean"], raw["std"] = tuple(raw["mean"]), tuple(raw["std"])
+        return cls(**raw)
+
+    def save(self, path: Path) -> None:
+        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
+
+
+def _conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+class FiLMBlock(nn.Module):
+    """1x1 conv over features + coordinates, 3x3 conv, BN, FiLM by the question, ReLU, residual."""
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.mix = nn.Conv2d(channels + 2, channels, 1)
+        self.conv = nn.Conv2d(channels, channels, 3, padding=1, bias=False)
+        self.norm = nn.BatchNorm2d(channels, affine=False)
+
+    def forward(self, x: torch.Tensor, coords: torch.Tensor, gamma: torch.Tensor, beta: torch.Tensor) -> torch.Tensor:
+        h = torch.relu(self.mix(torch.cat([x, coords], dim=1)))
+        out = self.norm(self.conv(h))
+        out = torch.relu((1 + gamma[:, :, None, None]) * out + beta[:, :, None, None])
+        return h + out
+
+
+class CompactNet(nn.Module):
+    def __init__(self, config: CompactConfig) -> None:
+        super().__init__()
+        self.config = config
+        chans = (3, *config.stem_channels)
+        self.stem = nn.Sequential(*[_conv_bn(a, b, 2) for a, b in zip(chans, chans[1:])])
+        c = chans[-1]
+        self.text = nn.Sequential(nn.Linear(config.text_dim, config.text_hidden), nn.ReLU(inplace=True))
+        self.film = nn.Linear(config.text_hidden, config.film_blocks * 2 * c)
+        self.blocks = nn.ModuleList(FiLMBlock(c) for _ in range(config.film_blocks))
+        self.head = nn.Sequential(nn.Linear(2 * c, config.head_hidden), nn.ReLU(inplace=True), nn.Linear(config.head_hidden, 1))
+        side = config.image_size // 2 ** len(config.stem_channels)
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
+        self.register_buffer("coords", torch.stack([xs, ys])[None], persistent=False)
+        # Questions differ by a word or two, so their MiniLM vectors are close; standardising each
+        # dimension over the training questions (set by the trainer, saved with the weights) lets
+        # the small projection see the differences.
+        self.register_buffer("text_mean", torch.zeros(config.text_dim))
+        self.register_buffer("text_std", torch.ones(config.text_dim))
+        self.register_buffer("mean", torch.tensor(config.mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(config.std).view(1, 3, 1, 1), persistent=False)
+
+    def set_text_statistics(self, embeddings: torch.Tensor) -> None:
+        self.text_mean.copy_(embeddings.mean(0))
+        self.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(self.text_std))
+
+    def encode_image(self, images: torch.Tensor) -> torch.Tensor:
+        """[b, 3, S, S] floats in [0, 1] → [b, C, S/8, S/8] features."""
+        return self.stem((images - self.mean) / self.std)
+
+    def answer_logits(self, features: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        """Features of 1 frame (shared) or of one frame per question, [n, 384] embeddings → [n] logits of 'yes'."""
+        n = text.shape[0]
+        x = features.expand(n, -1, -1, -1) if features.shape[0] == 1 else features
+        film = self.film(self.text((text - self.text_mean) / self.text_std)).view(n, len(self.blocks), 2, -1)
+        coords = self.coords.expand(n, -1, -1, -1)
+        for i, block in enumerate(self.blocks):
+            x = block(x, coords, film[:, i, 0], film[:, i, 1])
+        pooled = torch.cat([x.amax(dim=(2, 3)), x.mean(dim=(2, 3))], dim=1)
+        return self.head(pooled).squeeze(1)
+
+    def forward(self, images: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        return self.answer_logits(self.encode_image(images), text)
+
+
+def save_compact(model: CompactNet, folder: Path) -> None:
+    from safetensors.torch import save_file
+
+    folder.mkdir(parents=True, exist_ok=True)
+    save_file({k: v.detach().contiguous() for k, v in model.state_dict().items()}, str(folder / WEIGHTS_FILE))
+    model.config.save(folder / CONFIG_FILE)
+
+
+def load_compact(folder: Path) -> CompactNet:
+    from safetensors.torch import load_file
+
+    config_path, weights_path = folder / CONFIG_FILE, folder / WEIGHTS_FILE
+    if not config_path.is_file() or not weights_path.is_file():
+        raise FileNotFoundError(f"no compact detector in {folder}: expected {CONFIG_FILE} and {WEIGHTS_FILE}")
+    model = CompactNet(CompactConfig.load(config_path))
+    model.load_state_dict(load_file(str(weights_path)))
+    return model.eval()

@@ -1,0 +1,139 @@
+"""Train CompactNet on a labelled dataset (``doremi detector train``).
+
+Each training example is one (frame, question, ground-truth answer) row; frames are decoded once
+at the model's input size and kept in memory. Light photometric and shift augmentation; the
+weights with the best validation balanced accuracy are kept.
+"""
+
+import logging
+import random
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from services.detector.compact.model import CompactConfig, CompactNet, save_compact
+from services.detector.compact.text import QuestionEncoder
+from services.detector.dataset.format import LabelledRow, load_frames, read_split
+
+log = logging.getLogger("doremi.detector.train")
+
+
+@dataclass(frozen=True)
+class TrainRecipe:
+    epochs: int = 12
+    batch_size: int = 64
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    shift_px: int = 4
+    seed: int = 0
+    threads: int = 2
+
+
+@dataclass
+class Prepared:
+    images: torch.Tensor  # [frames, 3, S, S] uint8
+    frame_index: torch.Tensor  # [rows]
+    text: torch.Tensor  # [rows, 384]
+    labels: torch.Tensor  # [rows] float
+
+
+def prepare(root: Path, rows: Sequence[LabelledRow], size: int, encoder: QuestionEncoder) -> Prepared:
+    frames = load_frames(root, rows, size)
+    keys = list(frames)
+    position = {k: i for i, k in enumerate(keys)}
+    images = torch.from_numpy(np.stack([frames[k] for k in keys])).permute(0, 3, 1, 2).contiguous()
+    questions = sorted({r.question for r in rows})
+    table = encoder(questions)
+    qpos = {q: i for i, q in enumerate(questions)}
+    return Prepared(
+        images=images,
+        frame_index=torch.tensor([position[r.frame] for r in rows]),
+        text=table[torch.tensor([qpos[r.question] for r in rows])],
+        labels=torch.tensor([float(r.answer_yes) for r in rows]),
+    )
+
+
+def augment(images: torch.Tensor, shift: int, gen: torch.Generator) -> torch.Tensor:
+    """uint8 [n, 3, S, S] → float [0, 1], randomly shifted by up to ``shift`` px, brightness/contrast jitter."""
+    x = images.float().div_(255.0)
+    n, _, s, _ = x.shape
+    if shift:
+        padded = torch.nn.functional.pad(x, (shift, shift, shift, shift), mode="replicate")
+        dx, dy = torch.randint(0, 2 * shift + 1, (2,), generator=gen).tolist()
+        x = padded[:, :, dy : dy + s, dx : dx + s]
+    gain = 1.0 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.3
+    bias = (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.1
+    return (x * gain + bias).clamp_(0.0, 1.0)
+
+
+@torch.inference_mode()
+def predict(model: CompactNet, data: Prepared, batch_size: int = 256) -> torch.Tensor:
+    model.eval()
+    out = []
+    for i in range(0, len(data.labels), batch_size):
+        idx = data.frame_index[i : i + batch_size]
+        images = data.images[idx].float().div_(255.0)
+        out.append(torch.sigmoid(model(images, data.text[i : i + batch_size])))
+    return torch.cat(out) if out else torch.empty(0)
+
+
+def balanced_accuracy(p_yes: torch.Tensor, labels: torch.Tensor) -> float:
+    pred = p_yes >= 0.5
+    pos, neg = labels > 0.5, labels <= 0.5
+    tpr = (pred & pos).sum().item() / max(1, pos.sum().item())
+    tnr = (~pred & neg).sum().item() / max(1, neg.sum().item())
+    return 0.5 * (tpr + tnr)
+
+
+def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), recipe: TrainRecipe = TrainRecipe(),
+          encoder: QuestionEncoder | None = None) -> dict:
+    """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record."""
+    torch.manual_seed(recipe.seed)
+    random.seed(recipe.seed)
+    torch.set_num_threads(recipe.threads)
+    encoder = encoder or QuestionEncoder()
+    start = time.perf_counter()
+    train_data = prepare(root, read_split(root, "train"), config.image_size, encoder)
+    val_data = prepare(root, read_split(root, "val"), config.image_size, encoder)
+    model = CompactNet(config)
+    model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
+    optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
+    steps_per_epoch = max(1, (len(train_data.labels) + recipe.batch_size - 1) // recipe.batch_size)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=recipe.lr, total_steps=recipe.epochs * steps_per_epoch)
+    positives = train_data.labels.mean().item()
+    pos_weight = torch.tensor((1 - positives) / max(positives, 1e-6))  # balance yes/no in the loss
+    gen = torch.Generator().manual_seed(recipe.seed)
+    best = (-1.0, None, 0)
+    history = []
+    for epoch in range(recipe.epochs):
+        model.train()
+        order = torch.randperm(len(train_data.labels), generator=gen)
+        total = 0.0
+        for i in range(0, len(order), recipe.batch_size):
+            rows = order[i : i + recipe.batch_size]
+            images = augment(train_data.images[train_data.frame_index[rows]], recipe.shift_px, gen)
+            logits = model(images, train_data.text[rows])
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, train_data.labels[rows], pos_weight=pos_weight)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            schedule.step()
+            total += loss.item() * len(rows)
+        val_acc = balanced_accuracy(predict(model, val_data), val_data.labels)
+        history.append({"epoch": epoch + 1, "loss": round(total / len(order), 4), "val_balanced_accuracy": round(val_acc, 4)})
+        log.info("epoch %d loss %.4f val balanced accuracy %.4f", epoch + 1, total / len(order), val_acc)
+        if val_acc > best[0]:
+            best = (val_acc, {k: v.detach().clone() for k, v in model.state_dict().items()}, epoch + 1)
+    model.load_state_dict(best[1])
+    record = {
+        "train_rows": len(train_data.labels), "train_frames": len(train_data.images), "val_rows": len(val_data.labels),
+        "best_epoch": best[2], "val_balanced_accuracy": round(best[0], 4), "history": history,
+        "train_seconds": round(time.perf_counter() - start, 1), "recipe": recipe.__dict__,
+    }
+    model.config = replace(config, training={**config.training, **record})
+    save_compact(model.eval(), out_dir)
+    return record

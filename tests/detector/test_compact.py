@@ -1,0 +1,79 @@
+"""CompactNet: train on a synthetic dataset, save, load through the backend, predict, evaluate."""
+
+import numpy as np
+import pytest
+import torch
+
+from services.detector.backends.compact import CompactDetector
+from services.detector.compact.model import CompactConfig, CompactNet, load_compact, save_compact
+from services.detector.compact.text import QuestionEncoder
+from services.detector.config import DetectorSettings
+from services.detector.training.evaluate import evaluate
+from services.detector.training.train_compact import TrainRecipe, train
+from tests.detector.synthetic import synthetic_frame, write_synthetic_dataset
+
+SMALL = CompactConfig(image_size=32, stem_channels=(16, 32, 32), film_blocks=2, text_hidden=64, head_hidden=32)
+
+
+@pytest.fixture(scope="module")
+def encoder():
+    return QuestionEncoder()
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, encoder):
+    root = write_synthetic_dataset(tmp_path_factory.mktemp("synthetic"), {"train": 240, "val": 40, "test": 40})
+    out = root / "weights"
+    record = train(root, out, SMALL, TrainRecipe(epochs=10, batch_size=32, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    return root, out, record
+
+
+def test_question_embeddings_are_cached_unit_vectors(encoder):
+    q = ["Question: Is the robot holding the red block? Answer:", "Question: Is the red block on the blue block? Answer:"]
+    a = encoder(q)
+    assert a.shape == (2, 384)
+    torch.testing.assert_close(a.norm(dim=1), torch.ones(2))
+    assert set(q) <= set(encoder.cache)
+    torch.testing.assert_close(encoder([q[1], q[0]]), a.flip(0))
+
+
+def test_training_learns_the_synthetic_task_and_records_how(trained):
+    _, out, record = trained
+    assert record["val_balanced_accuracy"] >= 0.9, record["history"]
+    assert (out / "compact.safetensors").is_file() and (out / "compact.json").is_file()
+    assert load_compact(out).config.training["best_epoch"] == record["best_epoch"]
+
+
+def test_backend_loads_saved_weights_and_answers_a_batch(trained, encoder):
+    _, out, _ = trained
+    det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
+    rng = np.random.default_rng(7)
+    questions = [f"Question: Is the robot holding the {c} block? Answer:" for c in ("red", "green", "blue")]
+    p = det.answer(synthetic_frame(rng, "green"), questions)
+    assert len(p) == 3 and all(0 <= x <= 1 for x in p)
+    assert p[1] > 0.5 > max(p[0], p[2])
+    big = np.kron(synthetic_frame(rng, "blue"), np.ones((4, 4, 1), np.uint8))  # any frame size is resized
+    assert np.argmax(det.answer(big, questions)) == 2
+    single = [det.answer(synthetic_frame(np.random.default_rng(3), "red"), [q])[0] for q in questions]
+    batched = det.answer(synthetic_frame(np.random.default_rng(3), "red"), questions)
+    np.testing.assert_allclose(batched, single, atol=1e-5)
+
+
+def test_evaluation_counts_with_the_paper_definitions(trained, encoder):
+    root, out, _ = trained
+    det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
+    report = evaluate(det, root, "test")
+    assert report["TP"] + report["TN"] + report["FP"] + report["FN"] == report["n"] == 120
+    assert report["TPR"] >= 0.9 and report["TNR"] >= 0.9
+    assert set(report["per_task"]) == {"pick_place", "stack_in_order"}
+    assert sum(t["n"] for t in report["per_task"].values()) == 120
+
+
+def test_save_and_load_round_trip_is_exact(tmp_path):
+    model = CompactNet(SMALL).eval()
+    save_compact(model, tmp_path)
+    loaded = load_compact(tmp_path)
+    x, t = torch.rand(2, 3, 32, 32), torch.randn(2, 384)
+    torch.testing.assert_close(model(x, t), loaded(x, t))
+    with pytest.raises(FileNotFoundError, match="compact.json"):
+        load_compact(tmp_path / "missing")
