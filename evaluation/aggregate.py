@@ -28,6 +28,7 @@ class EpisodeRecord:
     task: dict[str, Any]
     result: dict[str, Any] | None
     error: str | None = None
+    extra: dict[str, Any] | None = None
 
     @property
     def success(self) -> bool:
@@ -93,6 +94,7 @@ class CellSummary:
     policy: str
     episodes: int
     errors: int
+    service_failures: int
     success_pct: MeanStd
     exec_time_s: MeanStd
     n_plans: MeanStd
@@ -110,6 +112,14 @@ def _by_seed(records: Iterable[EpisodeRecord]) -> dict[int, list[EpisodeRecord]]
     for record in records:
         groups[record.seed_index].append(record)
     return groups
+
+
+SERVICE_FAILURE_MARKERS = ("failure", "unavailable")
+
+
+def ended_on_service_failure(record: EpisodeRecord) -> bool:
+    """The episode ended because a service failed for good, not because the policy failed the task."""
+    return record.result is not None and any(m in record.result["ended_reason"] for m in SERVICE_FAILURE_MARKERS)
 
 
 def summarize_cell(records: Sequence[EpisodeRecord]) -> CellSummary:
@@ -138,6 +148,7 @@ def summarize_cell(records: Sequence[EpisodeRecord]) -> CellSummary:
         policy=first.policy,
         episodes=len(records),
         errors=sum(r.result is None for r in records),
+        service_failures=sum(ended_on_service_failure(r) for r in records),
         success_pct=MeanStd.of(success_per_seed),
         exec_time_s=MeanStd.of(time_per_seed),
         n_plans=MeanStd.of(plans_per_seed),

@@ -4,7 +4,8 @@ processes). Each worker process of a sweep builds one stack and runs its episode
 its own event loop.
 
 ``apps`` replaces the three services by prebuilt ASGI apps (``planner``, ``sim``, optionally
-``detector``), e.g. test doubles; they are entered without waiting for a backend load.
+``detector``), e.g. test doubles; ``wait_ready=False`` for apps without the service kit's
+backend load.
 
 ``detector_backend="none"`` loads no detector: every task must then ask for ``detector="oracle"``
 (ground-truth answers), which is what a machine without a usable VLM can still evaluate.
@@ -28,12 +29,14 @@ class InProcessStack:
         detector_backend: str | None = None,
         orchestrator_overrides: dict[str, Any] | None = None,
         apps: dict[str, FastAPI] | None = None,
+        wait_ready: bool = True,
     ) -> None:
         from orchestrator.config import OrchestratorSettings
 
         self.planner_backend = planner_backend
         self.detector_backend = detector_backend
         self.apps = apps
+        self.wait_ready = wait_ready
         self.settings = OrchestratorSettings(db_path=":memory:", **(orchestrator_overrides or {}))
         self._loop = asyncio.Runner()
         self._exit = AsyncExitStack()
@@ -68,22 +71,21 @@ class InProcessStack:
 
         s = self.settings
         retry = RetryPolicy(s.retries, s.backoff_base_s, s.backoff_max_s)
-        prebuilt = self.apps is not None
-        apps = dict(self.apps) if prebuilt else self._service_apps()
+        apps = dict(self.apps) if self.apps is not None else self._service_apps()
         if self.detector_backend == NO_DETECTOR:
             apps.pop("detector", None)
         http = {
-            name: await self._exit.enter_async_context(running_app(app, base_url=f"http://{name}", wait_ready=not prebuilt))
+            name: await self._exit.enter_async_context(running_app(app, base_url=f"http://{name}", wait_ready=self.wait_ready))
             for name, app in apps.items()
         }
-        planner_http, sim_http = http["planner"], http["sim"]
+        planner_http, sim_http = http["planner"], http.get("sim")
         detector = None
         if "detector" in http:
             detector = DetectorClient(http["detector"], timeout_s=s.detector_timeout_s, retry=retry)
         self.services = EpisodeServices(
             planner=PlannerClient(planner_http, timeout_s=s.planner_timeout_s, retry=retry),
             detector=detector,
-            sim=SimClient(sim_http, timeout_s=s.sim_timeout_s, retry=retry),
+            sim=None if sim_http is None else SimClient(sim_http, timeout_s=s.sim_timeout_s, retry=retry),
         )
 
     def run(self, task: TaskCreate, emit=None) -> EpisodeResult:

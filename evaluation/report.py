@@ -7,7 +7,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from evaluation.aggregate import AcceptanceCheck, CellSummary, EpisodeRecord, MeanStd, acceptance, summarize
+from evaluation.aggregate import (
+    AcceptanceCheck, CellSummary, EpisodeRecord, MeanStd, acceptance, ended_on_service_failure, summarize,
+)
 from evaluation.suites import Suite
 
 RESULTS_FILE = "results.json"
@@ -118,6 +120,7 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
     records = records_of(document)
     cells = summarize(records)
     errors = sum(c.errors for c in cells)
+    service_failures = sum(c.service_failures for c in cells)
     parts = [
         f"# {suite.title}\n",
         f"Seeds × episodes per cell: {document['seeds']} × {document['episodes_per_seed']} "
@@ -128,6 +131,10 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
     ]
     if errors:
         parts.append(f"Episodes that crashed (counted as failures): {errors}\n")
+    if service_failures:
+        reasons = sorted({r.result["ended_reason"][:160] for r in records if ended_on_service_failure(r)})
+        parts.append(f"Episodes ended by a service failure (counted as failures): {service_failures}; "
+                     "reasons: " + "; ".join(f"`{reason}`" for reason in reasons[:5]) + "\n")
     parts.append(markdown_table(suite, cells))
     checks = [AcceptanceCheck(**row) for row in document.get("acceptance", [])]
     if checks:

@@ -3,7 +3,8 @@ is given (DESIGN: sweeps are embarrassingly parallel, never a home-made schedule
 
 Each worker builds one episode runner from a factory named "module:callable" (by default the
 in-process stack of ``evaluation.engine``) and reuses it for all the episodes it gets. A runner
-is any object with ``run(task: TaskCreate) -> EpisodeResult`` and optionally ``close()``.
+is any object with ``run(task: TaskCreate) -> EpisodeResult`` (or ``(EpisodeResult, extra)``,
+``extra`` a JSON-able dict kept in the record) and optionally ``close()``.
 An episode that raises is recorded with its error and counted as a failure, never dropped.
 """
 
@@ -26,7 +27,7 @@ Progress = Callable[[int, int, EpisodeRecord], None]
 
 
 class EpisodeRunner(Protocol):
-    def run(self, task: TaskCreate) -> EpisodeResult: ...
+    def run(self, task: TaskCreate) -> EpisodeResult | tuple[EpisodeResult, dict[str, Any]]: ...
 
 
 def load_factory(spec: str) -> Callable[..., EpisodeRunner]:
@@ -36,22 +37,28 @@ def load_factory(spec: str) -> Callable[..., EpisodeRunner]:
     return getattr(importlib.import_module(module_name), attribute)
 
 
-def _record(job: EpisodeJob, result: EpisodeResult | None, error: str | None) -> EpisodeRecord:
+def _record(job: EpisodeJob, result: EpisodeResult | None, error: str | None,
+            extra: dict[str, Any] | None = None) -> EpisodeRecord:
     return EpisodeRecord(
         suite=job.suite, setting=job.setting, level=job.level, variant=job.variant, policy=job.task.policy,
         seed_index=job.seed_index, episode_index=job.episode_index, seed=job.task.seed,
         task=job.task.model_dump(mode="json"),
         result=None if result is None else result.model_dump(mode="json"),
         error=error,
+        extra=extra,
     )
 
 
 def run_one(runner: EpisodeRunner, job: EpisodeJob) -> EpisodeRecord:
     try:
-        return _record(job, runner.run(job.task), None)
+        outcome = runner.run(job.task)
     except Exception as exc:  # one crashed episode must not end the sweep; it is recorded
         log.exception("episode %s/%s/%s seed %d failed", job.setting, job.level, job.variant, job.task.seed)
         return _record(job, None, f"{type(exc).__name__}: {exc}")
+    if isinstance(outcome, tuple):  # a runner that measures more than the episode: (result, extra)
+        result, extra = outcome
+        return _record(job, result, None, extra)
+    return _record(job, outcome, None)
 
 
 _worker_runner: EpisodeRunner | None = None

@@ -13,7 +13,7 @@ from evaluation.aggregate import EpisodeRecord
 from evaluation.report import TABLE_FILE, write_outputs
 from evaluation.engine import NO_DETECTOR
 from evaluation.runner import DEFAULT_FACTORY, run_jobs
-from evaluation.suites import ALL_SUITES, EPISODE_SUITES, EpisodeJob, get_suite, jobs
+from evaluation.suites import ALL_SUITES, EpisodeJob, get_suite, jobs
 
 
 @dataclass(frozen=True)
@@ -115,6 +115,6 @@ def run_suites(name: str, out: str | Path, options: SweepOptions) -> int:
     for suite_name in names:
         folder = out / suite_name if name == "all" else out
         run_suite(suite_name, folder, options)
-        if not options.quiet and suite_name in EPISODE_SUITES:
+        if not options.quiet:
             print((folder / TABLE_FILE).read_text())
     return 0

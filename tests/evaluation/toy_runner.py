@@ -65,4 +65,46 @@ def engine_on_fakes(**backends: str):
 
     sim = FakeSim()
     apps = {"planner": FakePlanner().app, "sim": sim.app, "detector": FakeDetector(sim).app}
-    return InProcessStack(apps=apps, **backends)
+    return InProcessStack(apps=apps, wait_ready=False, **backends)
+
+
+def _forgetful_planner_app():
+    """The fake planner, but it forgets the constraints of every second step it plans."""
+    from fastapi import FastAPI
+
+    from schemas.planner import PlanRequest, PlanResponse
+    from tests.orchestrator.fakes import FakePlanner, plan_next
+
+    app = FastAPI()
+    calls = {"n": 0}
+    honest = FakePlanner()
+
+    @app.post("/v1/plan")
+    async def plan(body: PlanRequest) -> PlanResponse:
+        answer = plan_next(body)
+        calls["n"] += 1
+        if calls["n"] % 2 == 0 and not answer.done:
+            return answer.model_copy(update={"constraints": [], "added": []})
+        return answer
+
+    app.router.routes.extend(r for r in honest.app.router.routes if getattr(r, "path", "") == "/v1/plan/full")
+    return app
+
+
+def consistency_on_fakes(forgetful: bool = False, **backends: str):
+    """The consistency stack on the fake services; the reference is the honest fake planner."""
+    from evaluation.consistency import ConsistencyStack
+    from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim
+
+    sim = FakeSim()
+    apps = {
+        "planner": _forgetful_planner_app() if forgetful else FakePlanner().app,
+        "reference_planner": FakePlanner().app,
+        "sim": sim.app,
+        "detector": FakeDetector(sim).app,
+    }
+    return ConsistencyStack(apps=apps, wait_ready=False, **backends)
+
+
+def forgetful_consistency_on_fakes(**backends: str):
+    return consistency_on_fakes(forgetful=True, **backends)
