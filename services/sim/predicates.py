@@ -30,9 +30,10 @@ class ParsedConstraint:
 
 
 def resolve(scene: Scene, predicate: Predicate) -> Predicate:
-    """Map the object names of a parsed predicate onto the scene's objects."""
-    args = tuple(scene.resolve_object(a) for a in predicate.args)
-    return Predicate(predicate.name, args, predicate.negated)
+    """Map the object names of a parsed predicate onto the scene's objects; the scene vets it."""
+    resolved = Predicate(predicate.name, tuple(scene.resolve_object(a) for a in predicate.args), predicate.negated)
+    scene.validate(resolved)
+    return resolved
 
 
 def parse_for_scene(scene: Scene, texts: list[str]) -> list[ParsedConstraint]:

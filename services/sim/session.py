@@ -90,10 +90,12 @@ class Session:
             return controller.status()
 
     def abort(self) -> AbortResponse:
+        """Stop the running skill; when none runs, nothing changes and the answer says 'idle'."""
         with self.lock:
-            if self.skill is not None:
-                self.skill.abort(self.sim_time)
-            return AbortResponse(skill=self._skill_status(), sim_time_s=self.sim_time)
+            if self.skill is None or not self.skill.running:
+                return AbortResponse(skill=SkillStatus(), sim_time_s=self.sim_time)
+            self.skill.abort(self.sim_time)
+            return AbortResponse(skill=self.skill.status(), sim_time_s=self.sim_time)
 
     def step(self, dt_s: float) -> StepResponse:
         with self.lock:

@@ -229,6 +229,7 @@ class Humanoid:
         self._kin = mujoco.MjData(model)
         self._jacp = np.zeros((3, model.nv))
         self._cmd = np.zeros(3)  # the acceleration-limited body-frame command (v_x, v_y, yaw rate)
+        self._driven = False  # whether a skill commanded the base since the last brake_if_idle
 
     # -- base state
     def xy(self) -> np.ndarray:
@@ -264,6 +265,13 @@ class Humanoid:
         c, s = np.cos(self.yaw()), np.sin(self.yaw())
         vx, vy, wz = self._cmd
         self.data.ctrl[self._base_act] = (c * vx - s * vy, s * vx + c * vy, wz)
+        self._driven = True
+
+    def brake_if_idle(self, dt: float) -> None:
+        """Once per control tick after the skill's tick: a base no skill drives brakes to a stop."""
+        if not self._driven:
+            self.stop(dt)
+        self._driven = False
 
     def stop(self, dt: float) -> None:
         self.command_velocity(0.0, 0.0, 0.0, dt)

@@ -55,8 +55,11 @@ class Scene(ABC):
         """A controller for a parsed skill; raises :class:`SceneError` for an unknown object or verb."""
 
     @abstractmethod
-    def resolve_object(self, name: str) -> str:
+    def resolve_object(self, name: str, field: str = "object") -> str:
         """A name as written in a text → the scene's object name; raises :class:`SceneError`."""
+
+    def validate(self, predicate: Predicate) -> None:
+        """Raise :class:`SceneError` for a resolved predicate the scene cannot judge (checked before any evaluation)."""
 
     @abstractmethod
     def evaluate(self, predicate: Predicate) -> bool:

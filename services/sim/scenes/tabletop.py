@@ -105,7 +105,7 @@ class TabletopScene(Scene):
     def objects(self) -> list[str]:
         return [*self.block_names, self.fixture, self.table]
 
-    def resolve_object(self, name: str) -> str:
+    def resolve_object(self, name: str, field: str = "object") -> str:
         key = normalize_name(name)
         if key in self.objects:
             return key
@@ -113,7 +113,7 @@ class TabletopScene(Scene):
             return f"{key} block"
         if key.endswith(" blocks") and key[:-1] in self.block_names:
             return key[:-1]
-        raise SceneError("object", f"unknown object {name!r}; objects: {', '.join(self.objects)}")
+        raise SceneError(field, f"unknown object {name!r}; objects: {', '.join(self.objects)}")
 
     def object_pos(self, name: str) -> np.ndarray:
         return self.data.xpos[self._body[name]].copy()
@@ -165,23 +165,26 @@ class TabletopScene(Scene):
             for i, name in enumerate(self.block_names)
         }
 
+    def validate(self, predicate: Predicate) -> None:
+        if predicate.name not in ("holding", "on", "in"):
+            raise SceneError("constraint", f"the tabletop scene has no {predicate.name!r} predicate; it has holding, on, in")
+        if predicate.name == "in" and predicate.args[1] != self.fixture:
+            raise SceneError("constraint", f"the {predicate.args[1]} is no container; only the fixture holds blocks")
+
     def evaluate(self, predicate: Predicate) -> bool:
+        self.validate(predicate)
         args = predicate.args
         if predicate.name == "holding":
             return self.suction.held == args[0]
-        if predicate.name in ("on", "in"):
-            x, y = args
-            if x not in self._body:
-                return False  # the fixture and the table are never on or in anything
-            i = self.block_names.index(x)
-            if y == self.fixture:
-                return bool(self._in_fixture()[i])
-            if predicate.name == "in":
-                raise SceneError("constraint", f"the {y} is no container; only the fixture holds blocks")
-            if y == self.table:
-                return bool(self._on_table()[i])
-            return bool(self._on_matrix()[i, self.block_names.index(y)])
-        raise SceneError("constraint", f"the tabletop scene has no {predicate.name!r} predicate")
+        x, y = args
+        if x not in self._body:
+            return False  # the fixture and the table are never on or in anything
+        i = self.block_names.index(x)
+        if y == self.fixture:
+            return bool(self._in_fixture()[i])
+        if y == self.table:
+            return bool(self._on_table()[i])
+        return bool(self._on_matrix()[i, self.block_names.index(y)])
 
     def _positive_predicates(self) -> list[Predicate]:
         preds = [Predicate("holding", (b,)) for b in self.block_names]
@@ -302,14 +305,14 @@ class TabletopScene(Scene):
             return PickSkill(text, self, obj, **kw)
         if skill.verb == "place":
             obj = self._skill_object(skill.obj, "the object to place")
-            receptacle = self.resolve_object(skill.target or "")
+            receptacle = self.resolve_object(skill.target or "", "skill")
             if receptacle == obj:
                 raise SceneError("skill", f"cannot place the {obj} on itself")
             return PlaceSkill(text, self, obj, receptacle, **kw)
         raise SceneError("skill", f"the tabletop scene has no {skill.verb!r} skill; skills: pick X, place X on|in Y")
 
     def _skill_object(self, name: str | None, role: str) -> str:
-        obj = self.resolve_object(name or "")
+        obj = self.resolve_object(name or "", "skill")
         if obj not in self._body:
             raise SceneError("skill", f"{role} must be a block, not the {obj}; blocks: {', '.join(self.block_names)}")
         return obj

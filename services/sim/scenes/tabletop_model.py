@@ -132,7 +132,7 @@ def build_xml(
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{physics_dt}" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
-    <quality shadowsize="0" offsamples="0"/>
+    <quality shadowsize="0" offsamples="0" numslices="12" numstacks="6"/>
     <headlight ambient="0.45 0.45 0.45" diffuse="0.5 0.5 0.5" specular="0.05 0.05 0.05"/>
     <global offwidth="1024" offheight="1024"/>
   </visual>

@@ -1,0 +1,122 @@
+"""Room tasks (paper 5.2.1, B.3): obstacle avoidance, move box, prepare food.
+
+Each task turns parameters into an instruction and an instruction into parameters (both ways),
+draws what is left out from the seed, and judges its goal from ground-truth predicates.
+"""
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from doremi.language import Predicate
+from schemas.tasks import TaskSpec
+from services.sim.scenes.base import SceneError
+from services.sim.scenes.room_objects import BOX_COLORS, FOOD_KINDS, PLATE, TRAINING_FOODS, UNSEEN_FOODS
+
+Evaluate = Callable[[Predicate], bool]
+
+FINISH_RANGE_M = (8, 16)  # B.3: "The finish line is 8m-16m far away from the robot"
+FOODS_RANGE = (2, 5)  # 5.2.1: "collect 2-5 types of foods"
+
+_FINISH = re.compile(r"^reach\s+(?:the\s+)?finish\s+line\s+(?:which\s+is\s+|that\s+is\s+)?(?P<d>\d+(?:\.\d+)?)\s*(?:m|meters?|metres?)\s+(?:in\s+front\s+of\s+you|ahead)\.?$")
+_MOVE_BOX = re.compile(r"^move\s+(?:the\s+)?(?P<c>\w+)\s+box\s+from\s+place\s+a\s+to\s+place\s+b\.?$")
+_FOODS = re.compile(r"^(?:put|place|collect|bring)\s+(?:the\s+)?(?P<list>.+?)\s+(?:on|onto|in|into)\s+(?:the\s+)?plate\.?$")
+
+
+def finish_instruction(distance_m: float) -> str:
+    return f"Reach the finish line which is {distance_m:g}m in front of you"
+
+
+def move_box_instruction(color: str) -> str:
+    return f"Move the {color} box from place A to place B"
+
+
+def food_instruction(foods: list[str]) -> str:
+    """['apple', 'banana', 'lemon'] → 'Put the apple, banana and lemon on the plate'."""
+    listed = foods[0] if len(foods) == 1 else ", ".join(foods[:-1]) + f" and {foods[-1]}"
+    return f"Put the {listed} on the plate"
+
+
+def _split_foods(text: str) -> list[str]:
+    parts = re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text.strip())
+    return [re.sub(r"^(?:the|an?)\s+", "", p.strip()) for p in parts if p.strip()]
+
+
+@dataclass(frozen=True)
+class RoomTask:
+    name: str
+    instruction: str
+    box: str | None = None  # "red box"
+    foods: tuple[str, ...] = ()
+    finish_distance_m: float | None = None
+
+    @property
+    def goal(self) -> str:
+        if self.name == "obstacle_avoidance":
+            return f"the robot crosses the finish line {self.finish_distance_m:g} m ahead without a collision"
+        if self.name == "move_box":
+            return f"the {self.box} is on place B"
+        return ", ".join(f"the {f} is on the plate" for f in self.foods)
+
+    def satisfied(self, evaluate: Evaluate, crossed_finish: bool) -> bool:
+        if self.name == "obstacle_avoidance":
+            return crossed_finish
+        if self.name == "move_box":
+            return evaluate(Predicate("on", (self.box or "", "place b")))
+        return all(evaluate(Predicate("on", (f, PLATE))) for f in self.foods)
+
+
+def make_room_task(spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
+    """Task from the spec: params, else the instruction, else drawn from the seed."""
+    text = spec.instruction.strip().lower() if spec.instruction else None
+    params = spec.params
+    if spec.task == "obstacle_avoidance":
+        from_text = None
+        if text is not None:
+            m = _FINISH.match(text)
+            if not m:
+                raise SceneError("instruction", "expected 'Reach the finish line which is 15m in front of you'")
+            from_text = float(m.group("d"))
+        distance = params.finish_distance_m or from_text
+        if params.finish_distance_m and from_text and abs(params.finish_distance_m - from_text) > 1e-6:
+            raise SceneError("instruction", f"the instruction says {from_text:g} m but params.finish_distance_m is {params.finish_distance_m:g}")
+        if distance is None:
+            distance = float(rng.integers(FINISH_RANGE_M[0], FINISH_RANGE_M[1] + 1))
+        return RoomTask(spec.task, spec.instruction or finish_instruction(distance), finish_distance_m=float(distance))
+    if spec.task == "move_box":
+        from_text = None
+        if text is not None:
+            m = _MOVE_BOX.match(text)
+            if not m:
+                raise SceneError("instruction", "expected 'Move the red box from place A to place B'")
+            from_text = m.group("c")
+        named = params.box.strip().lower().removesuffix(" box") if params.box else None
+        if named and from_text and named != from_text:
+            raise SceneError("instruction", f"the instruction names the {from_text} box but params.box is {named!r}")
+        color = named or from_text or str(rng.choice(list(BOX_COLORS)))
+        if color not in BOX_COLORS:
+            raise SceneError("params.box" if named else "instruction", f"unknown box colour {color!r}; colours: {', '.join(BOX_COLORS)}")
+        return RoomTask(spec.task, spec.instruction or move_box_instruction(color), box=f"{color} box")
+    from_text = None
+    if text is not None:
+        m = _FOODS.match(text)
+        if not m:
+            raise SceneError("instruction", "expected 'Put the apple, banana and lemon on the plate'")
+        from_text = _split_foods(m.group("list"))
+    named = [f.strip().lower() for f in params.foods] if params.foods else None
+    if named and from_text and named != from_text:
+        raise SceneError("instruction", f"the instruction names {from_text} but params.foods says {named}")
+    foods = named or from_text
+    field = "params.foods" if named else "instruction"
+    if not foods:
+        pool = UNSEEN_FOODS if params.unseen else TRAINING_FOODS
+        k = int(rng.integers(FOODS_RANGE[0], FOODS_RANGE[1] + 1))
+        foods = [str(f) for f in rng.choice(pool, size=k, replace=False)]
+    for f in foods:
+        if f not in FOOD_KINDS:
+            raise SceneError(field, f"unknown food {f!r}; foods: {', '.join(FOOD_KINDS)}")
+    if len(set(foods)) != len(foods):
+        raise SceneError(field, f"a food is named twice: {foods}")
+    return RoomTask(spec.task, spec.instruction or food_instruction(foods), foods=tuple(foods))

@@ -1,0 +1,51 @@
+"""Sim tests: offscreen MuJoCo on the CPU, helpers that drive a session the way the API does."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+import pytest  # noqa: E402
+
+from schemas.tasks import TaskSpec  # noqa: E402
+from services.sim.expert import next_skill, task_blocks  # noqa: E402
+from services.sim.scenes.tabletop import TabletopScene  # noqa: E402
+from services.sim.session import Session  # noqa: E402
+
+STACK = ["blue", "red", "green"]
+STACK_SKILLS = [
+    "Pick the red block", "Place the red block on the blue block",
+    "Pick the green block", "Place the green block on the red block",
+]
+
+
+def make_session(**spec) -> Session:
+    return Session("test", TabletopScene(TaskSpec(**spec)))
+
+
+def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 10.0) -> tuple[str, list]:
+    """Start a skill and step until it ends; returns its final state and the events seen."""
+    status = session.start_skill(skill)
+    events = []
+    deadline = session.sim_time + limit_s
+    while status.state == "running" and session.sim_time < deadline:
+        step = session.step(dt)
+        events += step.events
+        status = step.skill
+    return status.state, events
+
+
+def run_expert(session: Session, limit_s: float = 20.0) -> list:
+    blocks = task_blocks(session.scene.task, session.scene.instruction)
+    events = []
+    while session.sim_time < limit_s:
+        skill = next_skill(session.scene.task, blocks, session.state())
+        if skill is None:
+            break
+        _, seen = run_skill(session, skill, limit_s=limit_s - session.sim_time)
+        events += seen
+    return events
+
+
+@pytest.fixture
+def stack_session() -> Session:
+    return make_session(task="stack_in_order", params={"blocks": STACK}, seed=7)

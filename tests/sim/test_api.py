@@ -1,0 +1,163 @@
+"""The sim's HTTP API in process: the contract the orchestrator codes against."""
+
+import asyncio
+
+import cv2
+import numpy as np
+import pytest
+
+from schemas.sim import CheckResponse, SessionInfo, SessionList, SkillStatus, StateResponse, StepResponse
+from services.common.testing import running_app
+from services.sim.config import SimSettings
+from services.sim.main import create_app
+
+STACK = {"task": "stack_in_order", "params": {"blocks": ["blue", "red", "green"]}, "seed": 3}
+
+
+@pytest.fixture
+async def client():
+    async with running_app(create_app(SimSettings(max_sessions=3))) as c:
+        yield c
+
+
+async def _create(client, body=STACK) -> SessionInfo:
+    r = await client.post("/v1/sessions", json=body)
+    assert r.status_code == 201, r.text
+    return SessionInfo.model_validate(r.json())
+
+
+async def _run(client, sid: str, skill: str) -> tuple[SkillStatus, list]:
+    r = await client.post(f"/v1/sessions/{sid}/skill", json={"skill": skill})
+    assert r.status_code == 200, r.text
+    status, events = SkillStatus.model_validate(r.json()), []
+    while status.state == "running":
+        step = StepResponse.model_validate((await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.2})).json())
+        status, events = step.skill, events + step.events
+    return status, events
+
+
+def _problem(r, status: int, field: str | None = None) -> dict:
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith("application/problem+json")
+    body = r.json()
+    if field is not None:
+        assert [e["field"] for e in body["errors"]] == [field], body
+    return body
+
+
+async def test_session_lifecycle_through_a_stack(client):
+    info = await _create(client)
+    assert info.scene == "tabletop" and info.instruction == "Stack blocks in the order of blue, red, and green"
+    assert {"blue block", "red block", "green block", "fixture", "table"} <= set(info.objects)
+    assert "Place the red block on the blue block" in info.admissible_skills
+    assert "Place the red block in the fixture" in info.admissible_skills
+    assert "Place the red block on the table" in info.admissible_skills
+    assert "The robot is holding red block" in info.admissible_constraints
+    assert info.cameras == ["front", "wrist"] and info.physics_dt_s == 0.002
+    assert SessionList.model_validate((await client.get("/v1/sessions")).json()).sessions == [info.session_id]
+    assert SessionInfo.model_validate((await client.get(f"/v1/sessions/{info.session_id}")).json()) == info
+
+    sid = info.session_id
+    kinds = []
+    for skill in ("Pick the red block", "Place the red block on the blue block", "Pick the green block", "Place the green block on the red block"):
+        status, events = await _run(client, sid, skill)
+        assert status.state == "succeeded", status
+        kinds += [(e.kind, e.object) for e in events]
+    assert ("grasped", "red block") in kinds and ("released", "green block") in kinds
+    assert ("skill_succeeded", None) in kinds
+    state = StateResponse.model_validate((await client.get(f"/v1/sessions/{sid}/state")).json())
+    assert state.goal_satisfied and state.held is None and state.sim_time_s > 4.0
+    on = {(p.name, tuple(p.args)): p.value for p in state.predicates}
+    assert on[("on", ("red block", "blue block"))] and on[("on", ("green block", "red block"))]
+    check = CheckResponse.model_validate((await client.post(
+        f"/v1/sessions/{sid}/check", json={"constraints": ["the green block is on the red block", "The robot is holding red block"]}
+    )).json())
+    assert [r.satisfied for r in check.results] == [True, False]
+    assert (await client.delete(f"/v1/sessions/{sid}")).status_code == 204
+    _problem(await client.get(f"/v1/sessions/{sid}/state"), 404)
+    _problem(await client.delete(f"/v1/sessions/{sid}"), 404)
+
+
+async def test_frames_are_images_with_their_sim_time(client):
+    sid = (await _create(client)).session_id
+    await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.4})
+    r = await client.get(f"/v1/sessions/{sid}/frame")
+    assert r.status_code == 200 and r.headers["content-type"] == "image/jpeg"
+    assert float(r.headers["x-sim-time-s"]) == pytest.approx(0.4)
+    image = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
+    assert image.shape == (224, 224, 3)
+    r = await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "wrist", "width": 96, "height": 64, "format": "png"})
+    assert r.headers["content-type"] == "image/png"
+    image = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
+    assert image.shape == (64, 96, 3) and image.std() > 1.0
+    _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "ceiling"}), 422, "query.camera")
+    _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"format": "gif"}), 422, "query.format")
+
+
+async def test_front_frame_tells_the_blocks_apart(client):
+    """Each named block shows as a patch of its own colour in a 224×224 front frame."""
+    sid = (await _create(client)).session_id
+    r = await client.get(f"/v1/sessions/{sid}/frame", params={"format": "png"})
+    rgb = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
+    from services.sim.scenes.tabletop_model import COLORS
+
+    for color in ("blue", "red", "green"):
+        target = np.array(COLORS[color]) * 255
+        close = np.linalg.norm(rgb - target, axis=-1) < 90
+        assert close.sum() >= 20, f"{color} block is not visible"
+
+
+async def test_skill_errors_are_problems(client):
+    sid = (await _create(client)).session_id
+    body = _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the magenta block"}), 422, "body.skill")
+    assert "unknown object" in body["detail"]
+    _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Dance the tango"}), 422, "body.skill")
+    _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": ""}), 422, "body.skill")
+    _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skil": "Pick the red block"}), 422)
+    failed = (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Place the red block on the blue block"})).json()
+    assert failed["state"] == "failed" and "not holding" in failed["reason"]
+    assert (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the red block"})).json()["state"] == "running"
+    body = _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the green block"}), 409)
+    assert "running" in body["detail"]
+    aborted = (await client.post(f"/v1/sessions/{sid}/abort")).json()
+    assert aborted["skill"]["state"] == "aborted"
+    assert (await client.post(f"/v1/sessions/{sid}/abort")).json()["skill"]["state"] == "idle"
+
+
+async def test_constraint_and_spec_errors_name_the_field(client):
+    sid = (await _create(client)).session_id
+    body = _problem(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": ["The robot is holding red block", "banana split"]}),
+                    422, "body.constraints.1")
+    assert "banana split" in body["detail"]
+    _problem(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": []}), 422, "body.constraints")
+    _problem(await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0}), 422, "body.dt_s")
+    _problem(await client.post("/v1/sessions", json={"task": "stack_in_order", "params": {"blocks": ["red", "plaid"]}}), 422, "body.params.blocks")
+    _problem(await client.post("/v1/sessions", json={"task": "move_box"}), 422, "body.scene")
+    _problem(await client.post("/v1/sessions", json={"task": "pick_place", "scene": "room"}), 422)
+    _problem(await client.post("/v1/sessions/nope/step", json={"dt_s": 0.1}), 404)
+
+
+async def test_sessions_are_isolated_and_run_concurrently(client):
+    a, b = await asyncio.gather(_create(client), _create(client, {**STACK, "seed": 4}))
+    (sa, _), (sb, _) = await asyncio.gather(_run(client, a.session_id, "Pick the red block"), _run(client, b.session_id, "Pick the green block"))
+    assert sa.state == sb.state == "succeeded"
+    held = await asyncio.gather(*(client.get(f"/v1/sessions/{s}/state") for s in (a.session_id, b.session_id)))
+    assert [h.json()["held"] for h in held] == ["red block", "green block"]
+    await _create(client)
+    _problem(await client.post("/v1/sessions", json=STACK), 429)
+
+
+async def test_concurrent_requests_on_one_session_are_serialised(client):
+    sid = (await _create(client)).session_id
+    await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the red block"})
+    steps = await asyncio.gather(*(client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.1}) for _ in range(8)),
+                                 *(client.get(f"/v1/sessions/{sid}/frame") for _ in range(4)))
+    times = sorted(r.json()["sim_time_s"] for r in steps[:8])
+    assert times == pytest.approx([0.1 * (i + 1) for i in range(8)])
+    assert all(r.status_code == 200 for r in steps[8:])
+
+
+async def test_readiness_and_metrics(client):
+    ready = (await client.get("/readyz")).json()
+    assert ready["backend"] == "mujoco" and "tabletop" in ready["scenes"]
+    assert "doremi_http_requests_total" in (await client.get("/metrics")).text
