@@ -68,14 +68,18 @@ class ServiceClient:
     async def request(self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None = None, **kwargs: Any) -> httpx.Response:
         attempt = 0
         while True:
+            timeout = timeout_s or self.timeout_s
             try:
-                response = await self.http.request(method, path, timeout=timeout_s or self.timeout_s, **kwargs)
+                # asyncio's timeout as well as httpx's: in-process (ASGI) transports enforce none
+                async with asyncio.timeout(timeout):
+                    response = await self.http.request(method, path, timeout=timeout, **kwargs)
             except httpx.ConnectError as exc:
                 failure = f"cannot connect: {exc!r}"
-            except (httpx.TimeoutException, httpx.TransportError) as exc:
+            except (httpx.TimeoutException, httpx.TransportError, TimeoutError) as exc:
                 if not safe:
-                    raise ServiceCallError(self.service, operation, f"{type(exc).__name__}: {exc}") from exc
-                failure = f"{type(exc).__name__}: {exc}"
+                    detail = f"{type(exc).__name__}: {exc}" if str(exc) else f"{type(exc).__name__} after {timeout} s"
+                    raise ServiceCallError(self.service, operation, detail) from exc
+                failure = f"{type(exc).__name__}: {exc}" if str(exc) else f"{type(exc).__name__} after {timeout} s"
             else:
                 if response.status_code < 400:
                     return response

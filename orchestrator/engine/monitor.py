@@ -28,7 +28,6 @@ class Monitor:
         self.step_index = step_index
         self.streaks = {c: 0 for c in constraints}
         self.last_unsatisfied: set[str] = set()
-        self.consecutive_missed = 0
 
     def active(self) -> list[str]:
         return [c for c in self.constraints if c not in self.suppressed]
@@ -52,7 +51,7 @@ class Monitor:
                 self._missed(1, str(exc), tick.index)
                 pacer.tick_done()
                 continue
-            self.consecutive_missed = 0
+            ep.recorder.consecutive_missed = 0
             ep.recorder.detector_ticks += 1
             violated = self._update(observation.answers)
             ep.emit("detector_tick", observation.sim_time_s, {
@@ -89,9 +88,9 @@ class Monitor:
         ep = self.episode
         ep.recorder.missed_ticks += n
         if not answered:
-            self.consecutive_missed += n
+            ep.recorder.consecutive_missed += n
         log.warning("episode %s: detector tick %d missed (%s)", ep.task_id, tick_index, reason)
         ep.emit("detector_tick_missed", ep.sim_time_s, {"step": self.step_index, "tick": tick_index, "missed": n, "reason": reason})
-        if self.consecutive_missed >= ep.settings.max_consecutive_missed_ticks:
-            raise DetectorUnavailable(f"{self.consecutive_missed} detector ticks in a row got no answer; last: {reason}")
+        if ep.recorder.consecutive_missed >= ep.settings.max_consecutive_missed_ticks:
+            raise DetectorUnavailable(f"{ep.recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}")
 

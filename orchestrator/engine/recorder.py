@@ -20,6 +20,7 @@ class EpisodeRecorder:
     pending_misalignments: list[SimEvent] = field(default_factory=list)
     misalignments: list[SimEvent] = field(default_factory=list)
     missed_ticks: int = 0
+    consecutive_missed: int = 0  # across steps: the fault policy's counter
     detector_ticks: int = 0
 
     def label(self, detected_satisfied: bool, truly_satisfied: bool) -> None:

@@ -1,0 +1,134 @@
+"""The fault policy: timeouts, 500s and dropped connections of each service (respx in front of the fakes)."""
+
+import httpx
+
+from orchestrator.clients import DetectorClient, PlannerClient, SimClient
+from tests.orchestrator.conftest import FAST_RETRY, FaultyService, run_episode, stack_task
+from tests.orchestrator.fakes import FakeSim
+
+ERROR_500 = httpx.Response(500, json={"title": "Internal server error", "status": 500, "detail": "boom"})
+
+
+def faulty_planner(stack):
+    svc = FaultyService(stack.planner.app, "planner")
+    return svc, {"planner": PlannerClient(svc.client, timeout_s=0.2, retry=FAST_RETRY)}
+
+
+def faulty_detector(stack):
+    svc = FaultyService(stack.detector.app, "detector")
+    return svc, {"detector": DetectorClient(svc.client, timeout_s=0.2, retry=FAST_RETRY)}
+
+
+def faulty_sim(stack):
+    svc = FaultyService(stack.sim.app, "sim")
+    return svc, {"sim": SimClient(svc.client, timeout_s=0.2, retry=FAST_RETRY)}
+
+
+async def test_planner_500_and_timeout_are_retried(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_planner(stack)
+    svc.fail("POST", "/v1/plan$", ERROR_500, "hang")
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert result.success, result.ended_reason
+    assert clients["planner"].retries_done == 2
+
+
+async def test_planner_failing_for_good_fails_the_episode_with_the_reason(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_planner(stack)
+    svc.fail("POST", "/v1/plan$", *[ERROR_500] * 3)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success
+    assert result.ended_reason.startswith("planner failure") and "after 2 retries" in result.ended_reason
+    assert stack.sim.closed  # the session is closed all the same
+
+
+async def test_planner_4xx_is_not_retried(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_planner(stack)
+    svc.fail("POST", "/v1/plan$", httpx.Response(422, json={"title": "Request validation failed", "status": 422, "detail": "history.0.step: too long"}))
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert "HTTP 422" in result.ended_reason and "history.0.step" in result.ended_reason
+    assert clients["planner"].retries_done == 0
+
+
+async def test_detector_blip_is_retried_within_the_tick(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    svc, clients = faulty_detector(stack)
+    svc.fail("POST", "/v1/detect", ERROR_500, httpx.ReadTimeout("slow"))
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert result.success and result.missed_ticks == 0
+    assert len(result.violations) == 1
+
+
+async def test_detector_missed_ticks_are_counted_logged_and_never_pass(fake_stack, settings):
+    # the drop at 1.1 s; the ticks at 1.2 s and 1.4 s get no answer (3 attempts each), so the
+    # violation is raised by the two answered ticks after them, at 1.6 and 1.8 s... the skill ends at 1.8
+    events = []
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    svc, clients = faulty_detector(stack)
+    svc.fail("POST", "/v1/detect", *[httpx.RemoteProtocolError("dropped")] * 3, *[ERROR_500] * 3)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings, events)
+    assert result.missed_ticks == 2
+    missed = [e for e in events if e[0] == "detector_tick_missed"]
+    assert len(missed) == 2 and "after 2 retries" in missed[0][2]["reason"]
+    assert result.success
+
+
+async def test_detector_down_fails_the_episode(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_detector(stack)
+    svc.fail("POST", "/v1/detect", *[ERROR_500] * 100)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success
+    assert result.ended_reason.startswith("detector unavailable")
+    assert result.missed_ticks == settings.max_consecutive_missed_ticks
+    assert stack.sim.calls.count("abort") >= 1
+
+
+async def test_sim_step_500_fails_the_episode_and_is_not_resent(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_sim(stack)
+    svc.fail("POST", "/step$", ERROR_500)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success
+    assert result.ended_reason.startswith("sim failure") and "step" in result.ended_reason
+    assert clients["sim"].retries_done == 0
+    world = next(iter(stack.sim.worlds.values()))
+    assert world.steps == 0  # the failed step never reached the world; nothing was re-sent
+    assert stack.sim.closed
+
+
+async def test_sim_step_timeout_fails_the_episode(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_sim(stack)
+    svc.fail("POST", "/step$", "hang")
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert result.ended_reason.startswith("sim failure") and "Timeout" in result.ended_reason
+
+
+async def test_sim_reads_are_retried_and_a_refused_connection_is_safe_to_resend(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    svc, clients = faulty_sim(stack)
+    svc.fail("GET", "/frame$", ERROR_500, httpx.ReadTimeout("slow"))
+    svc.fail("POST", "/step$", httpx.ConnectError("refused"))
+    svc.fail("POST", "/abort$", httpx.RemoteProtocolError("dropped"))
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert result.success, result.ended_reason
+    assert clients["sim"].retries_done == 4
+
+
+async def test_skill_start_with_a_lost_answer_reads_the_state_back(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_sim(stack)
+
+    async def started_then_lost(request):
+        await svc.asgi.handle_async_request(request)  # the sim starts the skill...
+        raise httpx.ReadError("connection reset")  # ...and the answer is lost
+
+    svc.router.routes.clear()
+    svc.router.post(path__regex="/skill$").mock(side_effect=[started_then_lost, svc._handle, svc._handle, svc._handle, svc._handle, svc._handle])
+    svc.router.route().mock(side_effect=svc._handle)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert result.success, result.ended_reason
+    assert stack.sim.calls.count("skill:Pick the red block") == 1
