@@ -1,0 +1,75 @@
+"""Orchestrator routes: thin, reaching the task manager through app state."""
+
+from fastapi import APIRouter, Depends, Header, Query, Request, Response
+from fastapi.responses import StreamingResponse
+
+from schemas.orchestrator import TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
+from services.common.app import require_ready
+from services.common.errors import ServiceError
+from orchestrator.events import sse_format
+from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound
+
+router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
+
+
+def _manager(request: Request) -> TaskManager:
+    return request.app.state.manager
+
+
+async def _record(manager: TaskManager, task_id: str) -> TaskRecord:
+    try:
+        return await manager.get(task_id)
+    except TaskNotFound:
+        raise ServiceError(404, "Task not found", f"no task {task_id!r}") from None
+
+
+@router.post("/tasks", status_code=202, response_model=TaskAccepted)
+async def create_task(body: TaskCreate, request: Request, response: Response) -> TaskAccepted:
+    try:
+        record = await _manager(request).submit(body)
+    except QueueFull as exc:
+        raise ServiceError(429, "Too many queued tasks", str(exc)) from None
+    links = {"self": f"/v1/tasks/{record.id}", "events": f"/v1/tasks/{record.id}/events"}
+    response.headers["Location"] = links["self"]
+    return TaskAccepted(id=record.id, status=record.status, links=links)
+
+
+@router.get("/tasks", response_model=TaskList)
+async def list_tasks(request: Request, status: TaskStatus | None = None, limit: int = Query(default=100, ge=1, le=1000)) -> TaskList:
+    return TaskList(tasks=await _manager(request).list(status, limit))
+
+
+@router.get("/tasks/{task_id}", response_model=TaskRecord)
+async def get_task(task_id: str, request: Request) -> TaskRecord:
+    return await _record(_manager(request), task_id)
+
+
+@router.delete("/tasks/{task_id}", response_model=TaskRecord)
+async def cancel_task(task_id: str, request: Request) -> TaskRecord:
+    manager = _manager(request)
+    await _record(manager, task_id)
+    try:
+        return await manager.cancel(task_id)
+    except TaskFinished as exc:
+        raise ServiceError(409, "Task already ended", str(exc), extensions={"status": exc.record.status}) from None
+
+
+@router.get("/tasks/{task_id}/events")
+async def task_events(
+    task_id: str, request: Request,
+    after: int = Query(default=-1, ge=-1, description="Replay events after this seq (-1: from the start)."),
+    last_event_id: str | None = Header(default=None),
+) -> StreamingResponse:
+    manager = _manager(request)
+    await _record(manager, task_id)
+    if last_event_id is not None:
+        try:
+            after = max(after, int(last_event_id))
+        except ValueError:
+            raise ServiceError.bad_field("Last-Event-ID", "must be an event seq (an integer)", status=400) from None
+
+    async def stream():
+        async for event in manager.bus.stream(task_id, after):
+            yield sse_format(event)
+
+    return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

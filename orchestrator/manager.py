@@ -1,0 +1,155 @@
+"""Tasks: submission, a bounded number of episodes at once with a queue, cancellation, restart.
+
+A task is stored before its 202 is sent. Episodes run as asyncio tasks; at most
+``max_concurrent_episodes`` of them hold a slot at once, the rest wait (queued). After a restart,
+tasks that were running are marked ``interrupted`` (their events stay), queued ones run again.
+"""
+
+import asyncio
+import logging
+import uuid
+from collections.abc import Callable
+
+from schemas.orchestrator import TaskCreate, TaskRecord
+from orchestrator.clock import make_clock
+from orchestrator.config import OrchestratorSettings
+from orchestrator.engine import Episode, EpisodeServices
+from orchestrator.events import EventBus
+from orchestrator.store import TaskStore, utcnow
+
+log = logging.getLogger("doremi.orchestrator.tasks")
+
+TERMINAL = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+
+
+class TaskNotFound(KeyError):
+    pass
+
+
+class TaskFinished(Exception):
+    def __init__(self, record: TaskRecord) -> None:
+        super().__init__(f"task {record.id} already ended ({record.status})")
+        self.record = record
+
+
+class QueueFull(Exception):
+    pass
+
+
+class TaskManager:
+    def __init__(self, settings: OrchestratorSettings, store: TaskStore, bus: EventBus, services: Callable[[TaskCreate], EpisodeServices]) -> None:
+        self.settings = settings
+        self.store = store
+        self.bus = bus
+        self.services = services
+        self.slots = asyncio.Semaphore(settings.max_concurrent_episodes)
+        self.running: dict[str, asyncio.Task] = {}
+        self.records: dict[str, TaskRecord] = {}
+        self._shutting_down = False
+
+    async def recover(self) -> list[str]:
+        """After a restart: running → interrupted (events kept); queued → run again."""
+        interrupted = []
+        for record in await self.store.tasks_with_status("running"):
+            record = record.model_copy(update={"status": "interrupted", "ended_at": utcnow(), "error": "the orchestrator stopped while the episode ran"})
+            await self.store.update_task(record)
+            channel = self.bus.channel(record.id, await self.store.last_seq(record.id) + 1)
+            channel.emit("task_interrupted", None, {"reason": record.error})
+            await self.bus.writer.flush()
+            self.bus.release(record.id)
+            interrupted.append(record.id)
+        for record in await self.store.tasks_with_status("queued"):
+            self.bus.channel(record.id, await self.store.last_seq(record.id) + 1)
+            self._launch(record)
+        if interrupted:
+            log.warning("marked %d task(s) interrupted after a restart: %s", len(interrupted), ", ".join(interrupted))
+        return interrupted
+
+    async def submit(self, request: TaskCreate) -> TaskRecord:
+        if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
+            raise QueueFull(f"{self.settings.max_queued_tasks} tasks are already queued (max_queued_tasks)")
+        record = TaskRecord(id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request)
+        await self.store.insert_task(record)
+        self.bus.channel(record.id).emit("task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed})
+        self._launch(record)
+        return record
+
+    def _launch(self, record: TaskRecord) -> None:
+        self.records[record.id] = record
+        self.running[record.id] = asyncio.create_task(self._run(record), name=f"episode-{record.id}")
+
+    async def get(self, task_id: str) -> TaskRecord:
+        record = self.records.get(task_id) or await self.store.get_task(task_id)
+        if record is None:
+            raise TaskNotFound(task_id)
+        return record
+
+    async def list(self, status: str | None = None, limit: int = 100) -> list[TaskRecord]:
+        stored = {r.id: r for r in await self.store.list_tasks(status, limit)}
+        for record in self.records.values():  # the live view is fresher than the store
+            if record.id in stored:
+                stored[record.id] = record
+        return list(stored.values())
+
+    async def cancel(self, task_id: str, wait_s: float = 10.0) -> TaskRecord:
+        record = await self.get(task_id)
+        task = self.running.get(task_id)
+        if record.status in TERMINAL or task is None:
+            raise TaskFinished(record)
+        task.cancel()
+        await asyncio.wait({task}, timeout=wait_s)
+        return await self.get(task_id)
+
+    async def _save(self, record: TaskRecord) -> TaskRecord:
+        self.records[record.id] = record
+        await self.store.update_task(record)
+        return record
+
+    async def _run(self, record: TaskRecord) -> None:
+        channel = self.bus.channel(record.id)
+        episode: Episode | None = None
+        try:
+            async with self.slots:
+                record = await self._save(record.model_copy(update={"status": "running", "started_at": utcnow()}))
+                channel.emit("task_started", None, {})
+                request = record.request
+                episode = Episode(
+                    request, self.services(request), make_clock(request.clock, rate=self.settings.realtime_rate),
+                    self.settings, emit=channel.emit, task_id=record.id,
+                )
+                result = await episode.run()
+                status = "succeeded" if result.success else "failed"
+                record = await self._save(record.model_copy(update={
+                    "status": status, "ended_at": utcnow(), "result": result, "error": None if result.success else result.ended_reason,
+                }))
+        except asyncio.CancelledError:
+            status = "interrupted" if self._shutting_down else "cancelled"
+            reason = "the orchestrator shut down" if self._shutting_down else "cancelled by request"
+            record = await asyncio.shield(self._save(record.model_copy(update={
+                "status": status, "ended_at": utcnow(), "result": episode.result() if episode and episode.session else None, "error": reason,
+            })))
+            channel.emit(f"task_{status}", None, {"reason": reason})
+            raise
+        except Exception as exc:
+            log.exception("task %s failed", record.id)
+            record = await asyncio.shield(self._save(record.model_copy(update={
+                "status": "failed", "ended_at": utcnow(), "error": f"{type(exc).__name__}: {exc}",
+                "result": episode.result() if episode and episode.session else None,
+            })))
+        finally:
+            channel.emit("task_ended", None, {"status": record.status})
+            await asyncio.shield(self.bus.writer.flush())
+            self.bus.release(record.id)
+            self.running.pop(record.id, None)
+            self.records.pop(record.id, None)
+
+    async def shutdown(self, grace_s: float = 5.0) -> None:
+        """uvicorn-style: wait out a grace period, then cancel what is left (recorded interrupted)."""
+        if self.running:
+            await asyncio.wait(set(self.running.values()), timeout=grace_s)
+        self._shutting_down = True
+        tasks = set(self.running.values())
+        for task in tasks:
+            task.cancel()
+        if tasks:
+            await asyncio.wait(tasks, timeout=grace_s)

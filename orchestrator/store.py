@@ -1,0 +1,149 @@
+"""SQLite persistence of tasks, episode results and the event log (the embedded default).
+
+One connection, used only from one worker thread: every statement runs off the event loop and
+all of them are serialised, so no two writers ever meet. WAL journaling keeps readers cheap.
+"""
+
+import asyncio
+import json
+import sqlite3
+from concurrent.futures import ThreadPoolExecutor
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from schemas.orchestrator import EpisodeEvent, TaskRecord
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS tasks (
+    id TEXT PRIMARY KEY,
+    status TEXT NOT NULL,
+    created_at TEXT NOT NULL,
+    started_at TEXT,
+    ended_at TEXT,
+    request TEXT NOT NULL,
+    result TEXT,
+    error TEXT
+);
+CREATE INDEX IF NOT EXISTS tasks_status ON tasks (status);
+CREATE TABLE IF NOT EXISTS events (
+    task_id TEXT NOT NULL REFERENCES tasks (id),
+    seq INTEGER NOT NULL,
+    kind TEXT NOT NULL,
+    sim_time_s REAL,
+    wall_time TEXT NOT NULL,
+    data TEXT NOT NULL,
+    PRIMARY KEY (task_id, seq)
+);
+"""
+
+_TASK_FIELDS = ("id", "status", "created_at", "started_at", "ended_at", "request", "result", "error")
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class TaskStore:
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="orchestrator-sqlite")
+        self._conn: sqlite3.Connection | None = None
+
+    async def _run(self, fn, *args):
+        return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    async def open(self) -> None:
+        await self._run(self._open)
+
+    def _open(self) -> None:
+        if self.path != ":memory:":
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        self._conn = sqlite3.connect(self.path, check_same_thread=False)
+        self._conn.execute("PRAGMA journal_mode=WAL")
+        self._conn.execute("PRAGMA synchronous=NORMAL")
+        self._conn.executescript(_SCHEMA)
+        self._conn.commit()
+
+    async def close(self) -> None:
+        if self._conn is not None:
+            await self._run(self._conn.close)
+            self._conn = None
+        self._executor.shutdown(wait=True)
+
+    # -- tasks -------------------------------------------------------------------------------
+
+    async def insert_task(self, record: TaskRecord) -> None:
+        row = _task_row(record)
+        await self._run(self._execute, f"INSERT INTO tasks ({', '.join(_TASK_FIELDS)}) VALUES ({', '.join('?' * len(_TASK_FIELDS))})", row)
+
+    async def update_task(self, record: TaskRecord) -> None:
+        row = _task_row(record)
+        await self._run(self._execute, f"UPDATE tasks SET {', '.join(f'{f} = ?' for f in _TASK_FIELDS[1:])} WHERE id = ?", (*row[1:], row[0]))
+
+    async def get_task(self, task_id: str) -> TaskRecord | None:
+        rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE id = ?", (task_id,))
+        return _task_from_row(rows[0]) if rows else None
+
+    async def list_tasks(self, status: str | None = None, limit: int = 100) -> list[TaskRecord]:
+        if status:
+            rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at DESC LIMIT ?", (status, limit))
+        else:
+            rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks ORDER BY created_at DESC LIMIT ?", (limit,))
+        return [_task_from_row(r) for r in rows]
+
+    async def tasks_with_status(self, status: str) -> list[TaskRecord]:
+        rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at", (status,))
+        return [_task_from_row(r) for r in rows]
+
+    # -- events ------------------------------------------------------------------------------
+
+    async def append_events(self, events: list[EpisodeEvent]) -> None:
+        rows = [(e.task_id, e.seq, e.kind, e.sim_time_s, e.wall_time.isoformat(), json.dumps(e.data)) for e in events]
+        await self._run(self._executemany, "INSERT OR REPLACE INTO events (task_id, seq, kind, sim_time_s, wall_time, data) VALUES (?, ?, ?, ?, ?, ?)", rows)
+
+    async def events(self, task_id: str, after_seq: int = -1) -> list[EpisodeEvent]:
+        rows = await self._run(self._query, "SELECT task_id, seq, kind, sim_time_s, wall_time, data FROM events WHERE task_id = ? AND seq > ? ORDER BY seq", (task_id, after_seq))
+        return [
+            EpisodeEvent(task_id=r[0], seq=r[1], kind=r[2], sim_time_s=r[3], wall_time=datetime.fromisoformat(r[4]), data=json.loads(r[5]))
+            for r in rows
+        ]
+
+    async def last_seq(self, task_id: str) -> int:
+        rows = await self._run(self._query, "SELECT COALESCE(MAX(seq), -1) FROM events WHERE task_id = ?", (task_id,))
+        return int(rows[0][0])
+
+    # -- in the worker thread ----------------------------------------------------------------
+
+    def _execute(self, sql: str, params: tuple) -> None:
+        self._conn.execute(sql, params)
+        self._conn.commit()
+
+    def _executemany(self, sql: str, rows: list[tuple]) -> None:
+        self._conn.executemany(sql, rows)
+        self._conn.commit()
+
+    def _query(self, sql: str, params: tuple) -> list[tuple[Any, ...]]:
+        return self._conn.execute(sql, params).fetchall()
+
+
+def _iso(value: datetime | None) -> str | None:
+    return value.isoformat() if value else None
+
+
+def _task_row(record: TaskRecord) -> tuple:
+    return (
+        record.id, record.status, _iso(record.created_at), _iso(record.started_at), _iso(record.ended_at),
+        record.request.model_dump_json(), record.result.model_dump_json() if record.result else None, record.error,
+    )
+
+
+def _task_from_row(row: tuple) -> TaskRecord:
+    fields = dict(zip(_TASK_FIELDS, row))
+    return TaskRecord.model_validate({
+        **fields,
+        "request": json.loads(fields["request"]),
+        "result": json.loads(fields["result"]) if fields["result"] else None,
+    })
