@@ -29,7 +29,7 @@ class PlannerSettings(ServiceSettings):
     hf_cache_dir: Path = Field(default=Path(".cache/planner"), description="Where GGUF models are cached as safetensors.")
     hf_device: str = Field(default="cpu", pattern=r"^(cpu|cuda(:\d+)?|mps|auto)$")
     hf_dtype: Literal["auto", "float32", "float16", "bfloat16"] = "float32"
-    hf_max_constraints: int = Field(default=6, ge=0, le=32, description="Most constraints one step may write.")
+    hf_max_constraints: int = Field(default=4, ge=0, le=32, description="Most constraints one step may write.")
     hf_max_constraint_tokens: int = Field(default=96, ge=1, le=1024)
     hf_candidate_batch: int = Field(default=64, ge=1, le=1024, description="Skills scored per forward pass.")
 

@@ -4,7 +4,8 @@
 The grammar is ``"]"`` or ``item ("," item)* "]"`` where each item is one admissible phrase
 (tokenised with its leading space), tracked by a trie over token ids. Every token the model may
 choose keeps the output inside the grammar, so the result always parses and is grounded; a
-phrase is written at most once.
+phrase is written at most once. Tokens the grammar forces (one viable continuation) are not
+asked of the model: they are fed together with the next choice's forward pass.
 """
 
 from dataclasses import dataclass, field
@@ -62,12 +63,15 @@ def decode_constraints(
     node: TrieNode | None = None  # None: between items (at the list start or after a separator)
     emitted = 0
 
-    def feed(tokens: list[int]) -> None:
+    pending: list[int] = []  # tokens chosen without a choice to make, fed in one forward later
+
+    def feed() -> None:
         nonlocal cache, logprobs, length
-        ids = torch.tensor([tokens], device=device)
-        mask = torch.ones(1, length + len(tokens), dtype=torch.long, device=device)
+        ids = torch.tensor([pending], device=device)
+        mask = torch.ones(1, length + len(pending), dtype=torch.long, device=device)
         out = model(input_ids=ids, cache=cache, attention_mask=mask, use_cache=True)
-        cache, logprobs, length = out.cache, torch.log_softmax(out.logits[0, -1].float(), dim=-1), length + len(tokens)
+        cache, logprobs, length = out.cache, torch.log_softmax(out.logits[0, -1].float(), dim=-1), length + len(pending)
+        pending.clear()
 
     def finish() -> list[str]:
         if node is not None and node.phrase is not None and node.phrase not in chosen:
@@ -91,8 +95,13 @@ def decode_constraints(
                 options.setdefault(end[0], "end")
         if emitted >= limits.max_tokens or not options:
             return finish()
-        candidates = torch.tensor(list(options), device=device)
-        token = int(candidates[torch.argmax(logprobs[candidates])].item())
+        if len(options) == 1:
+            token = next(iter(options))  # forced by the grammar: no need to ask the model
+        else:
+            if pending:
+                feed()
+            candidates = torch.tensor(list(options), device=device)
+            token = int(candidates[torch.argmax(logprobs[candidates])].item())
         kind = options[token]
         emitted += 1
         if kind == "end":
@@ -100,7 +109,7 @@ def decode_constraints(
         if kind == "separator":
             chosen.append(node.phrase)
             node = None
-            feed(separator)
+            pending.extend(separator)
         else:
             node = (trie.root if node is None else node).children[token]
-            feed([token])
+            pending.append(token)

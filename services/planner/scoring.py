@@ -1,8 +1,8 @@
 """SayCan scoring of admissible skills by a causal LM (paper 4.1, Algorithm 1 line 3).
 
 The step is argmax over skills of the summed log-probability of the skill's tokens after the
-prompt. The prompt is run once; its KV cache is copied across a batch of candidates, so each
-candidate costs only its own tokens.
+prompt. The prompt is run once; every candidate then reads its keys and values from the one
+KV cache, so each candidate costs only its own tokens.
 """
 
 import copy
@@ -42,28 +42,44 @@ def _padded(candidates: list[list[int]], pad_id: int, device) -> tuple[torch.Ten
     return ids, mask
 
 
-def _sum_logprobs(logits: torch.Tensor, first: torch.Tensor, ids: torch.Tensor, mask: torch.Tensor) -> list[float]:
-    """``logits[:, j]`` predicts token j+1; ``first`` (the prompt's last logits) predicts token 0."""
-    logprobs = torch.log_softmax(logits.float(), dim=-1)
-    token_lp = torch.empty(ids.shape, dtype=torch.float32, device=ids.device)
-    token_lp[:, 0] = first[ids[:, 0]]
-    if ids.shape[1] > 1:
-        token_lp[:, 1:] = logprobs[:, :-1].gather(-1, ids[:, 1:, None]).squeeze(-1)
-    return (token_lp * mask).sum(dim=1).tolist()
+def _packed_mask(candidates: list[list[int]], prefix_length: int, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """A 4-D mask over candidates packed in one row: each sees the prompt and its own earlier tokens."""
+    owner = torch.tensor([i for i, c in enumerate(candidates) for _ in c], device=device)
+    n = owner.numel()
+    order = torch.arange(n, device=device)
+    allowed = torch.zeros(n, prefix_length + n, dtype=torch.bool, device=device)
+    allowed[:, :prefix_length] = True
+    allowed[:, prefix_length:] = (owner[:, None] == owner[None, :]) & (order[None, :] <= order[:, None])
+    positions = torch.tensor([prefix_length + j for c in candidates for j in range(len(c))], device=device)
+    return allowed[None, None], positions[None]
 
 
 @torch.inference_mode()
-def score_with_cache(model, prefix: PrefixState, candidates: list[list[int]], pad_id: int, batch_size: int) -> list[float]:
-    """Summed log-probability of each candidate after the prefix, reusing the prefix's KV cache."""
+def score_with_cache(model, prefix: PrefixState, candidates: list[list[int]], batch_size: int) -> list[float]:
+    """Summed log-probability of each candidate after the prefix, reusing the prefix's KV cache.
+
+    A batch of candidates is packed into one row after the cached prompt, with a mask that keeps
+    candidates from seeing each other, so the prompt's keys and values are neither recomputed
+    nor copied per candidate; the cache is cropped back to the prompt afterwards.
+    """
     scores: list[float] = []
     for start in range(0, len(candidates), batch_size):
         chunk = candidates[start : start + batch_size]
-        ids, mask = _padded(chunk, pad_id, model.device)
-        past = copy.deepcopy(prefix.cache)
-        past.batch_repeat_interleave(len(chunk))
-        full_mask = torch.cat([torch.ones(len(chunk), prefix.length, dtype=torch.long, device=model.device), mask], dim=1)
-        out = model(input_ids=ids, cache=past, attention_mask=full_mask, use_cache=True)
-        scores += _sum_logprobs(out.logits, prefix.next_logprobs, ids, mask)
+        mask, positions = _packed_mask(chunk, prefix.length, model.device)
+        ids = torch.tensor([[t for c in chunk for t in c]], device=model.device)
+        try:
+            out = model(input_ids=ids, cache=prefix.cache, attention_mask=mask, position_ids=positions, use_cache=True)
+        finally:
+            prefix.cache.crop(-ids.shape[1])  # a negative count removes that many tokens
+        logprobs = torch.log_softmax(out.logits[0].float(), dim=-1)
+        offset = 0
+        for cand in chunk:
+            total = prefix.next_logprobs[cand[0]]
+            if len(cand) > 1:
+                rows = torch.arange(offset, offset + len(cand) - 1, device=model.device)
+                total = total + logprobs[rows, torch.tensor(cand[1:], device=model.device)].sum()
+            scores.append(float(total))
+            offset += len(cand)
     return scores
 
 

@@ -157,3 +157,11 @@ def test_packaged_smollm2_resolves_to_its_gguf_file():
     source = packaged_smollm2()
     assert source.gguf_file.endswith(".gguf")
     assert resolve_source(PlannerSettings()).gguf_file == source.gguf_file
+
+
+def test_scoring_leaves_the_prompt_cache_as_it_was(planner):
+    request = request_for(INSTRUCTIONS[0])
+    state = planner.prompt_state(request)
+    first = planner.score(request, state)
+    assert state.cache.get_seq_length() == state.length
+    assert planner.score(request, state) == first

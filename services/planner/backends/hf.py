@@ -64,7 +64,7 @@ class HFPlanner(PlannerBackend):
 
         skills = [s for s in request.admissible_skills if s != DONE] + [DONE]
         ids = [self._ids(self.candidate_text(s)) for s in skills]
-        scores = score_with_cache(self.model, prompt_state, ids, self._pad_id, self.settings.hf_candidate_batch)
+        scores = score_with_cache(self.model, prompt_state, ids, self.settings.hf_candidate_batch)
         return list(zip(skills, scores, ids))
 
     def constraints(self, request: PlanRequest, prompt_state, step_ids: list[int]) -> list[str]:
