@@ -1,0 +1,108 @@
+"""``openai``: any OpenAI-compatible ``/v1/chat/completions`` endpoint (GPT-4 as in paper 4.1,
+vLLM, llama.cpp, Ollama) at temperature 0; the reply is parsed and validated against the
+admissible skills and constraints, retried once with the error appended, else a 502 problem."""
+
+import time
+
+import httpx
+
+from schemas.planner import PlanRequest, PlanResponse
+from services.common.errors import ServiceError
+
+from services.planner.backends.base import PlannerBackend
+from services.planner.config import PlannerSettings
+from services.planner.prompt import few_shot, header, render_task
+from services.planner.replies import ReplyError, parse_reply
+from services.planner.responses import plan_response
+
+ANSWER_FORMAT = (
+    "Answer with one line: the next step, written exactly as one of the admissible skills (or Done), "
+    "then its constraints, e.g. 'Pick the red block, [Constraint: The robot is holding red block]'."
+)
+
+
+def system_message(request: PlanRequest) -> str:
+    lines = [header(), ANSWER_FORMAT, "Admissible skills: " + "; ".join([*request.admissible_skills, "Done"])]
+    if request.admissible_constraints:
+        lines.append("Admissible constraints: " + "; ".join(request.admissible_constraints))
+    return "\n".join(lines)
+
+
+def user_message(request: PlanRequest) -> str:
+    return f"{few_shot(request.scene)}\n\n{render_task(request.instruction, request.history)}"
+
+
+class OpenAIPlanner(PlannerBackend):
+    name = "openai"
+
+    def __init__(self, settings: PlannerSettings) -> None:
+        self.settings = settings
+        self.model_id = settings.openai_model
+        headers = {}
+        if settings.openai_api_key is not None:
+            headers["Authorization"] = f"Bearer {settings.openai_api_key.get_secret_value()}"
+        self._client = httpx.AsyncClient(
+            base_url=settings.openai_base_url, headers=headers, timeout=settings.openai_timeout_s
+        )
+
+    async def _complete(self, messages: list[dict]) -> str:
+        body = {
+            "model": self.settings.openai_model,
+            "messages": messages,
+            "temperature": 0,
+            "max_tokens": self.settings.openai_max_tokens,
+        }
+        where = f"{self.settings.openai_base_url}/chat/completions"
+        try:
+            response = await self._client.post("/chat/completions", json=body)
+        except httpx.TimeoutException as exc:
+            raise ServiceError(504, "Upstream LLM timed out", f"{where} gave no answer within {self.settings.openai_timeout_s} s") from exc
+        except httpx.HTTPError as exc:
+            raise ServiceError(502, "Upstream LLM unreachable", f"{where}: {type(exc).__name__}: {exc}") from exc
+        if response.status_code != 200:
+            raise ServiceError(
+                502, "Upstream LLM error", f"{where} answered {response.status_code}: {response.text[:300]}",
+                extensions={"upstream_status": response.status_code},
+            )
+        try:
+            content = response.json()["choices"][0]["message"]["content"]
+        except (ValueError, KeyError, IndexError, TypeError) as exc:
+            raise ServiceError(502, "Upstream LLM error", f"{where} answered without choices[0].message.content") from exc
+        if not isinstance(content, str):
+            raise ServiceError(502, "Upstream LLM error", f"{where} answered a non-text message content")
+        return content
+
+    async def plan(self, request: PlanRequest) -> PlanResponse:
+        start = time.perf_counter()
+        messages = [{"role": "system", "content": system_message(request)}, {"role": "user", "content": user_message(request)}]
+        reply = await self._complete(messages)
+        try:
+            step, constraints = parse_reply(reply, request.admissible_skills, request.admissible_constraints)
+        except ReplyError as first:
+            messages += [
+                {"role": "assistant", "content": reply},
+                {"role": "user", "content": f"That answer cannot be used: {first}. {ANSWER_FORMAT}"},
+            ]
+            reply = await self._complete(messages)
+            try:
+                step, constraints = parse_reply(reply, request.admissible_skills, request.admissible_constraints)
+            except ReplyError as second:
+                raise ServiceError(
+                    502,
+                    "Upstream LLM reply unusable",
+                    f"the reply did not parse twice: {first}; then {second} (last reply: {reply[:200]!r})",
+                    extensions={"reply": reply[:500]},
+                ) from second
+        return plan_response(
+            request,
+            step,
+            constraints,
+            backend=self.name,
+            model=self.model_id,
+            started=start,
+            prompt=f"{messages[0]['content']}\n\n{messages[1]['content']}",
+            include_prompt=self.settings.include_prompt,
+        )
+
+    async def close(self) -> None:
+        await self._client.aclose()

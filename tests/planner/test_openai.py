@@ -1,0 +1,145 @@
+"""The openai backend against a fake OpenAI-compatible server (respx)."""
+
+import json
+
+import httpx
+import pytest
+import respx
+
+from services.common.testing import running_app
+from services.planner.config import PlannerSettings
+from services.planner.main import create_app
+from services.planner.replies import ReplyError, parse_reply
+from services.planner.tasks import parse_task, vocabulary
+
+from tests.planner.conftest import D3_INSTRUCTION
+
+BASE = "http://llm.test/v1"
+
+
+def settings(**overrides) -> PlannerSettings:
+    return PlannerSettings(backend="openai", openai_base_url=BASE, openai_model="fake-gpt", openai_api_key="sk-test", **overrides)
+
+
+def plan_body(history=()) -> dict:
+    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    return {
+        "instruction": D3_INSTRUCTION,
+        "scene": "tabletop",
+        "admissible_skills": skills,
+        "admissible_constraints": constraints,
+        "history": [h.model_dump() for h in history],
+    }
+
+
+def chat(content: str) -> httpx.Response:
+    return httpx.Response(200, json={"choices": [{"index": 0, "message": {"role": "assistant", "content": content}}]})
+
+
+class FakeLLM:
+    """Answers chat completions from a script and keeps what it was asked."""
+
+    def __init__(self, *replies) -> None:
+        self.replies = list(replies)
+        self.requests: list[dict] = []
+
+    def __call__(self, request: httpx.Request) -> httpx.Response:
+        self.requests.append(json.loads(request.content))
+        reply = self.replies.pop(0)
+        if isinstance(reply, Exception):
+            raise reply
+        return reply if isinstance(reply, httpx.Response) else chat(reply)
+
+
+@pytest.fixture
+def fake_llm():
+    with respx.mock(assert_all_mocked=False) as router:
+        yield router
+
+
+async def test_happy_path_parses_step_and_constraints(fake_llm, d3_history):
+    llm = FakeLLM("(5) Pick the red block, [Constraint: The robot is holding red block]")
+    route = fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body(d3_history))
+    assert r.status_code == 200, r.text
+    data = r.json()
+    assert data["step"] == "Pick the red block"
+    assert data["constraints"] == ["The robot is holding red block"]
+    assert data["backend"] == "openai" and data["model"] == "fake-gpt"
+    sent = llm.requests[0]
+    assert sent["temperature"] == 0 and sent["model"] == "fake-gpt"
+    assert sent["messages"][1]["content"].endswith("[Detector: the red block is not on the brown block], (5)")
+    assert route.calls[0].request.headers["authorization"] == "Bearer sk-test"
+
+
+async def test_malformed_reply_is_retried_once_with_the_error(fake_llm):
+    llm = FakeLLM("I would juggle the blocks.", "Pick the red block, [Constraint: The robot is holding red block]")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 200 and r.json()["step"] == "Pick the red block"
+    retry = llm.requests[1]["messages"]
+    assert retry[-2] == {"role": "assistant", "content": "I would juggle the blocks."}
+    assert "is not one of the admissible skills" in retry[-1]["content"]
+
+
+async def test_twice_malformed_reply_is_a_502_problem(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=FakeLLM("Juggle.", "Pick the purple block, [Constraint:]"))
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502
+    assert r.headers["content-type"].startswith("application/problem+json")
+    problem = r.json()
+    assert problem["title"] == "Upstream LLM reply unusable" and "purple block" in problem["detail"]
+
+
+async def test_timeout_is_a_504_problem(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=httpx.ReadTimeout("slow"))
+    async with running_app(create_app(settings(openai_timeout_s=0.5))) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 504 and "0.5 s" in r.json()["detail"]
+
+
+async def test_upstream_500_is_a_502_problem_with_its_status(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(return_value=httpx.Response(500, text="overloaded"))
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502
+    assert "500" in r.json()["detail"] and r.json()["extensions"]["upstream_status"] == 500
+
+
+async def test_reply_without_choices_is_a_502_problem(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(return_value=httpx.Response(200, json={"error": "nope"}))
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502 and "choices" in r.json()["detail"]
+
+
+async def test_full_plan_through_the_chat_endpoint(fake_llm):
+    llm = FakeLLM(
+        "Pick the red block, [Constraint: The robot is holding red block]",
+        "Place the red block on the brown block, [Constraint: The red block is on the brown block]",
+        "Done.",
+    )
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        body = {k: v for k, v in plan_body().items() if k != "history"}
+        r = await client.post("/v1/plan/full", json=body)
+    assert [s["step"] for s in r.json()["steps"]] == ["Pick the red block", "Place the red block on the brown block", "Done"]
+
+
+def test_parse_reply_grounds_loose_phrasing():
+    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    step, cons = parse_reply("place red block on brown block, [Constraint: red block on brown block]\nbecause...", skills, constraints)
+    assert step == "Place the red block on the brown block"
+    assert cons == ["The red block is on the brown block"]
+    assert parse_reply("Done.", skills, constraints) == ("Done", [])
+
+
+def test_parse_reply_refuses_an_inadmissible_constraint():
+    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    with pytest.raises(ReplyError, match="not one of the admissible constraints"):
+        parse_reply("Pick the red block, [Constraint: The robot is holding purple block]", skills, constraints)
+    with pytest.raises(ReplyError, match="cannot parse constraint"):
+        parse_reply("Pick the red block, [Constraint: the moon is full]", skills, constraints)
