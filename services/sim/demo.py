@@ -70,7 +70,7 @@ async def run_expert_episode(
                 frame_ms.append((time.perf_counter() - t0) * 1000)
                 frame_bytes += len(image)
                 if not snapshot_done and sim_time >= snapshot_at_s:
-                    await _snapshot(client, sid, info, snapshot_dir or Path("."))
+                    await _snapshot(client, sid, info, snapshot_dir or Path("."), frame_size)
                     snapshot_done = True
             skills.append({"skill": skill, "state": status["state"], "reason": status.get("reason"), "ended_at_s": status.get("ended_at_s")})
         final = StateResponse.model_validate((await _ok(await client.get(f"/v1/sessions/{sid}/state"))).json())
@@ -94,10 +94,10 @@ async def run_expert_episode(
     }
 
 
-async def _snapshot(client: httpx.AsyncClient, sid: str, info: SessionInfo, directory: Path) -> None:
+async def _snapshot(client: httpx.AsyncClient, sid: str, info: SessionInfo, directory: Path, size: int) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     for camera in info.cameras:
-        params = {"camera": camera, "width": 448, "height": 448, "format": "png"}
+        params = {"camera": camera, "width": size, "height": size, "format": "png"}
         image = (await _ok(await client.get(f"/v1/sessions/{sid}/frame", params=params))).content
         (directory / f"{info.scene}_{camera}.png").write_bytes(image)
 

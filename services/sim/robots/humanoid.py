@@ -139,14 +139,18 @@ def _look_xyaxes(direction: np.ndarray) -> str:
     return " ".join(f"{v:.4f}" for v in (*right, *up))
 
 
-def humanoid_mjcf(pos: tuple[float, float] = (0.0, 0.0), yaw: float = 0.0) -> tuple[str, str]:
-    """(worldbody fragment, actuator fragment) of the humanoid, standing at ``pos`` facing ``yaw``."""
+def humanoid_mjcf() -> tuple[str, str]:
+    """(worldbody fragment, actuator fragment) of the humanoid at the world origin facing +x.
+
+    The base body itself is never rotated, so the slide joints move along the world axes; the
+    start pose is set through the joints (:meth:`Humanoid.set_pose`).
+    """
     pitch = np.deg2rad(HEAD_CAMERA_PITCH_DEG)
     fp_axes = f"0 -1 0 {np.sin(pitch):.4f} 0 {np.cos(pitch):.4f}"
     tp_offset = np.array([-3.2, -2.4, 3.0])
     tp_axes = _look_xyaxes(np.array([0.0, 0.0, 1.0]) - tp_offset)
     body = f"""
-    <body name="{BASE_BODY}" pos="{pos[0]} {pos[1]} 0" euler="0 0 {yaw}">
+    <body name="{BASE_BODY}" pos="0 0 0">
       <joint name="base_x" type="slide" axis="1 0 0" damping="0" armature="1"/>
       <joint name="base_y" type="slide" axis="0 1 0" damping="0" armature="1"/>
       <joint name="base_yaw" type="hinge" axis="0 0 1" damping="0" armature="0.5"/>
@@ -278,6 +282,12 @@ class Humanoid:
 
     def commanded_speed(self) -> float:
         return float(np.hypot(self._cmd[0], self._cmd[1]))
+
+    def set_pose(self, xy: tuple[float, float], yaw: float) -> None:
+        """Teleport the base (scene reset only)."""
+        self.data.qpos[self._base_qpos] = (xy[0], xy[1], yaw)
+        self.data.qvel[self._base_dof] = 0.0
+        self.halt()
 
     def halt(self) -> None:
         """Zero command at once (scene reset only)."""

@@ -109,6 +109,10 @@ class Ur5eArm:
         self.dof_adr = np.array([model.jnt_dofadr[model.joint(j).id] for j in JOINTS])
         self.actuator_ids = np.array([model.actuator(f"act_{j}").id for j in JOINTS])
         self.tip_site = model.site(TIP_SITE).id
+        kp = model.actuator_gainprm[self.actuator_ids, 0]
+        kv = -model.actuator_biasprm[self.actuator_ids, 2]
+        # Velocity feed-forward: a position servo lags by (kv + joint damping)/kp times the speed.
+        self.velocity_lead = (kv + model.dof_damping[self.dof_adr]) / kp
         self._kin = mujoco.MjData(model)
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
@@ -127,8 +131,9 @@ class Ur5eArm:
         return self.data.site_xmat[self.tip_site].reshape(3, 3).copy()
 
     # -- commands
-    def command(self, q: np.ndarray) -> None:
-        self.data.ctrl[self.actuator_ids] = q
+    def command(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
+        """Joint targets; with the desired joint speeds, led so the servo does not trail the path."""
+        self.data.ctrl[self.actuator_ids] = q if qdot is None else q + self.velocity_lead * qdot
 
     def hold(self) -> None:
         """Stop where the arm is: the targets become the measured joint positions."""

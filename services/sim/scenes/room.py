@@ -119,6 +119,7 @@ class RoomScene(Scene):
         return prepare_food_layout(rng, foods, list(DISTRACTORS), appearance)
 
     def _reset(self) -> None:
+        self.robot.set_pose(self.layout.robot_xy, self.layout.robot_yaw)
         self.robot.set_arm(REST_POSE)
         self.robot.set_squat(0.0)
         mujoco.mj_forward(self.model, self.data)

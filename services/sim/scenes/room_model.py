@@ -126,25 +126,21 @@ def _obstacles_xml() -> str:
 
 
 def _finish_line_xml(distance: float) -> str:
-    squares = []
-    n = int(2 * FINISH_LINE_HALF_WIDTH / 0.5)
-    for i in range(n):
-        y = -FINISH_LINE_HALF_WIDTH + 0.25 + 0.5 * i
-        for j, dx in enumerate((-0.125, 0.125)):
-            shade = "0.05 0.05 0.05 1" if (i + j) % 2 else "0.97 0.97 0.97 1"
-            squares.append(
-                f'<geom type="box" size="0.125 0.25 0.002" pos="{distance + dx:.3f} {y:.3f} 0.002" rgba="{shade}" contype="0" conaffinity="0" group="1"/>'
-            )
-    flags = "\n".join(
+    """A chequered strip across the course at x = ``distance`` and a flag pole at each end."""
+    flags = "\n    ".join(
         f'<geom type="cylinder" size="0.04 1.0" pos="{distance:.3f} {y} 1.0" rgba="0.9 0.1 0.1 1" contype="0" conaffinity="0" group="1"/>'
         for y in (-FINISH_LINE_HALF_WIDTH, FINISH_LINE_HALF_WIDTH)
     )
-    return "\n    ".join(squares) + "\n    " + flags
+    strip = (
+        f'<geom type="box" size="0.25 {FINISH_LINE_HALF_WIDTH} 0.002" pos="{distance:.3f} 0 0.002" '
+        f'material="finish" contype="0" conaffinity="0" group="1"/>'
+    )
+    return strip + "\n    " + flags
 
 
 def build_room(layout: RoomLayout, physics_dt: float) -> BuiltModel:
     look = layout.appearance
-    robot_body, robot_actuators = humanoid_mjcf(layout.robot_xy, layout.robot_yaw)
+    robot_body, robot_actuators = humanoid_mjcf()
     graspable = [p.name for p in layout.placements]
     assets: dict[str, bytes] = {}
     sign_of = {table: name[-1] for name, table in layout.places.items()}
@@ -187,11 +183,13 @@ def build_room(layout: RoomLayout, physics_dt: float) -> BuiltModel:
     <material name="floor" texture="floor" texrepeat="{floor_half:g} {floor_half:g}" reflectance="0"/>
     <material name="wall" rgba="{_rgb(look.wall_rgb)} 1"/>
     <material name="table" rgba="{_rgb(look.table_rgb)} 1"/>
+    <texture name="finish" type="2d" builtin="checker" rgb1="0.97 0.97 0.97" rgb2="0.05 0.05 0.05" width="64" height="64"/>
+    <material name="finish" texture="finish" texrepeat="1 {int(2 * FINISH_LINE_HALF_WIDTH / 0.5)}" texuniform="false"/>
     {nl.join(textures)}
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 10" dir="-0.3 -0.2 -1" diffuse="0.55 0.55 0.55" castshadow="false"/>
-    <geom name="floor" type="plane" size="{floor_half} {floor_half} 0.1" pos="{floor_half - 6 if not layout.indoor else 0} 0 0" material="floor" group="0"/>
+    <geom name="floor" type="plane" size="{floor_half} {floor_half} 2" pos="{floor_half - 6 if not layout.indoor else 0} 0 0" material="floor" group="0"/>
     {nl.join(world)}
     {robot_body}
   </worldbody>

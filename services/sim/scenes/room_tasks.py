@@ -44,6 +44,18 @@ def _split_foods(text: str) -> list[str]:
     return [re.sub(r"^(?:the|an?)\s+", "", p.strip()) for p in parts if p.strip()]
 
 
+def parse_move_box(instruction: str) -> str | None:
+    """'Move the red box from place A to place B' → 'red'; None when it does not read so."""
+    m = _MOVE_BOX.match(instruction.strip().lower())
+    return m.group("c") if m else None
+
+
+def parse_food_list(instruction: str) -> list[str] | None:
+    """'Put the apple, banana and lemon on the plate' → ['apple', 'banana', 'lemon']."""
+    m = _FOODS.match(instruction.strip().lower())
+    return _split_foods(m.group("list")) if m else None
+
+
 @dataclass(frozen=True)
 class RoomTask:
     name: str

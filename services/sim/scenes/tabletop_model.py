@@ -49,7 +49,7 @@ UNSEEN_COLORS: dict[str, tuple[float, float, float]] = {
 COLORS = {**SEEN_COLORS, **UNSEEN_COLORS}
 
 FRONT_CAMERA_POS = np.array([1.0, 0.0, 0.62])
-FRONT_CAMERA_TARGET = np.array([0.40, 0.0, 0.06])
+FRONT_CAMERA_TARGET = np.array([0.44, 0.0, 0.05])
 
 
 @dataclass(frozen=True)
@@ -150,7 +150,7 @@ def build_xml(
     <geom name="table" type="box" pos="0.38 0 -0.02" size="0.5 0.6 0.02" rgba="{_rgba(appearance.table_rgb)}"
           contype="1" conaffinity="1" condim="4" friction="0.8 0.005 0.0001"/>
     <camera name="front" pos="{' '.join(f'{v:.4f}' for v in FRONT_CAMERA_POS)}"
-            xyaxes="{_look_at_xyaxes(FRONT_CAMERA_POS, FRONT_CAMERA_TARGET)}" fovy="52"/>
+            xyaxes="{_look_at_xyaxes(FRONT_CAMERA_POS, FRONT_CAMERA_TARGET)}" fovy="44"/>
 {arm_body}
 {_fixture_xml(fixture_pos, fixture_yaw)}
 {"".join(_block_xml(b) for b in blocks)}

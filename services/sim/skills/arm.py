@@ -15,7 +15,8 @@ import numpy as np
 from services.sim.robots.ur5e import SuctionGripper, Ur5eArm, tool_down_matrix, yaw_of
 from services.sim.skills.base import EmitFn, SkillController, StallDetector
 
-ARRIVE_TOL_M = 0.006
+ARRIVE_TOL_M = 0.006  # where the tool meets or leaves a block
+TRANSIT_TOL_M = 0.015  # free-space waypoints
 RELEASE_GAP_M = 0.004
 CUBE_SYMMETRY = np.pi / 2
 
@@ -25,6 +26,7 @@ class ArmWorkspace(Protocol):
 
     arm: Ur5eArm
     suction: SuctionGripper
+    control_dt: float
 
     def object_pos(self, name: str) -> np.ndarray: ...
     def object_yaw(self, name: str) -> float: ...
@@ -48,6 +50,7 @@ class Segment:
     duration_s: float
     on_arrive: Callable[[float], None] | None = None
     dwell_s: float = 0.0
+    tolerance_m: float = TRANSIT_TOL_M
 
 
 def min_jerk(s: float) -> float:
@@ -120,12 +123,13 @@ class ArmSkill(SkillController):
         self._tip_cmd = self._p0 + (self._p1 - self._p0) * w
         self._yaw_cmd = self._y0 + (self._y1 - self._y0) * w
         ik = self.ws.arm.solve_ik(self._tip_cmd, tool_down_matrix(self._yaw_cmd), self._q_cmd, max_iter=20)
+        qdot = (ik.q - self._q_cmd) / self.ws.control_dt if s < 1.0 else None
         self._q_cmd = ik.q
-        self.ws.arm.command(ik.q)
+        self.ws.arm.command(ik.q, qdot)
         if s < 1.0:
             return
         distance = float(np.linalg.norm(self.ws.arm.tip_pos() - self._p1))
-        if distance < ARRIVE_TOL_M:
+        if distance < seg.tolerance_m:
             self._arrived_at = t
             if seg.on_arrive is not None:
                 seg.on_arrive(t)
@@ -172,7 +176,7 @@ class PickSkill(ArmSkill):
         segments = [self._lift_segment(transit)] if self._tip_cmd[2] < transit - 0.01 else []
         return segments + [
             Segment("approach", over, self._travel_time(distance)),
-            Segment("descend", down, 0.3 / self.speed, on_arrive=self._grip, dwell_s=0.06),
+            Segment("descend", down, 0.3 / self.speed, on_arrive=self._grip, dwell_s=0.06, tolerance_m=ARRIVE_TOL_M),
             Segment("lift", up, 0.3 / self.speed),
         ]
 
@@ -240,7 +244,7 @@ class PlaceSkill(ArmSkill):
         segments = [self._lift_segment(transit)] if self._tip_cmd[2] < transit - 0.01 else []
         return segments + [
             Segment("approach", over, self._travel_time(distance)),
-            Segment("descend", down, 0.3 / self.speed, on_arrive=self._release, dwell_s=0.1),
+            Segment("descend", down, 0.3 / self.speed, on_arrive=self._release, dwell_s=0.1, tolerance_m=ARRIVE_TOL_M),
             Segment("retreat", up, 0.25 / self.speed),
         ]
 
