@@ -195,6 +195,7 @@ class Episode:
             "step": response.step, "done": response.done, "constraints": response.constraints,
             "added": response.added, "removed": response.removed, "latency_ms": response.latency_ms,
             "history_len": len(self.history),
+            "after_violation": bool(self.history) and any(f.kind == "violation" for f in self.history[-1].feedback),
         })
         return response
 
@@ -241,6 +242,15 @@ class Episode:
             raise TimeLimitReached()
         return result
 
+    def violation_raised(self, step_index: int, violation) -> float | None:
+        """Time the detection and tell the world, before the abort goes out."""
+        detection = self.recorder.violation_raised(violation.sim_time_s)
+        self.emit("violation", violation.sim_time_s, {
+            "step": step_index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint),
+            "detection_time_s": detection, "ground_truth_satisfied": violation.truth,
+        })
+        return detection
+
     def _record_step(self, index: int, skill: str, constraints: list[str], result: StepResult) -> None:
         violation = result.violation
         self.recorder.steps.append(StepRecord(
@@ -249,17 +259,12 @@ class Episode:
             violation=violation.constraint if violation else None, reason=result.reason,
         ))
         if violation is not None:
-            detection = self.recorder.violation_raised(violation.sim_time_s)
             latency = self.recorder.abort_latencies_s[-1] if self.recorder.abort_latencies_s else None
             self.recorder.violations.append(Violation(
                 constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
-                aborted_at_s=round(result.ended_s, 6), abort_latency_s=latency, detection_time_s=detection,
+                aborted_at_s=round(result.ended_s, 6), abort_latency_s=latency, detection_time_s=result.detection_time_s,
                 ground_truth_satisfied=violation.truth,
             ))
-            self.emit("violation", violation.sim_time_s, {
-                "step": index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint),
-                "detection_time_s": detection, "abort_latency_s": latency,
-            })
         self.emit("step_ended", result.ended_s, {"step": index, "skill": skill, "outcome": result.outcome, "reason": result.reason})
 
     async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:

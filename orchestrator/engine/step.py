@@ -35,6 +35,7 @@ class StepResult:
     violation: ConstraintViolated | None = None
     reason: str | None = None
     still_trusted: list[str] = field(default_factory=list)
+    detection_time_s: float | None = None
 
 
 class StepRunner:
@@ -46,6 +47,7 @@ class StepRunner:
         self.deadline_kind = deadline_kind
         self.constraints, self.predicates = self._parse(constraints)
         self.suppressed: set[str] = set()
+        self.detection_time_s: float | None = None
         self._inflight: asyncio.Future | None = None
         try:
             self.skill = parse_skill(skill)
@@ -85,6 +87,7 @@ class StepRunner:
                         group.create_task(monitor.run(pacer), name=f"monitor-{self.index}")
             except* ConstraintViolated as eg:
                 violation = eg.exceptions[0]
+                self.detection_time_s = ep.violation_raised(self.index, violation)
             except* _SkillFinished as eg:
                 finished = eg.exceptions[0]
             except* StepDeadline as eg:
@@ -97,7 +100,10 @@ class StepRunner:
 
         if violation is not None:
             trusted = [c for c in self.constraints if c not in self.suppressed and c not in set(violation.unsatisfied) and c != violation.constraint]
-            return StepResult("aborted_violation", finished.status if finished else None, started, ep.sim_time_s, violation, f"constraint violated: {violation.constraint}", trusted)
+            return StepResult(
+                "aborted_violation", finished.status if finished else None, started, ep.sim_time_s, violation,
+                f"constraint violated: {violation.constraint}", trusted, self.detection_time_s,
+            )
         if finished is not None:
             state = finished.status.state
             outcome: StepOutcome = "succeeded" if state == "succeeded" else "failed"
