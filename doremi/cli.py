@@ -10,7 +10,6 @@ import sys
 # inside their handlers, so ``doremi --help`` stays fast.
 COMMAND_MODULES = (
     "doremi.launcher",
-    "doremi.demo",
     "services.sim.cli",
     "services.planner.cli",
     "services.detector.cli",
