@@ -1,0 +1,74 @@
+"""End to end on the real planner and sim services (in this process), and the `doremi run` CLI."""
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli import register
+from orchestrator.config import OrchestratorSettings
+from orchestrator.embedded import EmbeddedServices
+from tests.orchestrator.conftest import run_episode, stack_task
+
+COMPACT_WEIGHTS = Path(__file__).resolve().parents[2] / "services" / "detector" / "weights" / "compact.safetensors"
+
+
+@pytest.fixture
+async def real_services():
+    settings = OrchestratorSettings(db_path=":memory:")
+    async with EmbeddedServices(settings, {}, need_detector=False) as services:
+        yield settings, services
+
+
+async def test_noise_free_stack_with_the_ground_truth_detector(real_services):
+    settings, services = real_services
+    for seed in (0, 3):
+        _, result = await run_episode(stack_task(seed=seed, detector="oracle"), services, settings)
+        assert result.success, result.ended_reason
+        assert result.violations == [] and result.misalignment_events == 0
+        assert result.n_plans == len(result.steps) == 4
+        assert all(s.outcome == "succeeded" for s in result.steps)
+        assert result.detector_confusion.fp == result.detector_confusion.fn == 0
+
+
+@pytest.mark.slow
+async def test_drops_at_half_per_second_are_detected_and_recovered(real_services):
+    settings, services = real_services
+    seeds = range(4)
+    successes, drops, detected = 0, 0, 0
+    for seed in seeds:
+        _, result = await run_episode(stack_task(seed=seed, detector="oracle", disturbances={"drop_p": 0.5}), services, settings)
+        successes += result.success
+        drops += result.misalignment_events
+        detected += len(result.detection_times_s)
+        assert all(v.ground_truth_satisfied is False for v in result.violations)  # no false alarms
+        assert all(0 < t <= 3 * 0.2 for t in result.detection_times_s)
+    assert drops >= 2
+    assert successes >= 3  # "recovers in most seeds"
+    assert detected >= drops - 1  # a drop on the last tick of a skill may be left to the next step's check
+
+
+def test_cli_run_prints_the_result_as_json(capsys):
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args([
+        "run", "--task", "stack_in_order", "--instruction", "Stack blocks in the order of blue, red, and green",
+        "--policy", "doremi", "--seed", "3", "--drop-p", "0.1", "--place-noise-cm", "2", "--clock", "fast",
+        "--detector", "oracle", "--json",
+    ])
+    code = args.func(args)
+    result = json.loads(capsys.readouterr().out)
+    assert code == (0 if result["success"] else 1)
+    for key in ("success", "exec_time_s", "n_plans", "steps", "violations", "detection_times_s", "abort_latencies_s", "detector_confusion"):
+        assert key in result
+    assert set(result["detector_confusion"]) == {"tp", "tn", "fp", "fn"}
+    assert all({"skill", "constraints", "outcome"} <= set(step) for step in result["steps"])
+
+
+def test_cli_refuses_a_bad_task():
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["run", "--task", "stack_in_order", "--ensemble", "0", "--detector", "oracle"])
+    with pytest.raises(SystemExit, match="ensemble_k"):
+        args.func(args)
