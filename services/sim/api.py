@@ -53,6 +53,9 @@ def _scene_error(exc: SceneError, prefix: str = "body") -> ServiceError:
 
 @router.post("/sessions", status_code=201, response_model=SessionInfo)
 async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
+    renderer: FrameRenderer = request.app.state.renderer
+    for stale in await asyncio.to_thread(_manager(request).close_idle):
+        await renderer.run(renderer.forget, stale)
     try:
         session = await asyncio.to_thread(_manager(request).create, body)
     except TooManySessions as exc:

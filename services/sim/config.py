@@ -13,6 +13,9 @@ class SimSettings(ServiceSettings):
 
     port: int = Field(default=8103, ge=1, le=65535)
     max_sessions: int = Field(default=16, ge=1, le=1024, description="Open sessions at once; more get a 429 problem.")
+    session_idle_ttl_s: float = Field(
+        default=900.0, gt=0.0, description="A session untouched this long is closed when a new one is opened."
+    )
     physics_dt_s: float = Field(default=0.002, gt=0.0, le=0.01, description="MuJoCo timestep.")
     control_dt_s: float = Field(default=0.01, gt=0.0, le=0.1, description="Skill and disturbance tick.")
     frame_width: int = Field(default=224, ge=16, le=1024, description="Default frame width.")

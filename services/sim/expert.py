@@ -32,15 +32,16 @@ class Truth:
         return None
 
 
-def goal_blocks(task: str, instruction_blocks: list[str]) -> list[str]:
-    return [c if c.endswith(" block") else f"{c} block" for c in instruction_blocks]
+def block_names(colors_or_names: list[str]) -> list[str]:
+    """'red' or 'red block' → 'red block'."""
+    return [c if c.endswith(" block") else f"{c} block" for c in colors_or_names]
 
 
 def task_blocks(task: str, instruction: str) -> list[str]:
     """The blocks a tabletop instruction names, bottom first ('Stack blocks in the order of ...')."""
     from services.sim.tasks.tabletop import parse_instruction
 
-    return goal_blocks(task, parse_instruction(task, instruction))
+    return block_names(parse_instruction(task, instruction))
 
 
 def next_skill(task: str, blocks: list[str], state: StateResponse) -> str | None:
@@ -51,7 +52,7 @@ def next_skill(task: str, blocks: list[str], state: StateResponse) -> str | None
     if state.goal_satisfied:
         return None
     truth = Truth(state.predicates)
-    names = goal_blocks(task, blocks)
+    names = block_names(blocks)
     if task == "pick_place":
         return _pick_place(names[0], state.held, truth)
     if task == "stack_in_order":

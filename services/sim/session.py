@@ -8,6 +8,7 @@ and different sessions run in parallel threads.
 """
 
 import threading
+import time
 
 import mujoco
 
@@ -39,6 +40,10 @@ class Session:
         self.steps = 0
         self.skill: SkillController | None = None
         self.closed = False
+        self.last_used = time.monotonic()
+
+    def touch(self) -> None:
+        self.last_used = time.monotonic()
 
     @property
     def sim_time(self) -> float:

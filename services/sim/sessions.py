@@ -1,12 +1,17 @@
 """The session manager: open, find and close isolated sessions, at most ``max_sessions`` at once."""
 
+import logging
 import secrets
 import threading
+import time
 
 from schemas.tasks import TaskSpec
 from services.sim.config import SimSettings
 from services.sim.scenes import SCENES
 from services.sim.session import Session
+
+
+log = logging.getLogger("doremi.sim")
 
 
 class SessionNotFound(KeyError):
@@ -42,7 +47,20 @@ class SessionManager:
             session = self._sessions.get(session_id)
         if session is None:
             raise SessionNotFound(session_id)
+        session.touch()
         return session
+
+    def close_idle(self) -> list[str]:
+        """Close sessions untouched for ``session_idle_ttl_s`` (a client that died without closing)."""
+        deadline = time.monotonic() - self.settings.session_idle_ttl_s
+        with self._lock:
+            stale = [s for s in self._sessions.values() if s.last_used < deadline]
+            for session in stale:
+                del self._sessions[session.id]
+        for session in stale:
+            log.warning("closing session %s: idle for more than %.0f s", session.id, self.settings.session_idle_ttl_s)
+            session.close()
+        return [s.id for s in stale]
 
     def ids(self) -> list[str]:
         with self._lock:

@@ -161,3 +161,13 @@ async def test_readiness_and_metrics(client):
     ready = (await client.get("/readyz")).json()
     assert ready["backend"] == "mujoco" and "tabletop" in ready["scenes"]
     assert "doremi_http_requests_total" in (await client.get("/metrics")).text
+
+
+async def test_idle_sessions_are_closed_when_a_new_one_opens():
+    app = create_app(SimSettings(max_sessions=1, session_idle_ttl_s=0.05))
+    async with running_app(app) as client:
+        stale = (await _create(client)).session_id
+        await asyncio.sleep(0.1)
+        fresh = (await _create(client)).session_id
+        assert (await client.get("/v1/sessions")).json()["sessions"] == [fresh]
+        _problem(await client.get(f"/v1/sessions/{stale}"), 404)

@@ -227,9 +227,6 @@ class TabletopScene(Scene):
         on = self._on_matrix()[:, self.block_names.index(name)]
         return self.block_names[int(np.argmax(on))] if on.any() else None
 
-    def resting_on(self, name: str) -> str | None:
-        return self._support_map().get(name)
-
     def graspable_under(self, tip: np.ndarray) -> str | None:
         pos = self._block_positions()
         top = pos.copy()
