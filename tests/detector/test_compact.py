@@ -24,7 +24,7 @@ def encoder():
 def trained(tmp_path_factory, encoder):
     root = write_synthetic_dataset(tmp_path_factory.mktemp("synthetic"), {"train": 240, "val": 40, "test": 40})
     out = root / "weights"
-    record = train(root, out, SMALL, TrainRecipe(epochs=10, batch_size=32, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    record = train(root, out, SMALL, TrainRecipe(epochs=16, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
     return root, out, record
 
 

@@ -20,8 +20,8 @@ CONFIG_FILE = "compact.json"
 
 @dataclass(frozen=True)
 class CompactConfig:
-    image_size: int = 96
-    stem_channels: tuple[int, ...] = (24, 48, 64)
+    image_size: int = 128
+    stem_channels: tuple[int, ...] = (16, 32, 48)
     film_blocks: int = 2
     text_dim: int = 384
     text_hidden: int = 128

@@ -16,6 +16,7 @@ import torch
 
 from services.detector.backends.lora import add_lora
 from services.detector.backends.vqa import VqaDetector
+from services.detector.dataset.format import LabelledRow
 
 log = logging.getLogger("doremi.detector.finetune")
 
@@ -36,6 +37,24 @@ class LoraRecipe:
     epochs: int = 5
     batch_size: int = 8
     seed: int = 0
+
+
+def select_demo_pairs(rows: Sequence[LabelledRow], *, demos: int = 5, pairs: int = 128, seed: int = 0) -> list[LabelledRow]:
+    """The paper's fine-tuning set (B.4): ``pairs`` image-question pairs from the first ``demos`` episodes,
+    spread evenly over their frames, half 'yes' and half 'no' where the episodes allow."""
+    episodes = list(dict.fromkeys(r.episode for r in rows))[:demos]
+    pool = [r for r in rows if r.episode in set(episodes)]
+    rng = random.Random(seed)
+    yes = [r for r in pool if r.answer_yes]
+    no = [r for r in pool if not r.answer_yes]
+    rng.shuffle(yes)
+    rng.shuffle(no)
+    k = min(pairs // 2, len(yes), len(no))
+    picked = yes[:k] + no[:k]
+    rest = [r for r in yes[k:] + no[k:]]
+    picked += rest[: max(0, pairs - len(picked))]
+    rng.shuffle(picked)
+    return picked
 
 
 def attach_lora(backend: VqaDetector, recipe: LoraRecipe):

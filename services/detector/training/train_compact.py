@@ -25,7 +25,8 @@ log = logging.getLogger("doremi.detector.train")
 @dataclass(frozen=True)
 class TrainRecipe:
     epochs: int = 12
-    batch_size: int = 64
+    frames_per_batch: int = 16  # each frame's stem runs once for all of its questions
+    questions_per_step: int = 3  # of a frame's questions, this many (drawn anew each epoch) per step
     lr: float = 2e-3
     weight_decay: float = 1e-4
     shift_px: int = 4
@@ -55,6 +56,18 @@ def prepare(root: Path, rows: Sequence[LabelledRow], size: int, encoder: Questio
         text=table[torch.tensor([qpos[r.question] for r in rows])],
         labels=torch.tensor([float(r.answer_yes) for r in rows]),
     )
+
+
+def _rows_by_frame(frame_index: torch.Tensor, n_frames: int) -> list[torch.Tensor]:
+    order = torch.argsort(frame_index, stable=True)
+    counts = torch.bincount(frame_index, minlength=n_frames).tolist()
+    return list(torch.split(order, counts))
+
+
+def _some(rows: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
+    if len(rows) <= k:
+        return rows
+    return rows[torch.randperm(len(rows), generator=gen)[:k]]
 
 
 def augment(images: torch.Tensor, shift: int, gen: torch.Generator) -> torch.Tensor:
@@ -102,30 +115,37 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
     model = CompactNet(config)
     model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
-    steps_per_epoch = max(1, (len(train_data.labels) + recipe.batch_size - 1) // recipe.batch_size)
+    steps_per_epoch = max(1, (len(train_data.images) + recipe.frames_per_batch - 1) // recipe.frames_per_batch)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=recipe.lr, total_steps=recipe.epochs * steps_per_epoch)
     positives = train_data.labels.mean().item()
     pos_weight = torch.tensor((1 - positives) / max(positives, 1e-6))  # balance yes/no in the loss
     gen = torch.Generator().manual_seed(recipe.seed)
     best = (-1.0, None, 0)
     history = []
+    rows_of_frame = _rows_by_frame(train_data.frame_index, len(train_data.images))
     for epoch in range(recipe.epochs):
         model.train()
-        order = torch.randperm(len(train_data.labels), generator=gen)
-        total = 0.0
-        for i in range(0, len(order), recipe.batch_size):
-            rows = order[i : i + recipe.batch_size]
-            images = augment(train_data.images[train_data.frame_index[rows]], recipe.shift_px, gen)
-            logits = model(images, train_data.text[rows])
+        order = torch.randperm(len(train_data.images), generator=gen)
+        total, seen = 0.0, 0
+        for i in range(0, len(order), recipe.frames_per_batch):
+            frames = order[i : i + recipe.frames_per_batch]
+            rows = torch.cat([_some(rows_of_frame[f], recipe.questions_per_step, gen) for f in frames.tolist()])
+            if len(rows) == 0:
+                continue
+            local = {f: j for j, f in enumerate(frames.tolist())}
+            features = model.encode_image(augment(train_data.images[frames], recipe.shift_px, gen))  # once per frame
+            row_features = features[torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])]
+            logits = model.answer_logits(row_features, train_data.text[rows])
             loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, train_data.labels[rows], pos_weight=pos_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
             schedule.step()
             total += loss.item() * len(rows)
+            seen += len(rows)
         val_acc = balanced_accuracy(predict(model, val_data), val_data.labels)
-        history.append({"epoch": epoch + 1, "loss": round(total / len(order), 4), "val_balanced_accuracy": round(val_acc, 4)})
-        log.info("epoch %d loss %.4f val balanced accuracy %.4f", epoch + 1, total / len(order), val_acc)
+        history.append({"epoch": epoch + 1, "loss": round(total / max(1, seen), 4), "val_balanced_accuracy": round(val_acc, 4)})
+        log.info("epoch %d loss %.4f val balanced accuracy %.4f", epoch + 1, total / max(1, seen), val_acc)
         if val_acc > best[0]:
             best = (val_acc, {k: v.detach().clone() for k, v in model.state_dict().items()}, epoch + 1)
     model.load_state_dict(best[1])

@@ -1,0 +1,181 @@
+"""``doremi dataset collect`` and ``doremi detector {train,finetune-blip2,eval}``.
+
+Heavy imports (torch, transformers, mujoco) happen inside the handlers, so ``doremi --help``
+stays fast.
+"""
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from services.detector.dataset.format import SPLITS
+
+DEFAULT_DATA = Path("data/detector")
+COMPACT_RECIPE = (
+    "doremi dataset collect --out data/detector && "
+    "doremi detector train --data data/detector --out services/detector/weights"
+)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    dataset = subparsers.add_parser("dataset", help="labelled detector datasets from the sim")
+    dataset_sub = dataset.add_subparsers(dest="dataset_command", metavar="COMMAND", required=True)
+    collect = dataset_sub.add_parser("collect", help="labelled frames from scripted sim episodes with disturbances (B.4)")
+    collect.add_argument("--out", type=Path, default=DEFAULT_DATA, help="dataset folder (default: %(default)s)")
+    collect.add_argument("--scene", default="tabletop", help="scene to collect in (default: %(default)s)")
+    collect.add_argument("--splits", default=",".join(SPLITS), help="comma-separated splits (default: %(default)s)")
+    collect.add_argument("--episodes", default="", metavar="SPLIT=N,...",
+                         help="episodes per split, e.g. train=80,test=24 (default: train=80,val=12,test=24,unseen=24)")
+    collect.add_argument("--questions-per-frame", type=int, default=6)
+    collect.add_argument("--seed", type=int, default=0, help="offsets every split's seeds")
+    collect.set_defaults(func=_collect)
+
+    detector = subparsers.add_parser("detector", help="train, fine-tune and evaluate the constraint detector")
+    det_sub = detector.add_subparsers(dest="detector_command", metavar="COMMAND", required=True)
+
+    train = det_sub.add_parser("train", help="train the compact detector on a dataset")
+    train.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    train.add_argument("--out", type=Path, default=Path("services/detector/weights"))
+    train.add_argument("--epochs", type=int, default=8)
+    train.add_argument("--image-size", type=int, default=128)
+    train.add_argument("--lr", type=float, default=3e-3)
+    train.add_argument("--threads", type=int, default=2)
+    train.add_argument("--seed", type=int, default=0)
+    train.set_defaults(func=_train)
+
+    ft = det_sub.add_parser("finetune-blip2", help="LoRA fine-tune a blip-family detector (paper: 128 pairs from 5 demos)")
+    ft.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ft.add_argument("--backend", choices=["blip2", "instructblip", "blip"], default="blip2")
+    ft.add_argument("--model", default=None, help="hub id or local path (default: the backend's default)")
+    ft.add_argument("--out", type=Path, default=Path("runs/blip2-lora"))
+    ft.add_argument("--demos", type=int, default=5)
+    ft.add_argument("--pairs", type=int, default=128)
+    ft.add_argument("--epochs", type=int, default=5)
+    ft.add_argument("--lr", type=float, default=1e-4)
+    ft.add_argument("--rank", type=int, default=8)
+    ft.add_argument("--batch-size", type=int, default=8)
+    ft.add_argument("--device", default="cpu")
+    ft.add_argument("--dtype", default="auto", choices=["auto", "float32", "float16", "bfloat16"])
+    ft.add_argument("--seed", type=int, default=0)
+    ft.set_defaults(func=_finetune)
+
+    ev = det_sub.add_parser("eval", help="TP/TN/FP/FN, TPR/TNR/PPV/NPV (C.3) per split and task family")
+    ev.add_argument("--split", choices=list(SPLITS), action="append", dest="splits",
+                    help="split to score; repeat for several (default: test)")
+    ev.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ev.add_argument("--backend", default="compact")
+    ev.add_argument("--model", default=None)
+    ev.add_argument("--lora-adapter", type=Path, default=None)
+    ev.add_argument("--device", default="cpu")
+    ev.add_argument("--dtype", default="auto")
+    ev.add_argument("--threshold", type=float, default=0.5)
+    ev.add_argument("--threads", type=int, default=1)
+    ev.add_argument("--collect-episodes", type=int, default=None, metavar="N",
+                    help="episodes per missing split when one has to be collected first (default: the collect defaults)")
+    ev.add_argument("--json", action="store_true", help="print the report as JSON")
+    ev.set_defaults(func=_eval)
+
+
+def _episodes(text: str) -> dict[str, int]:
+    from services.detector.dataset.collect import DEFAULT_EPISODES
+
+    episodes = dict(DEFAULT_EPISODES)
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        split, _, n = part.partition("=")
+        if split not in SPLITS or not n.isdigit():
+            raise SystemExit(f"--episodes: expected SPLIT=N with SPLIT in {', '.join(SPLITS)}, got {part!r}")
+        episodes[split] = int(n)
+    return episodes
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from services.detector.dataset.collect import CollectConfig, collect
+
+    logging.getLogger("doremi.detector").setLevel(logging.INFO)
+    splits = tuple(s.strip() for s in args.splits.split(",") if s.strip())
+    config = CollectConfig(scene=args.scene, episodes=_episodes(args.episodes), questions_per_frame=args.questions_per_frame,
+                           seed=args.seed)
+    meta = collect(args.out, config, splits)
+    print(json.dumps(meta["splits"], indent=2))
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from services.detector.compact.model import CompactConfig
+    from services.detector.training.train_compact import TrainRecipe, train
+
+    logging.getLogger("doremi.detector").setLevel(logging.INFO)
+    command = " ".join(["doremi", "detector", "train", *sys.argv[3:]]) if sys.argv[1:3] == ["detector", "train"] else COMPACT_RECIPE
+    config = CompactConfig(image_size=args.image_size, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
+    record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, threads=args.threads, seed=args.seed))
+    print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
+    return 0
+
+
+def _data_meta(root: Path) -> dict:
+    meta = root / "meta.json"
+    return json.loads(meta.read_text()) if meta.is_file() else {}
+
+
+def _finetune(args: argparse.Namespace) -> int:
+    from services.detector.backends import REGISTRY
+    from services.detector.config import DetectorSettings
+    from services.detector.dataset.format import load_frames, read_split
+    from services.detector.training.finetune_blip2 import LabelledQuestion, LoraRecipe, finetune, select_demo_pairs
+
+    logging.getLogger("doremi.detector").setLevel(logging.INFO)
+    rows = select_demo_pairs(read_split(args.data, "train"), demos=args.demos, pairs=args.pairs, seed=args.seed)
+    frames = load_frames(args.data, rows)
+    samples = [LabelledQuestion(frames[r.frame], r.question, r.answer_yes) for r in rows]
+    settings = DetectorSettings(backend=args.backend, model=args.model, device=args.device, dtype=args.dtype)
+    backend = REGISTRY.resolve(args.backend)(settings)
+    recipe = LoraRecipe(rank=args.rank, alpha=2 * args.rank, lr=args.lr, epochs=args.epochs, batch_size=args.batch_size, seed=args.seed)
+    out = finetune(backend, samples, args.out, recipe)
+    print(json.dumps({"adapter": str(out), "pairs": len(samples), "demos": len({r.episode for r in rows}),
+                      "serve_with": f"DETECTOR_BACKEND={args.backend} DETECTOR_LORA_ADAPTER={out}"}, indent=2))
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from services.common.threads import limit_threads
+    from services.detector.backends import REGISTRY
+    from services.detector.config import DetectorSettings
+    from services.detector.dataset.collect import CollectConfig, collect
+    from services.detector.dataset.format import has_split
+    from services.detector.training.evaluate import evaluate
+
+    limit_threads(args.threads)
+    splits = list(dict.fromkeys(args.splits or ["test"]))
+    missing = [s for s in splits if not has_split(args.data, s)]
+    if missing:  # a split that is not on disk yet is collected first
+        print(f"collecting missing split(s) {', '.join(missing)} into {args.data}", file=sys.stderr)
+        config = CollectConfig()
+        if args.collect_episodes is not None:
+            config = CollectConfig(episodes={**config.episodes, **{s: args.collect_episodes for s in missing}})
+        collect(args.data, config, tuple(missing))
+    settings = DetectorSettings(backend=args.backend, model=args.model, lora_adapter=args.lora_adapter, device=args.device,
+                                dtype=args.dtype, threshold=args.threshold, threads=args.threads)
+    backend = REGISTRY.resolve(args.backend)(settings)
+    reports = [evaluate(backend, args.data, split, threshold=args.threshold) for split in splits]
+    if args.json:
+        print(json.dumps(reports if len(reports) > 1 else reports[0], indent=2))
+    else:
+        for report in reports:
+            print(format_report(report))
+    return 0
+
+
+def format_report(report: dict) -> str:
+    """Table 9's layout: one line per task family, then the split overall."""
+    head = f"{'':<16}{'TP':>6}{'TN':>6}{'FP':>6}{'FN':>6}{'TPR':>7}{'TNR':>7}{'PPV':>7}{'NPV':>7}"
+    lines = [f"split {report['split']} — {report['backend']} ({report['model']}), {report['frames']} frames", head]
+
+    def line(name: str, c: dict) -> str:
+        rate = lambda v: f"{v:>7.2f}" if v is not None else f"{'N/A':>7}"  # noqa: E731
+        return f"{name:<16}{c['TP']:>6}{c['TN']:>6}{c['FP']:>6}{c['FN']:>6}" + "".join(rate(c[k]) for k in ("TPR", "TNR", "PPV", "NPV"))
+
+    lines += [line(task, c) for task, c in report["per_task"].items()]
+    lines.append(line("all", report))
+    return "\n".join(lines)

@@ -1,0 +1,217 @@
+"""``doremi dataset collect``: labelled frames from scripted sim episodes with disturbances (B.4).
+
+Episodes run in process on the sim's own session class: the scripted expert chooses each skill
+from ground truth, a frame of the front camera is taken every 0.2 s of sim time (the detector's
+period, 4.3), and each frame gets the scene's constraint questions labelled by the sim's checker,
+balanced yes/no, phrasing varied. Drops, place noise and pick failures make the negatives real:
+a block that was held a moment ago and lies on the table now. Splits differ by seed; the unseen
+split draws from unseen colours and random backgrounds (B.4).
+
+Scene-agnostic: a scene joins by a :class:`SceneRecipe` (its tasks, how the expert drives it).
+"""
+
+import json
+import logging
+import random
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from doremi.language import Predicate, question_for
+from schemas.sim import StateResponse
+from schemas.tasks import Disturbances, TaskParams, TaskSpec
+from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
+from services.detector.dataset.phrasing import constraint_text
+
+log = logging.getLogger("doremi.detector.collect")
+
+FRAME_PERIOD_S = 0.2  # paper 4.3: the detector checks every Δt = 0.2 s
+SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
+DEFAULT_EPISODES = {"train": 80, "val": 12, "test": 24, "unseen": 24}
+
+Driver = Callable[[str, str, StateResponse], str | None]  # (task, instruction, state) → next skill or None
+
+
+@dataclass(frozen=True)
+class SceneRecipe:
+    scene: str
+    tasks: tuple[str, ...]
+    driver: Callable[[], Driver]
+    time_limit_s: float
+    camera: str = "front"
+
+
+def _tabletop_driver() -> Driver:
+    from services.sim.expert import next_skill, task_blocks
+
+    return lambda task, instruction, state: next_skill(task, task_blocks(task, instruction), state)
+
+
+RECIPES = {
+    "tabletop": SceneRecipe("tabletop", ("pick_place", "stack_in_order"), _tabletop_driver, time_limit_s=20.0),
+}
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    scene: str = "tabletop"
+    episodes: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_EPISODES))
+    frame_size: int = 224
+    jpeg_quality: int = 90
+    questions_per_frame: int = 6  # at most; half yes, half no
+    negated_fraction: float = 0.25
+    seed: int = 0
+
+
+def disturbances_for(rng: random.Random) -> Disturbances:
+    """Disturbances of the paper's sweeps (5.1: drop p ≤ 0.15 /s, place noise n ≤ 3 cm), a few stronger."""
+    return Disturbances(
+        drop_p=rng.choice([0.0, 0.05, 0.1, 0.15, 0.3, 0.5]),
+        place_noise_cm=rng.choice([0.0, 1.0, 2.0, 3.0, 4.0]),
+        pick_failure_p=rng.choice([0.0, 0.0, 0.1, 0.2]),
+    )
+
+
+def episode_specs(recipe: SceneRecipe, split: str, n: int, seed: int) -> Iterator[TaskSpec]:
+    base = SPLIT_SEED_BASE[split] + seed * 1000
+    for i in range(n):
+        rng = random.Random(base + i)
+        yield TaskSpec(
+            scene=recipe.scene, task=recipe.tasks[i % len(recipe.tasks)], seed=base + i,
+            params=TaskParams(unseen=split == "unseen"), disturbances=disturbances_for(rng),
+        )
+
+
+class LabelSampler:
+    """Picks a frame's questions: as many 'yes' as 'no', the informative ones first.
+
+    A predicate whose truth changed in the last second (a drop, a collapse, a grasp) and one
+    about the held object are the ones a monitor asks about; they are weighted up.
+    """
+
+    def __init__(self, per_frame: int, negated_fraction: float, rng: random.Random) -> None:
+        self.per_frame = per_frame
+        self.negated_fraction = negated_fraction
+        self.rng = rng
+        self.history: list[dict[Predicate, bool]] = []
+
+    def sample(self, truth: dict[Predicate, bool], held: str | None) -> list[tuple[Predicate, bool]]:
+        recent = self.history[-int(1.0 / FRAME_PERIOD_S):]
+        changed = {p for p in truth if any(past.get(p, truth[p]) != truth[p] for past in recent)}
+        self.history.append(truth)
+
+        def weight(p: Predicate) -> float:
+            w = 1.0
+            if p in changed:
+                w += 6.0
+            if held is not None and held in p.args:
+                w += 3.0
+            if p.name == "on" and p.args[1] == "table":
+                w *= 0.3  # most blocks are on the table most of the time: ask, but less often
+            return w
+
+        yes = [p for p, v in truth.items() if v]
+        no = [p for p, v in truth.items() if not v]
+        k = min(len(yes), len(no), self.per_frame // 2)
+        if k == 0:
+            return []
+        picked = [(p, True) for p in self._weighted(yes, k, weight)] + [(p, False) for p in self._weighted(no, k, weight)]
+        return picked
+
+    def _weighted(self, items: list[Predicate], k: int, weight) -> list[Predicate]:
+        keys = [(self.rng.random() ** (1.0 / weight(p)), i) for i, p in enumerate(items)]  # Efraimidis-Spirakis
+        return [items[i] for _, i in sorted(keys, reverse=True)[:k]]
+
+
+def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root: Path, split: str,
+                driver: Driver, rng: random.Random) -> list[LabelledRow]:
+    """One expert episode; writes its frames and returns its labelled rows."""
+    import mujoco
+
+    from services.sim.scenes import SCENES
+    from services.sim.session import Session
+
+    scene = SCENES.resolve(spec.scene)(spec)
+    session = Session(f"{split}-{spec.seed}", scene)
+    renderer = mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)
+    sampler = LabelSampler(config.questions_per_frame, config.negated_fraction, rng)
+    episode = f"{split}-{spec.task}-{spec.seed}"
+    frame_dir = root / "frames" / split
+    frame_dir.mkdir(parents=True, exist_ok=True)
+    rows: list[LabelledRow] = []
+    tick = 0
+    try:
+        info = session.info()
+        while session.sim_time < recipe.time_limit_s:
+            state = session.state()
+            skill = driver(info.task, info.instruction, state)
+            if skill is None:
+                break
+            status = session.start_skill(skill)
+            while status.state == "running" and session.sim_time < recipe.time_limit_s:
+                status = session.step(FRAME_PERIOD_S).skill
+                rows += _label_frame(session, renderer, recipe, config, sampler, rng, root, frame_dir, episode, split, tick)
+                tick += 1
+    finally:
+        renderer.close()
+        session.close()
+    return rows
+
+
+def _label_frame(session, renderer, recipe, config, sampler, rng, root, frame_dir, episode, split, tick) -> list[LabelledRow]:
+    state = session.state()
+    truth = {Predicate(p.name, tuple(p.args)): p.value for p in state.predicates}
+    picked = sampler.sample(truth, state.held)
+    if not picked:
+        return []
+    with session.lock:
+        renderer.update_scene(session.scene.data, camera=recipe.camera)
+    rgb = renderer.render()
+    path = frame_dir / f"{episode}_{tick:04d}.jpg"
+    cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality])
+    rows = []
+    for predicate, answer_yes in picked:
+        negated = rng.random() < config.negated_fraction
+        asked = Predicate(predicate.name, predicate.args, negated)
+        rows.append(LabelledRow(
+            frame=str(path.relative_to(root)), split=split, scene=recipe.scene, task=session.scene.task, episode=episode,
+            sim_time_s=state.sim_time_s, constraint=constraint_text(asked, rng), question=question_for(predicate),
+            predicate=str(predicate), negated=negated, answer_yes=answer_yes, satisfied=answer_yes != negated,
+        ))
+    return rows
+
+
+def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[str, ...] = SPLITS) -> dict:
+    """Collect the named splits under ``root``; returns (and writes to meta.json) what was collected."""
+    if config.scene not in RECIPES:
+        raise ValueError(f"no collection recipe for scene {config.scene!r}; scenes: {', '.join(RECIPES)}")
+    recipe = RECIPES[config.scene]
+    driver = recipe.driver()
+    meta_path = root / "meta.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {"splits": {}}
+    for split in splits:
+        if split not in SPLITS:
+            raise ValueError(f"unknown split {split!r}; splits: {', '.join(SPLITS)}")
+        start = time.perf_counter()
+        rng = random.Random(SPLIT_SEED_BASE[split] + config.seed)
+        rows: list[LabelledRow] = []
+        specs = list(episode_specs(recipe, split, config.episodes.get(split, 0), config.seed))
+        for spec in specs:
+            rows += run_episode(recipe, spec, config, root, split, driver, rng)
+        write_rows(root, split, rows)
+        yes = sum(r.answer_yes for r in rows)
+        meta["splits"][split] = {
+            "episodes": len(specs), "frames": len({r.frame for r in rows}), "rows": len(rows), "answer_yes": yes,
+            "satisfied": sum(r.satisfied for r in rows), "seeds": [s.seed for s in specs[:1]] + [s.seed for s in specs[-1:]],
+            "seconds": round(time.perf_counter() - start, 1),
+        }
+        log.info("%s: %s", split, meta["splits"][split])
+    meta["config"] = {k: v for k, v in asdict(config).items()}
+    meta["frame_period_s"] = FRAME_PERIOD_S
+    root.mkdir(parents=True, exist_ok=True)
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    return meta

@@ -1,0 +1,76 @@
+"""Dataset collection on the real tabletop sim, constraint phrasing, and the CLI end to end."""
+
+import json
+
+import cv2
+import pytest
+
+from doremi.cli import main as doremi
+from doremi.language import Predicate, parse_constraint, question_for
+from services.detector.dataset.collect import CollectConfig, collect
+from services.detector.dataset.format import iter_frames, read_split
+from services.detector.dataset.phrasing import constraint_text
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("collected")
+    meta = collect(root, CollectConfig(episodes={"train": 2, "val": 1, "unseen": 1}), ("train", "val", "unseen"))
+    return root, meta
+
+
+@pytest.mark.parametrize(
+    "predicate",
+    [Predicate("holding", ("red block",)), Predicate("on", ("red block", "blue block")), Predicate("on", ("red block", "table")),
+     Predicate("in", ("green block", "fixture")), Predicate("near", ("apple",)), Predicate("obstacle_ahead", ())],
+)
+@pytest.mark.parametrize("negated", [False, True])
+def test_every_phrasing_parses_back_to_its_predicate(predicate, negated):
+    import random
+
+    p = Predicate(predicate.name, predicate.args, negated)
+    texts = {constraint_text(p, random.Random(seed)) for seed in range(20)}
+    assert all(parse_constraint(t) == p for t in texts)
+    assert len(texts) > 1, "phrasing should vary"
+
+
+def test_collected_rows_are_balanced_labelled_and_consistent(dataset):
+    root, meta = dataset
+    rows = read_split(root, "train")
+    assert meta["splits"]["train"]["episodes"] == 2 and meta["splits"]["train"]["rows"] == len(rows) > 50
+    for frame, group in iter_frames(rows):
+        assert sum(r.answer_yes for r in group) * 2 == len(group), "each frame asks as many 'yes' as 'no' questions"
+    for r in rows:
+        asked = parse_constraint(r.constraint)
+        assert asked.negated == r.negated and str(asked.positive()) == r.predicate
+        assert r.question == question_for(asked.positive())
+        assert r.satisfied == (r.answer_yes != r.negated)
+        assert r.task in ("pick_place", "stack_in_order")
+    image = cv2.imread(str(root / rows[0].frame))
+    assert image.shape == (224, 224, 3)
+    times = sorted({r.sim_time_s for r in rows if r.episode == rows[0].episode})
+    assert all(abs((b - a) - 0.2) < 1e-6 or b - a > 0.2 for a, b in zip(times, times[1:])), "a frame every 0.2 s"
+    assert any(r.predicate.startswith("holding") and r.answer_yes for r in rows), "the expert's picks give held blocks"
+
+
+def test_splits_use_disjoint_seeds(dataset):
+    root, meta = dataset
+    episodes = {s: {r.episode for r in read_split(root, s)} for s in ("train", "val", "unseen")}
+    assert not episodes["train"] & episodes["val"] and not episodes["train"] & episodes["unseen"]
+    assert meta["splits"]["unseen"]["seeds"][0] >= 300_000
+
+
+def test_cli_trains_and_evaluates_collecting_a_missing_split(dataset, tmp_path, capsys):
+    root, _ = dataset
+    weights = tmp_path / "weights"
+    assert doremi(["detector", "train", "--data", str(root), "--out", str(weights), "--epochs", "1", "--image-size", "32",
+                   "--threads", "1"]) == 0
+    assert (weights / "compact.safetensors").is_file()
+    capsys.readouterr()
+    assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--collect-episodes", "2",
+                   "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert (root / "test.jsonl").is_file(), "the missing test split is collected first"
+    assert report["split"] == "test" and report["n"] == len(read_split(root, "test"))
+    assert report["TP"] + report["TN"] + report["FP"] + report["FN"] == report["n"]
+    assert set(report) >= {"TPR", "TNR", "PPV", "NPV", "per_task"}
