@@ -32,6 +32,12 @@ from schemas.tasks import TaskParams, TaskSpec  # noqa: E402
 from services.sim.demo import run_demo, run_expert_episode  # noqa: E402
 
 
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def pct(values: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(values), q))
 
@@ -112,8 +118,11 @@ async def main() -> None:
         await wait_ready(url)
         results = []
         async with httpx.AsyncClient(base_url=url, timeout=60.0) as client:
+            server_cpu0, client_cpu0 = process_cpu_s(server.pid), time.process_time()
             for seed in range(args.episodes):
                 results.append(await run_expert_episode(client, stack_spec(seed)))
+            server_cpu = process_cpu_s(server.pid) - server_cpu0
+            client_cpu = time.process_time() - client_cpu0
             latencies = await frame_latencies(client, args.samples)
     finally:
         server.terminate()
@@ -122,7 +131,11 @@ async def main() -> None:
     rtf = [r["realtime_factor"] for r in results]
     print(f"\n3-block stack over loopback HTTP (uvicorn, 1 thread), one 224x224 JPEG front frame every 0.2 s sim:")
     print(f"  success {sum(r['success'] for r in results)}/{len(results)}; sim time mean {statistics.fmean(r['sim_time_s'] for r in results):.2f} s")
-    print(f"  realtime factor: median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x")
+    print(f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x")
+    total_sim = sum(r["sim_time_s"] for r in results)
+    print(f"  CPU time: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {total_sim:.1f} s of sim time -> "
+          f"{total_sim / server_cpu:.1f}x real time per server core, {total_sim / (server_cpu + client_cpu):.1f}x for server and client on one core")
+    print(f"  load average during the run: {os.getloadavg()[0]:.1f}")
     print("  " + summary("frame call during episodes", [m for r in results for m in r["frame_ms"]]))
     print("  " + summary("step call (0.2 s) during episodes", [m for r in results for m in r["step_ms"]]))
     print("\nIsolated calls on one session (loopback HTTP):")
