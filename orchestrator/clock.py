@@ -132,14 +132,20 @@ class RealtimeClock(Clock):
         async def keep_moving() -> None:
             wall_start = self.wall.now()
             stepped = 0.0
-            while not stop.is_set():
-                await advance(step_s)
-                stepped += step_s
-                sleeper = asyncio.ensure_future(self.wall.sleep_until(wall_start + stepped / self.rate))
+            while True:
+                sleeper = asyncio.ensure_future(self.wall.sleep_until(wall_start + (stepped + step_s) / self.rate))
                 stopper = asyncio.ensure_future(stop.wait())
                 await asyncio.wait({sleeper, stopper}, return_when=asyncio.FIRST_COMPLETED)
                 for pending in (sleeper, stopper):
                     pending.cancel()
+                if stop.is_set():
+                    # the sim time that passed since the last whole step, so thinking costs what it took
+                    remainder = min(step_s, (self.wall.now() - wall_start) * self.rate - stepped)
+                    if remainder >= SIM_TIME_EPS_S:
+                        await advance(remainder)
+                    return
+                await advance(step_s)
+                stepped += step_s
 
         mover = asyncio.ensure_future(keep_moving())
         try:

@@ -37,6 +37,7 @@ class Monitor:
         while True:
             tick = await pacer.next_tick()
             ep.recorder.tick_lateness_s.append(tick.lateness_s)
+            ep.recorder.tick_steps.append(self.step_index)
             if tick.missed:
                 self._missed(tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=True)
             active = self.active()

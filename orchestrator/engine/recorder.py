@@ -16,7 +16,8 @@ class EpisodeRecorder:
     violations: list[Violation] = field(default_factory=list)
     detection_times_s: list[float] = field(default_factory=list)
     abort_latencies_s: list[float] = field(default_factory=list)
-    tick_lateness_s: list[float] = field(default_factory=list)
+    tick_lateness_s: list[float] = field(default_factory=list)  # realtime: tick start minus its deadline
+    tick_steps: list[int] = field(default_factory=list)  # the step of each tick
     pending_misalignments: list[SimEvent] = field(default_factory=list)
     misalignments: list[SimEvent] = field(default_factory=list)
     missed_ticks: int = 0

@@ -1,12 +1,39 @@
-"""CLIPort-style repeat (5.1): the open-loop decomposition, each step repeated until the success
-detector (the detector asked about the step's intended effect) says it worked."""
+"""CLIPort-style repeat (5.1, C.1): the open-loop decomposition, each step repeated until the
+success detector (the detector asked about the step's intended effect) says it worked.
+
+CLIPort's primitive is one pick-and-place, so a "pick X" followed by a "place X ..." is one unit:
+the unit is repeated as a whole when the place's effect is not seen. It never re-plans, so a
+misalignment outside the repeated unit (a collapse below it, Figure 5) is never repaired.
+"""
 
 from typing import TYPE_CHECKING
 
+from doremi.language import SkillParseError, parse_skill
 from orchestrator.policies.base import Policy
 
 if TYPE_CHECKING:
     from orchestrator.engine.episode import Episode
+
+
+def pick_place_units(steps: list[str]) -> list[list[str]]:
+    units: list[list[str]] = []
+    for step in steps:
+        try:
+            skill = parse_skill(step)
+        except SkillParseError:
+            units.append([step])
+            continue
+        previous = units[-1] if units else None
+        if skill.verb == "place" and previous and len(previous) == 1:
+            try:
+                head = parse_skill(previous[0])
+            except SkillParseError:
+                head = None
+            if head is not None and head.verb == "pick" and head.obj == skill.obj:
+                previous.append(step)
+                continue
+        units.append([step])
+    return units
 
 
 class RepeatUntilSuccess(Policy):
@@ -14,9 +41,10 @@ class RepeatUntilSuccess(Policy):
 
     async def run(self, episode: "Episode") -> str:
         plan = await episode.plan_full()
-        for step in plan.steps:
+        for unit in pick_place_units([s.step for s in plan.steps]):
             while True:
-                await episode.execute(step.step)
-                if await episode.check_success(step.step) is not False:
+                for step in unit:
+                    await episode.execute(step)
+                if await episode.check_success(unit[-1]) is not False:
                     break
         return "plan_complete"

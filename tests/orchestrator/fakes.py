@@ -26,7 +26,7 @@ from schemas.sim import (
     SimEvent, SkillRequest, SkillStatus, StateResponse, StepRequest, StepResponse,
 )
 from doremi.language import (
-    ConstraintParseError, Predicate, parse_constraint, parse_skill, question_for, render_constraint, satisfied_from_answer,
+    ConstraintParseError, Predicate, parse_constraint, parse_constraints, parse_skill, question_for, render_constraint, satisfied_from_answer,
 )
 
 PHYSICS_DT = 0.01
@@ -264,14 +264,22 @@ def plan_next(request: PlanRequest) -> PlanResponse:
                 elif v.name == "on" and v.negated:
                     support[v.args[0]] = "table"
             continue
-        if failed:
-            continue
-        if skill.verb == "pick":
-            held = skill.obj
-            support.pop(skill.obj, None)
-        elif skill.verb == "place" and held == skill.obj:
-            support[skill.obj] = "fixture" if "fixture" in skill.target else ("table" if skill.target == "table" else skill.target)
-            held = None
+        if not failed:
+            if skill.verb == "pick":
+                held = skill.obj
+                support.pop(skill.obj, None)
+            elif skill.verb == "place" and held == skill.obj:
+                support[skill.obj] = "fixture" if "fixture" in skill.target else ("table" if skill.target == "table" else skill.target)
+                held = None
+        scenes = [f.text for f in entry.feedback if f.kind == "scene"]
+        if scenes:  # Inner Monologue: the scene description replaces the belief
+            support, held = {b: "table" for b in order}, None
+            for _, p in parse_constraints(scenes[-1]):
+                if p.name == "holding" and not p.negated:
+                    held = p.args[0]
+                    support.pop(held, None)
+                elif p.name in ("on", "in") and not p.negated:
+                    support[p.args[0]] = p.args[1]
 
     step = _choose(order, fixture, support, held)
     if step is None:

@@ -1,0 +1,76 @@
+"""Each baseline is a small policy over the same engine (5.1, 5.2.3)."""
+
+from tests.orchestrator.conftest import run_episode, stack_task
+from tests.orchestrator.fakes import FakeSim
+
+PICK_PLACE = {"task": "pick_place", "instruction": "Pick the red block and place it in the fixture"}
+
+
+async def test_saycan_plans_once_and_runs_open_loop(fake_stack, settings):
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(policy="saycan"), stack.services(), settings)
+    assert result.success and result.ended_reason == "plan_complete"
+    assert result.n_planner_calls == 1 and result.n_plans == 4
+    assert stack.detector.calls == 0
+
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))  # a drop it never notices
+    _, result = await run_episode(stack_task(policy="saycan"), stack.services(), settings)
+    assert not result.success and result.violations == []
+    assert result.steps[1].outcome == "failed"
+
+
+async def test_repeat_retries_a_pick_place_until_the_success_detector_says_yes(fake_stack, settings):
+    events = []
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    _, result = await run_episode(stack_task(**PICK_PLACE, policy="repeat"), stack.services(), settings, events)
+    assert result.success, result.ended_reason
+    assert result.n_planner_calls == 1
+    assert [s.skill for s in result.steps] == ["Pick the red block", "Place the red block in the fixture"] * 2
+    assert [e[2]["success"] for e in events if e[0] == "success_check"] == [False, True]
+
+
+async def test_repeat_cannot_repair_a_collapse_below_the_repeated_unit(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(collapse_at_s=[2.0]))  # red falls off blue while green is picked
+    _, result = await run_episode(stack_task(policy="repeat"), stack.services(), settings)
+    assert not result.success  # Figure 5: the baseline repeats the last step and fails
+
+
+async def test_inner_monologue_replans_after_each_step_with_feedback(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    _, result = await run_episode(stack_task(policy="inner_monologue"), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert result.violations == []  # no monitor: the drop is seen only after the step ends
+    feedback = stack.planner.requests[2].history[-1].feedback
+    assert [f.kind for f in feedback] == ["success", "scene"]
+    assert feedback[0].text == "no"
+    assert result.steps[1].outcome == "failed" and result.steps[2].skill == "Pick the red block"
+    assert stack.detector.calls > 0
+
+
+async def test_im_oracle_takes_its_feedback_from_the_ground_truth(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    _, result = await run_episode(stack_task(policy="im_oracle"), stack.services(), settings)
+    assert result.success
+    assert stack.detector.calls == 0
+    scene = stack.planner.requests[2].history[-1].feedback[1].text
+    assert "The red block is on the table" in scene
+
+
+async def test_periodic_replans_every_period_aborting_the_skill(fake_stack, settings):
+    events = []
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(policy="periodic", replan_period_s=1.5), stack.services(), settings, events)
+    assert result.success, result.ended_reason
+    interrupted = [s for s in result.steps if s.outcome == "aborted_replan"]
+    assert interrupted and abs(interrupted[0].ended_s - 1.5) < 1e-6
+    assert all(f.kind == "scene" for entry in stack.planner.requests[-1].history for f in entry.feedback)
+
+
+async def test_doremi_beats_the_drop_faster_than_inner_monologue(fake_stack, settings):
+    times = {}
+    for policy in ("doremi", "inner_monologue"):
+        stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+        _, result = await run_episode(stack_task(policy=policy), stack.services(), settings)
+        assert result.success
+        times[policy] = result.exec_time_s
+    assert times["doremi"] < times["inner_monologue"]  # immediate abort instead of a finished, failed place
