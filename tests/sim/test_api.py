@@ -94,17 +94,30 @@ async def test_frames_are_images_with_their_sim_time(client):
     _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"format": "gif"}), 422, "query.format")
 
 
-async def test_front_frame_tells_the_blocks_apart(client):
-    """Each named block shows as a patch of its own colour in a 224×224 front frame."""
-    sid = (await _create(client)).session_id
+async def _front_rgb(client, sid: str) -> np.ndarray:
     r = await client.get(f"/v1/sessions/{sid}/frame", params={"format": "png"})
-    rgb = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
-    from services.sim.scenes.tabletop_model import COLORS
+    return cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
 
-    for color in ("blue", "red", "green"):
-        target = np.array(COLORS[color]) * 255
-        close = np.linalg.norm(rgb - target, axis=-1) < 90
-        assert close.sum() >= 20, f"{color} block is not visible"
+
+def _pixels_near(rgb: np.ndarray, color: tuple[float, float, float], radius: float = 90) -> int:
+    return int((np.linalg.norm(rgb - np.array(color) * 255, axis=-1) < radius).sum())
+
+
+async def test_front_frame_tells_the_blocks_the_arm_and_the_fixture_apart(client):
+    """Each block shows as a patch of its own colour in a 224×224 front frame, beside the arm and the fixture."""
+    from services.sim.robots.ur5e import JOINT_RGBA
+    from services.sim.scenes.tabletop_model import COLORS, FIXTURE_RGBA
+
+    info = await _create(client)
+    rgb = await _front_rgb(client, info.session_id)
+    for block in (o for o in info.objects if o.endswith(" block")):
+        assert _pixels_near(rgb, COLORS[block.split()[0]], 60) >= 20, f"the {block} is not visible"
+    assert _pixels_near(rgb, FIXTURE_RGBA, 40) >= 30, "the fixture is not visible"
+    joint = tuple(float(v) for v in JOINT_RGBA.split()[:3])
+    assert _pixels_near(rgb, joint, 60) >= 200, "the arm is not visible"
+    # The held block stays in view while the arm carries it.
+    await _run(client, info.session_id, "Pick the red block")
+    assert _pixels_near(await _front_rgb(client, info.session_id), COLORS["red"], 60) >= 20
 
 
 async def test_skill_errors_are_problems(client):

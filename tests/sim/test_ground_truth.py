@@ -39,6 +39,7 @@ def test_seed_draws_the_task_and_the_colours():
 def test_every_listed_colour_is_available():
     for color in ("red", "green", "blue", "yellow", "purple", "orange", "brown", "cyan", "gray", "pink"):
         assert color in SEEN_COLORS
+    assert not set(SEEN_COLORS) & set(UNSEEN_COLORS)
     scene = TabletopScene(TaskSpec(task="stack_in_order", params={"blocks": ["lime", "navy", "red"], "unseen": True}, seed=0))
     assert scene.block_names[:3] == ["lime block", "navy block", "red block"]
 
