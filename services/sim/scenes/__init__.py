@@ -11,5 +11,6 @@ SCENES = BackendRegistry(
     "sim scene",
     {
         "tabletop": "services.sim.scenes.tabletop:TabletopScene",
+        "room": "services.sim.scenes.room:RoomScene",
     },
 )

@@ -30,6 +30,7 @@ from services.sim.robots.humanoid import (
 from services.sim.robots.humanoid_sensing import ObstacleFan
 from services.sim.scenes.base import Scene, SceneError
 from services.sim.scenes.room_layout import (
+    FRONT_MARGIN,
     TABLE_HALF_DEPTH,
     TABLE_HALF_LENGTH,
     TABLE_HEIGHT,
@@ -44,7 +45,6 @@ from services.sim.scenes.room_model import body_name, build_room, weld_name
 from services.sim.scenes.room_objects import (
     BOX_COLORS,
     DISTRACTORS,
-    FOOD_KINDS,
     PLATE,
     PLATE_RADIUS,
     PLATE_TOP,
@@ -60,11 +60,13 @@ from services.sim.skills.mobile_manipulation import PickUp, PutOn
 
 PLACES = ("place a", "place b")
 TABLE_STANDOFF_M = 0.3  # base centre to a table's front edge at a go-to's end
+MIN_TABLE_STANDOFF_M = 0.16  # the feet just under the table's edge
 FLOOR_STANDOFF_M = 0.3  # base centre to an object on the floor, along the approach
 NEAR_M = 1.0  # near(X): the base within this of X (of a place: of its front edge)
 ON_TABLE_DZ = (-0.02, 0.08)  # bottom of an object above a table top
 ON_PLATE_DZ = (-0.02, 0.1)
 DISTRACTOR_BOXES = 2
+PLATE_SPOT_RING_M = 0.09
 SETTLE_STEPS = 100
 BARE_FORWARD_M = 1.0
 FINISH_OVERSHOOT_M = 0.5
@@ -135,7 +137,7 @@ class RoomScene(Scene):
         names += [display_name(p) for p in PLACES if p in self.layout.places]
         return names
 
-    def resolve_object(self, name: str) -> str:
+    def resolve_object(self, name: str, field: str = "object") -> str:
         key = normalize_name(name)
         known = [*self._movable, *self.layout.places]
         if key in known:
@@ -144,7 +146,7 @@ class RoomScene(Scene):
             return self.task_def.box
         if key.endswith("s") and key[:-1] in known:
             return key[:-1]
-        raise SceneError("object", f"unknown object {name!r}; objects: {', '.join(self.objects)}")
+        raise SceneError(field, f"unknown object {name!r}; objects: {', '.join(self.objects) or 'none in this task'}")
 
     def object_pos(self, name: str) -> np.ndarray:
         if name in self.layout.places:
@@ -184,6 +186,18 @@ class RoomScene(Scene):
 
     def obstacle_ahead(self) -> bool:
         return self.fan.read().blocked
+
+    def validate(self, predicate: Predicate) -> None:
+        name, args = predicate.name, predicate.args
+        if name == "in":
+            raise SceneError("constraint", "the room has no containers; use 'X is on Y'")
+        if name == "holding" and args[0] not in self.graspables:
+            raise SceneError("constraint", f"the {display_name(args[0])} cannot be held; graspable: {', '.join(self.graspables)}")
+        if name == "on":
+            if args[0] not in self.graspables:
+                raise SceneError("constraint", f"the {display_name(args[0])} is never on anything here")
+            if args[1] not in self._receptacles_internal():
+                raise SceneError("constraint", f"nothing is put on the {display_name(args[1])}; receptacles: {', '.join(self._receptacles())}")
 
     def evaluate(self, predicate: Predicate) -> bool:
         args = predicate.args
@@ -261,8 +275,9 @@ class RoomScene(Scene):
             return self._table_approach(table, 0.0)
         table = self._table_under(target)
         if table is not None:
-            along, _ = table.local(self.object_pos(target)[:2])
-            return self._table_approach(table, along)
+            along, toward_front = table.local(self.object_pos(target)[:2])
+            depth = TABLE_HALF_DEPTH - toward_front
+            return self._table_approach(table, along, depth)
         pos = self.object_pos(target)[:2]
         offset = pos - self.robot.xy()
         direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
@@ -270,12 +285,14 @@ class RoomScene(Scene):
         xy = pos - direction * FLOOR_STANDOFF_M + left * SHOULDER_Y
         return xy, math.atan2(direction[1], direction[0])
 
-    def _table_approach(self, table: Table, along: float) -> tuple[np.ndarray, float]:
+    def _table_approach(self, table: Table, along: float, depth: float = 0.0) -> tuple[np.ndarray, float]:
+        """Facing the table, the right shoulder in line with ``along``; closer in for objects lying deep."""
         along = float(np.clip(along, -TABLE_HALF_LENGTH, TABLE_HALF_LENGTH))
+        standoff = float(np.clip(TABLE_STANDOFF_M - max(depth - FRONT_MARGIN[1], 0.0), MIN_TABLE_STANDOFF_M, TABLE_STANDOFF_M))
         normal = np.asarray(table.normal)
         facing = -normal
         left = np.array([-facing[1], facing[0]])
-        xy = table.surface_point(along, 0.0) + normal * TABLE_STANDOFF_M + left * SHOULDER_Y
+        xy = table.surface_point(along, 0.0) + normal * standoff + left * SHOULDER_Y
         return xy, math.atan2(facing[1], facing[0])
 
     def place_point(self, obj: str, receptacle: str) -> np.ndarray:
@@ -284,9 +301,7 @@ class RoomScene(Scene):
         others = [self.data.xpos[self._body[n]][:2] for n in self.graspables if n != obj]
         if receptacle == PLATE:
             plate = self.data.xpos[self._body[PLATE]]
-            ring = [np.zeros(2)] + [0.085 * np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 7)[:-1]]
-            spots = [plate[:2] + r for r in ring]
-            spot = next((s for s in spots if all(np.linalg.norm(s - o) > 0.07 for o in others)), spots[0])
+            spot = self._free_plate_spot(obj, plate[:2])
             return np.array([spot[0], spot[1], plate[2] + PLATE_TOP + half])
         if receptacle in self.layout.places:
             table = self._tables[self.layout.places[receptacle]]
@@ -301,6 +316,14 @@ class RoomScene(Scene):
             spot = table.surface_point(float(candidates[0]), 0.2)
             return np.array([spot[0], spot[1], TABLE_HEIGHT + half])
         raise SceneError("skill", f"cannot put anything on the {receptacle}; receptacles: {', '.join(self._receptacles())}")
+
+    def _free_plate_spot(self, obj: str, center: np.ndarray) -> np.ndarray:
+        """The plate spot (centre, or one of a ring) farthest from the foods already on it."""
+        on_plate = [self.data.xpos[self._body[n]][:2] for n in self.graspables if n != obj and self._on(n, PLATE)]
+        if not on_plate:
+            return center.copy()
+        ring = [center] + [center + PLATE_SPOT_RING_M * np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 9)[:-1]]
+        return max(ring, key=lambda s: min(float(np.linalg.norm(s - o)) for o in on_plate)).copy()
 
     def _receptacles(self) -> list[str]:
         return [PLATE] if PLATE in self._body else [display_name(p) for p in PLACES]
@@ -331,15 +354,15 @@ class RoomScene(Scene):
         if skill.verb == "stand_still":
             return StandStill(text, self, **kw)
         if skill.verb == "go_to":
-            return GoTo(text, self, self.resolve_object(skill.target or ""), **kw)
+            return GoTo(text, self, self.resolve_object(skill.target or "", "skill"), **kw)
         if skill.verb == "pick":
-            obj = self.resolve_object(skill.obj or "")
+            obj = self.resolve_object(skill.obj or "", "skill")
             if obj not in self.graspables:
                 raise SceneError("skill", f"the {display_name(obj)} cannot be picked up; objects: {', '.join(self.graspables)}")
             return PickUp(text, self, obj, **kw)
         if skill.verb == "place":
-            obj = self.resolve_object(skill.obj or "")
-            receptacle = self.resolve_object(skill.target or "")
+            obj = self.resolve_object(skill.obj or "", "skill")
+            receptacle = self.resolve_object(skill.target or "", "skill")
             if receptacle not in self._receptacles_internal():
                 raise SceneError("skill", f"cannot put anything on the {display_name(receptacle)}; receptacles: {', '.join(self._receptacles())}")
             return PutOn(text, self, obj, receptacle, **kw)

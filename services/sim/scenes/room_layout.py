@@ -16,7 +16,7 @@ import numpy as np
 
 from services.sim.scenes.room_objects import BOX_HALF, PLATE, kind_of
 
-ROOM_HALF = (4.3, 3.6)  # inner half extents of the walls
+ROOM_HALF = (3.4, 2.9)  # inner half extents of the walls
 WALL_HEIGHT = 1.2
 TABLE_HEIGHT = 0.8
 TABLE_HALF_LENGTH = 0.7
@@ -96,8 +96,8 @@ class RoomLayout:
 
 def _slots(rng: np.random.Generator) -> dict[str, Table]:
     ex, ey = ROOM_HALF[0] - TABLE_HALF_DEPTH - 0.05, ROOM_HALF[1] - TABLE_HALF_DEPTH - 0.05
-    jx = float(rng.uniform(-1.6, 1.6))
-    jy = float(rng.uniform(-1.2, 1.2))
+    jx = float(rng.uniform(-1.0, 1.0))
+    jy = float(rng.uniform(-0.8, 0.8))
     return {
         "east": Table("east table", (ex, jy), (-1.0, 0.0)),
         "west": Table("west table", (-ex, -jy), (1.0, 0.0)),

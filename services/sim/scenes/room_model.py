@@ -174,7 +174,7 @@ def build_room(layout: RoomLayout, physics_dt: float) -> BuiltModel:
   </visual>
   <default>
     <default class="object">
-      <geom group="1" contype="1" conaffinity="1" condim="6" friction="1.0 0.02 0.005" solref="0.01 1"/>
+      <geom group="1" contype="1" conaffinity="1" condim="6" friction="1.0 0.02 0.01" solref="0.01 1"/>
     </default>
   </default>
   <asset>
