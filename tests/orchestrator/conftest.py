@@ -2,7 +2,6 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
-from contextlib import asynccontextmanager  # noqa: E402
 
 import httpx  # noqa: E402
 import pytest  # noqa: E402

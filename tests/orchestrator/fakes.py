@@ -16,7 +16,7 @@ import re
 import uuid
 from dataclasses import dataclass, field
 
-from fastapi import FastAPI, File, Form, Request, Response
+from fastapi import FastAPI, File, Form, Response
 from fastapi.responses import JSONResponse
 
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
