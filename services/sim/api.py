@@ -27,6 +27,7 @@ from schemas.sim import (
 from services.common.app import require_ready
 from services.common.errors import ServiceError
 from services.common.registry import UnknownBackendError
+from services.sim.metrics import SimMetrics
 from services.sim.predicates import ConstraintCheckError
 from services.sim.render import MEDIA_TYPES, FrameRenderer, SessionClosed
 from services.sim.scenes.base import SceneError
@@ -38,6 +39,10 @@ router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
 
 def _manager(request: Request) -> SessionManager:
     return request.app.state.sessions
+
+
+def _metrics(request: Request) -> SimMetrics:
+    return request.app.state.sim_metrics
 
 
 def _session(session_id: str, request: Request) -> Session:
@@ -54,8 +59,10 @@ def _scene_error(exc: SceneError, prefix: str = "body") -> ServiceError:
 @router.post("/sessions", status_code=201, response_model=SessionInfo)
 async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
     renderer: FrameRenderer = request.app.state.renderer
-    for stale in await asyncio.to_thread(_manager(request).close_idle):
+    stale_ids = await asyncio.to_thread(_manager(request).close_idle)
+    for stale in stale_ids:
         await renderer.run(renderer.forget, stale)
+    _metrics(request).closed(len(stale_ids))
     try:
         session = await asyncio.to_thread(_manager(request).create, body)
     except TooManySessions as exc:
@@ -64,6 +71,7 @@ async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
         raise ServiceError.bad_field("body.scene", str(exc)) from None
     except SceneError as exc:
         raise _scene_error(exc) from None
+    _metrics(request).opened()
     return await asyncio.to_thread(session.info)
 
 
@@ -95,7 +103,11 @@ async def abort_skill(session_id: str, request: Request) -> AbortResponse:
 
 @router.post("/sessions/{session_id}/step", response_model=StepResponse)
 async def step(session_id: str, body: StepRequest, request: Request) -> StepResponse:
-    return await asyncio.to_thread(_session(session_id, request).step, body.dt_s)
+    session = _session(session_id, request)
+    before = session.sim_time
+    response = await asyncio.to_thread(session.step, body.dt_s)
+    _metrics(request).stepped(response.sim_time_s - before, response.events)
+    return response
 
 
 @router.get("/sessions/{session_id}/frame", response_class=Response)
@@ -141,6 +153,7 @@ async def close_session(session_id: str, request: Request) -> Response:
         await asyncio.to_thread(_manager(request).remove, session_id)
     except SessionNotFound:
         raise ServiceError(404, "Session not found", f"no session {session_id!r}") from None
+    _metrics(request).closed()
     renderer: FrameRenderer = request.app.state.renderer
     await renderer.run(renderer.forget, session_id)
     return Response(status_code=204)

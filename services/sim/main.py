@@ -5,6 +5,7 @@ from fastapi import FastAPI
 from services.common.app import build_app
 from services.sim.api import router
 from services.sim.config import SimSettings, get_settings
+from services.sim.metrics import SimMetrics
 from services.sim.render import FrameRenderer
 from services.sim.scenes import SCENES
 from services.sim.sessions import SessionManager
@@ -18,6 +19,7 @@ def create_app(settings: SimSettings | None = None) -> FastAPI:
         app.state.renderer = renderer
         info = await renderer.run(renderer.self_test)
         app.state.sessions = SessionManager(settings)
+        app.state.sim_metrics = SimMetrics(app.state.metrics)
         return {"backend": "mujoco", "model": f"mujoco-{info['mujoco']}", "gl": info["gl"], "scenes": SCENES.names()}
 
     async def close(app: FastAPI) -> None:

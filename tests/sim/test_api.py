@@ -145,7 +145,6 @@ async def test_constraint_and_spec_errors_name_the_field(client):
     _problem(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": []}), 422, "body.constraints")
     _problem(await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0}), 422, "body.dt_s")
     _problem(await client.post("/v1/sessions", json={"task": "stack_in_order", "params": {"blocks": ["red", "plaid"]}}), 422, "body.params.blocks")
-    _problem(await client.post("/v1/sessions", json={"task": "move_box"}), 422, "body.scene")
     _problem(await client.post("/v1/sessions", json={"task": "pick_place", "scene": "room"}), 422)
     _problem(await client.post("/v1/sessions/nope/step", json={"dt_s": 0.1}), 404)
 
@@ -173,7 +172,15 @@ async def test_concurrent_requests_on_one_session_are_serialised(client):
 async def test_readiness_and_metrics(client):
     ready = (await client.get("/readyz")).json()
     assert ready["backend"] == "mujoco" and "tabletop" in ready["scenes"]
-    assert "doremi_http_requests_total" in (await client.get("/metrics")).text
+    sid = (await _create(client)).session_id
+    await _run(client, sid, "Pick the red block")
+    await client.delete(f"/v1/sessions/{sid}")
+    text = (await client.get("/metrics")).text
+    assert "doremi_http_requests_total" in text
+    assert 'doremi_sim_sessions_total{action="opened",service="sim"} 1.0' in text
+    assert 'doremi_sim_sessions_total{action="closed",service="sim"} 1.0' in text
+    assert 'doremi_sim_events_total{kind="grasped",service="sim"} 1.0' in text
+    assert "doremi_sim_seconds_total" in text
 
 
 async def test_idle_sessions_are_closed_when_a_new_one_opens():

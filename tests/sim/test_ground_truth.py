@@ -153,6 +153,22 @@ def test_same_seed_and_calls_give_bit_identical_state_across_threads():
     assert _episode_fingerprint(22)[0] != first[0]
 
 
+def test_same_seed_and_calls_give_bit_identical_state_across_processes():
+    import hashlib
+    import subprocess
+    import sys
+
+    code = (
+        "import hashlib; from tests.sim.test_ground_truth import _episode_fingerprint; "
+        "print(hashlib.sha256(_episode_fingerprint(21)[0]).hexdigest())"
+    )
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120, cwd=root)
+    assert other.stdout.strip() == hashlib.sha256(_episode_fingerprint(21)[0]).hexdigest()
+
+
 def test_turning_one_disturbance_on_leaves_the_others_draws_alone():
     from schemas.tasks import Disturbances
     from services.sim.disturbances import DisturbanceStreams
