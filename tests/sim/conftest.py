@@ -7,7 +7,6 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 import pytest  # noqa: E402
 
 from schemas.tasks import TaskSpec  # noqa: E402
-from services.sim.expert import next_skill, task_blocks  # noqa: E402
 from services.sim.scenes.tabletop import TabletopScene  # noqa: E402
 from services.sim.session import Session  # noqa: E402
 
@@ -32,18 +31,6 @@ def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 10
         events += step.events
         status = step.skill
     return status.state, events
-
-
-def run_expert(session: Session, limit_s: float = 20.0) -> list:
-    blocks = task_blocks(session.scene.task, session.scene.instruction)
-    events = []
-    while session.sim_time < limit_s:
-        skill = next_skill(session.scene.task, blocks, session.state())
-        if skill is None:
-            break
-        _, seen = run_skill(session, skill, limit_s=limit_s - session.sim_time)
-        events += seen
-    return events
 
 
 @pytest.fixture

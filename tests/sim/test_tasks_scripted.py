@@ -2,7 +2,8 @@
 
 import pytest
 
-from tests.sim.conftest import STACK, STACK_SKILLS, make_session, run_expert, run_skill
+from services.sim.episodes import run_expert
+from tests.sim.conftest import STACK, STACK_SKILLS, make_session, run_skill
 
 SEEDS = range(50)
 
@@ -50,8 +51,9 @@ def test_drop_at_one_per_second_is_logged_and_holding_turns_false():
 
 def test_expert_recovers_from_drops_in_pick_place():
     session = make_session(task="pick_place", seed=5, disturbances={"drop_p": 0.3})
-    run_expert(session, limit_s=40.0)
-    assert session.scene.goal_satisfied()
+    log = run_expert(session, time_limit_s=40.0)
+    assert log.success and session.scene.goal_satisfied()
+    assert any(e.kind == "drop" for e in log.events)
 
 
 def test_place_noise_of_3_cm_collapses_some_stacks_and_on_reports_it():
