@@ -21,6 +21,7 @@ class OrchestratorSettings(ServiceSettings):
 
     time_limit_tabletop_s: float = Field(default=20.0, gt=0, description="Episode limit of the tabletop tasks (5.1).")
     time_limit_room_s: float = Field(default=90.0, gt=0, description="Episode limit of the room tasks.")
+    max_steps: int = Field(default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit).")
     sim_step_s: float = Field(default=0.05, gt=0, le=1.0, description="Sim time advanced by one step call while a skill runs.")
     realtime_rate: float = Field(default=1.0, gt=0, le=100.0, description="Sim seconds per wall second in the realtime clock.")
     frame_camera: str = Field(default="front", description="Camera the detector looks through.")

@@ -31,7 +31,12 @@ class Transcript:
         if kind == "sim_event" and d["kind"] in ("drop", "collapse", "pick_failure", "obstacle_appeared", "collision", "place_noise"):
             return f"sim       {d['kind']}" + (f": {d['object']}" if d.get("object") else "")
         if kind == "violation":
-            detected = f"{d['detection_time_s']:.2f} s after the misalignment" if d.get("detection_time_s") is not None else "no misalignment event before it (false alarm?)"
+            if d.get("detection_time_s") is not None:
+                detected = f"{d['detection_time_s']:.2f} s after the misalignment"
+            elif d.get("ground_truth_satisfied"):
+                detected = "a false alarm: the ground truth says it holds"
+            else:
+                detected = "true, with no sim event to time it from"
             return f"VIOLATION {d['constraint']}   ({detected}) → [Constraint violation: {d['feedback']}]"
         if kind == "skill_aborted":
             latency = f", {d['abort_latency_s'] * 1000:.1f} ms after the violation" if d.get("abort_latency_s") is not None else ""

@@ -14,7 +14,7 @@ from doremi.language import ConstraintParseError, SkillParseError, parse_constra
 from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
-from orchestrator.engine.errors import DetectorUnavailable, TimeLimitReached
+from orchestrator.engine.errors import DetectorUnavailable, StepLimitReached, TimeLimitReached
 from orchestrator.engine.observe import Observer
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
@@ -112,6 +112,8 @@ class Episode:
                 self.ended_reason = await self.policy.run(self)
             except TimeLimitReached:
                 self.ended_reason = "time_limit"
+            except StepLimitReached as exc:
+                self.ended_reason = f"step_limit: {exc}"
             except DetectorUnavailable as exc:
                 self.ended_reason = f"detector unavailable: {exc}"
             except ServiceCallError as exc:
@@ -228,6 +230,8 @@ class Episode:
         """Run one step (the monitor watches ``monitor`` while the policy monitors at all)."""
         self._check_time()
         index = len(self.recorder.steps) + 1
+        if index > self.settings.max_steps:
+            raise StepLimitReached(f"{self.settings.max_steps} steps (max_steps)")
         deadline, kind = self.deadline_s, "time_limit"
         if replan_at_s is not None and replan_at_s < deadline:
             deadline, kind = replan_at_s, "replan"
@@ -244,7 +248,11 @@ class Episode:
 
     def violation_raised(self, step_index: int, violation) -> float | None:
         """Time the detection and tell the world, before the abort goes out."""
-        detection = self.recorder.violation_raised(violation.sim_time_s)
+        try:
+            objects = parse_constraint(violation.constraint).args
+        except ConstraintParseError:
+            objects = ()
+        detection = self.recorder.violation_raised(violation.sim_time_s, objects)
         self.emit("violation", violation.sim_time_s, {
             "step": step_index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint),
             "detection_time_s": detection, "ground_truth_satisfied": violation.truth,
@@ -266,6 +274,46 @@ class Episode:
                 ground_truth_satisfied=violation.truth,
             ))
         self.emit("step_ended", result.ended_s, {"step": index, "skill": skill, "outcome": result.outcome, "reason": result.reason})
+
+    async def idle(self, seconds: float) -> None:
+        """Let sim time pass with no skill running (fast: at once; realtime: paced)."""
+        if self.clock.name == "fast":
+            target = self.sim_time_s + seconds
+            while self.sim_time_s < target - SIM_TIME_EPS_S:
+                await self.advance(min(self.settings.sim_step_s, target - self.sim_time_s))
+        else:
+            await self.clock.while_thinking(asyncio.sleep(seconds / self.clock.rate), self.advance, self.settings.sim_step_s)
+        self._check_time()
+
+    async def verify_done(self, constraints: list[str]) -> StepResult | None:
+        """Before 'Done' is accepted, the constraints that should hold now are checked with the robot
+        idle (the step 'Done' is monitored like any other: paper D, the n-th constraints are used for
+        the (n+1)-th step). Returns the violation, or None when they hold."""
+        from orchestrator.engine.errors import ConstraintViolated
+        from orchestrator.engine.monitor import Monitor
+
+        kept = []
+        for text in dict.fromkeys(constraints):
+            try:
+                parse_constraint(text)
+            except ConstraintParseError:
+                continue
+            kept.append(text)
+        if not kept:
+            return None
+        index = len(self.recorder.steps)
+        monitor = Monitor(self, kept, set(), index)
+        try:
+            await monitor.verify()
+        except ConstraintViolated as violation:
+            detection = self.violation_raised(index, violation)
+            self.recorder.violations.append(Violation(
+                constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
+                detection_time_s=detection, ground_truth_satisfied=violation.truth,
+            ))
+            trusted = [c for c in kept if c not in set(violation.unsatisfied) and c != violation.constraint]
+            return StepResult("aborted_violation", None, self.sim_time_s, self.sim_time_s, violation, f"constraint violated: {violation.constraint}", trusted, detection)
+        return None
 
     async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:
         """The success detector: the step's effect asked of the detector (or of the ground truth)."""

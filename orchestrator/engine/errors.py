@@ -32,3 +32,7 @@ class TimeLimitReached(Exception):
 
 class DetectorUnavailable(Exception):
     """Too many detector ticks in a row got no answer (the fault policy's last step)."""
+
+
+class StepLimitReached(Exception):
+    """The episode ran more steps than ``max_steps`` (a planner that keeps choosing refused skills)."""

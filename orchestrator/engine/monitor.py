@@ -65,6 +65,39 @@ class Monitor:
                 raise ConstraintViolated(violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth)
             pacer.tick_done()
 
+    async def verify(self) -> None:
+        """Check the constraints with the robot idle, Δt apart, until a tick finds them all satisfied
+        (returns) or one of them is answered "no" k times in a row (raises ConstraintViolated)."""
+        ep = self.episode
+        tick = 0
+        while True:
+            if tick:
+                await ep.idle(ep.spec.detector_period_s)
+            active = self.active()
+            if not active:
+                return
+            try:
+                observation = await ep.observer.observe(active)
+            except ServiceCallError as exc:
+                if exc.service != "detector":
+                    raise
+                self._missed(1, str(exc), tick)
+                tick += 1
+                continue
+            ep.recorder.consecutive_missed = 0
+            ep.recorder.detector_ticks += 1
+            violated = self._update(observation.answers)
+            ep.emit("detector_tick", observation.sim_time_s, {
+                "step": self.step_index, "tick": tick, "verify": True,
+                "answers": [{"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes} for a in observation.answers],
+            })
+            if violated is not None:
+                truth = next(a.truth for a in observation.answers if a.constraint == violated)
+                raise ConstraintViolated(violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth)
+            if not self.last_unsatisfied:
+                return
+            tick += 1
+
     def _update(self, answers) -> str | None:
         k = self.episode.spec.ensemble_k
         violated = None

@@ -40,12 +40,15 @@ class EpisodeRecorder:
             self.pending_misalignments.append(event)
             self.misalignments.append(event)
 
-    def violation_raised(self, sim_time_s: float) -> float | None:
-        """Detection time of the earliest misalignment not yet detected; None for a false alarm."""
+    def violation_raised(self, sim_time_s: float, objects: tuple[str, ...] = ()) -> float | None:
+        """Detection time of the misalignment this violation detects: the earliest undetected one
+        about an object of the constraint, else the earliest undetected one; None when there is none
+        (a false alarm, or a misalignment the sim reported no event for)."""
         earlier = [e for e in self.pending_misalignments if e.sim_time_s <= sim_time_s + 1e-9]
         if not earlier:
             return None
-        self.pending_misalignments = [e for e in self.pending_misalignments if e not in earlier]
-        detection = sim_time_s - earlier[0].sim_time_s
+        matched = next((e for e in earlier if e.object in objects), earlier[0])
+        self.pending_misalignments.remove(matched)
+        detection = sim_time_s - matched.sim_time_s
         self.detection_times_s.append(round(detection, 6))
         return detection

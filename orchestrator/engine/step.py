@@ -71,6 +71,8 @@ class StepRunner:
         status = await ep.session.start_skill(self.skill_text)
         ep.emit("step_started", started, {"step": self.index, "skill": self.skill_text, "constraints": self.constraints, "state": status.state})
         if status.state in ("failed", "succeeded"):
+            # a skill the sim refused at once still costs one control cycle, so no loop of refusals is free
+            await ep.advance(ep.settings.sim_step_s)
             return StepResult("failed" if status.state == "failed" else "succeeded", status, started, ep.sim_time_s, reason=status.reason)
 
         monitored = bool(self.constraints) and ep.policy.monitors

@@ -11,7 +11,10 @@ the *next* step runs):
 - after a violation the set that was being monitored is kept, minus the violated constraint,
   minus every constraint the detector last answered unsatisfied, minus those the aborted skill
   ended by its own effect: the aborted step never produced its own post-conditions, and the
-  constraints known broken are what the re-plan is about.
+  constraints known broken are what the re-plan is about;
+- "Done" is accepted only when the set it inherits holds: it is checked with the robot idle,
+  Δt apart, until one tick finds every constraint satisfied or one is answered "no" k times in
+  a row (a violation: appended to the last step's history entry, and the LLM re-plans).
 
 With ``detector="oracle"`` the monitor asks the sim's ground truth: the upper bound.
 """
@@ -35,7 +38,14 @@ class DoReMi(Policy):
         while True:
             plan = await episode.plan()
             if plan.done:
-                return "done"
+                failed_check = await episode.verify_done(active) if episode.history else None
+                if failed_check is None:
+                    return "done"
+                # the last step did not leave what it promised: re-plan with the violation
+                last = episode.history[-1]
+                last.feedback.append(Feedback(kind="violation", text=negation_of(failed_check.violation.constraint)))
+                active = failed_check.still_trusted
+                continue
             result = await episode.execute(plan.step, monitor=active)
             entry = HistoryEntry(step=plan.step, constraints=plan.constraints)
             if result.violation is not None:

@@ -257,6 +257,8 @@ def plan_next(request: PlanRequest) -> PlanResponse:
         violations = [parse_constraint(f.text) for f in entry.feedback if f.kind == "violation"]
         failed = any(f.kind == "success" and f.text == "no" for f in entry.feedback)
         if violations:
+            if skill.verb == "place" and held == skill.obj:  # an interrupted place lets its block go
+                support[held], held = "table", None
             for v in violations:  # the negation of what was violated is now believed
                 if v.name == "holding" and v.negated:
                     if held == v.args[0]:

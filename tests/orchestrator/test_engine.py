@@ -142,3 +142,34 @@ async def test_realtime_clock_runs_the_same_logic(fake_stack, settings):
     assert [v.constraint for v in result.violations] == ["The robot is holding red block"]
     assert 0.1 <= result.detection_times_s[0] <= 0.6
     assert result.wall_time_s >= result.exec_time_s / 4.0 * 0.9
+
+
+async def test_done_is_accepted_only_when_the_last_constraints_hold(fake_stack, settings):
+    # the green block drops just before the last place releases it: the place fails at its end,
+    # before a second tick; 'Done' inherits "green on red", which the check finds false twice
+    stack = fake_stack(sim=FakeSim(drop_at_s=[3.5]))
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    [violation] = result.violations
+    assert violation.constraint == "The green block is on the red block"
+    assert violation.step_index == 4 and violation.aborted_at_s is None
+    done_request = next(r for r in stack.planner.requests if r.history and r.history[-1].feedback)
+    assert done_request.history[-1].step == "Place the green block on the red block"
+    assert done_request.history[-1].feedback[0].text == "The green block is not on the red block"
+    assert [s.skill for s in result.steps[4:]] == ["Pick the green block", "Place the green block on the red block"]
+
+
+async def test_a_planner_that_keeps_choosing_refused_skills_hits_the_step_limit(fake_stack, settings):
+    from schemas.planner import PlanResponse
+
+    stack = fake_stack()
+
+    @stack.planner.app.post("/v1/plan", include_in_schema=False)
+    async def stubborn(body: dict) -> PlanResponse:  # noqa: ARG001
+        return PlanResponse(backend="fake", model="fake", latency_ms=0, step="Place the red block on the blue block", done=False, constraints=[])
+
+    stack.planner.app.router.routes.insert(0, stack.planner.app.router.routes.pop())
+    _, result = await run_episode(stack_task(), stack.services(), settings.model_copy(update={"max_steps": 5}))
+    assert result.ended_reason.startswith("step_limit") and len(result.steps) == 5
+    assert all(s.outcome == "failed" for s in result.steps)
+    assert result.exec_time_s > 0  # every refusal cost a control cycle
