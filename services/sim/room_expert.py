@@ -94,3 +94,49 @@ def task_objects(task: str, instruction: str) -> dict:
         return {"foods": foods}
     return {}
 
+
+
+@dataclass
+class EpisodeRecord:
+    success: bool
+    sim_time_s: float
+    skills: list[dict] = field(default_factory=list)
+    events: list = field(default_factory=list)
+    violations: int = 0
+
+
+def run_in_process(session, expert: RoomExpert, *, limit_s: float = 90.0, tick_s: float = 0.2, monitor: bool = True,
+                   on_tick=None) -> EpisodeRecord:
+    """Run the expert on a :class:`services.sim.session.Session` until the goal holds or time runs out.
+
+    With ``monitor`` the step's constraints are checked against ground truth every ``tick_s`` and
+    a violation aborts the skill (DoReMi with a perfect detector); without it skills run to
+    their end (open loop, as SayCan). ``on_tick(session)`` runs after every tick (frames). A
+    collision ends the episode: the task is lost (5.2.1).
+    """
+    record = EpisodeRecord(False, session.sim_time)
+    while session.sim_time < limit_s and not _collided(record):
+        step = expert.next_step(session.state())
+        if step is None:
+            break
+        status = session.start_skill(step.skill)
+        while status.state == "running" and session.sim_time < limit_s:
+            response = session.step(tick_s)
+            status = response.skill
+            record.events += response.events
+            if on_tick is not None:
+                on_tick(session)
+            if monitor and step.constraints and status.state == "running":
+                if not all(c.satisfied for c in session.check(step.constraints).results):
+                    record.violations += 1
+                    status = session.abort().skill
+        expert.observe(step.skill, status.state)
+        record.skills.append({"skill": step.skill, "state": status.state, "reason": status.reason, "ended_at_s": status.ended_at_s})
+    final = session.state()
+    record.success = final.goal_satisfied and not _collided(record)
+    record.sim_time_s = final.sim_time_s
+    return record
+
+
+def _collided(record: EpisodeRecord) -> bool:
+    return any(e.kind == "collision" for e in record.events)

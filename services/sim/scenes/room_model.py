@@ -5,7 +5,8 @@ graspable objects and decorations, :data:`ROBOT_GEOM_GROUP` the robot. Collision
 and objects collide with each other (``contype=conaffinity=1``); obstacles additionally touch the
 robot's bit (``conaffinity=3``), so walking into one is a real contact. Obstacles are mocap
 bodies parked under the floor until they appear. Shadows and offscreen multisampling are off:
-they dominate the cost of CPU rendering and a VLM needs neither.
+they dominate the cost of CPU rendering and a VLM needs neither. Island sleeping is on: the
+foods and boxes resting on the tables cost nothing until the hand (or a falling object) wakes them.
 """
 
 from dataclasses import dataclass
@@ -164,7 +165,9 @@ def build_room(layout: RoomLayout, physics_dt: float) -> BuiltModel:
     nl = "\n    "
     xml = f"""<mujoco model="room">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="{physics_dt}" integrator="implicitfast" cone="pyramidal"/>
+  <option timestep="{physics_dt}" integrator="implicitfast" cone="pyramidal">
+    <flag sleep="enable"/>
+  </option>
   <size memory="64M"/>
   <visual>
     <quality shadowsize="0" offsamples="0"/>

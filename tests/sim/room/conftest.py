@@ -1,0 +1,40 @@
+"""Room-scene test helpers: sessions built the way the service builds them, skills run to their end."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+from schemas.tasks import Disturbances, TaskParams, TaskSpec  # noqa: E402
+from services.sim.config import SimSettings  # noqa: E402
+from services.sim.room_expert import RoomExpert, task_objects  # noqa: E402
+from services.sim.scenes.room import RoomScene  # noqa: E402
+from services.sim.session import Session  # noqa: E402
+
+SETTINGS = SimSettings()
+
+
+def room_session(task: str, seed: int = 0, *, params: dict | None = None, **disturbances) -> Session:
+    spec = TaskSpec(task=task, seed=seed, params=TaskParams(**(params or {})), disturbances=Disturbances(**disturbances))
+    scene = RoomScene(spec, physics_dt=SETTINGS.physics_dt_s, control_dt=SETTINGS.control_dt_s)
+    return Session(f"room-{task}-{seed}", scene)
+
+
+def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 40.0):
+    """Start a skill and step until it ends; returns (final status, events seen)."""
+    status = session.start_skill(skill)
+    events = []
+    deadline = session.sim_time + limit_s
+    while status.state == "running" and session.sim_time < deadline:
+        step = session.step(dt)
+        events += step.events
+        status = step.skill
+    return status, events
+
+
+def expert_for(session: Session) -> RoomExpert:
+    info = session.info()
+    return RoomExpert(info.task, **task_objects(info.task, info.instruction))
+
+
+def kinds(events) -> list[str]:
+    return [e.kind for e in events]
