@@ -117,8 +117,11 @@ def wait_ready(services: Iterable[RunningService], timeout_s: float) -> dict[str
                 if response.status_code == 200:
                     info[name] = response.json()
                     del pending[name]
-                else:
-                    last_reason[name] = response.json().get("detail", response.text) if response.headers.get("content-type", "").endswith("json") else response.text
+                    continue
+                problem = response.json() if response.headers.get("content-type", "").endswith("json") else {}
+                last_reason[name] = problem.get("detail", response.text)
+                if problem.get("extensions", {}).get("load_failed"):
+                    raise LaunchError(f"{name}: {last_reason[name]}")
             if not pending:
                 break
             if time.monotonic() > deadline:

@@ -19,8 +19,13 @@ def health_router() -> APIRouter:
         state = request.app.state
         if not getattr(state, "ready", False):
             reason = getattr(state, "not_ready_reason", None) or "backend is loading"
+            # A failed load is permanent: say so, so a launcher stops waiting at once.
+            failed = getattr(state, "load_error", None) is not None
             return problem_response(
-                Problem(title="Service not ready", status=503, detail=reason, instance=request.url.path),
+                Problem(
+                    title="Service not ready", status=503, detail=reason, instance=request.url.path,
+                    extensions={"load_failed": failed},
+                ),
                 headers={"Retry-After": "1"},
             )
         return JSONResponse({"status": "ready", "service": state.service_name, **getattr(state, "ready_info", {})})

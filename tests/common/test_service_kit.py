@@ -108,6 +108,7 @@ async def test_readyz_is_503_until_the_backend_has_loaded():
         await app.state.load_task
         ready = await client.get("/readyz")
     assert not_ready.status_code == 503 and not_ready.headers["content-type"] == "application/problem+json"
+    assert not_ready.json()["extensions"] == {"load_failed": False}
     assert blocked.status_code == 503
     assert ready.status_code == 200 and ready.json()["backend"] == "fake"
 
@@ -119,6 +120,7 @@ async def test_failed_load_keeps_readyz_503_with_the_reason():
         r = await client.get("/readyz")
     assert r.status_code == 503
     assert "weights missing" in r.json()["detail"]
+    assert r.json()["extensions"] == {"load_failed": True}
 
 
 async def test_metrics_count_requests_by_route_template():
