@@ -101,7 +101,7 @@ async def _run(task, args):
 
     settings = OrchestratorSettings(db_path=":memory:")
     urls = {"planner": args.planner_url, "detector": args.detector_url, "sim": args.sim_url}
-    need_detector = task.detector == "service" or task.policy in ("inner_monologue", "periodic", "repeat")
+    need_detector = task.detector == "service"
     async with EmbeddedServices(settings, urls, need_detector=need_detector,
                                 planner_backend=args.planner_backend, detector_backend=args.detector_backend) as services:
         emit = None if args.json else Transcript(sys.stdout)

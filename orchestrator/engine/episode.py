@@ -209,6 +209,12 @@ class Episode:
             admissible_constraints=info.admissible_constraints,
         )
         response = await self.think(self.services.planner.plan_full(request))
+        steps = []
+        for planned in response.steps:  # an open-loop plan may spell out its 'Done'
+            if planned.step.strip().lower().rstrip(".") == "done":
+                break
+            steps.append(planned)
+        response = response.model_copy(update={"steps": steps})
         self.n_planner_calls += 1
         self.n_plans += len(response.steps)
         self.emit("plan_full", self.sim_time_s, {"steps": [s.step for s in response.steps], "latency_ms": response.latency_ms})

@@ -1,5 +1,6 @@
 """Periodic re-plan (5.2.3): re-plan every ``period_s`` of sim time (3 s) — the running skill is
-aborted for it — and after every step, with the scene descriptor's feedback in the history."""
+aborted for it — and after every step, with the scene descriptor's feedback in the history. A
+step cut off by the re-plan is marked ``[Success: no]``: the orchestrator knows it did not finish."""
 
 from typing import TYPE_CHECKING
 
@@ -22,8 +23,11 @@ class PeriodicReplan(Policy):
             plan = await episode.plan()
             if plan.done:
                 return "done"
-            await episode.execute(plan.step, replan_at_s=next_replan)
+            result = await episode.execute(plan.step, replan_at_s=next_replan)
             while next_replan <= episode.sim_time_s + 1e-9:
                 next_replan += self.period_s
-            scene = await episode.describe_scene()
-            episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=[Feedback(kind="scene", text=scene[:500])]))
+            feedback = []
+            if result.outcome == "aborted_replan":
+                feedback.append(Feedback(kind="success", text="no"))  # cut off by the re-plan, not finished
+            feedback.append(Feedback(kind="scene", text=(await episode.describe_scene())[:500]))
+            episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=feedback))

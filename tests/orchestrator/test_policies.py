@@ -63,7 +63,10 @@ async def test_periodic_replans_every_period_aborting_the_skill(fake_stack, sett
     assert result.success, result.ended_reason
     interrupted = [s for s in result.steps if s.outcome == "aborted_replan"]
     assert interrupted and abs(interrupted[0].ended_s - 1.5) < 1e-6
-    assert all(f.kind == "scene" for entry in stack.planner.requests[-1].history for f in entry.feedback)
+    history = stack.planner.requests[-1].history
+    assert all(entry.feedback[-1].kind == "scene" for entry in history)
+    cut = history[interrupted[0].index - 1]
+    assert cut.feedback[0].kind == "success" and cut.feedback[0].text == "no"
 
 
 async def test_doremi_beats_the_drop_faster_than_inner_monologue(fake_stack, settings):
