@@ -147,7 +147,7 @@ def humanoid_mjcf() -> tuple[str, str]:
     """
     pitch = np.deg2rad(HEAD_CAMERA_PITCH_DEG)
     fp_axes = f"0 -1 0 {np.sin(pitch):.4f} 0 {np.cos(pitch):.4f}"
-    tp_offset = np.array([-3.2, -2.4, 3.0])
+    tp_offset = np.array([-2.6, -1.9, 2.7])
     tp_axes = _look_xyaxes(np.array([0.0, 0.0, 1.0]) - tp_offset)
     body = f"""
     <body name="{BASE_BODY}" pos="0 0 0">

@@ -17,7 +17,7 @@ import numpy as np
 from services.sim.scenes.room_objects import BOX_HALF, PLATE, kind_of
 
 ROOM_HALF = (3.4, 2.9)  # inner half extents of the walls
-WALL_HEIGHT = 1.2
+WALL_HEIGHT = 1.0
 TABLE_HEIGHT = 0.8
 TABLE_HALF_LENGTH = 0.7
 TABLE_HALF_DEPTH = 0.3

@@ -79,7 +79,7 @@ def _table_xml(table: Table, sign: str | None) -> str:
         # Behind the table (on its wall side), facing into the room, readable from the front.
         sign_xml = f"""
         <geom type="cylinder" size="0.02 0.45" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.02:.3f} 0.45" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0" group="1"/>
-        <geom type="box" size="0.17 0.005 0.17" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.035:.3f} 0.75" euler="0 0 3.14159" material="sign_{sign}" contype="0" conaffinity="0" group="1"/>"""
+        <geom type="box" size="0.17 0.005 0.17" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.035:.3f} 0.75" material="sign_{sign}" contype="0" conaffinity="0" group="1"/>"""
     return f"""
     <body name="{table.name.replace(' ', '_')}" pos="{table.center[0]:.4f} {table.center[1]:.4f} {TABLE_HEIGHT - 0.02:.3f}" euler="0 0 {table.yaw:.5f}">
       <geom type="box" size="{TABLE_HALF_LENGTH} {TABLE_HALF_DEPTH} 0.02" material="table" group="0"/>
@@ -169,10 +169,12 @@ def build_room(layout: RoomLayout, physics_dt: float) -> BuiltModel:
     <flag sleep="enable"/>
   </option>
   <size memory="64M"/>
+  <!-- A fixed extent: the clip planes above are fractions of it (near 4 cm, far 80 m). -->
+  <statistic extent="10" center="0 0 0.8"/>
   <visual>
     <quality shadowsize="0" offsamples="0"/>
     <headlight ambient="0.45 0.45 0.45" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
-    <map znear="0.02" zfar="60"/>
+    <map znear="0.004" zfar="8"/>
     <global offwidth="1280" offheight="960"/>
   </visual>
   <default>
