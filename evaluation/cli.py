@@ -8,6 +8,54 @@ import sys
 def register(subparsers: argparse._SubParsersAction) -> None:
     _register_theory(subparsers)
     _register_eval(subparsers)
+    _register_video(subparsers)
+
+
+def _register_video(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "video",
+        help="run one episode in-process and write its video (detector frames bordered green/red)",
+        description="Runs one episode on the in-process services in the fast clock and writes an MP4 or GIF of "
+        "the camera view: the frames the detector judged bordered green (satisfied) or red (violation), "
+        "captioned with the running skill and its constraints (paper Figures 11-12).",
+    )
+    p.add_argument("--task", required=True,
+                   choices=["pick_place", "stack_in_order", "obstacle_avoidance", "move_box", "prepare_food"])
+    p.add_argument("--policy", default="doremi",
+                   choices=["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--drop-p", type=float, default=0.0, help="drop rate per second while holding")
+    p.add_argument("--noise-cm", type=float, default=0.0, help="place noise radius (cm)")
+    p.add_argument("--pick-failure-p", type=float, default=0.0)
+    p.add_argument("--obstacle-density", type=float, default=0.0)
+    p.add_argument("--detector-mode", choices=["service", "oracle"], default="service")
+    p.add_argument("--planner-backend", default=None)
+    p.add_argument("--detector-backend", default=None)
+    p.add_argument("--fps", type=float, default=5.0)
+    p.add_argument("--out", required=True, metavar="PATH", help="episode.mp4 or episode.gif")
+    p.set_defaults(func=video_command)
+
+
+def video_command(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from evaluation.record import record_episode
+    from schemas.orchestrator import TaskCreate
+
+    try:
+        task = TaskCreate(
+            task=args.task, policy=args.policy, seed=args.seed, clock="fast", detector=args.detector_mode,
+            disturbances={"drop_p": args.drop_p, "place_noise_cm": args.noise_cm,
+                          "pick_failure_p": args.pick_failure_p, "obstacle_density": args.obstacle_density},
+        )
+        result, path = record_episode(task, args.out, planner_backend=args.planner_backend,
+                                      detector_backend=args.detector_backend, fps=args.fps)
+    except (ValueError, ValidationError) as exc:
+        print(f"doremi video: {exc}", file=sys.stderr)
+        return 2
+    print(f"{path}: success={result.success} exec_time={result.exec_time_s:.1f}s violations={len(result.violations)} "
+          f"({result.ended_reason})")
+    return 0
 
 
 def _register_theory(subparsers: argparse._SubParsersAction) -> None:

@@ -173,16 +173,12 @@ class ConsistencyStack(InProcessStack):
 
         probe = ConsistencyProbe()
         plain = self.services
-        self.services = EpisodeServices(
+        services = EpisodeServices(
             planner=_ComparingPlanner(plain.planner, self._reference.services.planner, probe),
             detector=None if plain.detector is None else _ComparingDetector(plain.detector, probe),
             sim=_ComparingSim(plain.sim, probe) if task.detector == "oracle" else plain.sim,
         )
-        try:
-            result = super().run(task, emit)
-        finally:
-            self.services = plain
-        return result, probe.summary()
+        return super().run(task, emit, services), probe.summary()
 
     def close(self) -> None:
         try:

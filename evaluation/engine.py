@@ -88,18 +88,19 @@ class InProcessStack:
             sim=None if sim_http is None else SimClient(sim_http, timeout_s=s.sim_timeout_s, retry=retry),
         )
 
-    def run(self, task: TaskCreate, emit=None) -> EpisodeResult:
+    def run(self, task: TaskCreate, emit=None, services=None) -> EpisodeResult:
+        """One episode; ``services`` replaces the stack's clients for it (wrappers that observe them)."""
         if self.services is None:
             raise RuntimeError("the in-process stack is closed")
         if self.services.detector is None and task.detector != "oracle":
             raise ValueError("this stack has no detector (detector_backend='none'): the task needs detector='oracle'")
-        return self._loop.run(self._episode(task, emit))
+        return self._loop.run(self._episode(task, emit, services or self.services))
 
-    async def _episode(self, task: TaskCreate, emit) -> EpisodeResult:
+    async def _episode(self, task: TaskCreate, emit, services) -> EpisodeResult:
         from orchestrator.clock import make_clock
         from orchestrator.engine import Episode
 
-        episode = Episode(task, self.services, make_clock(task.clock), self.settings, emit=emit)
+        episode = Episode(task, services, make_clock(task.clock), self.settings, emit=emit)
         return await episode.run()
 
     def close(self) -> None:

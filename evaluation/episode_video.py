@@ -67,3 +67,52 @@ class EpisodeVideoRecorder:
 
     def encode(self, fmt: VideoFormat = "mp4", fps: float = 5.0) -> bytes:
         return encode_video(self._frames, fmt, fps)
+
+
+class _RecordingSession:
+    """A sim session that hands every frame it fetches to the recorder and, between detector
+    frames, fetches one itself every ``period_s`` of sim time, so unmonitored steps are filmed too."""
+
+    def __init__(self, inner, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float) -> None:
+        self._inner, self._recorder = inner, recorder
+        self._camera, self._size, self._period_s = camera, size, period_s
+        self._last_frame_s: float | None = None
+
+    def __getattr__(self, name: str):
+        return getattr(self._inner, name)
+
+    async def frame(self, *, camera: str, size: int):
+        frame = await self._inner.frame(camera=camera, size=size)
+        self._recorder.on_frame(frame.image, frame.sim_time_s)
+        self._last_frame_s = frame.sim_time_s
+        return frame
+
+    async def check(self, constraints: list[str]):
+        truth = await self._inner.check(constraints)
+        if self._last_frame_s is None or abs(self._last_frame_s - truth.sim_time_s) > _SAME_INSTANT_S:
+            await self.frame(camera=self._camera, size=self._size)  # ground-truth answers: film what they judged
+        return truth
+
+    async def step(self, dt_s: float):
+        response = await self._inner.step(dt_s)
+        if self._last_frame_s is None or response.sim_time_s - self._last_frame_s >= self._period_s - 1e-6:
+            await self.frame(camera=self._camera, size=self._size)
+        return response
+
+
+class _RecordingSim:
+    def __init__(self, inner, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float) -> None:
+        self.inner, self.args = inner, (recorder, camera, size, period_s)
+
+    async def create_session(self, spec):
+        return _RecordingSession(await self.inner.create_session(spec), *self.args)
+
+
+def recording_services(services, recorder: EpisodeVideoRecorder, *, camera: str = "front", size: int = 224,
+                       period_s: float = 0.2):
+    """The episode's services with the sim filmed for ``recorder``; chain ``recorder.on_event`` into
+    the episode's event sink. This is how ``doremi video`` (and a task's video endpoint) record."""
+    from orchestrator.engine import EpisodeServices
+
+    return EpisodeServices(planner=services.planner, detector=services.detector,
+                           sim=_RecordingSim(services.sim, recorder, camera, size, period_s))

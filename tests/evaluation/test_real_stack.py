@@ -32,3 +32,37 @@ def test_constraints_suite_symbolic_against_itself(tmp_path) -> None:
     assert all(r["errors"] == 0 for r in rows)
     assert all(r["constraint_match_rate"] == 1.0 for r in rows if r["plans"])
     assert all(r["verdict_consistency"] == 1.0 for r in rows if r["frames"])
+
+
+def test_video_of_a_monitored_episode(tmp_path) -> None:
+    import numpy as np
+    from PIL import Image
+
+    from evaluation.record import record_episode
+    from evaluation.video import GREEN
+    from schemas.orchestrator import TaskCreate
+
+    task = TaskCreate(task="pick_place", seed=0, policy="doremi", detector="oracle", clock="fast")
+    result, path = record_episode(task, tmp_path / "episode.gif", planner_backend="symbolic")
+    assert result.success
+    gif = Image.open(path)
+    # one frame per 0.2 s of sim time at least (the recorder films unmonitored steps too)
+    assert gif.n_frames >= int(result.exec_time_s / 0.2) - 1
+    tops = []
+    for i in range(gif.n_frames):
+        gif.seek(i)
+        rgb = np.asarray(gif.convert("RGB"))
+        tops.append(tuple(int(v) for v in rgb[2, rgb.shape[1] // 2]))
+    assert sum(np.allclose(top, GREEN, atol=10) for top in tops) >= 3  # the monitored place step
+
+
+def test_video_command_rejects_a_bad_suffix(tmp_path, capsys) -> None:
+    import argparse
+
+    from evaluation.cli import register
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["video", "--task", "pick_place", "--out", str(tmp_path / "x.avi")])
+    assert args.func(args) == 2
+    assert ".mp4 or .gif" in capsys.readouterr().err
