@@ -144,9 +144,9 @@ async def test_hf_service_end_to_end(tiny_lm_dir):
 
 
 async def test_a_missing_model_leaves_the_service_unready_with_the_reason(tmp_path):
-    settings = PlannerSettings(backend="hf", hf_model=str(tmp_path / "no-such-model"))
-    async with running_app(create_app(settings), wait_ready=False) as client:
-        await client._transport.app.state.load_task  # noqa: SLF001 - wait for the load to fail
+    app = create_app(PlannerSettings(backend="hf", hf_model=str(tmp_path / "no-such-model")))
+    async with running_app(app, wait_ready=False) as client:
+        await app.state.load_task
         r = await client.get("/readyz")
         assert r.status_code == 503 and "no-such-model" in r.json()["detail"]
         r = await client.post("/v1/plan", json=request_for(INSTRUCTIONS[0]).model_dump())
