@@ -6,7 +6,8 @@ import json
 import os
 from pathlib import Path
 
-from schemas.tasks import Disturbances, TaskParams, TaskSpec
+from schemas.tasks import SCENE_OF_TASK, Disturbances, TaskParams, TaskSpec
+from services.sim.room_cli import ROOM_TASKS, add_room_arguments, room_params, run_room_demo_command
 
 SIM_URL_ENV = "DOREMI_SIM_URL"
 
@@ -16,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     commands = sim.add_subparsers(dest="sim_command", required=True)
 
     demo = commands.add_parser("demo", help="run the scripted expert through the sim's HTTP API")
-    demo.add_argument("--task", choices=["pick_place", "stack_in_order"], default="stack_in_order")
+    demo.add_argument("--task", choices=["pick_place", "stack_in_order", *ROOM_TASKS], default="stack_in_order")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--drop-p", type=float, default=0.0, help="held block drop rate per second")
     demo.add_argument("--place-noise-cm", type=float, default=0.0, help="place offset radius, uniform in [0, n] cm")
@@ -26,10 +27,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     demo.add_argument("--instruction", help="natural-language instruction instead of --blocks")
     demo.add_argument("--sim-url", default=os.environ.get(SIM_URL_ENV), help=f"sim service URL (env {SIM_URL_ENV}); in process when unset")
     demo.add_argument("--frame-size", type=int, default=224)
-    demo.add_argument("--time-limit-s", type=float, default=20.0)
+    demo.add_argument("--time-limit-s", type=float, help="episode limit (default 20 s tabletop, 90 s room)")
     demo.add_argument("--snapshot-at", type=float, help="save every camera's frame (PNG) at this sim time")
     demo.add_argument("--snapshot-dir", type=Path, default=Path("."))
     demo.add_argument("--json", action="store_true", help="print the result as JSON")
+    add_room_arguments(demo)
     demo.set_defaults(func=demo_command)
 
     serve = commands.add_parser("serve", help="serve the sim service with uvicorn (settings from SIM_* env)")
@@ -44,13 +46,15 @@ def spec_from_args(args: argparse.Namespace) -> TaskSpec:
             params["block"] = colors[0]
         else:
             params["blocks"] = colors
+    params.update(room_params(args))
     return TaskSpec(
         task=args.task,
         instruction=args.instruction,
         params=TaskParams(**params),
         seed=args.seed,
         disturbances=Disturbances(
-            drop_p=args.drop_p, place_noise_cm=args.place_noise_cm, pick_failure_p=args.pick_failure_p
+            drop_p=args.drop_p, place_noise_cm=args.place_noise_cm, pick_failure_p=args.pick_failure_p,
+            obstacle_density=args.obstacle_density,
         ),
     )
 
@@ -60,10 +64,14 @@ def demo_command(args: argparse.Namespace) -> int:
 
     try:
         spec = spec_from_args(args)
-        result = asyncio.run(run_demo(
-            spec, args.sim_url, frame_size=args.frame_size, time_limit_s=args.time_limit_s,
-            snapshot_at_s=args.snapshot_at, snapshot_dir=args.snapshot_dir,
-        ))
+        if SCENE_OF_TASK[spec.task] == "room":
+            result = run_room_demo_command(args, spec)
+        else:
+            result = asyncio.run(run_demo(
+                spec, args.sim_url, frame_size=args.frame_size,
+                time_limit_s=args.time_limit_s if args.time_limit_s is not None else 20.0,
+                snapshot_at_s=args.snapshot_at, snapshot_dir=args.snapshot_dir,
+            ))
     except (ValueError, RuntimeError) as exc:
         print(f"doremi sim demo: {exc}")
         return 2
