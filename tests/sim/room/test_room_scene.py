@@ -10,7 +10,8 @@ from doremi.language import Predicate
 from services.sim.robots.humanoid import FIRST_PERSON_CAMERA, THIRD_PERSON_CAMERA
 from services.sim.scenes.room_layout import TABLE_HEIGHT
 from services.sim.scenes.room_objects import DISTRACTORS, TRAINING_FOODS, UNSEEN_FOODS
-from tests.sim.room.conftest import room_session
+from services.sim.room_expert import run_in_process
+from tests.sim.room.conftest import expert_for, room_session
 
 def render(session, camera: str, size: int = 224) -> np.ndarray:
     with mujoco.Renderer(session.scene.model, height=size, width=size) as renderer:
@@ -95,3 +96,13 @@ def test_squat_keeps_the_feet_on_the_floor():
     assert scene.robot.squat() == pytest.approx(0.5, abs=0.02)
     squatting = scene.data.xpos[foot_id]
     assert np.allclose(squatting, standing, atol=0.03)
+
+
+def test_same_seed_and_skills_give_bit_identical_states():
+    finals = []
+    for _ in range(2):
+        session = room_session("move_box", 6, drop_p=0.2)
+        record = run_in_process(session, expert_for(session), limit_s=30.0)
+        finals.append((session.scene.data.qpos.copy(), [(e.kind, e.sim_time_s) for e in record.events]))
+    assert np.array_equal(finals[0][0], finals[1][0])
+    assert finals[0][1] == finals[1][1]
