@@ -4,7 +4,7 @@
 The grammar is ``"]"`` or ``item ("," item)* "]"`` where each item is one admissible phrase
 (tokenised with its leading space), tracked by a trie over token ids. Every token the model may
 choose keeps the output inside the grammar, so the result always parses and is grounded; a
-phrase is written at most once. Tokens the grammar forces (one viable continuation) are not
+phrase is written at most once, and never beside one it contradicts. Tokens the grammar forces (one viable continuation) are not
 asked of the model: they are fed together with the next choice's forward pass.
 """
 
@@ -25,8 +25,11 @@ class TrieNode:
 
 
 class PhraseTrie:
-    def __init__(self, phrases: list[str], token_ids: list[list[int]]) -> None:
+    """The admissible phrases as token sequences; ``conflicts[i]``: phrases that cannot hold with phrase i."""
+
+    def __init__(self, phrases: list[str], token_ids: list[list[int]], conflicts: list[set[int]] | None = None) -> None:
         self.phrases = phrases
+        self.conflicts = conflicts or [set() for _ in phrases]
         self.root = TrieNode()
         for index, ids in enumerate(token_ids):
             node = self.root
@@ -79,7 +82,7 @@ def decode_constraints(
         return [trie.phrases[i] for i in chosen]
 
     while True:
-        used = set(chosen)
+        used = set(chosen).union(*(trie.conflicts[i] for i in chosen))
         options: dict[int, str] = {}
         if node is None:
             if len(chosen) < limits.max_items:
@@ -89,7 +92,7 @@ def decode_constraints(
         else:
             options = {token: "item" for token in _viable(node.children, used)}
             if node.phrase is not None and node.phrase not in used:
-                rest = _viable(trie.root.children, used | {node.phrase})
+                rest = _viable(trie.root.children, used | {node.phrase} | trie.conflicts[node.phrase])
                 if rest and len(chosen) + 1 < limits.max_items:
                     options.setdefault(separator[0], "separator")
                 options.setdefault(end[0], "end")

@@ -48,3 +48,20 @@ def test_diff_compares_predicates_not_spelling():
 def test_grounding_uses_the_scene_phrase_for_the_same_predicate():
     assert ground_constraints(["red block on blue block"], ["The red block is on the blue block"]) == ["The red block is on the blue block"]
     assert ground_constraints(["red block on blue block"], []) == ["The red block is on the blue block"]
+
+
+def test_phrase_conflicts_one_gripper_one_support():
+    from services.planner.grounding import phrase_conflicts
+
+    phrases = [
+        "The robot is holding red block",
+        "The robot is holding green block",
+        "The red block is on the blue block",
+        "The red block is in the fixture",
+        "The green block is on the red block",
+        "The red block is not on the blue block",
+    ]
+    conflicts = phrase_conflicts(phrases)
+    assert conflicts[0] == {1, 2, 3}
+    assert conflicts[2] == {0, 3, 5}
+    assert conflicts[4] == {1}

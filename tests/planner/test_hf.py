@@ -165,3 +165,18 @@ def test_scoring_leaves_the_prompt_cache_as_it_was(planner):
     first = planner.score(request, state)
     assert state.cache.get_seq_length() == state.length
     assert planner.score(request, state) == first
+
+
+def test_decoding_never_writes_contradicting_phrases(planner):
+    from services.planner.constrained import DecodeLimits, PhraseTrie, decode_constraints
+    from services.planner.grounding import phrase_conflicts
+    from services.planner.scoring import run_prefix
+
+    phrases = request_for(INSTRUCTIONS[0]).admissible_constraints
+    trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases], phrase_conflicts(phrases))
+    biased = _Biased(planner.model, {planner._separator[0]: 50.0})
+    state = run_prefix(biased, planner._ids("Task: x. (1) Pick the red block, [Constraint:"))
+    out = decode_constraints(biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=8, max_tokens=400))
+    indices = [phrases.index(p) for p in out]
+    assert len(out) >= 2
+    assert all(j not in trie.conflicts[i] for i in indices for j in indices)

@@ -6,7 +6,8 @@ constrained decoding (paper 4.1, 4.2; Vicuna-13B in the paper, SmolLM2-135M offl
 2. Every admissible skill (and "Done") is scored by the summed log-probability of its tokens
    after the prompt, in batches that share the prompt's KV cache; the step is the argmax.
 3. The constraints continue "<step>, [Constraint:" by greedy decoding restricted to the scene's
-   admissible constraint phrases (``constrained.py``), ended by "]".
+   admissible constraint phrases (``constrained.py``), ended by "]", never writing two phrases
+   that contradict each other (one gripper, one support per object).
 """
 
 import asyncio
@@ -17,6 +18,7 @@ from schemas.planner import CandidateScore, PlanRequest, PlanResponse
 
 from services.planner.backends.base import PlannerBackend
 from services.planner.config import PlannerSettings
+from services.planner.grounding import phrase_conflicts
 from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.responses import plan_response
 
@@ -74,7 +76,7 @@ class HFPlanner(PlannerBackend):
         phrases = list(dict.fromkeys(request.admissible_constraints))
         if not phrases or self.settings.hf_max_constraints == 0:
             return []
-        trie = PhraseTrie(phrases, [self._ids(f" {p}") for p in phrases])
+        trie = PhraseTrie(phrases, [self._ids(f" {p}") for p in phrases], phrase_conflicts(phrases))
         state = run_prefix(self.model, step_ids + self._open_constraints, prompt_state)
         limits = DecodeLimits(self.settings.hf_max_constraints, self.settings.hf_max_constraint_tokens)
         return decode_constraints(self.model, state, trie, self._separator, self._end, limits)
