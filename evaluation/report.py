@@ -96,6 +96,34 @@ def markdown_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _paper(cell, metric: str) -> str:
+    if cell is None:
+        return "-"
+    return f"{cell[0]:.0f} (±{cell[1]:.0f})" if metric == "success" else f"{cell[0]:.1f} (±{cell[1]:.1f})"
+
+
+def paper_comparison_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
+    """Ours beside the paper's numbers, cell by cell: "ours / paper"."""
+    from evaluation.paper import paper_cells
+
+    paper = paper_cells(suite.name)
+    index = {(c.setting, c.level, c.variant): c for c in cells}
+    levels = list(dict.fromkeys((c.setting, c.level) for c in cells))
+    variants = [v for v in suite.variants if any(c.variant == v.name for c in cells)]
+    columns = [("success", v.name) for v in variants] + [("exec_time", v.name) for v in variants if v.timed]
+    header = ["Task", "Level"] + [("SR % " if m == "success" else "Time s ") + v + " (ours / paper)" for m, v in columns]
+    lines = [_row(header), _row(["---"] * len(header))]
+    for setting, level in levels:
+        row = [setting, level]
+        for metric, variant in columns:
+            cell = index.get((setting, level, variant))
+            ours = "" if cell is None else (_pct(cell.success_pct) if metric == "success" else _seconds(cell.exec_time_s))
+            theirs = paper.get((setting, level), {}).get(variant, {}).get(metric)
+            row.append(f"{ours} / {_paper(theirs, metric)}")
+        lines.append(_row(row))
+    return "\n".join(lines) + "\n"
+
+
 def acceptance_table(checks: Sequence[AcceptanceCheck]) -> str:
     if not checks:
         return ""
@@ -136,6 +164,11 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
         parts.append(f"Episodes ended by a service failure (counted as failures): {service_failures}; "
                      "reasons: " + "; ".join(f"`{reason}`" for reason in reasons[:5]) + "\n")
     parts.append(markdown_table(suite, cells))
+    from evaluation.paper import has_paper_numbers
+
+    if has_paper_numbers(suite.name):
+        parts.append("\n## Beside the paper's numbers\n")
+        parts.append(paper_comparison_table(suite, cells))
     checks = [AcceptanceCheck(**row) for row in document.get("acceptance", [])]
     if checks:
         parts.append("\n## DoReMi against each baseline at disturbed levels\n")

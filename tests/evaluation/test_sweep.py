@@ -160,3 +160,24 @@ def test_oracle_mode_reaches_every_task_and_skips_the_detector(tmp_path) -> None
     assert all(r.result["ended_reason"] == "detector=none" for r in records)
     with pytest.raises(ValueError, match="compares detector backends"):
         run_suites("table5", tmp_path / "t5", options)
+
+
+@pytest.mark.parametrize("name", ["table1", "table2"])
+def test_paper_numbers_cover_every_row_and_column(name: str) -> None:
+    from evaluation.paper import paper_cells
+
+    suite = get_suite(name)
+    paper = paper_cells(name)
+    rows = {(s.name, lv.label) for s in suite.settings for lv in s.levels}
+    assert rows == set(paper)
+    for row in paper.values():
+        assert {v.name for v in suite.variants} <= set(row)
+        assert all("success" in row[v.name] for v in suite.variants)
+
+
+def test_report_shows_ours_beside_the_paper(tmp_path) -> None:
+    run_suites("table1", tmp_path, SweepOptions(seeds=1, episodes=1, runner=TOY, max_levels=1, quiet=True))
+    table = (tmp_path / "table.md").read_text()
+    assert "Beside the paper's numbers" in table
+    assert "| Pick and place with random drop p | p=0 | 100 (±0) / 100 (±0) |" in table
+    assert "/ 2.7 (±0.0)" in table
