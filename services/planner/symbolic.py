@@ -79,37 +79,41 @@ def _turn(direction: str) -> Skill:
 
 
 def _obstacle_step(belief: Belief) -> Skill | str:
-    """Go to the finish line, detouring around what blocks the way (D.2's first example).
+    """Walk to the finish line, turning away from what blocks the way (D.2's first example:
+    "Go forward, [Constraint violation: obstacle on the left], Turn right, Go forward, Done").
 
-    An obstacle ahead: turn away from it, step forward, turn back, go the whole way again.
-    Returns a Skill, or 'full' / 'side' for the whole-way and the side-step forward skills.
+    Turns are the sim's 45-degree turns. An obstacle ahead at the start: turn away from it; again
+    while turned: turn further (at most 90 degrees); at 90 degrees a forward walk is a side step,
+    after which the robot turns back. A walk that ends unobstructed at most 45 degrees off the
+    heading has crossed the finish line ("Go forward" walks on past it). Returns a Skill, DONE
+    or "forward".
     """
     last = belief.last_step
-    if last is None or last.verb == "stand_still":
-        return "full"
-    if last.verb == "go_forward":
-        if belief.last_interrupted:
-            if belief.heading == 0:
-                return _turn("left" if belief.obstacle_side == "right" else "right")
-            return _turn("left" if belief.heading > 0 else "right")
-        if belief.heading == 0:
-            return DONE
-        return _turn("left" if belief.heading > 0 else "right")
+    heading = belief.heading
+    back = _turn("left" if heading > 0 else "right")
+    if last is None or last.verb not in ("go_forward", "turn"):
+        return "forward"
     if last.verb == "turn":
-        return "side" if belief.heading != 0 else "full"
-    return "full"
+        return "forward"
+    if not belief.last_interrupted:
+        return DONE if abs(heading) <= 1 else back
+    if heading == 0:
+        return _turn("left" if belief.obstacle_side == "right" else "right")
+    if abs(heading) < 2:
+        return _turn("right" if heading > 0 else "left")
+    return back
 
 
-def _forward(kind: str, task: Task, admissible: list[str]) -> str:
+def _forward(task: Task, admissible: list[str]) -> str:
+    """D.2's plain "Go forward" (on past the finish line); else the walk of the task's distance."""
     options = forward_skills(admissible)
     if not options:
         raise NoAdmissibleSkill("no 'Go forward' skill is admissible")
-    if kind == "full":
-        exact = [text for d, text in options if d is not None and task.distance_m is not None and abs(d - task.distance_m) < 1e-6]
-        longest = sorted((d, text) for d, text in options if d is not None)
-        return exact[0] if exact else (longest[-1][1] if longest else options[0][1])
     plain = [text for d, text in options if d is None]
-    return plain[0] if plain else min(options, key=lambda o: o[0] or 0.0)[1]
+    if plain:
+        return plain[0]
+    exact = [text for d, text in options if task.distance_m is not None and abs(d - task.distance_m) < 1e-6]
+    return exact[0] if exact else max(options, key=lambda o: o[0])[1]
 
 
 def _ground(skill: Skill, admissible: list[str]) -> str:
@@ -153,8 +157,8 @@ def decide(task: Task, belief: Belief, admissible: list[str]) -> Decision:
         planned = _obstacle_step(belief)
         if planned == DONE:
             return Decision(DONE, [])
-        if isinstance(planned, str):
-            return Decision(_forward(planned, task, admissible), [])
+        if planned == "forward":
+            return Decision(_forward(task, admissible), [])
         return Decision(_ground(planned, admissible), _constraints_after(task, belief, planned))
     skill = _tabletop(task, belief) if task.scene == "tabletop" else _room_objects(task, belief)
     if skill is None:

@@ -131,13 +131,23 @@ async def test_failed_success_detection_repeats_the_step(planner):
 async def test_obstacle_detour_as_in_d2(planner):
     steps = await rollout(planner, "Reach the finish line which is 15m in front of you", {1: "There is an obstacle in the front"})
     assert steps == [
-        ("Go forward 15m", []),
+        ("Go forward", []),
         ("Turn right", ["no obstacle in the front"]),
         ("Go forward", []),
-        ("Turn left", ["no obstacle in the front"]),
-        ("Go forward 15m", []),
         ("Done", []),
     ]
+
+
+async def test_obstacle_again_while_turned_turns_further_then_side_steps_and_turns_back(planner):
+    obstacle = "There is an obstacle in the front"
+    steps = await rollout(planner, "Reach the finish line which is 15m in front of you", {1: obstacle, 3: obstacle})
+    assert [s for s, _ in steps] == ["Go forward", "Turn right", "Go forward", "Turn right", "Go forward", "Turn left", "Go forward", "Done"]
+
+
+async def test_without_a_plain_forward_the_task_distance_is_walked(planner):
+    request = request_for("Reach the finish line which is 15m in front of you", [])
+    request.admissible_skills.remove("Go forward")
+    assert (await planner.plan(request)).step == "Go forward 15m"
 
 
 async def test_obstacle_first_step_is_monitored_by_the_start_set(planner):
