@@ -59,9 +59,9 @@ REST_POSE = np.array([0.0, 0.0, 0.0, -0.15])
 CARRY_POSE = np.array([-1.05, 0.22, 0.0, -0.95])
 
 MAX_LINEAR_SPEED = 1.0  # m/s, of the humanoid's order (paper Table 2 timings)
-MAX_YAW_RATE = np.deg2rad(90.0)
+MAX_YAW_RATE = np.deg2rad(120.0)
 LINEAR_ACCEL = 2.0  # m/s^2
-YAW_ACCEL = np.deg2rad(300.0)
+YAW_ACCEL = np.deg2rad(400.0)
 
 ROBOT_RGBA = "0.82 0.84 0.88 1"
 JOINT_RGBA = "0.22 0.24 0.30 1"

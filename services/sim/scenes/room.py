@@ -56,7 +56,7 @@ from services.sim.scenes.room_obstacles import ObstacleCourse
 from services.sim.scenes.room_tasks import make_room_task
 from services.sim.skills.base import SkillController
 from services.sim.skills.mobile import GoForward, GoTo, StandStill, Turn
-from services.sim.skills.mobile_manipulation import PickUp, PutOn
+from services.sim.skills.mobile_manipulation import PickUp, PutOn, shoulder_distance
 
 PLACES = ("place a", "place b")
 TABLE_STANDOFF_M = 0.3  # base centre to a table's front edge at a go-to's end
@@ -64,9 +64,10 @@ MIN_TABLE_STANDOFF_M = 0.16  # the feet just under the table's edge
 FLOOR_STANDOFF_M = 0.3  # base centre to an object on the floor, along the approach
 NEAR_M = 1.0  # near(X): the base within this of X (of a place: of its front edge)
 ON_TABLE_DZ = (-0.02, 0.08)  # bottom of an object above a table top
-ON_PLATE_DZ = (-0.02, 0.1)
+ON_PLATE_DZ = (-0.02, 0.16)  # resting on the plate, or on a food on it
 DISTRACTOR_BOXES = 2
-PLATE_SPOT_RING_M = 0.09
+PLATE_SPOT_RING_M = 0.12
+COMFORTABLE_REACH_M = 0.62  # a put spot this close to the right shoulder (horizontally) is reached with margin
 SETTLE_STEPS = 100
 BARE_FORWARD_M = 1.0
 FINISH_OVERSHOOT_M = 0.5
@@ -276,7 +277,7 @@ class RoomScene(Scene):
         table = self._table_under(target)
         if table is not None:
             along, toward_front = table.local(self.object_pos(target)[:2])
-            depth = TABLE_HALF_DEPTH - toward_front
+            depth = TABLE_HALF_DEPTH - toward_front + (PLATE_SPOT_RING_M / 2 if target == PLATE else 0.0)
             return self._table_approach(table, along, depth)
         pos = self.object_pos(target)[:2]
         offset = pos - self.robot.xy()
@@ -318,12 +319,13 @@ class RoomScene(Scene):
         raise SceneError("skill", f"cannot put anything on the {receptacle}; receptacles: {', '.join(self._receptacles())}")
 
     def _free_plate_spot(self, obj: str, center: np.ndarray) -> np.ndarray:
-        """The plate spot (centre, or one of a ring) farthest from the foods already on it."""
+        """The plate spot (centre, or one of a ring) within reach that is farthest from the foods already on it."""
         on_plate = [self.data.xpos[self._body[n]][:2] for n in self.graspables if n != obj and self._on(n, PLATE)]
         if not on_plate:
             return center.copy()
         ring = [center] + [center + PLATE_SPOT_RING_M * np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 9)[:-1]]
-        return max(ring, key=lambda s: min(float(np.linalg.norm(s - o)) for o in on_plate)).copy()
+        reachable = [s for s in ring if shoulder_distance(self.robot, s) <= COMFORTABLE_REACH_M] or [center]
+        return max(reachable, key=lambda s: min(float(np.linalg.norm(s - o)) for o in on_plate)).copy()
 
     def _receptacles(self) -> list[str]:
         return [PLATE] if PLATE in self._body else [display_name(p) for p in PLACES]

@@ -16,12 +16,12 @@ import numpy as np
 
 from services.sim.scenes.room_objects import BOX_HALF, PLATE, kind_of
 
-ROOM_HALF = (3.4, 2.9)  # inner half extents of the walls
+ROOM_HALF = (2.8, 2.4)  # inner half extents of the walls
 WALL_HEIGHT = 1.0
 TABLE_HEIGHT = 0.8
-TABLE_HALF_LENGTH = 0.7
+TABLE_HALF_LENGTH = 0.9
 TABLE_HALF_DEPTH = 0.3
-FRONT_MARGIN = (0.07, 0.2)  # how far from the front edge objects lie (reach of the arm)
+FRONT_MARGIN = (0.07, 0.26)  # how far from the front edge objects lie (reach of the arm)
 SLOT_NAMES = ("east", "west", "north", "south")
 
 
@@ -96,8 +96,8 @@ class RoomLayout:
 
 def _slots(rng: np.random.Generator) -> dict[str, Table]:
     ex, ey = ROOM_HALF[0] - TABLE_HALF_DEPTH - 0.05, ROOM_HALF[1] - TABLE_HALF_DEPTH - 0.05
-    jx = float(rng.uniform(-1.0, 1.0))
-    jy = float(rng.uniform(-0.8, 0.8))
+    jx = float(rng.uniform(-0.8, 0.8))
+    jy = float(rng.uniform(-0.5, 0.5))
     return {
         "east": Table("east table", (ex, jy), (-1.0, 0.0)),
         "west": Table("west table", (-ex, -jy), (1.0, 0.0)),
@@ -152,7 +152,7 @@ def prepare_food_layout(rng: np.random.Generator, foods: list[str], distractors:
     others = [slots[s] for s in order[1:]]
     robot_xy, robot_yaw = _robot_start(rng)
     layout = RoomLayout(robot_xy, robot_yaw, tables=[serving, *others], appearance=appearance)
-    plate_xy = serving.surface_point(float(rng.uniform(-0.35, 0.35)), 0.2)
+    plate_xy = serving.surface_point(float(rng.uniform(-0.45, 0.45)), 0.24)
     layout.placements.append(Placement(PLATE, (*plate_xy, TABLE_HEIGHT), 0.0, serving.name))
     names = list(foods) + list(distractors)
     names = [names[i] for i in rng.permutation(len(names))]

@@ -21,7 +21,7 @@ TRAINING_FOODS = ("apple", "green apple", "strawberry", "banana", "orange", "lem
 UNSEEN_FOODS = ("carrot", "chicken", "corn", "fish", "meat", "peach", "pear", "pizza", "pumpkin", "shrimp")
 DISTRACTORS = ("blue cup", "white cup", "soccer ball", "hammer")
 PLATE = "plate"
-PLATE_RADIUS = 0.16
+PLATE_RADIUS = 0.2
 PLATE_TOP = 0.012  # height of the plate's upper face above the table
 
 
@@ -128,7 +128,7 @@ def box_kind(color: str) -> ObjectKind:
 def plate_kind() -> ObjectKind:
     return ObjectKind(PLATE, (
         f'type="cylinder" size="{PLATE_RADIUS} 0.004" pos="0 0 0.004" rgba="0.97 0.97 0.97 1"',
-        f'type="cylinder" size="{PLATE_RADIUS - 0.05} 0.002" pos="0 0 0.01" rgba="0.90 0.90 0.88 1"',
+        f'type="cylinder" size="{PLATE_RADIUS - 0.04} 0.002" pos="0 0 0.01" rgba="0.90 0.90 0.88 1"',
     ), 0.0, 0.01, 0.4, PLATE_RADIUS)
 
 

@@ -24,6 +24,7 @@ SETTLED_SPEED = 0.03  # m/s (and rad/s) below which the base counts as stopped
 STAND_STILL_S = 1.0
 HEADING_GAIN = 4.0
 WALK_HEADING_LIMIT = math.radians(50.0)  # beyond this heading error the base turns before it walks
+SIDESTEP_M = 0.5  # closer than this a go-to moves straight onto its point instead of turning to walk
 
 
 class MobileWorkspace(Protocol):
@@ -161,11 +162,11 @@ class GoTo(MobileSkill):
         if self._phase == "walk" and distance < POSITION_TOL_M:
             self._phase = "align"
         if self._phase == "walk":
-            if distance < 0.25:  # close: sidestep onto the point without turning away
+            if distance < SIDESTEP_M:  # close: step onto the point (the base moves sideways too) and turn
                 local = self.robot.to_body(self._goal_xy)
                 speed = braking_speed(distance, MAX_LINEAR_SPEED, LINEAR_ACCEL * 0.9)
-                v = local / max(distance, 1e-9) * min(speed, 2.0 * distance)
-                yaw_rate = yaw_rate_towards(wrap_angle(self._goal_yaw - self.robot.yaw())) * 0.5
+                v = local / max(distance, 1e-9) * min(speed, 4.0 * distance)
+                yaw_rate = yaw_rate_towards(wrap_angle(self._goal_yaw - self.robot.yaw()))
                 self.robot.command_velocity(float(v[0]), float(v[1]), yaw_rate, dt)
             else:
                 bearing = math.atan2(offset[1], offset[0])

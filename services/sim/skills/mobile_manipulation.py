@@ -201,10 +201,10 @@ class PickUp(ManipulationSkill):
             return f"the {self.obj} is out of the arm's reach from here"
         carry = (CARRY_POSE, 0.0)
         return [
-            Waypoint("reach", lambda: (over, squat), 0.7),
-            Waypoint("descend", lambda: (contact, squat), 0.4, on_arrive=self._grip, dwell_s=0.1),
-            Waypoint("lift", lambda: (over, squat), 0.3),
-            Waypoint("carry", lambda: carry, 0.6),
+            Waypoint("reach", lambda: (over, squat), 0.6),
+            Waypoint("descend", lambda: (contact, squat), 0.35, on_arrive=self._grip, dwell_s=0.1),
+            Waypoint("lift", lambda: (over, squat), 0.25),
+            Waypoint("carry", lambda: carry, 0.5),
         ]
 
     def _grip(self, t: float) -> None:
@@ -249,10 +249,10 @@ class PutOn(ManipulationSkill):
             return f"the {self.receptacle} is out of the arm's reach from here"
         rest = (REST_POSE, 0.0)
         return [
-            Waypoint("reach", lambda: (above, squat), 0.7),
-            Waypoint("lower", lambda: (down, squat), 0.4, on_arrive=self._release, dwell_s=0.15),
-            Waypoint("retreat", lambda: (above, squat), 0.3),
-            Waypoint("rest", lambda: rest, 0.5),
+            Waypoint("reach", lambda: (above, squat), 0.6),
+            Waypoint("lower", lambda: (down, squat), 0.35, on_arrive=self._release, dwell_s=0.1),
+            Waypoint("retreat", lambda: (above, squat), 0.25),
+            Waypoint("rest", lambda: rest, 0.4),
         ]
 
     def _release(self, t: float) -> None:
