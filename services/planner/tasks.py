@@ -7,7 +7,7 @@ and constraint phrases a sim session would offer for the same instruction.
 import re
 from dataclasses import dataclass, field
 
-from doremi.language import Predicate, display_name, render_constraint
+from doremi.language import Predicate, display_name, parse_constraint, render_constraint
 
 _STACK = re.compile(r"^stack (?:the )?blocks in the order of (?P<colours>.+?)\.?$", re.IGNORECASE)
 _PICK_PLACE = re.compile(
@@ -77,24 +77,36 @@ def tabletop_vocabulary(blocks: list[str], receptacles: list[str]) -> tuple[list
             constraints.append(render_constraint(Predicate("in", (b, r))))
         skills.append(f"Place the {b} on the table")
         constraints.append(render_constraint(Predicate("on", (b, "table"))))
-    return skills, constraints
+    return skills, _with_negations(constraints)
+
+
+def _with_negations(texts: list[str]) -> list[str]:
+    """Each phrase and its negation, as the sim's checker offers them."""
+    out = []
+    for text in texts:
+        p = parse_constraint(text)
+        out += [text, render_constraint(Predicate(p.name, p.args, not p.negated))]
+    return out
 
 
 def room_vocabulary(objects: list[str], places: list[str], finish_distance_m: float | None) -> tuple[list[str], list[str]]:
-    """The skills and constraint phrases of a room scene (the sim's phrasing)."""
-    skills = ["Go forward", "Turn left", "Turn right", "Stand still"]
+    """The skills and constraint phrases of a room scene (the sim's phrasing).
+
+    The obstacle course offers walking and turning; the other room tasks offer going to,
+    picking up and putting down.
+    """
     if finish_distance_m is not None:
-        skills.insert(1, f"Go forward {finish_distance_m:g}m")
-    constraints = [render_constraint(Predicate("obstacle_ahead", (), negated=True))]
-    for p in places:
-        skills.append(f"Go to {display_name(p)}")
+        skills = ["Go forward", f"Go forward {finish_distance_m:g}m", "Turn left", "Turn right", "Stand still"]
+        return skills, _with_negations([render_constraint(Predicate("obstacle_ahead", (), negated=True))])
+    skills = [f"Go to {display_name(p)}" for p in places]
+    constraints = []
     for o in objects:
         skills += [f"Go to {o}", f"Pick up {o}"]
         constraints.append(render_constraint(Predicate("holding", (o,))))
         for p in places:
             skills.append(f"Put {o} on {display_name(p)}")
             constraints.append(render_constraint(Predicate("on", (o, p))))
-    return skills, constraints
+    return skills + ["Stand still"], _with_negations(constraints)
 
 
 def vocabulary(task: Task) -> tuple[list[str], list[str]]:

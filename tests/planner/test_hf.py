@@ -112,7 +112,7 @@ def test_decoding_writes_several_phrases_joined_by_separators(planner):
     request = request_for(INSTRUCTIONS[0])
     phrases = request.admissible_constraints
     trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases])
-    biased = _Biased(planner.model, {planner._separator[0]: 50.0})
+    biased = _Biased(planner.model, {planner._separator[0]: 50.0, planner._end[0]: -50.0})
     state = run_prefix(biased, planner._ids("Task: x. (1) Pick the red block, [Constraint:"))
     out = decode_constraints(biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=3, max_tokens=200))
     assert len(out) == 3 and len(set(out)) == 3 and set(out) <= set(phrases)
@@ -174,7 +174,7 @@ def test_decoding_never_writes_contradicting_phrases(planner):
 
     phrases = request_for(INSTRUCTIONS[0]).admissible_constraints
     trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases], phrase_conflicts(phrases))
-    biased = _Biased(planner.model, {planner._separator[0]: 50.0})
+    biased = _Biased(planner.model, {planner._separator[0]: 50.0, planner._end[0]: -50.0})
     state = run_prefix(biased, planner._ids("Task: x. (1) Pick the red block, [Constraint:"))
     out = decode_constraints(biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=8, max_tokens=400))
     indices = [phrases.index(p) for p in out]
