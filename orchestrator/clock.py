@@ -139,10 +139,11 @@ class RealtimeClock(Clock):
                 for pending in (sleeper, stopper):
                     pending.cancel()
                 if stop.is_set():
-                    # the sim time that passed since the last whole step, so thinking costs what it took
-                    remainder = min(step_s, (self.wall.now() - wall_start) * self.rate - stepped)
-                    if remainder >= SIM_TIME_EPS_S:
-                        await advance(remainder)
+                    # catch up to the wall clock, so thinking costs the sim exactly the time it took
+                    behind = (self.wall.now() - wall_start) * self.rate - stepped
+                    while behind >= SIM_TIME_EPS_S:
+                        await advance(min(step_s, behind))
+                        behind -= min(step_s, behind)
                     return
                 await advance(step_s)
                 stepped += step_s

@@ -73,7 +73,7 @@ def stack_task(**overrides) -> TaskCreate:
 
 async def run_episode(spec: TaskCreate, services: EpisodeServices, settings: OrchestratorSettings, events: list | None = None, clock=None):
     sink = None if events is None else (lambda kind, t, data: events.append((kind, t, data)))
-    episode = Episode(spec, services, clock or make_clock(spec.clock), settings, emit=sink)
+    episode = Episode(spec, services, clock or make_clock(spec.clock, rate=settings.realtime_rate), settings, emit=sink)
     return episode, await episode.run()
 
 

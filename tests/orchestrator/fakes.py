@@ -320,13 +320,18 @@ def _choose(order: list[str], fixture: bool, support: dict[str, str], held: str 
 
 
 class FakePlanner:
-    def __init__(self) -> None:
+    def __init__(self, delay_s: float = 0.0) -> None:
         self.requests: list[PlanRequest] = []
+        self.delay_s = delay_s
         self.app = FastAPI()
 
         @self.app.post("/v1/plan")
         async def plan(body: PlanRequest) -> PlanResponse:
+            import asyncio
+
             self.requests.append(body)
+            if self.delay_s:
+                await asyncio.sleep(self.delay_s)
             return plan_next(body)
 
         @self.app.post("/v1/plan/full")
