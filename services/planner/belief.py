@@ -28,6 +28,8 @@ class Belief:
     last_interrupted: bool = False
     obstacle_side: str | None = None
     """Where the last misalignment put an obstacle, when it said so."""
+    lost: dict[str, int] = field(default_factory=dict)
+    """How often each object was reported not held since the robot last went to it."""
 
     def holds(self, rel: str, x: str, y: str) -> bool:
         return self.relations.get((rel, x, y), False)
@@ -62,6 +64,8 @@ def _apply_effect(belief: Belief, skill: Skill, completed: bool) -> None:
             belief.near = skill.target
     elif skill.verb == "go_to":
         belief.near = skill.target if completed else None
+        if completed and skill.target:
+            belief.lost.pop(skill.target, None)
     elif skill.verb == "turn":
         belief.heading += 1 if skill.direction == "right" else -1
 
@@ -83,7 +87,10 @@ def apply_predicate(belief: Belief, p: Predicate) -> None:
             belief.holding = obj
         elif belief.holding == obj:
             belief.holding = None
-            belief.near = obj  # a dropped object lies where the robot is (D.2: it picks it up again)
+            belief.lost[obj] = belief.lost.get(obj, 0) + 1
+            # A dropped object lies where the robot is (D.2: it picks it up again at once); lost
+            # twice without going to it, it may be out of reach (or the pick failed): go to it.
+            belief.near = obj if belief.lost[obj] == 1 else None
     elif p.name in ("on", "in"):
         belief.set_relation(p.name, p.args[0], p.args[1], not p.negated)
     elif p.name == "near":

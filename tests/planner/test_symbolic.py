@@ -211,3 +211,20 @@ async def test_full_plan_is_the_open_loop_sequence(planner):
         "Done",
     ]
     assert plan.backend == "symbolic"
+
+
+async def test_lost_twice_without_going_to_it_goes_to_the_object_first(planner):
+    lost = "The robot is not holding apple"
+    steps = await rollout(planner, "Put the apple on the plate", {3: lost, 5: lost})
+    assert [s for s, _ in steps] == [
+        "Go to apple",
+        "Pick up apple",
+        "Go to plate",
+        "Pick up apple",
+        "Go to plate",
+        "Go to apple",
+        "Pick up apple",
+        "Go to plate",
+        "Put apple on plate",
+        "Done",
+    ]
