@@ -13,7 +13,7 @@ from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, Sim
 from orchestrator.config import OrchestratorSettings, get_settings
 from orchestrator.engine import EpisodeServices
 from orchestrator.events import EventBus
-from orchestrator.manager import TaskManager
+from orchestrator.manager import EpisodeMetrics, TaskManager
 from orchestrator.store import TaskStore
 
 ServicesFactory = Callable[[TaskCreate], EpisodeServices]
@@ -53,7 +53,7 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         bus = EventBus(store)
         bus.writer.start()
         app.state.http_services = None if services is not None else HttpServices(settings)
-        manager = TaskManager(settings, store, bus, services or app.state.http_services)
+        manager = TaskManager(settings, store, bus, services or app.state.http_services, EpisodeMetrics(app.state.metrics))
         app.state.manager = manager
         interrupted = await manager.recover()
         return {"backend": "sqlite", "db_path": settings.db_path, "interrupted_on_start": len(interrupted)}

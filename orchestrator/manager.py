@@ -36,9 +36,42 @@ class QueueFull(Exception):
     pass
 
 
+class EpisodeMetrics:
+    """Prometheus series of the episodes, on the service's registry (``/metrics``)."""
+
+    def __init__(self, metrics) -> None:
+        self.service = metrics.service
+        self.episodes = metrics.counter("doremi_episodes_total", "Episodes that ended, by policy and status.", ("policy", "status"))
+        self.violations = metrics.counter("doremi_violations_total", "Constraint violations raised.", ("policy",))
+        self.missed_ticks = metrics.counter("doremi_detector_missed_ticks_total", "Detector ticks without an answer.", ("policy",))
+        self.abort_latency = metrics.histogram(
+            "doremi_abort_latency_seconds", "Violation raised to skill aborted on the sim (wall time).",
+            buckets=(0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0),
+        )
+        self.detection_time = metrics.histogram(
+            "doremi_detection_time_seconds", "Misalignment event to violation raised (sim time).",
+            buckets=(0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0, 2.0, 5.0),
+        )
+
+    def observe(self, policy: str, status: str, result) -> None:
+        self.episodes.labels(self.service, policy, status).inc()
+        if result is None:
+            return
+        self.violations.labels(self.service, policy).inc(len(result.violations))
+        self.missed_ticks.labels(self.service, policy).inc(result.missed_ticks)
+        for latency in result.abort_latencies_s:
+            self.abort_latency.labels(self.service).observe(latency)
+        for detection in result.detection_times_s:
+            self.detection_time.labels(self.service).observe(detection)
+
+
 class TaskManager:
-    def __init__(self, settings: OrchestratorSettings, store: TaskStore, bus: EventBus, services: Callable[[TaskCreate], EpisodeServices]) -> None:
+    def __init__(
+        self, settings: OrchestratorSettings, store: TaskStore, bus: EventBus, services: Callable[[TaskCreate], EpisodeServices],
+        metrics: EpisodeMetrics | None = None,
+    ) -> None:
         self.settings = settings
+        self.metrics = metrics
         self.store = store
         self.bus = bus
         self.services = services
@@ -137,6 +170,8 @@ class TaskManager:
                 "result": episode.result() if episode and episode.session else None,
             })))
         finally:
+            if self.metrics is not None and record.status in TERMINAL:
+                self.metrics.observe(record.request.policy, record.status, record.result)
             channel.emit("task_ended", None, {"status": record.status})
             await asyncio.shield(self.bus.writer.flush())
             self.bus.release(record.id)

@@ -55,6 +55,10 @@ async def test_submit_runs_the_episode_and_stores_it_first(make_app):
         assert stored.status == "succeeded" and stored.result.n_plans == result["n_plans"]
         listed = (await client.get("/v1/tasks")).json()["tasks"]
         assert [t["id"] for t in listed] == [body["id"]]
+        metrics = (await client.get("/metrics")).text
+        assert 'doremi_episodes_total{policy="doremi",service="orchestrator",status="succeeded"} 1.0' in metrics
+        assert 'doremi_violations_total{policy="doremi",service="orchestrator"} 1.0' in metrics
+        assert 'doremi_abort_latency_seconds_count{service="orchestrator"} 1.0' in metrics
 
 
 async def test_bad_input_is_a_problem_naming_the_field(make_app):
