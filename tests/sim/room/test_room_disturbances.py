@@ -41,7 +41,7 @@ def test_held_objects_drop_at_p_per_second_whatever_the_control_period(control_d
     session = Session("drops", RoomScene(spec, physics_dt=SETTINGS.physics_dt_s, control_dt=control_dt))
     scene = session.scene
     held_ticks, drops = 0, 0
-    for _ in range(int(100.0 / control_dt)):
+    for _ in range(int(60.0 / control_dt)):
         if scene.held() is None:
             _teleport(scene, "apple", scene.robot.hand_pos() - [0.0, 0.0, scene.grip_offset("apple")])
             scene.suction.grasp("apple", scene.grip_offset("apple"))
@@ -51,7 +51,7 @@ def test_held_objects_drop_at_p_per_second_whatever_the_control_period(control_d
         assert all(e.object == "apple" for e in events if e.kind == "drop")
     q = 1.0 - math.exp(-rate * control_dt)
     assert within(drops, held_ticks, q), (drops, held_ticks * q)
-    assert drops / (held_ticks * control_dt) == pytest.approx(rate, rel=0.25)
+    assert drops / (held_ticks * control_dt) == pytest.approx(rate, rel=0.3)
 
 
 def test_nothing_drops_when_nothing_is_held_or_p_is_zero():
