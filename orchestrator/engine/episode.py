@@ -98,7 +98,12 @@ class Episode:
         self._wall_start = self.clock.wall.now()
         self.emit("episode_started", None, {"policy": self.spec.policy, "clock": self.clock.name, "detector": self.spec.detector})
         create = SessionCreate.model_validate(self.spec.model_dump(include=set(SessionCreate.model_fields)))
-        self.session = await self.services.sim.create_session(create)
+        try:
+            self.session = await self.services.sim.create_session(create)
+        except ServiceCallError as exc:
+            self.ended_reason = f"sim failure: {exc}"
+            self.emit("episode_ended", None, {"success": False, "ended_reason": self.ended_reason})
+            return self.result()
         info = self.session.info
         self.sim_time_s = self.start_sim_s = info.sim_time_s
         self.observer = Observer(

@@ -132,3 +132,12 @@ async def test_skill_start_with_a_lost_answer_reads_the_state_back(fake_stack, s
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert result.success, result.ended_reason
     assert stack.sim.calls.count("skill:Pick the red block") == 1
+
+
+async def test_a_sim_that_refuses_the_session_fails_the_episode_with_the_reason(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_sim(stack)
+    svc.fail("POST", "/v1/sessions$", httpx.Response(429, json={"title": "Too many sessions", "status": 429, "detail": "16 sessions are open"}))
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success and result.steps == []
+    assert result.ended_reason.startswith("sim failure") and "16 sessions are open" in result.ended_reason
