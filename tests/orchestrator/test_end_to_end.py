@@ -72,3 +72,14 @@ def test_cli_refuses_a_bad_task():
     args = parser.parse_args(["run", "--task", "stack_in_order", "--ensemble", "0", "--detector", "oracle"])
     with pytest.raises(SystemExit, match="ensemble_k"):
         args.func(args)
+
+
+@pytest.mark.skipif(not COMPACT_WEIGHTS.exists(), reason="the compact detector's trained weights are not in this checkout")
+async def test_stack_with_the_compact_detector_service():
+    settings = OrchestratorSettings(db_path=":memory:")
+    async with EmbeddedServices(settings, {}, need_detector=True) as services:
+        _, result = await run_episode(stack_task(seed=3), services, settings)
+    c = result.detector_confusion
+    assert result.detector_ticks > 0 and result.missed_ticks == 0
+    assert c.tp + c.tn + c.fp + c.fn >= result.detector_ticks  # every answer labelled by the ground truth
+    assert result.ended_reason in ("done", "time_limit")
