@@ -15,7 +15,7 @@ class OrchestratorSettings(ServiceSettings):
     planner_url: str = Field(default="http://127.0.0.1:8101", description="Base URL of the planner service.")
     detector_url: str = Field(default="http://127.0.0.1:8102", description="Base URL of the detector service.")
     sim_url: str = Field(default="http://127.0.0.1:8103", description="Base URL of the sim service.")
-    db_path: str = Field(default="doremi-orchestrator.sqlite3", description="SQLite file of tasks, results and events (':memory:' for none).")
+    db_path: str = Field(default=".doremi/orchestrator.sqlite3", description="SQLite file of tasks, results and events (':memory:' for none).")
     max_concurrent_episodes: int = Field(default=2, ge=1, le=256, description="Episodes that run at once; the rest wait in a queue.")
     max_queued_tasks: int = Field(default=1000, ge=1, description="Submissions beyond this get a 429 problem.")
 
