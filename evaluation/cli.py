@@ -157,11 +157,27 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--detector-backend", default=None, help="detector backend of the in-process stack ('none': load none)")
     p.add_argument("--detector-mode", choices=["service", "oracle"], default=None,
                    help="override every column's detector: 'oracle' answers from the sim's ground truth")
+    p.add_argument("--report-only", action="store_true",
+                   help="rewrite table.md and plots of the run in --out from its results.json")
     p.set_defaults(func=eval_command)
 
 
 def eval_command(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from evaluation.sweep import SweepOptions, run_suites
+
+    if args.report_only:
+        from evaluation.report import TABLE_FILE, regenerate
+        from evaluation.suites import get_suite
+
+        try:
+            regenerate(get_suite(args.suite), Path(args.out))
+        except (OSError, ValueError) as exc:
+            print(f"doremi eval: {exc}", file=sys.stderr)
+            return 2
+        print((Path(args.out) / TABLE_FILE).read_text())
+        return 0
 
     options = SweepOptions(
         seeds=args.seeds, episodes=args.episodes, workers=args.workers, ray_address=args.ray_address,

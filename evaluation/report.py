@@ -231,3 +231,13 @@ def write_outputs(suite: Suite, records: Sequence[EpisodeRecord], meta: dict[str
     (out / TABLE_FILE).write_text(markdown_report(suite, document))
     write_plots(suite, summarize(records), out / PLOTS_DIR)
     return document
+
+
+def regenerate(suite: Suite, out: Path) -> dict[str, Any]:
+    """Rewrite table.md and the plots of a finished run from its results.json (no episode reruns)."""
+    document = load_results(out)
+    if document.get("suite") != suite.name:
+        raise ValueError(f"{out} holds suite {document.get('suite')!r}, not {suite.name!r}")
+    (out / TABLE_FILE).write_text(markdown_report(suite, document))
+    write_plots(suite, summarize(records_of(document)), out / PLOTS_DIR)
+    return document

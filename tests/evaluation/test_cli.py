@@ -71,3 +71,13 @@ def test_measured_mode_predicts_and_measures_saving(tmp_path, capsys) -> None:
     assert all(r["level"] != "p=0" for r in rows)  # no drop rate, nothing to predict
     assert run_cli(["theory", "--measured", str(tmp_path), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(rows))
+
+
+def test_report_only_rewrites_the_table(tmp_path, capsys) -> None:
+    run_suites("table8", tmp_path, SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:ToyRunner",
+                                                max_levels=1, quiet=True))
+    (tmp_path / "table.md").write_text("stale")
+    assert run_cli(["eval", "--suite", "table8", "--out", str(tmp_path), "--report-only"]) == 0
+    assert "Table 8" in (tmp_path / "table.md").read_text()
+    assert run_cli(["eval", "--suite", "table1", "--out", str(tmp_path), "--report-only"]) == 2
+    assert "holds suite 'table8'" in capsys.readouterr().err
