@@ -130,6 +130,7 @@ def _run_ray(jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, address: st
              progress: Progress | None) -> list[EpisodeRecord]:
     try:
         import ray
+        from ray.util import ActorPool
     except ImportError as exc:
         raise RayUnavailable(
             f"--ray-address {address} needs Ray, which is not installed (pip install 'ray[default]')"
@@ -145,7 +146,7 @@ def _run_ray(jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, address: st
             return run_one(self.runner, job)
 
     size = max(1, min(len(jobs), int(ray.cluster_resources().get("CPU", 1))))
-    pool = ray.util.ActorPool([_Worker.remote() for _ in range(size)])
+    pool = ActorPool([_Worker.remote() for _ in range(size)])
     records: list[EpisodeRecord] = []
     started = time.monotonic()
     for i, record in enumerate(pool.map(lambda actor, job: actor.run.remote(job), jobs)):
