@@ -1,5 +1,7 @@
 """Orchestrator routes: thin, reaching the task manager through app state."""
 
+import asyncio
+
 from fastapi import APIRouter, Depends, Header, Query, Request, Response
 from fastapi.responses import StreamingResponse
 
@@ -10,6 +12,8 @@ from orchestrator.events import sse_format
 from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound
 
 router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
+
+KEEPALIVE_S = 15.0
 
 
 def _manager(request: Request) -> TaskManager:
@@ -69,7 +73,22 @@ async def task_events(
             raise ServiceError.bad_field("Last-Event-ID", "must be an event seq (an integer)", status=400) from None
 
     async def stream():
-        async for event in manager.bus.stream(task_id, after):
-            yield sse_format(event)
+        events = manager.bus.stream(task_id, after).__aiter__()
+        pending = asyncio.ensure_future(anext(events))
+        try:
+            while True:
+                done, _ = await asyncio.wait({pending}, timeout=KEEPALIVE_S)
+                if not done:
+                    yield ": keep-alive\n\n"  # an SSE comment: holds proxies and clients open
+                    continue
+                try:
+                    event = pending.result()
+                except StopAsyncIteration:
+                    return
+                yield sse_format(event)
+                pending = asyncio.ensure_future(anext(events))
+        finally:
+            pending.cancel()
+            await events.aclose()
 
     return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

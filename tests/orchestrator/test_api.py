@@ -127,3 +127,17 @@ async def test_concurrency_is_bounded_and_the_rest_waits_queued(make_app):
         assert [t["id"] for t in queued] == [second]
         await client.delete(f"/v1/tasks/{first}")
         assert (await wait_status(client, second, {"succeeded", "failed"}))["status"] == "succeeded"
+
+
+async def test_a_quiet_live_stream_sends_keepalive_comments(make_app, monkeypatch):
+    import orchestrator.api
+
+    monkeypatch.setattr(orchestrator.api, "KEEPALIVE_S", 0.05)
+    app, stack = make_app()
+    stack.planner.delay_s = 0.3  # the episode is quiet while the planner thinks
+    async with running_app(app) as client:
+        task_id = (await client.post("/v1/tasks", json={**STACK, "task": "pick_place", "instruction": "Pick the red block and place it in the fixture"})).json()["id"]
+        text = (await client.get(f"/v1/tasks/{task_id}/events")).text
+        assert ": keep-alive" in text
+        blocks = [b for b in text.strip().split("\n\n") if not b.startswith(":")]
+        assert parse_sse("\n\n".join(blocks))[-1]["event"] == "task_ended"
