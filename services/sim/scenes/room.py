@@ -88,7 +88,10 @@ class RoomScene(Scene):
         self.events = EventLog()
         self.disturbances = DisturbanceStreams(spec.disturbances, spec.seed)
         appearance = Appearance.random(layout_rng) if spec.params.unseen else Appearance()
-        self.layout = self._layout(spec, layout_rng, appearance)
+        try:
+            self.layout = self._layout(spec, layout_rng, appearance)
+        except ValueError as exc:
+            raise SceneError("params", str(exc)) from exc
         built = build_room(self.layout, physics_dt)
         self.model = mujoco.MjModel.from_xml_string(built.xml, built.assets)
         self.data = mujoco.MjData(self.model)
@@ -228,11 +231,11 @@ class RoomScene(Scene):
         ]
 
     def admissible_constraints(self) -> list[str]:
+        """Both polarities of every predicate; the paper's usual one first ("no obstacle in the front")."""
         texts = []
         for p in self._positive_predicates():
-            texts += [render_constraint(Predicate(p.name, p.args, True)), render_constraint(p)] if p.name == "obstacle_ahead" else [
-                render_constraint(p), render_constraint(Predicate(p.name, p.args, True))
-            ]
+            negated = render_constraint(Predicate(p.name, p.args, True))
+            texts += [negated, render_constraint(p)] if p.name == "obstacle_ahead" else [render_constraint(p), negated]
         return texts
 
     def goal_satisfied(self) -> bool:

@@ -9,12 +9,13 @@ is an open floor with a finish line ahead. ``unseen`` draws random floor, wall a
 (the paper's unseen backgrounds, B.4).
 """
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.sim.scenes.room_objects import BOX_HALF, PLATE, kind_of
+from services.sim.scenes.room_objects import BOX_HALF, PLATE, PLATE_RADIUS, kind_of
 
 ROOM_HALF = (2.8, 2.4)  # inner half extents of the walls
 WALL_HEIGHT = 1.0
@@ -22,6 +23,7 @@ TABLE_HEIGHT = 0.8
 TABLE_HALF_LENGTH = 0.9
 TABLE_HALF_DEPTH = 0.3
 FRONT_MARGIN = (0.07, 0.26)  # how far from the front edge objects lie (reach of the arm)
+SPACING_M = 0.04  # free gap between the footprints of neighbouring objects
 SLOT_NAMES = ("east", "west", "north", "south")
 
 
@@ -106,21 +108,29 @@ def _slots(rng: np.random.Generator) -> dict[str, Table]:
     }
 
 
-def _spots(rng: np.random.Generator, table: Table, footprints: list[float], taken: list[tuple[float, float]]) -> list[np.ndarray]:
-    """Random spots near the table's front edge, clear of each other (rejection sampling)."""
-    spots: list[np.ndarray] = []
-    for radius in footprints:
-        for _ in range(500):
-            along = float(rng.uniform(-TABLE_HALF_LENGTH + radius + 0.03, TABLE_HALF_LENGTH - radius - 0.03))
-            depth = float(rng.uniform(max(FRONT_MARGIN[0], radius * 0.6), FRONT_MARGIN[1]))
-            p = table.surface_point(along, depth)
-            if all(math.dist(p, q) > radius + r + 0.04 for q, r in taken):
-                taken.append((tuple(p), radius))  # type: ignore[arg-type]
-                spots.append(p)
-                break
-        else:
-            raise RuntimeError(f"no room left on the {table.name}")
-    return spots
+Taken = list[tuple[tuple[float, float], float]]  # (centre, footprint radius) of what already lies there
+
+
+def _spot(rng: np.random.Generator, table: Table, radius: float, taken: Taken, tries: int = 200) -> np.ndarray | None:
+    """A random spot near the table's front edge clear of what is taken (rejection sampling, then a scan)."""
+    along_max = TABLE_HALF_LENGTH - radius - 0.03
+    depth_range = (max(FRONT_MARGIN[0], radius * 0.6), FRONT_MARGIN[1])
+
+    def clear(p: np.ndarray) -> bool:
+        return all(math.dist(p, q) > radius + r + SPACING_M for q, r in taken)
+
+    candidates = (
+        table.surface_point(float(rng.uniform(-along_max, along_max)), float(rng.uniform(*depth_range))) for _ in range(tries)
+    )
+    scan = (
+        table.surface_point(float(a), float(d))
+        for a in np.linspace(-along_max, along_max, 37) for d in np.linspace(*depth_range, 5)
+    )
+    for p in itertools.chain(candidates, scan):
+        if clear(p):
+            taken.append(((float(p[0]), float(p[1])), radius))
+            return p
+    return None
 
 
 def _robot_start(rng: np.random.Generator) -> tuple[tuple[float, float], float]:
@@ -138,8 +148,11 @@ def move_box_layout(rng: np.random.Generator, box: str, distractor_boxes: list[s
     layout.places = {"place a": a.name, "place b": b.name}
     box_xy = a.surface_point(float(rng.uniform(-0.25, 0.25)), 0.17)
     layout.placements.append(Placement(box, (*box_xy, TABLE_HEIGHT + BOX_HALF), float(rng.uniform(-0.3, 0.3)), a.name))
-    taken: list[tuple[tuple[float, float], float]] = []
-    for name, xy in zip(distractor_boxes, _spots(rng, side, [BOX_HALF * 1.42] * len(distractor_boxes), taken)):
+    taken: Taken = []
+    for name in distractor_boxes:
+        xy = _spot(rng, side, BOX_HALF * 1.42, taken)
+        if xy is None:
+            raise ValueError(f"{len(distractor_boxes)} boxes do not fit on the {side.name}")
         layout.placements.append(Placement(name, (*xy, TABLE_HEIGHT + BOX_HALF), float(rng.uniform(-0.3, 0.3)), side.name))
     return layout
 
@@ -155,12 +168,20 @@ def prepare_food_layout(rng: np.random.Generator, foods: list[str], distractors:
     plate_xy = serving.surface_point(float(rng.uniform(-0.45, 0.45)), 0.24)
     layout.placements.append(Placement(PLATE, (*plate_xy, TABLE_HEIGHT), 0.0, serving.name))
     names = list(foods) + list(distractors)
-    names = [names[i] for i in rng.permutation(len(names))]
-    table_of = [others[i % len(others)] for i in range(len(names))]
-    taken: dict[str, list] = {t.name: [] for t in others}
-    for name, table in zip(names, table_of):
+    shuffled = [names[i] for i in rng.permutation(len(names))]
+    # Largest first, each onto the table with the least taken so far (ties in random order); the
+    # serving table beside the plate only when the others are full.
+    taken: dict[str, Taken] = {t.name: [] for t in [serving, *others]}
+    taken[serving.name].append(((float(plate_xy[0]), float(plate_xy[1])), PLATE_RADIUS))
+    for name in sorted(shuffled, key=lambda n: -kind_of(n).footprint):
         kind = kind_of(name)
-        (xy,) = _spots(rng, table, [kind.footprint], taken[table.name])
+        order = sorted(others, key=lambda t: sum(r for _, r in taken[t.name])) + [serving]
+        for table in order:
+            xy = _spot(rng, table, kind.footprint, taken[table.name])
+            if xy is not None:
+                break
+        else:
+            raise ValueError(f"{len(names)} objects do not fit on the room's tables")
         layout.placements.append(
             Placement(name, (*xy, TABLE_HEIGHT + kind.half_height), float(rng.uniform(-math.pi, math.pi)), table.name)
         )

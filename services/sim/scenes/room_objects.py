@@ -5,6 +5,7 @@ frame tells them apart. ``half_height`` is the body origin's height above the su
 on; ``grip_offset`` is the distance from the body origin to where the suction cup meets it.
 """
 
+import math
 from dataclasses import dataclass
 
 BOX_COLORS: dict[str, tuple[float, float, float]] = {
@@ -22,7 +23,8 @@ UNSEEN_FOODS = ("carrot", "chicken", "corn", "fish", "meat", "peach", "pear", "p
 DISTRACTORS = ("blue cup", "white cup", "soccer ball", "hammer")
 PLATE = "plate"
 PLATE_RADIUS = 0.2
-PLATE_TOP = 0.012  # height of the plate's upper face above the table
+PLATE_TOP = 0.008  # height of the plate's upper face above the table
+PLATE_RIM_SEGMENTS = 16
 
 
 @dataclass(frozen=True)
@@ -126,10 +128,17 @@ def box_kind(color: str) -> ObjectKind:
 
 
 def plate_kind() -> ObjectKind:
+    """A round platter with a low rim, so round foods do not roll off it."""
+    rim = tuple(
+        f'type="box" size="0.012 {PLATE_RADIUS * math.tan(math.pi / PLATE_RIM_SEGMENTS) + 0.002:.4f} 0.012" '
+        f'pos="{PLATE_RADIUS * math.cos(a):.4f} {PLATE_RADIUS * math.sin(a):.4f} 0.014" euler="0 0 {a:.4f}" rgba="0.97 0.97 0.97 1"'
+        for a in (2 * math.pi * i / PLATE_RIM_SEGMENTS for i in range(PLATE_RIM_SEGMENTS))
+    )
     return ObjectKind(PLATE, (
         f'type="cylinder" size="{PLATE_RADIUS} 0.004" pos="0 0 0.004" rgba="0.97 0.97 0.97 1"',
-        f'type="cylinder" size="{PLATE_RADIUS - 0.04} 0.002" pos="0 0 0.01" rgba="0.90 0.90 0.88 1"',
-    ), 0.0, 0.01, 0.4, PLATE_RADIUS)
+        f'type="cylinder" size="{PLATE_RADIUS - 0.04} 0.002" pos="0 0 0.01" rgba="0.90 0.90 0.88 1" contype="0" conaffinity="0"',
+        *rim,
+    ), 0.0, 0.01, 0.6, PLATE_RADIUS + 0.012)
 
 
 FOOD_KINDS = _food_kinds()

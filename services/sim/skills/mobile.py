@@ -150,8 +150,11 @@ class GoTo(MobileSkill):
         self._phase = "walk"
         self._stall.reset(t)
 
-    def _cost(self) -> float:
-        return float(np.linalg.norm(self._goal_xy - self.robot.xy())) + 0.3 * abs(wrap_angle(self._goal_yaw - self.robot.yaw()))
+    def _set_phase(self, phase: str, t: float) -> None:
+        """walk (turn towards the point, walk to it) → step (onto it, turning to the goal yaw) → align."""
+        if phase != self._phase:
+            self._phase = phase
+            self._stall.reset(t)
 
     def on_tick(self, t: float) -> None:
         if self._check_collision(t):
@@ -159,14 +162,18 @@ class GoTo(MobileSkill):
         dt = self.ws.control_dt
         offset = self._goal_xy - self.robot.xy()
         distance = float(np.linalg.norm(offset))
-        if self._phase == "walk" and distance < POSITION_TOL_M:
-            self._phase = "align"
-        if self._phase == "walk":
-            if distance < SIDESTEP_M:  # close: step onto the point (the base moves sideways too) and turn
+        goal_yaw_error = wrap_angle(self._goal_yaw - self.robot.yaw())
+        if self._phase == "walk" and distance < SIDESTEP_M:
+            self._set_phase("step", t)
+        if self._phase == "step" and distance < POSITION_TOL_M:
+            self._set_phase("align", t)
+        progress = distance + 0.3 * abs(goal_yaw_error)  # what the step and align phases reduce
+        if self._phase in ("walk", "step"):
+            if self._phase == "step":  # close: step onto the point (the base moves sideways too) and turn
                 local = self.robot.to_body(self._goal_xy)
                 speed = braking_speed(distance, MAX_LINEAR_SPEED, LINEAR_ACCEL * 0.9)
                 v = local / max(distance, 1e-9) * min(speed, 4.0 * distance)
-                yaw_rate = yaw_rate_towards(wrap_angle(self._goal_yaw - self.robot.yaw()))
+                yaw_rate = yaw_rate_towards(goal_yaw_error)
                 self.robot.command_velocity(float(v[0]), float(v[1]), yaw_rate, dt)
             else:
                 bearing = math.atan2(offset[1], offset[0])
@@ -174,14 +181,14 @@ class GoTo(MobileSkill):
                 alignment = max(0.0, math.cos(error)) ** 2 if abs(error) < WALK_HEADING_LIMIT else 0.0
                 speed = braking_speed(distance, MAX_LINEAR_SPEED, LINEAR_ACCEL * 0.9) * alignment
                 self.robot.command_velocity(speed, 0.0, yaw_rate_towards(error), dt)
+                progress = distance + 0.3 * abs(error)  # walking: heading towards the point, then closing in
         else:
-            error = wrap_angle(self._goal_yaw - self.robot.yaw())
             local = self.robot.to_body(self._goal_xy)
-            self.robot.command_velocity(float(local[0]) * 2.0, float(local[1]) * 2.0, yaw_rate_towards(error), dt)
-            if abs(error) < YAW_TOL * 2 and self._settled():
+            self.robot.command_velocity(float(local[0]) * 2.0, float(local[1]) * 2.0, yaw_rate_towards(goal_yaw_error), dt)
+            if abs(goal_yaw_error) < YAW_TOL * 2 and self._settled():
                 self.succeed(t)
                 return
-        if self._stall.update(t, self._cost()):
+        if self._stall.update(t, progress):
             self.fail(t, f"stalled {distance:.2f} m from the {self.target}")
 
 

@@ -55,3 +55,11 @@ def test_move_box_recovers_from_drops_when_monitored():
     assert all(r.success for r in records)
     recovered = [r for r in dropped if sum(s["skill"].startswith("Pick up") for s in r.skills) >= 2]
     assert recovered  # a box that fell on the way was walked back to and picked up again
+
+
+@pytest.mark.slow
+def test_five_unseen_foods_on_random_backgrounds_fit_the_90_s_limit():
+    foods = {"foods": ["fish", "carrot", "pear", "pumpkin", "corn"], "unseen": True}
+    records = [_episode("prepare_food", seed, params=foods) for seed in range(3)]
+    assert all(r.success for r in records), [r.skills[-3:] for r in records if not r.success]
+    assert max(r.sim_time_s for r in records) < 90.0

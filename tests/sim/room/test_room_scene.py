@@ -106,3 +106,16 @@ def test_same_seed_and_skills_give_bit_identical_states():
         finals.append((session.scene.data.qpos.copy(), [(e.kind, e.sim_time_s) for e in record.events]))
     assert np.array_equal(finals[0][0], finals[1][0])
     assert finals[0][1] == finals[1][1]
+
+
+def test_the_largest_food_scene_fits_on_the_tables_without_overlaps():
+    named = list(TRAINING_FOODS[:5])
+    for seed in range(3):
+        scene = room_session("prepare_food", seed, params={"foods": named, "unseen": True}).scene
+        assert len(scene.graspables) == 5 + len(UNSEEN_FOODS) + len(DISTRACTORS)
+        xy = {n: scene.object_pos(n) for n in scene.graspables}
+        for name, pos in xy.items():
+            assert pos[2] > TABLE_HEIGHT - 0.01, name
+        names = list(xy)
+        gaps = [np.linalg.norm(xy[a][:2] - xy[b][:2]) for i, a in enumerate(names) for b in names[i + 1:]]
+        assert min(gaps) > 0.05
