@@ -9,14 +9,15 @@ drops the way DoReMi does with a perfect detector.
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from doremi.language import Predicate, render_constraint
-from schemas.sim import StateResponse
+from schemas.sim import SimEvent, StateResponse
 from services.sim.scenes.room_tasks import parse_food_list, parse_move_box
+from services.sim.session import Session
 
 PLATE = "plate"
-PLACE_A = "place A"
 PLACE_B = "place B"
 OBSTACLE_FREE = render_constraint(Predicate("obstacle_ahead", (), negated=True))
 
@@ -95,19 +96,20 @@ def task_objects(task: str, instruction: str) -> dict:
     return {}
 
 
-
 @dataclass
 class EpisodeRecord:
     success: bool
     sim_time_s: float
     skills: list[dict] = field(default_factory=list)
-    events: list = field(default_factory=list)
+    events: list[SimEvent] = field(default_factory=list)
     violations: int = 0
 
 
-def run_in_process(session, expert: RoomExpert, *, limit_s: float = 90.0, tick_s: float = 0.2, monitor: bool = True,
-                   on_tick=None) -> EpisodeRecord:
-    """Run the expert on a :class:`services.sim.session.Session` until the goal holds or time runs out.
+def run_in_process(
+    session: Session, expert: RoomExpert, *, limit_s: float = 90.0, tick_s: float = 0.2, monitor: bool = True,
+    on_tick: Callable[[Session], None] | None = None,
+) -> EpisodeRecord:
+    """Run the expert on a session until the goal holds or time runs out.
 
     With ``monitor`` the step's constraints are checked against ground truth every ``tick_s`` and
     a violation aborts the skill (DoReMi with a perfect detector); without it skills run to
