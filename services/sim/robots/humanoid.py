@@ -2,8 +2,10 @@
 
 The paper's robot walks on 12 leg motors driven by a DeepMimic policy trained in Isaac Gym and
 commanded by (v_x, v_y, yaw rate) (B.2, "Locomotion Policy"). That policy is out of reach here, so
-the legs are rigid and the whole body rides a planar base: slide x, slide y, then hinge yaw (that
-order, so the slides move in the world frame), each driven by a velocity actuator. The command
+the whole body rides a planar base: slide x, slide y, then hinge yaw (that order, so the slides
+move in the world frame), each driven by a velocity actuator. The legs (hip pitch, knee, ankle
+pitch) follow the base kinematically: a swing whose rate follows the walking speed, and the
+squat of the paper's stand/squat height switch, which lowers the pelvis on a slide joint. The command
 interface is the paper's one: a body-frame velocity and a yaw rate, rotated to the world every
 control tick and limited in acceleration so that the robot needs a real stopping distance.
 
@@ -50,6 +52,9 @@ UPPER_ARM = 0.33
 FOREARM = 0.31
 HAND_LENGTH = 0.12
 MAX_SQUAT = 0.55  # how far the pelvis can lower (the paper's stand/squat "height switch", B.2)
+STRIDE_M = 1.1  # distance walked per gait cycle (two steps)
+GAIT_HIP_AMPLITUDE = 0.35  # rad of leg swing at full speed
+GAIT_KNEE_AMPLITUDE = 0.5
 HEAD_CAMERA_POS = (0.11, 0.0, 1.56)
 HEAD_CAMERA_PITCH_DEG = 32.0  # looks down enough to see its hands, a table top and the floor ahead
 BODY_RADIUS = 0.25  # half-width of the swept corridor, used by the obstacle fan and go-to
@@ -103,7 +108,7 @@ def _leg(side: str, sign: int) -> str:
     return f"""
         <body name="{side}_thigh" pos="0 {sign * HIP_Y} -0.04" gravcomp="1">
           <inertial mass="1" pos="0 0 -{THIGH / 2}" diaginertia="0.01 0.01 0.001"/>
-          <joint name="{side}_leg_pitch" axis="0 1 0" range="-1.6 0.2" damping="2" armature="0.05"/>
+          <joint name="{side}_leg_pitch" axis="0 1 0" range="-1.6 0.6" damping="2" armature="0.05"/>
           {_geom(f'type="capsule" fromto="0 0 0 0 0 -{THIGH}" size="0.065" rgba="{ROBOT_RGBA}"')}
           <body name="{side}_shin" pos="0 0 -{THIGH}" gravcomp="1">
             <inertial mass="1" pos="0 0 -{SHIN / 2}" diaginertia="0.01 0.01 0.001"/>
@@ -112,7 +117,7 @@ def _leg(side: str, sign: int) -> str:
             {_geom(f'type="capsule" fromto="0 0 0 0 0 -{SHIN}" size="0.055" rgba="{ROBOT_RGBA}"')}
             <body name="{side}_foot" pos="0 0 -{SHIN}" gravcomp="1">
               <inertial mass="0.5" pos="0 0 0" diaginertia="0.001 0.001 0.001"/>
-              <joint name="{side}_ankle_pitch" axis="0 1 0" range="-1.6 0.2" damping="2" armature="0.05"/>
+              <joint name="{side}_ankle_pitch" axis="0 1 0" range="-1.6 0.6" damping="2" armature="0.05"/>
               {_geom(f'type="box" size="0.12 0.055 0.03" pos="0.04 0 -0.02" rgba="{JOINT_RGBA}"')}
             </body>
           </body>
@@ -234,6 +239,7 @@ class Humanoid:
         self._jacp = np.zeros((3, model.nv))
         self._cmd = np.zeros(3)  # the acceleration-limited body-frame command (v_x, v_y, yaw rate)
         self._driven = False  # whether a skill commanded the base since the last brake_if_idle
+        self._gait_phase = 0.0
 
     # -- base state
     def xy(self) -> np.ndarray:
@@ -272,10 +278,27 @@ class Humanoid:
         self._driven = True
 
     def brake_if_idle(self, dt: float) -> None:
-        """Once per control tick after the skill's tick: a base no skill drives brakes to a stop."""
+        """Once per control tick after the skill's tick: a base no skill drives brakes to a stop.
+
+        The legs then swing with the walking speed (a kinematic gait, for the cameras only: the
+        legs touch nothing), or hold the squat when the base stands.
+        """
         if not self._driven:
             self.stop(dt)
         self._driven = False
+        speed = float(np.hypot(self._cmd[0], self._cmd[1])) + abs(float(self._cmd[2])) * HIP_Y
+        self._gait_phase = (self._gait_phase + 2.0 * np.pi * speed / STRIDE_M * dt) % (2.0 * np.pi)
+        self.data.ctrl[self._leg_act] = self._leg_targets(min(speed / MAX_LINEAR_SPEED, 1.0))
+
+    def _leg_targets(self, gait: float) -> np.ndarray:
+        """(right, left) × (leg pitch, knee, ankle): the squat pose plus a swing of amplitude ``gait``."""
+        pitch, knee, ankle = squat_leg_angles(self.commanded_squat())
+        targets = []
+        for side_phase in (self._gait_phase, self._gait_phase + np.pi):
+            swing = GAIT_HIP_AMPLITUDE * gait * np.sin(side_phase)
+            lift = GAIT_KNEE_AMPLITUDE * gait * max(0.0, np.cos(side_phase))
+            targets += [pitch - swing, knee + lift, ankle + swing - lift / 2]
+        return np.array(targets)
 
     def stop(self, dt: float) -> None:
         self.command_velocity(0.0, 0.0, 0.0, dt)
@@ -305,7 +328,7 @@ class Humanoid:
     def command_squat(self, drop: float) -> None:
         drop = float(np.clip(drop, 0.0, MAX_SQUAT))
         self.data.ctrl[self._height_act] = -drop
-        self.data.ctrl[self._leg_act] = np.tile(squat_leg_angles(drop), 2)
+        self.data.ctrl[self._leg_act] = self._leg_targets(0.0)
 
     def set_squat(self, drop: float) -> None:
         """Teleport the height (scene reset only)."""
