@@ -3,7 +3,17 @@
 A step's intended effect is believed when it ran to its end; a step interrupted by a
 misalignment (``[Constraint violation: ...]``, ``[Detector: ...]``) or judged failed
 (``[Success: no]``) is not, and every reported text that parses as a predicate
-(violations, detector reports, scene descriptions) overrides what was believed.
+(violations, detector reports, the sim's refusal reasons, scene descriptions) overrides what was
+believed.
+
+A place lets its block go only when it ran to its end (``constraint_sets.place_released``): a
+``[Detector: ...]`` report comes after the step (D.3: the green block was released, then the
+stack fell), a ``[Constraint violation: ...]`` stopped the skill mid-way and the sim keeps a held
+block held when it aborts a skill, so the planner puts that block down before it re-picks.
+
+A support fact (``X on Y``, ``X in Y``) is the only support of X: it ends every other support of
+X believed before and X being held (a scene's "the red block is on the table" undoes "the red
+block is on the blue block").
 """
 
 from dataclasses import dataclass, field
@@ -11,7 +21,7 @@ from dataclasses import dataclass, field
 from doremi.language import Predicate, Skill
 from schemas.planner import HistoryEntry
 
-from services.planner.constraint_sets import MISALIGNMENT_KINDS, interrupted, try_parse
+from services.planner.constraint_sets import MISALIGNMENT_KINDS, interrupted, place_released, refusal_facts, refusal_reasons, try_parse
 from services.planner.skills import try_parse_skill
 
 _SIDES = ("left", "right", "front")
@@ -35,6 +45,10 @@ class Belief:
         return self.relations.get((rel, x, y), False)
 
     def set_relation(self, rel: str, x: str, y: str, value: bool) -> None:
+        if value:
+            for key, held in list(self.relations.items()):
+                if held and key[0] in ("on", "in") and key[1] == x and key != (rel, x, y):
+                    self.relations[key] = False
         self.relations[(rel, x, y)] = value
         if not value:
             self._drop_what_stood_on(x)
@@ -47,7 +61,7 @@ class Belief:
                 self._drop_what_stood_on(x)
 
 
-def _apply_effect(belief: Belief, skill: Skill, completed: bool) -> None:
+def _apply_effect(belief: Belief, skill: Skill, completed: bool, released: str | None) -> None:
     if skill.verb == "pick" and skill.obj:
         if completed:
             belief.holding = skill.obj
@@ -55,8 +69,7 @@ def _apply_effect(belief: Belief, skill: Skill, completed: bool) -> None:
                 if value and key[1] == skill.obj:
                     belief.set_relation(key[0], key[1], key[2], False)
     elif skill.verb == "place" and skill.obj and skill.target:
-        # An interrupted place has let its block go as well (D.3 re-picks the lower block next).
-        if belief.holding == skill.obj:
+        if released is not None and belief.holding == released:
             belief.holding = None
         rel = "in" if skill.target == "fixture" else "on"
         if completed:
@@ -92,6 +105,8 @@ def apply_predicate(belief: Belief, p: Predicate) -> None:
             # twice without going to it, it may be out of reach (or the pick failed): go to it.
             belief.near = obj if belief.lost[obj] == 1 else None
     elif p.name in ("on", "in"):
+        if not p.negated and belief.holding == p.args[0]:
+            belief.holding = None
         belief.set_relation(p.name, p.args[0], p.args[1], not p.negated)
     elif p.name == "near":
         belief.near = None if p.negated else p.args[0]
@@ -104,7 +119,10 @@ def replay(history: list[HistoryEntry]) -> Belief:
         stopped = interrupted(entry)
         belief.obstacle_side = None
         if skill is not None:
-            _apply_effect(belief, skill, completed=not stopped)
+            _apply_effect(belief, skill, completed=not stopped, released=place_released(entry, skill))
+        for reason in refusal_reasons(entry):
+            for predicate in refusal_facts(reason):
+                apply_predicate(belief, predicate)
         for feedback in entry.feedback:
             if feedback.kind in MISALIGNMENT_KINDS:
                 _apply_report(belief, feedback.text)

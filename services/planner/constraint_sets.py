@@ -1,13 +1,23 @@
 """Constraint sets over a plan (paper D, Table 10): accumulate, add (+), remove (-), correct.
 
-The set written with step n is monitored while step n+1 runs (D). When a violation interrupts a
-step, the set monitored during the re-planned step is the set that was monitored during the
-interrupted step, minus what the feedback contradicts (and what stood on it), minus the block an
-interrupted place was letting go of (D.3: after the detector reports the collapse, the planner
-re-picks the lower block, so the placed block is no longer held).
+The set written with step n is monitored while step n+1 runs (D). When a misalignment is
+reported for a step, the set monitored during the re-planned step is the set that was monitored
+during that step, minus what the feedback contradicts (and what stood on it), minus the block a
+place let go of.
+
+Whether a place let its block go depends on when the misalignment was reported:
+
+- ``[Detector: ...]`` (kind ``detector``) is D.3's after-step report: step 4 "Place the green
+  block on the red block" ran to its end, then the detector saw the collapse; the green block was
+  released, and the planner re-picks the lower block.
+- ``[Constraint violation: ...]`` (kind ``violation``) is DoReMi's monitor stopping the skill
+  mid-way (Algorithm 1, line 8): the sim aborts the skill and a held block stays held, unless the
+  feedback itself says it is not held (a drop, or the release the place had already made).
+- ``[Success: no, <reason>]`` is the sim refusing or failing the skill with its reason: nothing
+  was let go of either; the reason tells what the robot holds.
 """
 
-from doremi.language import ConstraintParseError, Predicate, parse_constraint, parse_skill, SkillParseError
+from doremi.language import ConstraintParseError, Predicate, Skill, SkillParseError, parse_constraint, parse_skill
 from schemas.planner import HistoryEntry
 
 from services.planner.tasks import UnknownTaskError, parse_task
@@ -25,6 +35,48 @@ def try_parse(text: str) -> Predicate | None:
 def misalignments(entry: HistoryEntry) -> list[str]:
     """The violation and detector texts reported while this step ran (Algorithm 1, line 8)."""
     return [f.text for f in entry.feedback if f.kind in MISALIGNMENT_KINDS]
+
+
+def refusal_reasons(entry: HistoryEntry) -> list[str]:
+    """The sim's reasons for a failed or refused skill, sent as ``[Success: no, <reason>]``."""
+    out = []
+    for f in entry.feedback:
+        text = f.text.strip()
+        if f.kind == "success" and text.lower().startswith("no,"):
+            out.append(text[3:].strip())
+    return out
+
+
+def refusal_facts(reason: str) -> list[Predicate]:
+    """What a sim's refusal says about the robot, in predicates: "the robot is already holding the
+    green block" → holding(green block); "the robot is not holding the red block (it holds the
+    green block)" → not holding(red block), holding(green block)."""
+    text = reason.strip().rstrip(".").replace(" already ", " ")
+    parts = [text]
+    if " (it holds the " in text:
+        head, held = text.split(" (it holds the ", 1)
+        parts = [head, f"the robot is holding the {held.rstrip(')')}"]
+    return [p for p in map(try_parse, parts) if p is not None]
+
+
+def reported_facts(entry: HistoryEntry) -> list[Predicate]:
+    """Every fact the feedback of a step reports: misalignments and the sim's refusal reasons."""
+    facts = [p for p in map(try_parse, misalignments(entry)) if p is not None]
+    for reason in refusal_reasons(entry):
+        facts += refusal_facts(reason)
+    return facts
+
+
+def stopped_mid_skill(entry: HistoryEntry) -> bool:
+    """The monitor aborted the step, or the sim refused or failed it: a held block is still held."""
+    return any(f.kind == "violation" for f in entry.feedback) or bool(refusal_reasons(entry))
+
+
+def place_released(entry: HistoryEntry, skill: Skill | None) -> str | None:
+    """The block a place let go of: it ran to its end, even when its effect was reported missing."""
+    if skill is None or skill.verb != "place" or stopped_mid_skill(entry):
+        return None
+    return skill.obj
 
 
 def interrupted(entry: HistoryEntry) -> bool:
@@ -70,11 +122,11 @@ def corrected_constraints(instruction: str, history: list[HistoryEntry]) -> list
     if not interrupted(last):
         return list(last.constraints)
     before = list(history[-2].constraints) if len(history) > 1 else initial_constraints(instruction)
-    reported = [p for p in map(try_parse, misalignments(last)) if p is not None]
+    reported = reported_facts(last)
     parsed = [(text, try_parse(text)) for text in before]
     broken = [p for _, p in parsed if p is not None and any(contradicts(p, r) for r in reported)]
     dropped = set(broken) | _dependents(broken, [p for _, p in parsed if p is not None])
-    released = _released_by(last.step)
+    released = _released_by(last)
     kept = []
     for text, p in parsed:
         if p is None:
@@ -85,12 +137,12 @@ def corrected_constraints(instruction: str, history: list[HistoryEntry]) -> list
     return kept
 
 
-def _released_by(step: str) -> str | None:
+def _released_by(entry: HistoryEntry) -> str | None:
     try:
-        skill = parse_skill(step)
+        skill = parse_skill(entry.step)
     except SkillParseError:
         return None
-    return skill.obj if skill.verb == "place" else None
+    return place_released(entry, skill)
 
 
 def diff(previous: list[str], new: list[str]) -> tuple[list[str], list[str]]:

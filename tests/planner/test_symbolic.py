@@ -100,9 +100,11 @@ async def test_drop_during_place_re_picks_the_block(planner):
 
 
 async def test_collapse_under_the_top_block_rebuilds_from_the_broken_level(planner):
+    # the monitor stopped the place mid-way: the sim keeps the green block held, so it goes down first
     instruction = "Stack blocks in the order of blue, red, and green"
     steps = await rollout(planner, instruction, {4: "The red block is not on the blue block"})
     assert [s for s, _ in steps][4:] == [
+        "Place the green block on the table",
         "Pick the red block",
         "Place the red block on the blue block",
         "Pick the green block",
@@ -228,3 +230,75 @@ async def test_lost_twice_without_going_to_it_goes_to_the_object_first(planner):
         "Put apple on plate",
         "Done",
     ]
+
+
+STACK = "Stack blocks in the order of blue, red, and green"
+
+
+def _stack_history_to_green_place(feedback: list[Feedback]) -> list[HistoryEntry]:
+    return [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
+        HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"]),
+        HistoryEntry(step="Pick the green block", constraints=["The robot is holding green block", "The red block is on the blue block"]),
+        HistoryEntry(
+            step="Place the green block on the red block",
+            constraints=["The red block is on the blue block", "The green block is on the red block"],
+            feedback=feedback,
+        ),
+    ]
+
+
+async def test_place_stopped_by_a_violation_keeps_its_block_held_and_monitored(planner):
+    history = _stack_history_to_green_place([Feedback(kind="violation", text="The red block is not on the blue block")])
+    answer = await planner.plan(request_for(STACK, history))
+    assert answer.step == "Place the green block on the table"
+    assert answer.active_constraints == ["The robot is holding green block"]
+
+
+async def test_detector_report_after_the_place_means_the_block_was_released_d3(planner):
+    history = _stack_history_to_green_place([Feedback(kind="detector", text="The red block is not on the blue block")])
+    answer = await planner.plan(request_for(STACK, history))
+    assert answer.step == "Pick the red block"
+    assert answer.active_constraints == []
+
+
+async def test_violation_that_reports_the_release_re_picks_at_once(planner):
+    history = _stack_history_to_green_place([
+        Feedback(kind="violation", text="The red block is not on the blue block"),
+        Feedback(kind="detector", text="The robot is not holding green block"),
+    ])
+    answer = await planner.plan(request_for(STACK, history))
+    assert answer.step == "Pick the red block"
+    assert answer.active_constraints == []
+
+
+async def test_refused_pick_reason_tells_what_is_held(planner):
+    history = [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"],
+                     feedback=[Feedback(kind="success", text="no, the robot is already holding the green block")]),
+    ]
+    answer = await planner.plan(request_for(STACK, history))
+    assert answer.step == "Place the green block on the table"
+
+
+async def test_refused_place_reason_names_the_block_actually_held(planner):
+    history = [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
+        HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"],
+                     feedback=[Feedback(kind="success", text="no, the robot is not holding the red block (it holds the green block)")]),
+    ]
+    assert (await planner.plan(request_for(STACK, history))).step == "Place the green block on the table"
+
+
+async def test_scene_on_the_table_ends_the_believed_support(planner):
+    # periodic baseline: the stack fell while the robot fetched the last block
+    history = [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
+        HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"]),
+        HistoryEntry(step="Pick the green block", constraints=["The robot is holding green block", "The red block is on the blue block"]),
+        HistoryEntry(step="Place the green block on the red block", constraints=["The red block is on the blue block", "The green block is on the red block"],
+                     feedback=[Feedback(kind="scene", text="The red block is on the table, The green block is on the table")]),
+    ]
+    answer = await planner.plan(request_for(STACK, history))
+    assert not answer.done
+    assert answer.step == "Pick the red block"
