@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
-from schemas.planner import FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
+from schemas.planner import Feedback, FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
 from schemas.sim import SessionCreate, SkillStatus
-from doremi.language import ConstraintParseError, SkillParseError, parse_constraint, parse_skill, render_constraint
+from doremi.language import ConstraintParseError, Predicate, SkillParseError, parse_constraint, parse_skill, render_constraint
 from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
@@ -54,6 +54,26 @@ def success_constraint(skill: str) -> str | None:
     if parsed.verb == "go_to" and parsed.target:
         return render_constraint(parse_constraint(f"robot is near {parsed.target}"))
     return None
+
+
+def step_feedback(result: StepResult) -> list[Feedback]:
+    """What the planner is told about a step it planned (Algorithm 1, line 8; planner README):
+
+    - a violation: ``[Constraint violation: <negated constraint>]``, and what the aborted skill had
+      already done by its own effect (a place that released its block, a pick that grasped), as
+      ``[Detector: The robot is [not] holding X]``: the sim keeps a held block held on abort, so
+      the planner assumes nothing was let go of unless it is told;
+    - a skill the sim refused or failed: ``[Success: no, <the sim's reason>]``, so the planner
+      does not plan it again as if it had run.
+    """
+    out: list[Feedback] = []
+    if result.violation is not None:
+        out.append(Feedback(kind="violation", text=negation_of(result.violation.constraint)))
+        for kind, obj in result.own_effects[-1:]:
+            out.append(Feedback(kind="detector", text=render_constraint(Predicate("holding", (obj,), negated=kind == "released"))))
+    elif result.outcome == "failed":
+        out.append(Feedback(kind="success", text=f"no, {result.reason}"[:500] if result.reason else "no"))
+    return out
 
 
 class Episode:
@@ -200,7 +220,7 @@ class Episode:
             self.n_plans += 1
         self.emit("plan", self.sim_time_s, {
             "step": response.step, "done": response.done, "constraints": response.constraints,
-            "added": response.added, "removed": response.removed, "latency_ms": response.latency_ms,
+            "active_constraints": response.active_constraints, "added": response.added, "removed": response.removed, "latency_ms": response.latency_ms,
             "history_len": len(self.history),
             "after_violation": bool(self.history) and any(f.kind == "violation" for f in self.history[-1].feedback),
         })
@@ -322,8 +342,7 @@ class Episode:
                 constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
                 detection_time_s=detection, ground_truth_satisfied=violation.truth,
             ))
-            trusted = [c for c in kept if c not in set(violation.unsatisfied) and c != violation.constraint]
-            return StepResult("aborted_violation", None, self.sim_time_s, self.sim_time_s, violation, f"constraint violated: {violation.constraint}", trusted, detection)
+            return StepResult("aborted_violation", None, self.sim_time_s, self.sim_time_s, violation, f"constraint violated: {violation.constraint}", detection)
         return None
 
     async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:

@@ -34,8 +34,9 @@ class StepResult:
     ended_s: float
     violation: ConstraintViolated | None = None
     reason: str | None = None
-    still_trusted: list[str] = field(default_factory=list)
     detection_time_s: float | None = None
+    own_effects: list[tuple[str, str]] = field(default_factory=list)
+    """The running skill's own 'grasped'/'released' events (kind, object) before the step ended."""
 
 
 class StepRunner:
@@ -47,6 +48,7 @@ class StepRunner:
         self.deadline_kind = deadline_kind
         self.constraints, self.predicates = self._parse(constraints)
         self.suppressed: set[str] = set()
+        self.own_effects: list[tuple[str, str]] = []
         self.detection_time_s: float | None = None
         self._inflight: asyncio.Future | None = None
         try:
@@ -101,10 +103,9 @@ class StepRunner:
                 await asyncio.shield(self._stop_skill(violation))
 
         if violation is not None:
-            trusted = [c for c in self.constraints if c not in self.suppressed and c not in set(violation.unsatisfied) and c != violation.constraint]
             return StepResult(
                 "aborted_violation", finished.status if finished else None, started, ep.sim_time_s, violation,
-                f"constraint violated: {violation.constraint}", trusted, self.detection_time_s,
+                f"constraint violated: {violation.constraint}", self.detection_time_s, list(self.own_effects),
             )
         if finished is not None:
             state = finished.status.state
@@ -132,6 +133,8 @@ class StepRunner:
         """A 'grasped'/'released' of the running skill ends the constraints it is meant to end."""
         if self.skill is None:
             return
+        if obj is not None and obj == self.skill.obj:
+            self.own_effects.append((kind, obj))
         for text, predicate in self.predicates.items():
             if text not in self.suppressed and ended_by_own_effect(self.skill, predicate, kind, obj):
                 self.suppressed.add(text)

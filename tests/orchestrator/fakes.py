@@ -21,6 +21,7 @@ from fastapi.responses import JSONResponse
 
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from schemas.planner import FullPlanRequest, FullPlanResponse, PlannedStep, PlanRequest, PlanResponse
+from services.planner.constraint_sets import corrected_constraints, refusal_facts
 from schemas.sim import (
     AbortResponse, BodyPose, CheckRequest, CheckResponse, ConstraintTruth, PredicateValue, SessionCreate, SessionInfo,
     SimEvent, SkillRequest, SkillStatus, StateResponse, StepRequest, StepResponse,
@@ -96,7 +97,7 @@ class FakeWorld:
                 self._end("succeeded" if self.held == skill.obj else "failed", None if self.held == skill.obj else "nothing grasped")
         else:
             if self.progress >= PLACE_S * 0.8 - 1e-9 and self.held != skill.obj:
-                return self._end("failed", f"not holding the {skill.obj}")
+                return self._end("failed", f"the robot is not holding the {skill.obj}")
             if self.progress >= PLACE_S * 0.8 - 1e-9:
                 target = skill.target.replace(" block", "")
                 self.support[skill.obj] = target if target in ("table", "fixture") else skill.target
@@ -254,25 +255,28 @@ def plan_next(request: PlanRequest) -> PlanResponse:
     held: str | None = None
     for entry in request.history:
         skill = parse_skill(entry.step)
-        violations = [parse_constraint(f.text) for f in entry.feedback if f.kind == "violation"]
-        failed = any(f.kind == "success" and f.text == "no" for f in entry.feedback)
-        if violations:
-            if skill.verb == "place" and held == skill.obj:  # an interrupted place lets its block go
-                support[held], held = "table", None
-            for v in violations:  # the negation of what was violated is now believed
-                if v.name == "holding" and v.negated:
-                    if held == v.args[0]:
-                        support[held], held = "table", None
-                elif v.name == "on" and v.negated:
-                    support[v.args[0]] = "table"
-            continue
-        if not failed:
+        # mid-skill violations and refusals leave a held block held (the sim keeps it on abort);
+        # after-step detector reports come after the step's effect (D.3)
+        reports = [parse_constraint(f.text) for f in entry.feedback if f.kind in ("violation", "detector")]
+        reports += [p for f in entry.feedback if f.kind == "success" and f.text.startswith("no, ") for p in refusal_facts(f.text[4:])]
+        stopped = any(f.kind == "violation" for f in entry.feedback) or any(
+            f.kind == "success" and f.text.startswith("no") for f in entry.feedback
+        )
+        if not stopped:
             if skill.verb == "pick":
                 held = skill.obj
                 support.pop(skill.obj, None)
             elif skill.verb == "place" and held == skill.obj:
                 support[skill.obj] = "fixture" if "fixture" in skill.target else ("table" if skill.target == "table" else skill.target)
                 held = None
+        for v in reports:  # what the feedback reports is now believed
+            if v.name == "holding" and v.negated and held == v.args[0]:
+                support[held], held = "table", None
+            elif v.name == "holding" and not v.negated:
+                held = v.args[0]
+                support.pop(held, None)
+            elif v.name == "on" and v.negated:
+                support[v.args[0]] = "table"
         scenes = [f.text for f in entry.feedback if f.kind == "scene"]
         if scenes:  # Inner Monologue: the scene description replaces the belief
             support, held = {b: "table" for b in order}, None
@@ -284,8 +288,9 @@ def plan_next(request: PlanRequest) -> PlanResponse:
                     support[p.args[0]] = p.args[1]
 
     step = _choose(order, fixture, support, held)
+    active = corrected_constraints(request.instruction, request.history)
     if step is None:
-        return PlanResponse(backend="fake", model="fake", latency_ms=0.0, step="Done", done=True, constraints=[])
+        return PlanResponse(backend="fake", model="fake", latency_ms=0.0, step="Done", done=True, constraints=[], active_constraints=active)
     parsed = parse_skill(step)
     after_support, after_held = dict(support), held
     if parsed.verb == "pick":
@@ -300,7 +305,7 @@ def plan_next(request: PlanRequest) -> PlanResponse:
     for below, above in zip(order, order[1:]):
         if after_support.get(above) == below:
             constraints.append(render_constraint(Predicate("on", (above, below))))
-    return PlanResponse(backend="fake", model="fake", latency_ms=0.0, step=step, done=False, constraints=constraints)
+    return PlanResponse(backend="fake", model="fake", latency_ms=0.0, step=step, done=False, constraints=constraints, active_constraints=active)
 
 
 def _choose(order: list[str], fixture: bool, support: dict[str, str], held: str | None) -> str | None:

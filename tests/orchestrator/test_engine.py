@@ -2,6 +2,7 @@
 
 import asyncio
 
+from schemas.planner import Feedback
 from tests.orchestrator.conftest import run_episode, stack_task
 from tests.orchestrator.fakes import FakeSim
 
@@ -146,9 +147,17 @@ async def test_realtime_clock_runs_the_same_logic(fake_stack, settings):
 
 
 async def test_done_is_accepted_only_when_the_last_constraints_hold(fake_stack, settings):
-    # the green block drops just before the last place releases it: the place fails at its end,
-    # before a second tick; 'Done' inherits "green on red", which the check finds false twice
-    stack = fake_stack(sim=FakeSim(drop_at_s=[3.5]))
+    # 'Done' inherits "green on red", first asked with the robot idle; the detector misreads it
+    # twice, so the check reports it broken on the step that ended and the planner re-plans
+    asked = []
+
+    def misread_twice(index: int, constraint: str) -> bool:
+        if constraint != "The green block is on the red block":
+            return False
+        asked.append(index)
+        return len(asked) <= 2
+
+    stack = fake_stack(lie=misread_twice)
     _, result = await run_episode(stack_task(), stack.services(), settings)
     assert result.success, result.ended_reason
     [violation] = result.violations
@@ -156,7 +165,19 @@ async def test_done_is_accepted_only_when_the_last_constraints_hold(fake_stack, 
     assert violation.step_index == 4 and violation.aborted_at_s is None
     done_request = next(r for r in stack.planner.requests if r.history and r.history[-1].feedback)
     assert done_request.history[-1].step == "Place the green block on the red block"
-    assert done_request.history[-1].feedback[0].text == "The green block is not on the red block"
+    # the step had ended: an after-step report, as D.3's "[Detector: ...]"
+    assert done_request.history[-1].feedback == [Feedback(kind="detector", text="The green block is not on the red block")]
+    assert [s.skill for s in result.steps[4:]] == ["Pick the green block", "Place the green block on the red block"]
+
+
+async def test_a_failed_skill_goes_into_the_history_with_the_sims_reason(fake_stack, settings):
+    # the green block drops just before the last place releases it: the sim fails the place
+    stack = fake_stack(sim=FakeSim(drop_at_s=[3.4]))
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert result.steps[3].outcome == "failed"
+    after = stack.planner.requests[4]
+    assert after.history[-1].feedback == [Feedback(kind="success", text="no, the robot is not holding the green block")]
     assert [s.skill for s in result.steps[4:]] == ["Pick the green block", "Place the green block on the red block"]
 
 
@@ -174,3 +195,42 @@ async def test_a_planner_that_keeps_choosing_refused_skills_hits_the_step_limit(
     assert result.ended_reason.startswith("step_limit") and len(result.steps) == 5
     assert all(s.outcome == "failed" for s in result.steps)
     assert result.exec_time_s > 0  # every refusal cost a control cycle
+
+
+async def test_each_step_is_monitored_with_the_active_set_of_the_plan_that_chose_it(fake_stack, settings):
+    from schemas.planner import PlanRequest, PlanResponse
+    from tests.orchestrator.fakes import plan_next
+
+    stack = fake_stack()
+    start_set = ["The blue block is on the table"]
+
+    @stack.planner.app.post("/v1/plan", include_in_schema=False)
+    async def with_a_start_set(body: PlanRequest) -> PlanResponse:
+        stack.planner.requests.append(body)
+        answer = plan_next(body)
+        return answer.model_copy(update={"active_constraints": start_set}) if not body.history else answer
+
+    stack.planner.app.router.routes.insert(0, stack.planner.app.router.routes.pop())
+    episode, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert result.steps[0].constraints == start_set  # step 1 is monitored ("(0) Start", D.2)
+    assert 1 in episode.recorder.tick_steps
+    plans = [plan_next(r) for r in stack.planner.requests[1:len(result.steps)]]
+    assert [s.constraints for s in result.steps[1:]] == [p.active_constraints for p in plans]
+
+
+async def test_a_violation_after_the_skill_grasped_tells_the_planner_the_block_is_held(fake_stack, settings):
+    # the stack below collapses while "Pick the green block" lifts it: the sim keeps it held on abort
+    stack = fake_stack(sim=FakeSim(collapse_at_s=[2.4]))
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert result.steps[2].outcome == "aborted_violation"
+    after = stack.planner.requests[3]
+    assert after.history[-1].feedback == [
+        Feedback(kind="violation", text="The red block is not on the blue block"),
+        Feedback(kind="detector", text="The robot is holding green block"),
+    ]
+    assert [s.skill for s in result.steps[3:]] == [
+        "Place the green block on the table", "Pick the red block", "Place the red block on the blue block",
+        "Pick the green block", "Place the green block on the red block",
+    ]
