@@ -37,7 +37,8 @@ class Transcript:
                 detected = "a false alarm: the ground truth says it holds"
             else:
                 detected = "true, with no sim event to time it from"
-            return f"VIOLATION {d['constraint']}   ({detected}) → [Constraint violation: {d['feedback']}]"
+            label = "Detector" if d.get("feedback_kind") == "detector" else "Constraint violation"
+            return f"VIOLATION {d['constraint']}   ({detected}) → [{label}: {d['feedback']}]"
         if kind == "skill_aborted":
             latency = f", {d['abort_latency_s'] * 1000:.1f} ms after the violation" if d.get("abort_latency_s") is not None else ""
             return f"abort     {d.get('skill') or 'no skill running'}{latency}"

@@ -277,15 +277,16 @@ class Episode:
             raise TimeLimitReached()
         return result
 
-    def violation_raised(self, step_index: int, violation) -> float | None:
-        """Time the detection and tell the world, before the abort goes out."""
+    def violation_raised(self, step_index: int, violation, *, feedback_kind: str = "violation") -> float | None:
+        """Time the detection and tell the world, before the abort goes out. ``feedback_kind`` is how
+        the planner hears of it: ``violation`` mid-skill, ``detector`` after the step ended."""
         try:
             objects = parse_constraint(violation.constraint).args
         except ConstraintParseError:
             objects = ()
         detection = self.recorder.violation_raised(violation.sim_time_s, objects)
         self.emit("violation", violation.sim_time_s, {
-            "step": step_index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint),
+            "step": step_index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint), "feedback_kind": feedback_kind,
             "detection_time_s": detection, "ground_truth_satisfied": violation.truth,
         })
         return detection
@@ -337,7 +338,7 @@ class Episode:
         try:
             await monitor.verify()
         except ConstraintViolated as violation:
-            detection = self.violation_raised(index, violation)
+            detection = self.violation_raised(index, violation, feedback_kind="detector")
             self.recorder.violations.append(Violation(
                 constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
                 detection_time_s=detection, ground_truth_satisfied=violation.truth,

@@ -5,6 +5,7 @@ step cut off by the re-plan is marked ``[Success: no]``: the orchestrator knows 
 from typing import TYPE_CHECKING
 
 from schemas.planner import Feedback, HistoryEntry
+from orchestrator.engine.episode import step_feedback
 from orchestrator.policies.base import Policy
 
 if TYPE_CHECKING:
@@ -29,5 +30,7 @@ class PeriodicReplan(Policy):
             feedback = []
             if result.outcome == "aborted_replan":
                 feedback.append(Feedback(kind="success", text="no"))  # cut off by the re-plan, not finished
+            elif result.outcome == "failed":
+                feedback += step_feedback(result)  # the sim's reason, so the skill is not re-planned blindly
             feedback.append(Feedback(kind="scene", text=(await episode.describe_scene())[:500]))
             episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=feedback))

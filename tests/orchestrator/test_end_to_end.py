@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.cli import register
+from schemas.orchestrator import TaskCreate
 from orchestrator.config import OrchestratorSettings
 from orchestrator.embedded import EmbeddedServices
 from tests.orchestrator.conftest import run_episode, stack_task
@@ -83,3 +84,32 @@ async def test_stack_with_the_compact_detector_service():
     assert result.detector_ticks > 0 and result.missed_ticks == 0
     assert c.tp + c.tn + c.fp + c.fn >= result.detector_ticks  # every answer labelled by the ground truth
     assert result.ended_reason in ("done", "time_limit")
+
+
+async def test_room_obstacle_in_the_first_walk_is_detected_and_walked_around(real_services):
+    # step 1 is monitored with the planner's "(0) Start" set (D.2: "no obstacle in the front")
+    settings, services = real_services
+    spec = TaskCreate.model_validate({
+        "task": "obstacle_avoidance", "seed": 1, "policy": "doremi", "clock": "fast", "detector": "oracle",
+        "disturbances": {"obstacle_density": 0.6},
+    })
+    _, result = await run_episode(spec, services, settings)
+    assert result.success, result.ended_reason
+    first = result.steps[0]
+    assert first.skill == "Go forward" and first.constraints == ["no obstacle in the front"]
+    assert first.outcome == "aborted_violation"
+    assert result.violations[0].step_index == 1 and result.violations[0].ground_truth_satisfied is False
+    assert result.steps[1].skill.startswith("Turn")
+    assert not any(s.reason and "collided" in s.reason for s in result.steps)
+
+
+async def test_collapse_recovery_never_plans_a_skill_the_sim_refuses(real_services):
+    # seed 22: planner and sim used to disagree on the held block after an aborted place, and the
+    # refusals went unreported: it looped to the step limit
+    settings, services = real_services
+    spec = stack_task(seed=22, detector="oracle", disturbances={"drop_p": 0.1, "place_noise_cm": 2.0})
+    _, result = await run_episode(spec, services, settings)
+    assert result.success, result.ended_reason
+    refused = [s for s in result.steps if s.outcome == "failed" and s.reason and "holding" in s.reason]
+    assert refused == []
+    assert len(result.steps) < 16
