@@ -12,9 +12,12 @@ FeedbackKind = Literal["violation", "detector", "success", "scene"]
 class Feedback(WireModel):
     """Feedback appended to a history entry, rendered as in the paper's prompts (D.2, D.3):
 
-    - ``violation``: ``[Constraint violation: <text>]`` (DoReMi's monitor)
-    - ``detector``: ``[Detector: <text>]`` (D.3's timeline)
-    - ``success``: ``[Success: yes|no]`` (Inner Monologue's success detector)
+    - ``violation``: ``[Constraint violation: <text>]`` (DoReMi's monitor, mid-skill: the skill was
+      aborted and a held object stays held)
+    - ``detector``: ``[Detector: <text>]`` (D.3's timeline: a report after the step ended, or what
+      an aborted skill had already done, e.g. "The robot is not holding green block")
+    - ``success``: ``[Success: yes|no]`` (Inner Monologue's success detector), or
+      ``[Success: no, <reason>]`` when the sim refused or failed the skill with that reason
     - ``scene``: ``[Scene: <text>]`` (Inner Monologue's scene descriptor)
     """
 
@@ -54,9 +57,11 @@ class PlanResponse(ModelWork):
     active_constraints: list[str] = Field(
         default_factory=list,
         description=(
-            "The set to monitor while the planned step itself runs: the previous step's set, corrected "
-            "by the misalignments reported for it (violated constraints, what stood on them, and the "
-            "block an interrupted place let go of are dropped); for step 1 the '(0) Start' set. "
+            "The set to monitor while the planned step itself runs: for step 1 the '(0) Start' set; "
+            "after a normal step the previous response's `constraints`; after a misalignment the set "
+            "monitored during that step, corrected by the feedback (violated constraints and what stood "
+            "on them are dropped, and the block a place let go of: only a place that ran to its end, "
+            "i.e. not one stopped mid-skill by a 'violation' or refused by the sim). "
             "`added`/`removed` are relative to it."
         ),
     )

@@ -180,3 +180,16 @@ def test_decoding_never_writes_contradicting_phrases(planner):
     indices = [phrases.index(p) for p in out]
     assert len(out) >= 2
     assert all(j not in trie.conflicts[i] for i in indices for j in indices)
+
+
+async def test_active_set_is_the_shared_bookkeeping_of_every_backend(planner, d3_history):
+    from schemas.planner import Feedback
+    from services.planner.backends.symbolic import SymbolicPlanner
+
+    stopped = [*d3_history[:3], d3_history[3].model_copy(update={"feedback": [Feedback(kind="violation", text="the red block is not on the brown block")]})]
+    for history in (d3_history, stopped):
+        request = request_for("Stack blocks in the order of brown, red, and green", history)
+        hf = await planner.plan(request)
+        symbolic = await SymbolicPlanner(PlannerSettings(backend="symbolic")).plan(request)
+        assert hf.active_constraints == symbolic.active_constraints
+    assert symbolic.active_constraints == ["The robot is holding green block"]

@@ -143,3 +143,20 @@ def test_parse_reply_refuses_an_inadmissible_constraint():
         parse_reply("Pick the red block, [Constraint: The robot is holding purple block]", skills, constraints)
     with pytest.raises(ReplyError, match="cannot parse constraint"):
         parse_reply("Pick the red block, [Constraint: the moon is full]", skills, constraints)
+
+
+async def test_active_set_is_the_shared_bookkeeping_after_a_mid_skill_violation(fake_llm, d3_history):
+    from schemas.planner import Feedback
+    from services.planner.backends.symbolic import SymbolicPlanner
+    from schemas.planner import PlanRequest
+
+    history = [*d3_history[:3], d3_history[3].model_copy(update={"feedback": [Feedback(kind="violation", text="the red block is not on the brown block")]})]
+    llm = FakeLLM("(5) Place the green block on the table, [Constraint:]")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body(history))
+    assert r.status_code == 200, r.text
+    symbolic = await SymbolicPlanner(PlannerSettings(backend="symbolic")).plan(PlanRequest.model_validate(plan_body(history)))
+    # the place was stopped mid-skill: the green block is still held and still monitored
+    assert r.json()["active_constraints"] == symbolic.active_constraints == ["The robot is holding green block"]
+    assert r.json()["removed"] == ["The robot is holding green block"]
