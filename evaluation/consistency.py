@@ -18,6 +18,7 @@ Frames are judged by the episode's detector (``detector="service"``) or the sim'
 
 import datetime
 import json
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -239,8 +240,13 @@ def run_consistency(out: Path, options) -> dict[str, Any]:
     started = time.monotonic()
     job_list = list(consistency_jobs(options.seeds, options.episodes, options.base_seed, options.task_options(),
                                      options.max_levels))
+    def progress(done: int, total: int, record: EpisodeRecord) -> None:
+        if not options.quiet:
+            outcome = "error" if record.error else ("ok" if record.result and record.result["success"] else "fail")
+            print(f"[constraints {done}/{total}] {record.setting} seed {record.seed}: {outcome}", file=sys.stderr)
+
     records = run_jobs(job_list, options.workers, options.runner or "evaluation.consistency:ConsistencyStack",
-                       options.factory_kwargs(), options.ray_address)
+                       options.factory_kwargs(), options.ray_address, progress)
     rows = summarize_consistency(records)
     document = {
         "suite": "constraints",
