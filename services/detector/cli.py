@@ -29,6 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     collect.add_argument("--episodes", default="", metavar="SPLIT=N,...",
                          help="episodes per split, e.g. train=80,test=24 (default: train=80,val=12,test=24,unseen=24)")
     collect.add_argument("--questions-per-frame", type=int, default=6)
+    collect.add_argument("--time-limit", type=float, default=None, help="seconds of sim time per episode (default: the scene's)")
     collect.add_argument("--seed", type=int, default=0, help="offsets every split's seeds")
     collect.set_defaults(func=_collect)
 
@@ -40,6 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--out", type=Path, default=Path("services/detector/weights"))
     train.add_argument("--epochs", type=int, default=8)
     train.add_argument("--image-size", type=int, default=128)
+    train.add_argument("--crop", default="0,0,1,1", metavar="TOP,LEFT,BOTTOM,RIGHT",
+                       help="region of interest as fractions of the frame (default: the whole frame)")
     train.add_argument("--lr", type=float, default=3e-3)
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--seed", type=int, default=0)
@@ -96,7 +99,7 @@ def _collect(args: argparse.Namespace) -> int:
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
     splits = tuple(s.strip() for s in args.splits.split(",") if s.strip())
     config = CollectConfig(scene=args.scene, episodes=_episodes(args.episodes), questions_per_frame=args.questions_per_frame,
-                           seed=args.seed)
+                           seed=args.seed, time_limit_s=args.time_limit)
     meta = collect(args.out, config, splits)
     print(json.dumps(meta["splits"], indent=2))
     return 0
@@ -108,7 +111,10 @@ def _train(args: argparse.Namespace) -> int:
 
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
     command = " ".join(["doremi", "detector", "train", *sys.argv[3:]]) if sys.argv[1:3] == ["detector", "train"] else COMPACT_RECIPE
-    config = CompactConfig(image_size=args.image_size, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
+    crop = tuple(float(v) for v in args.crop.split(","))
+    if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
+        raise SystemExit(f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}")
+    config = CompactConfig(image_size=args.image_size, crop=crop, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
     record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, threads=args.threads, seed=args.seed))
     print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
     return 0

@@ -17,7 +17,7 @@ COLOURS = {"red": (220, 30, 30), "green": (30, 200, 40), "blue": (30, 60, 220)}
 
 def synthetic_frame(rng: np.random.Generator, held: str | None, size: int = 64) -> np.ndarray:
     img = np.full((size, size, 3), 150, np.uint8)
-    s = size // 8
+    s = size // 6
     for name, rgb in COLOURS.items():
         if name == held:
             x, y = rng.integers(s, size - 2 * s), rng.integers(0, s)

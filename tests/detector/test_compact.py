@@ -28,13 +28,18 @@ def trained(tmp_path_factory, encoder):
     return root, out, record
 
 
-def test_question_embeddings_are_cached_unit_vectors(encoder):
-    q = ["Question: Is the robot holding the red block? Answer:", "Question: Is the red block on the blue block? Answer:"]
+def test_question_embeddings_are_cached_and_carry_subject_and_object(encoder):
+    q = ["Question: Is the red block on the blue block? Answer:", "Question: Is the blue block on the red block? Answer:",
+         "Question: Is there any obstacle in the front? Answer:"]
     a = encoder(q)
-    assert a.shape == (2, 384)
-    torch.testing.assert_close(a.norm(dim=1), torch.ones(2))
+    assert a.shape == (3, 3 * 384)
+    slots = a.view(3, 3, 384)
+    torch.testing.assert_close(slots[:2].norm(dim=2), torch.ones(2, 3))
+    torch.testing.assert_close(slots[0, 1], slots[1, 2])  # subject of one is the object of the other
+    assert not torch.allclose(slots[0, 1], slots[0, 2])
+    assert slots[2, 1:].abs().sum() == 0, "a question without objects has empty subject and object slots"
     assert set(q) <= set(encoder.cache)
-    torch.testing.assert_close(encoder([q[1], q[0]]), a.flip(0))
+    torch.testing.assert_close(encoder([q[1], q[0]]), a[:2].flip(0))
 
 
 def test_training_learns_the_synthetic_task_and_records_how(trained):
@@ -73,7 +78,24 @@ def test_save_and_load_round_trip_is_exact(tmp_path):
     model = CompactNet(SMALL).eval()
     save_compact(model, tmp_path)
     loaded = load_compact(tmp_path)
-    x, t = torch.rand(2, 3, 32, 32), torch.randn(2, 384)
+    x, t = torch.rand(2, 3, 32, 32), torch.randn(2, 3 * 384)
     torch.testing.assert_close(model(x, t), loaded(x, t))
     with pytest.raises(FileNotFoundError, match="compact.json"):
         load_compact(tmp_path / "missing")
+
+
+def test_describe_writes_the_positive_answers_of_a_question_bank(trained, encoder):
+    _, out, _ = trained
+    det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
+    objects = ["red block", "green block", "blue block", "table", "fixture"]
+    text = det.describe(synthetic_frame(np.random.default_rng(11), "green"), objects, 0.5)
+    assert "The robot is holding the green block." in text
+    assert "holding the red block" not in text and "holding the table" not in text
+
+
+def test_question_bank_asks_sensible_questions():
+    from services.detector.backends.base import question_bank
+
+    bank = {str(p) for p in question_bank(["red block", "blue block", "table", "fixture"])}
+    assert {"holding(red block)", "on(red block, blue block)", "on(blue block, table)", "in(red block, fixture)"} <= bank
+    assert not any(s.startswith("holding(table") or s.startswith("on(table") or "fixture, " in s for s in bank)

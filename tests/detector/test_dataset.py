@@ -74,3 +74,14 @@ def test_cli_trains_and_evaluates_collecting_a_missing_split(dataset, tmp_path, 
     assert report["split"] == "test" and report["n"] == len(read_split(root, "test"))
     assert report["TP"] + report["TN"] + report["FP"] + report["FN"] == report["n"]
     assert set(report) >= {"TPR", "TNR", "PPV", "NPV", "per_task"}
+
+
+@pytest.mark.slow
+def test_the_room_scene_joins_by_its_recipe(tmp_path):
+    meta = collect(tmp_path, CollectConfig(scene="room", episodes={"train": 1}, time_limit_s=3.0), ("train",))
+    rows = read_split(tmp_path, "train")
+    assert meta["splits"]["train"]["frames"] > 0 and rows
+    assert all(r.scene == "room" and r.task == "obstacle_avoidance" for r in rows)
+    for r in rows:
+        assert str(parse_constraint(r.constraint).positive()) == r.predicate
+    assert cv2.imread(str(tmp_path / rows[0].frame)).shape == (224, 224, 3)

@@ -45,7 +45,7 @@ class DetectorBackend(ABC):
             return "No objects to describe."
         p_yes = self.answer(image, [question_for(p) for p in bank])
         facts = [describe_fact(pred) for pred, p in zip(bank, p_yes) if p >= threshold]
-        return " ".join(facts) if facts else "The robot is holding nothing and no object is on another."
+        return " ".join(facts) if facts else "No object is held, stacked or in a container."
 
     def check_health(self) -> None:
         """Raise if the backend cannot serve."""
@@ -55,14 +55,19 @@ class DetectorBackend(ABC):
 
 
 MAX_BANK_OBJECTS = 8
+SURFACES = {"table", "plate"}  # things objects rest on, never held
+CONTAINERS = {"fixture", "basket", "bowl"}  # things objects go in
 
 
 def question_bank(objects: Sequence[str]) -> list[Predicate]:
-    """holding(x) for every object and on(x, y) for every ordered pair of the first few objects."""
+    """holding(x) for every movable object, on(x, y) and in(x, y) over the first few of them."""
     names = list(dict.fromkeys(o.strip().lower() for o in objects if o.strip()))
-    bank = [Predicate("holding", (x,)) for x in names]
-    head = names[:MAX_BANK_OBJECTS]
-    bank += [Predicate("on", (x, y)) for x in head for y in head if x != y]
+    movable = [n for n in names if n not in SURFACES | CONTAINERS]
+    bank = [Predicate("holding", (x,)) for x in movable]
+    head = movable[:MAX_BANK_OBJECTS]
+    supports = head + [n for n in names if n in SURFACES]
+    bank += [Predicate("on", (x, y)) for x in head for y in supports if x != y]
+    bank += [Predicate("in", (x, y)) for x in head for y in names if y in CONTAINERS]
     return bank
 
 

@@ -3,20 +3,14 @@
 from collections.abc import Sequence
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 
 from services.detector.backends.base import DetectorBackend
+from services.detector.compact.image import frame_tensor
 from services.detector.compact.model import CompactNet, load_compact
 from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
-
-
-def frame_tensor(images: Sequence[np.ndarray], size: int) -> torch.Tensor:
-    """H×W×3 uint8 RGB frames → [n, 3, size, size] floats in [0, 1] (area-averaged resize)."""
-    resized = [cv2.resize(im, (size, size), interpolation=cv2.INTER_AREA) if im.shape[:2] != (size, size) else im for im in images]
-    return torch.from_numpy(np.stack(resized)).permute(0, 3, 1, 2).float().div_(255.0)
 
 
 class CompactDetector(DetectorBackend):
@@ -24,13 +18,13 @@ class CompactDetector(DetectorBackend):
 
     def __init__(self, settings: DetectorSettings, *, model: CompactNet | None = None, encoder: QuestionEncoder | None = None) -> None:
         folder = Path(settings.model_or_default())
-        self.model_id = f"compact:{folder.name}"
         self.model = (model or load_compact(folder)).eval()
+        self.model_id = self.model.config.training.get("name", f"compact:{folder.name}")
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 
     def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
-        return frame_tensor([image], self.image_size), self.encoder(questions)
+        return frame_tensor([image], self.image_size, self.model.config.crop), self.encoder(questions)
 
     def forward(self, inputs: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
         images, text = inputs

@@ -23,11 +23,12 @@ class CompactConfig:
     image_size: int = 128
     stem_channels: tuple[int, ...] = (16, 32, 48)
     film_blocks: int = 2
-    text_dim: int = 384
+    text_dim: int = 3 * 384  # question, subject, object (compact/text.py)
     text_hidden: int = 128
     head_hidden: int = 64
     mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
     std: tuple[float, float, float] = (0.25, 0.25, 0.25)
+    crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # top, left, bottom, right (compact/image.py)
     text_model: str = "sentence-transformers/all-MiniLM-L6-v2"
     training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
 
@@ -36,6 +37,7 @@ class CompactConfig:
         raw = json.loads(path.read_text())
         raw["stem_channels"] = tuple(raw["stem_channels"])
         raw["mean"], raw["std"] = tuple(raw["mean"]), tuple(raw["std"])
+        raw["crop"] = tuple(raw.get("crop", (0.0, 0.0, 1.0, 1.0)))
         return cls(**raw)
 
     def save(self, path: Path) -> None:

@@ -15,14 +15,15 @@ import logging
 import random
 import time
 from collections.abc import Callable, Iterator
+from typing import Protocol
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from doremi.language import Predicate, question_for
-from schemas.sim import StateResponse
+from doremi.language import Predicate, normalize_name, question_for
+from schemas.sim import SessionInfo, StateResponse
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
 from services.detector.dataset.phrasing import constraint_text
@@ -33,26 +34,55 @@ FRAME_PERIOD_S = 0.2  # paper 4.3: the detector checks every Δt = 0.2 s
 SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
 DEFAULT_EPISODES = {"train": 80, "val": 12, "test": 24, "unseen": 24}
 
-Driver = Callable[[str, str, StateResponse], str | None]  # (task, instruction, state) → next skill or None
+class Driver(Protocol):
+    """Chooses an episode's skills from ground truth (a scene's scripted expert)."""
+
+    def next_skill(self, state: StateResponse) -> str | None: ...
+
+    def observe(self, skill: str, end_state: str) -> None: ...
 
 
 @dataclass(frozen=True)
 class SceneRecipe:
     scene: str
     tasks: tuple[str, ...]
-    driver: Callable[[], Driver]
+    driver: Callable[[SessionInfo], Driver]
     time_limit_s: float
-    camera: str = "front"
+    camera: str
 
 
-def _tabletop_driver() -> Driver:
-    from services.sim.expert import next_skill, task_blocks
+class _TabletopDriver:
+    def __init__(self, info: SessionInfo) -> None:
+        from services.sim.expert import next_skill, task_blocks
 
-    return lambda task, instruction, state: next_skill(task, task_blocks(task, instruction), state)
+        self._next = next_skill
+        self.task, self.blocks = info.task, task_blocks(info.task, info.instruction)
+
+    def next_skill(self, state: StateResponse) -> str | None:
+        return self._next(self.task, self.blocks, state)
+
+    def observe(self, skill: str, end_state: str) -> None:
+        pass
 
 
+class _RoomDriver:
+    def __init__(self, info: SessionInfo) -> None:
+        from services.sim.room_expert import RoomExpert, task_objects
+
+        self.expert = RoomExpert(info.task, **task_objects(info.task, info.instruction))
+
+    def next_skill(self, state: StateResponse) -> str | None:
+        step = self.expert.next_step(state)
+        return step.skill if step is not None else None
+
+    def observe(self, skill: str, end_state: str) -> None:
+        self.expert.observe(skill, end_state)
+
+
+# Paper 5.1/B.4: the tabletop detector sees a third-person camera, the humanoid's a first-person one.
 RECIPES = {
-    "tabletop": SceneRecipe("tabletop", ("pick_place", "stack_in_order"), _tabletop_driver, time_limit_s=20.0),
+    "tabletop": SceneRecipe("tabletop", ("pick_place", "stack_in_order"), _TabletopDriver, 20.0, "front"),
+    "room": SceneRecipe("room", ("obstacle_avoidance", "move_box", "prepare_food"), _RoomDriver, 90.0, "first_person"),
 }
 
 
@@ -65,10 +95,15 @@ class CollectConfig:
     questions_per_frame: int = 6  # at most; half yes, half no
     negated_fraction: float = 0.25
     seed: int = 0
+    time_limit_s: float | None = None  # default: the scene's episode limit (20 s tabletop, 90 s room)
 
 
-def disturbances_for(rng: random.Random) -> Disturbances:
-    """Disturbances of the paper's sweeps (5.1: drop p ≤ 0.15 /s, place noise n ≤ 3 cm), a few stronger."""
+def disturbances_for(scene: str, rng: random.Random) -> Disturbances:
+    """Disturbances of the paper's sweeps (5.1: drop p ≤ 0.15 /s, place noise n ≤ 3 cm; 5.2.1: obstacle
+    density d ≤ 0.6), a few stronger."""
+    if scene == "room":
+        return Disturbances(drop_p=rng.choice([0.0, 0.05, 0.1, 0.2]), pick_failure_p=rng.choice([0.0, 0.1]),
+                            obstacle_density=rng.choice([0.3, 0.6, 0.9]))
     return Disturbances(
         drop_p=rng.choice([0.0, 0.05, 0.1, 0.15, 0.3, 0.5]),
         place_noise_cm=rng.choice([0.0, 1.0, 2.0, 3.0, 4.0]),
@@ -82,7 +117,7 @@ def episode_specs(recipe: SceneRecipe, split: str, n: int, seed: int) -> Iterato
         rng = random.Random(base + i)
         yield TaskSpec(
             scene=recipe.scene, task=recipe.tasks[i % len(recipe.tasks)], seed=base + i,
-            params=TaskParams(unseen=split == "unseen"), disturbances=disturbances_for(rng),
+            params=TaskParams(unseen=split == "unseen"), disturbances=disturbances_for(recipe.scene, rng),
         )
 
 
@@ -117,8 +152,9 @@ class LabelSampler:
         yes = [p for p, v in truth.items() if v]
         no = [p for p, v in truth.items() if not v]
         k = min(len(yes), len(no), self.per_frame // 2)
-        if k == 0:
-            return []
+        if k == 0:  # one-sided (the room's obstacle-only task): ask now and then, balance comes across frames
+            pool = yes or no
+            return [(self.rng.choice(pool), bool(yes))] if pool and self.rng.random() < 0.5 else []
         picked = [(p, True) for p in self._weighted(yes, k, weight)] + [(p, False) for p in self._weighted(no, k, weight)]
         return picked
 
@@ -128,7 +164,7 @@ class LabelSampler:
 
 
 def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root: Path, split: str,
-                driver: Driver, rng: random.Random) -> list[LabelledRow]:
+                rng: random.Random) -> list[LabelledRow]:
     """One expert episode; writes its frames and returns its labelled rows."""
     import mujoco
 
@@ -144,18 +180,19 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
     frame_dir.mkdir(parents=True, exist_ok=True)
     rows: list[LabelledRow] = []
     tick = 0
+    limit = config.time_limit_s or recipe.time_limit_s
     try:
-        info = session.info()
-        while session.sim_time < recipe.time_limit_s:
-            state = session.state()
-            skill = driver(info.task, info.instruction, state)
+        driver = recipe.driver(session.info())
+        while session.sim_time < limit:
+            skill = driver.next_skill(session.state())
             if skill is None:
                 break
             status = session.start_skill(skill)
-            while status.state == "running" and session.sim_time < recipe.time_limit_s:
+            while status.state == "running" and session.sim_time < limit:
                 status = session.step(FRAME_PERIOD_S).skill
                 rows += _label_frame(session, renderer, recipe, config, sampler, rng, root, frame_dir, episode, split, tick)
                 tick += 1
+            driver.observe(skill, status.state)
     finally:
         renderer.close()
         session.close()
@@ -164,7 +201,7 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
 
 def _label_frame(session, renderer, recipe, config, sampler, rng, root, frame_dir, episode, split, tick) -> list[LabelledRow]:
     state = session.state()
-    truth = {Predicate(p.name, tuple(p.args)): p.value for p in state.predicates}
+    truth = {Predicate(p.name, tuple(normalize_name(a) for a in p.args)): p.value for p in state.predicates}
     picked = sampler.sample(truth, state.held)
     if not picked:
         return []
@@ -190,7 +227,6 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
     if config.scene not in RECIPES:
         raise ValueError(f"no collection recipe for scene {config.scene!r}; scenes: {', '.join(RECIPES)}")
     recipe = RECIPES[config.scene]
-    driver = recipe.driver()
     meta_path = root / "meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {"splits": {}}
     for split in splits:
@@ -201,7 +237,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
         rows: list[LabelledRow] = []
         specs = list(episode_specs(recipe, split, config.episodes.get(split, 0), config.seed))
         for spec in specs:
-            rows += run_episode(recipe, spec, config, root, split, driver, rng)
+            rows += run_episode(recipe, spec, config, root, split, rng)
         write_rows(root, split, rows)
         yes = sum(r.answer_yes for r in rows)
         meta["splits"][split] = {

@@ -67,9 +67,12 @@ def write_rows(root: Path, split: str, rows: Iterable[LabelledRow]) -> int:
     return n
 
 
-def load_frames(root: Path, rows: Iterable[LabelledRow], size: int | None = None) -> dict[str, np.ndarray]:
-    """Each distinct frame of the rows, decoded to RGB (and resized to ``size``×``size``)."""
+def load_frames(root: Path, rows: Iterable[LabelledRow], size: int | None = None,
+                crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)) -> dict[str, np.ndarray]:
+    """Each distinct frame of the rows, decoded to RGB (and cropped and resized to ``size``×``size``)."""
     import cv2
+
+    from services.detector.compact.image import model_input
 
     frames: dict[str, np.ndarray] = {}
     for row in rows:
@@ -79,9 +82,7 @@ def load_frames(root: Path, rows: Iterable[LabelledRow], size: int | None = None
         if bgr is None:
             raise FileNotFoundError(f"frame {row.frame} of the dataset is missing or unreadable")
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        if size is not None and rgb.shape[:2] != (size, size):
-            rgb = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA)
-        frames[row.frame] = rgb
+        frames[row.frame] = model_input(rgb, size, crop) if size is not None else rgb
     return frames
 
 

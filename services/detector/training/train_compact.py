@@ -8,6 +8,7 @@ weights with the best validation balanced accuracy are kept.
 import logging
 import random
 import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -38,12 +39,13 @@ class TrainRecipe:
 class Prepared:
     images: torch.Tensor  # [frames, 3, S, S] uint8
     frame_index: torch.Tensor  # [rows]
-    text: torch.Tensor  # [rows, 384]
+    text: torch.Tensor  # [rows, 3 × 384]
     labels: torch.Tensor  # [rows] float
+    weights: torch.Tensor  # [rows]: each (predicate kind, answer) cell weighs the same in the loss
 
 
-def prepare(root: Path, rows: Sequence[LabelledRow], size: int, encoder: QuestionEncoder) -> Prepared:
-    frames = load_frames(root, rows, size)
+def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, encoder: QuestionEncoder) -> Prepared:
+    frames = load_frames(root, rows, config.image_size, config.crop)
     keys = list(frames)
     position = {k: i for i, k in enumerate(keys)}
     images = torch.from_numpy(np.stack([frames[k] for k in keys])).permute(0, 3, 1, 2).contiguous()
@@ -55,7 +57,24 @@ def prepare(root: Path, rows: Sequence[LabelledRow], size: int, encoder: Questio
         frame_index=torch.tensor([position[r.frame] for r in rows]),
         text=table[torch.tensor([qpos[r.question] for r in rows])],
         labels=torch.tensor([float(r.answer_yes) for r in rows]),
+        weights=cell_weights(rows),
     )
+
+
+def predicate_kind(row: LabelledRow) -> str:
+    """'on(red block, table)' → 'on-table': blocks are on the table most of the time, on another block seldom."""
+    name, _, args = row.predicate.partition("(")
+    last = args.rstrip(")").split(", ")[-1] if "," in args else ""
+    return f"{name}-{last}" if last in ("table", "fixture") else name
+
+
+def cell_weights(rows: Sequence[LabelledRow]) -> torch.Tensor:
+    """Without this the question alone predicts most answers ('on the table?' is nearly always yes) and
+    the model learns that prior instead of looking at the frame; every (kind, answer) cell gets equal weight."""
+    cells = [(predicate_kind(r), r.answer_yes) for r in rows]
+    counts = Counter(cells)
+    w = torch.tensor([1.0 / counts[c] for c in cells])
+    return w * (len(w) / w.sum())
 
 
 def _rows_by_frame(frame_index: torch.Tensor, n_frames: int) -> list[torch.Tensor]:
@@ -110,15 +129,13 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
     torch.set_num_threads(recipe.threads)
     encoder = encoder or QuestionEncoder()
     start = time.perf_counter()
-    train_data = prepare(root, read_split(root, "train"), config.image_size, encoder)
-    val_data = prepare(root, read_split(root, "val"), config.image_size, encoder)
+    train_data = prepare(root, read_split(root, "train"), config, encoder)
+    val_data = prepare(root, read_split(root, "val"), config, encoder)
     model = CompactNet(config)
     model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     steps_per_epoch = max(1, (len(train_data.images) + recipe.frames_per_batch - 1) // recipe.frames_per_batch)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=recipe.lr, total_steps=recipe.epochs * steps_per_epoch)
-    positives = train_data.labels.mean().item()
-    pos_weight = torch.tensor((1 - positives) / max(positives, 1e-6))  # balance yes/no in the loss
     gen = torch.Generator().manual_seed(recipe.seed)
     best = (-1.0, None, 0)
     history = []
@@ -136,7 +153,7 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
             features = model.encode_image(augment(train_data.images[frames], recipe.shift_px, gen))  # once per frame
             row_features = features[torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])]
             logits = model.answer_logits(row_features, train_data.text[rows])
-            loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, train_data.labels[rows], pos_weight=pos_weight)
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, train_data.labels[rows], weight=train_data.weights[rows])
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

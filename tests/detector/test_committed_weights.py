@@ -1,0 +1,49 @@
+"""The committed compact weights: they load as the service's default and read a real sim frame."""
+
+import mujoco
+import pytest
+
+from schemas.tasks import TaskSpec
+from services.common.testing import running_app
+from services.detector.config import DEFAULT_COMPACT_WEIGHTS, DetectorSettings
+from services.detector.frames import encode_frame
+from services.detector.main import create_app
+from services.sim.expert import next_skill, task_blocks
+from services.sim.scenes import SCENES
+from services.sim.session import Session
+
+pytestmark = pytest.mark.skipif(not (DEFAULT_COMPACT_WEIGHTS / "compact.safetensors").is_file(), reason="no committed weights")
+
+
+@pytest.fixture(scope="module")
+def lifted_frame():
+    """A front-camera frame 0.6 s after the expert grasped its first block, and which block it holds."""
+    spec = TaskSpec(task="pick_place", seed=424242)
+    scene = SCENES.resolve("tabletop")(spec)
+    session = Session("weights-test", scene)
+    info = session.info()
+    session.start_skill(next_skill(info.task, task_blocks(info.task, info.instruction), session.state()))
+    while session.state().held is None and session.sim_time < 10:
+        session.step(0.2)
+    session.step(0.6)
+    held = session.state().held
+    others = [b for b in scene.block_names if b != held]
+    with mujoco.Renderer(scene.model, height=224, width=224) as renderer:
+        renderer.update_scene(scene.data, camera="front")
+        rgb = renderer.render()
+    session.close()
+    assert held is not None
+    return encode_frame(rgb, "jpeg", 90), held, others
+
+
+async def test_default_service_loads_the_committed_weights_and_sees_the_held_block(lifted_frame):
+    frame, held, others = lifted_frame
+    constraints = [f"The robot is holding {held}", f"The robot is holding {others[0]}", f"The robot is not holding {others[1]}"]
+    async with running_app(create_app(DetectorSettings())) as client:
+        ready = (await client.get("/readyz")).json()
+        assert ready["backend"] == "compact" and ready["model"].startswith("doremi-compact")
+        r = await client.post("/v1/detect", files={"frame": ("f.jpg", frame, "image/jpeg")},
+                              data={"request": f'{{"constraints": {constraints!r}}}'.replace("'", '"')})
+    assert r.status_code == 200, r.text
+    answers = r.json()["answers"]
+    assert [a["satisfied"] for a in answers] == [True, False, True], answers
