@@ -113,3 +113,12 @@ async def test_collapse_recovery_never_plans_a_skill_the_sim_refuses(real_servic
     refused = [s for s in result.steps if s.outcome == "failed" and s.reason and "holding" in s.reason]
     assert refused == []
     assert len(result.steps) < 16
+
+
+async def test_periodic_baseline_reads_a_fallen_block_in_the_scene_and_does_not_stop_early(real_services):
+    # seed 2: "red block is on the table" in the scene used to leave "red on blue" believed: a false Done
+    settings, services = real_services
+    spec = stack_task(seed=2, policy="periodic", detector="oracle", disturbances={"drop_p": 0.1, "place_noise_cm": 2.0})
+    _, result = await run_episode(spec, services, settings)
+    assert result.ended_reason == "done"
+    assert result.success
