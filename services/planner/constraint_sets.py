@@ -23,6 +23,7 @@ from schemas.planner import HistoryEntry
 from services.planner.tasks import UnknownTaskError, parse_task
 
 MISALIGNMENT_KINDS = ("violation", "detector")
+OUT_OF_REACH = " is out of the arm's reach from here"
 
 
 def try_parse(text: str) -> Predicate | None:
@@ -50,9 +51,12 @@ def refusal_reasons(entry: HistoryEntry) -> list[str]:
 def refusal_facts(reason: str) -> list[Predicate]:
     """What a sim's refusal says about the robot, in predicates: "the robot is already holding the
     green block" → holding(green block); "the robot is not holding the red block (it holds the
-    green block)" → not holding(red block), holding(green block)."""
+    green block)" → not holding(red block), holding(green block); "the lemon is out of the arm's
+    reach from here" → not near(lemon); "the green block is on the red block" → on(green, red)."""
     text = reason.strip().rstrip(".").replace(" already ", " ")
     parts = [text]
+    if text.endswith(OUT_OF_REACH):
+        parts = [f"the robot is not near {text[: -len(OUT_OF_REACH)].removeprefix('the ')}"]
     if " (it holds the " in text:
         head, held = text.split(" (it holds the ", 1)
         parts = [head, f"the robot is holding the {held.rstrip(')')}"]
@@ -121,7 +125,7 @@ def corrected_constraints(instruction: str, history: list[HistoryEntry]) -> list
     last = history[-1]
     if not interrupted(last):
         return list(last.constraints)
-    before = list(history[-2].constraints) if len(history) > 1 else initial_constraints(instruction)
+    before = corrected_constraints(instruction, history[:-1])  # what was monitored while it ran
     reported = reported_facts(last)
     parsed = [(text, try_parse(text)) for text in before]
     broken = [p for _, p in parsed if p is not None and any(contradicts(p, r) for r in reported)]

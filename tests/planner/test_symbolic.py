@@ -302,3 +302,33 @@ async def test_scene_on_the_table_ends_the_believed_support(planner):
     answer = await planner.plan(request_for(STACK, history))
     assert not answer.done
     assert answer.step == "Pick the red block"
+
+
+async def test_pick_refused_out_of_reach_goes_to_the_object_first(planner):
+    instruction = "Put the lemon on the plate"
+    history = [
+        HistoryEntry(step="Go to lemon", constraints=[]),
+        HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"]),
+        HistoryEntry(step="Go to plate", constraints=["The robot is holding lemon"],
+                     feedback=[Feedback(kind="violation", text="The robot is not holding lemon")]),
+    ]
+    assert (await planner.plan(request_for(instruction, history))).step == "Pick up lemon"  # D.2: dropped where the robot is
+    history.append(HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"],
+                                feedback=[Feedback(kind="success", text="no, the lemon is out of the arm's reach from here")]))
+    assert (await planner.plan(request_for(instruction, history))).step == "Go to lemon"
+
+
+async def test_after_two_misalignments_in_a_row_the_active_set_is_corrected_twice(planner):
+    # a drop during "Go to plate", then the re-pick refused: nothing is held, nothing to monitor
+    instruction = "Put the lemon on the plate"
+    history = [
+        HistoryEntry(step="Go to lemon", constraints=[]),
+        HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"]),
+        HistoryEntry(step="Go to plate", constraints=["The robot is holding lemon"],
+                     feedback=[Feedback(kind="violation", text="The robot is not holding lemon")]),
+        HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"],
+                     feedback=[Feedback(kind="success", text="no, the lemon is out of the arm's reach from here")]),
+    ]
+    answer = await planner.plan(request_for(instruction, history))
+    assert answer.step == "Go to lemon"
+    assert answer.active_constraints == []
