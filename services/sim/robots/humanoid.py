@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from services.sim.robots.suction import WeldSuction
+
 BASE_BODY = "humanoid"
 BASE_JOINTS = ("base_x", "base_y", "base_yaw")
 HAND_BODY = "right_hand"
@@ -398,7 +400,7 @@ class Humanoid:
         return ArmIKResult(q=q, error=err_norm, reachable=err_norm < tol)
 
 
-class AssistantSuction:
+class AssistantSuction(WeldSuction):
     """The assistant pick primitive of paper 5.2: sucks an object close to the hand onto the hand.
 
     One inactive weld per graspable body (hand → object). Grasping writes a relative pose that
@@ -408,19 +410,11 @@ class AssistantSuction:
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, welds: dict[str, str]) -> None:
-        self.model = model
-        self.data = data
+        super().__init__(model, data, welds)
         self.hand_body = model.body(HAND_BODY).id
-        self._weld_of = {obj: model.equality(w).id for obj, w in welds.items()}
-        self._body_of = {obj: int(model.eq_obj2id[eq]) for obj, eq in self._weld_of.items()}
-        self.held: str | None = None
-
-    def body_id(self, obj: str) -> int:
-        return self._body_of[obj]
 
     def grasp(self, obj: str, grip_offset: float) -> np.ndarray:
         """Weld ``obj`` onto the hand; returns the object's centre in the hand frame."""
-        eq = self._weld_of[obj]
         body = self._body_of[obj]
         hand_quat = self.data.xquat[self.hand_body]
         inv_hand = np.zeros(4)
@@ -428,20 +422,5 @@ class AssistantSuction:
         rel_quat = np.zeros(4)
         mujoco.mju_mulQuat(rel_quat, inv_hand, self.data.xquat[body])
         rel_pos = np.array([0.0, 0.0, -(HAND_LENGTH + grip_offset)])
-        # Weld eq_data: anchor (0:3), relative position (3:6), relative quaternion (6:10),
-        # torquescale (10), and a flag (11) that recomputes the pose from qpos0 when set: cleared.
-        self.model.eq_data[eq, 0:3] = 0.0
-        self.model.eq_data[eq, 3:6] = rel_pos
-        self.model.eq_data[eq, 6:10] = rel_quat
-        self.model.eq_data[eq, 10] = 1.0
-        self.model.eq_data[eq, 11] = 0.0
-        self.data.eq_active[eq] = 1
-        self.held = obj
+        self._weld(obj, rel_pos, rel_quat)
         return rel_pos
-
-    def release(self) -> str | None:
-        obj = self.held
-        if obj is not None:
-            self.data.eq_active[self._weld_of[obj]] = 0
-        self.held = None
-        return obj

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from services.sim.robots.suction import WeldSuction
+
 JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 TIP_SITE = "suction_tip"
 TOOL_BODY = "suction_tool"
@@ -179,24 +181,18 @@ class Ur5eArm:
         return IKResult(q=q, error=norm, converged=norm < 1e-3)
 
 
-class SuctionGripper:
-    """Suction by weld: one inactive weld per graspable body (NOTES: MuJoCo suction).
+class SuctionGripper(WeldSuction):
+    """Suction by weld (NOTES: MuJoCo suction): the body stays exactly where the cup met it.
 
-    Grasping writes the current tool→body relative pose into the weld's ``eq_data`` and turns
-    it on, so the body stays exactly where the cup met it; releasing turns it off.
+    Grasping writes the current tool→body relative pose into the weld and turns it on.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, welds: dict[str, str]) -> None:
         """``welds``: object name → weld equality name."""
-        self.model = model
-        self.data = data
+        super().__init__(model, data, welds)
         self.tool_body = model.body(TOOL_BODY).id
-        self._weld_of = {obj: model.equality(w).id for obj, w in welds.items()}
-        self._body_of = {obj: int(model.eq_obj2id[eq]) for obj, eq in self._weld_of.items()}
-        self.held: str | None = None
 
     def grasp(self, obj: str) -> None:
-        eq = self._weld_of[obj]
         body = self._body_of[obj]
         tool_pos, tool_quat = self.data.xpos[self.tool_body], self.data.xquat[self.tool_body]
         body_pos, body_quat = self.data.xpos[body], self.data.xquat[body]
@@ -206,22 +202,4 @@ class SuctionGripper:
         mujoco.mju_rotVecQuat(rel_pos, body_pos - tool_pos, inv_tool)
         rel_quat = np.zeros(4)
         mujoco.mju_mulQuat(rel_quat, inv_tool, body_quat)
-        # eq_data of a weld: anchor (0:3), relpose pos (3:6), relpose quat (6:10), torquescale
-        # (10), and a flag (11) that, when set, recomputes the relpose from qpos0: cleared.
-        self.model.eq_data[eq, 0:3] = 0.0
-        self.model.eq_data[eq, 3:6] = rel_pos
-        self.model.eq_data[eq, 6:10] = rel_quat
-        self.model.eq_data[eq, 10] = 1.0
-        self.model.eq_data[eq, 11] = 0.0
-        self.data.eq_active[eq] = 1
-        self.held = obj
-
-    def release(self) -> str | None:
-        obj = self.held
-        if obj is not None:
-            self.data.eq_active[self._weld_of[obj]] = 0
-        self.held = None
-        return obj
-
-    def body_id(self, obj: str) -> int:
-        return self._body_of[obj]
+        self._weld(obj, rel_pos, rel_quat)
