@@ -43,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--image-size", type=int, default=128)
     train.add_argument("--crop", default="0,0,1,1", metavar="TOP,LEFT,BOTTOM,RIGHT",
                        help="region of interest as fractions of the frame (default: the whole frame)")
+    train.add_argument("--grounding", action="store_true", help="add the question's colour maps at the input (CompactNet._grounded_stem)")
     train.add_argument("--lr", type=float, default=3e-3)
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--seed", type=int, default=0)
@@ -114,7 +115,7 @@ def _train(args: argparse.Namespace) -> int:
     crop = tuple(float(v) for v in args.crop.split(","))
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
         raise SystemExit(f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}")
-    config = CompactConfig(image_size=args.image_size, crop=crop, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
+    config = CompactConfig(image_size=args.image_size, crop=crop, grounding=args.grounding, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
     record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, threads=args.threads, seed=args.seed))
     print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
     return 0
