@@ -17,46 +17,18 @@ import asyncio
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import httpx
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.sim_server import process_cpu_s, sim_server, summary  # noqa: E402
 from schemas.tasks import TaskParams, TaskSpec  # noqa: E402
 from services.sim.demo import run_demo, run_expert_episode  # noqa: E402
-
-
-def process_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def pct(values: list[float], q: float) -> float:
-    return float(np.percentile(np.asarray(values), q))
-
-
-def summary(name: str, values: list[float], unit: str = "ms") -> str:
-    return f"{name}: p50 {pct(values, 50):.2f} {unit}, p99 {pct(values, 99):.2f} {unit}, mean {statistics.fmean(values):.2f} {unit} (n={len(values)})"
-
-
-async def wait_ready(url: str, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    async with httpx.AsyncClient(base_url=url) as client:
-        while time.monotonic() < deadline:
-            try:
-                if (await client.get("/readyz")).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            await asyncio.sleep(0.2)
-    raise RuntimeError(f"sim service at {url} did not become ready")
 
 
 def stack_spec(seed: int) -> TaskSpec:
@@ -107,26 +79,15 @@ async def main() -> None:
 
     print(f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; python {platform.python_version()}; "
           f"cpus: {os.cpu_count()}; MUJOCO_GL={os.environ.get('MUJOCO_GL', 'osmesa')}")
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa"), "SIM_PORT": str(args.port), "SIM_THREADS": "1"}
-    server = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "services.sim.main:app_factory", "--port", str(args.port),
-         "--log-level", "warning"],
-        cwd=ROOT, env=env,
-    )
-    url = f"http://127.0.0.1:{args.port}"
-    try:
-        await wait_ready(url)
+    async with sim_server(args.port) as (url, server_pid):
         results = []
         async with httpx.AsyncClient(base_url=url, timeout=60.0) as client:
-            server_cpu0, client_cpu0 = process_cpu_s(server.pid), time.process_time()
+            server_cpu0, client_cpu0 = process_cpu_s(server_pid), time.process_time()
             for seed in range(args.episodes):
                 results.append(await run_expert_episode(client, stack_spec(seed)))
-            server_cpu = process_cpu_s(server.pid) - server_cpu0
+            server_cpu = process_cpu_s(server_pid) - server_cpu0
             client_cpu = time.process_time() - client_cpu0
             latencies = await frame_latencies(client, args.samples)
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
 
     rtf = [r["realtime_factor"] for r in results]
     print(f"\n3-block stack over loopback HTTP (uvicorn, 1 thread), one 224x224 JPEG front frame every 0.2 s sim:")

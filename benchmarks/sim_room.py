@@ -16,18 +16,17 @@ import asyncio
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import httpx
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
+from benchmarks.sim_server import process_cpu_s, sim_server, summary  # noqa: E402
 from schemas.tasks import Disturbances, TaskParams, TaskSpec  # noqa: E402
 from services.sim.config import SimSettings  # noqa: E402
 from services.sim.room_demo import run_room_episode  # noqa: E402
@@ -46,31 +45,6 @@ def spec_for(task: str, seed: int) -> TaskSpec:
     if task == "obstacle_avoidance":
         return TaskSpec(task=task, seed=seed, disturbances=Disturbances(obstacle_density=0.6))
     return TaskSpec(task=task, seed=seed)
-
-
-def process_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def summary(name: str, values: list[float], unit: str = "ms") -> str:
-    a = np.asarray(values)
-    return (f"{name}: p50 {np.percentile(a, 50):.2f} {unit}, p99 {np.percentile(a, 99):.2f} {unit}, "
-            f"mean {a.mean():.2f} {unit} (n={len(a)})")
-
-
-async def wait_ready(url: str, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    async with httpx.AsyncClient(base_url=url) as client:
-        while time.monotonic() < deadline:
-            try:
-                if (await client.get("/readyz")).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            await asyncio.sleep(0.2)
-    raise RuntimeError(f"sim service at {url} did not become ready")
 
 
 async def over_http(url: str, server_pid: int, tasks: list[str], episodes: int, frames: Path | None) -> None:
@@ -122,19 +96,8 @@ async def main() -> None:
 
     print(f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; python {platform.python_version()}; "
           f"cpus: {os.cpu_count()}; MUJOCO_GL={os.environ['MUJOCO_GL']}; load average {os.getloadavg()[0]:.1f}")
-    env = {**os.environ, "SIM_PORT": str(args.port), "SIM_THREADS": "1"}
-    server = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "services.sim.main:app_factory", "--port", str(args.port),
-         "--log-level", "warning"],
-        cwd=ROOT, env=env,
-    )
-    url = f"http://127.0.0.1:{args.port}"
-    try:
-        await wait_ready(url)
-        await over_http(url, server.pid, tasks, args.episodes, args.frames)
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
+    async with sim_server(args.port) as (url, server_pid):
+        await over_http(url, server_pid, tasks, args.episodes, args.frames)
     in_process(tasks, args.episodes)
 
 
