@@ -4,9 +4,13 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 
+import argparse  # noqa: E402
+
 import pytest  # noqa: E402
 
+from schemas.sim import SkillStatus  # noqa: E402
 from schemas.tasks import TaskSpec  # noqa: E402
+from services.sim.cli import register  # noqa: E402
 from services.sim.scenes.tabletop import TabletopScene  # noqa: E402
 from services.sim.session import Session  # noqa: E402
 
@@ -21,8 +25,8 @@ def make_session(**spec) -> Session:
     return Session("test", TabletopScene(TaskSpec(**spec)))
 
 
-def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 10.0) -> tuple[str, list]:
-    """Start a skill and step until it ends; returns its final state and the events seen."""
+def run_to_end(session: Session, skill: str, dt: float, limit_s: float) -> tuple[SkillStatus, list]:
+    """Start a skill and step until it ends (or ``limit_s`` passes); returns its final status and the events seen."""
     status = session.start_skill(skill)
     events = []
     deadline = session.sim_time + limit_s
@@ -30,7 +34,20 @@ def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 10
         step = session.step(dt)
         events += step.events
         status = step.skill
+    return status, events
+
+
+def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 10.0) -> tuple[str, list]:
+    """Start a skill and step until it ends; returns its final state and the events seen."""
+    status, events = run_to_end(session, skill, dt, limit_s)
     return status.state, events
+
+
+def parse_cli(argv: list[str]) -> argparse.Namespace:
+    """``argv`` parsed by a ``doremi`` parser holding only the sim's commands."""
+    parser = argparse.ArgumentParser(prog="doremi")
+    register(parser.add_subparsers(dest="command", required=True))
+    return parser.parse_args(argv)
 
 
 @pytest.fixture

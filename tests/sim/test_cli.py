@@ -1,21 +1,14 @@
 """``doremi sim demo``: the expert through the HTTP API of an in-process sim service."""
 
-import argparse
 import json
 
-from services.sim.cli import register
-
-
-def _parse(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="doremi")
-    register(parser.add_subparsers(dest="command", required=True))
-    return parser.parse_args(argv)
+from tests.sim.conftest import parse_cli
 
 
 def test_demo_prints_the_episode_as_json(capsys, monkeypatch, tmp_path):
     monkeypatch.delenv("DOREMI_SIM_URL", raising=False)
-    args = _parse(["sim", "demo", "--task", "pick_place", "--seed", "2", "--blocks", "red", "--json",
-                   "--snapshot-at", "1.0", "--snapshot-dir", str(tmp_path)])
+    args = parse_cli(["sim", "demo", "--task", "pick_place", "--seed", "2", "--blocks", "red", "--json",
+                      "--snapshot-at", "1.0", "--snapshot-dir", str(tmp_path)])
     assert args.func(args) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["success"] is True and result["instruction"] == "Pick the red block and place it in the fixture"
@@ -27,9 +20,9 @@ def test_demo_prints_the_episode_as_json(capsys, monkeypatch, tmp_path):
 
 def test_demo_with_disturbances_and_a_bad_colour(capsys, monkeypatch):
     monkeypatch.delenv("DOREMI_SIM_URL", raising=False)
-    args = _parse(["sim", "demo", "--task", "stack_in_order", "--blocks", "red,plaid", "--json"])
+    args = parse_cli(["sim", "demo", "--task", "stack_in_order", "--blocks", "red,plaid", "--json"])
     assert args.func(args) == 2
     assert "plaid" in capsys.readouterr().out
-    args = _parse(["sim", "demo", "--task", "stack_in_order", "--seed", "1", "--blocks", "blue,red", "--drop-p", "0.2", "--place-noise-cm", "1"])
+    args = parse_cli(["sim", "demo", "--task", "stack_in_order", "--seed", "1", "--blocks", "blue,red", "--drop-p", "0.2", "--place-noise-cm", "1"])
     assert args.func(args) == 0
     assert "Stack blocks in the order of blue and red" in capsys.readouterr().out

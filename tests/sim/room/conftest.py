@@ -9,6 +9,7 @@ from services.sim.config import SimSettings  # noqa: E402
 from services.sim.room_expert import RoomExpert, task_objects  # noqa: E402
 from services.sim.scenes.room import RoomScene  # noqa: E402
 from services.sim.session import Session  # noqa: E402
+from tests.sim.conftest import run_to_end  # noqa: E402
 
 SETTINGS = SimSettings()
 
@@ -21,14 +22,7 @@ def room_session(task: str, seed: int = 0, *, params: dict | None = None, **dist
 
 def run_skill(session: Session, skill: str, dt: float = 0.2, limit_s: float = 40.0):
     """Start a skill and step until it ends; returns (final status, events seen)."""
-    status = session.start_skill(skill)
-    events = []
-    deadline = session.sim_time + limit_s
-    while status.state == "running" and session.sim_time < deadline:
-        step = session.step(dt)
-        events += step.events
-        status = step.skill
-    return status, events
+    return run_to_end(session, skill, dt, limit_s)
 
 
 def expert_for(session: Session) -> RoomExpert:

@@ -1,21 +1,14 @@
 """``doremi sim demo --task {obstacle_avoidance,move_box,prepare_food}``: the room expert over HTTP."""
 
-import argparse
 import json
 
-from services.sim.cli import register
-
-
-def _parse(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="doremi")
-    register(parser.add_subparsers(dest="command", required=True))
-    return parser.parse_args(argv)
+from tests.sim.conftest import parse_cli
 
 
 def test_room_demo_prints_the_episode_as_json_and_saves_both_cameras(capsys, monkeypatch, tmp_path):
     monkeypatch.delenv("DOREMI_SIM_URL", raising=False)
-    args = _parse(["sim", "demo", "--task", "move_box", "--seed", "1", "--box", "blue", "--json",
-                   "--snapshot-at", "2.0", "--snapshot-dir", str(tmp_path)])
+    args = parse_cli(["sim", "demo", "--task", "move_box", "--seed", "1", "--box", "blue", "--json",
+                      "--snapshot-at", "2.0", "--snapshot-dir", str(tmp_path)])
     assert args.func(args) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["success"] is True and result["instruction"] == "Move the blue box from place A to place B"
@@ -28,12 +21,12 @@ def test_room_demo_prints_the_episode_as_json_and_saves_both_cameras(capsys, mon
 
 def test_room_demo_obstacles_open_loop_collide_and_bad_foods_are_refused(capsys, monkeypatch):
     monkeypatch.delenv("DOREMI_SIM_URL", raising=False)
-    args = _parse(["sim", "demo", "--task", "obstacle_avoidance", "--seed", "0", "--finish-distance-m", "9",
-                   "--obstacle-density", "1", "--no-monitor", "--json"])
+    args = parse_cli(["sim", "demo", "--task", "obstacle_avoidance", "--seed", "0", "--finish-distance-m", "9",
+                      "--obstacle-density", "1", "--no-monitor", "--json"])
     assert args.func(args) == 1
     result = json.loads(capsys.readouterr().out)
     assert result["instruction"] == "Reach the finish line which is 9m in front of you"
     assert "collision" in [e["kind"] for e in result["events"]]
-    args = _parse(["sim", "demo", "--task", "prepare_food", "--foods", "apple,sushi"])
+    args = parse_cli(["sim", "demo", "--task", "prepare_food", "--foods", "apple,sushi"])
     assert args.func(args) == 2
     assert "sushi" in capsys.readouterr().out
