@@ -8,13 +8,11 @@ on; ``grip_offset`` is the distance from the body origin to where the suction cu
 import math
 from dataclasses import dataclass
 
+from services.sim.scenes.tabletop_model import SEEN_COLORS
+
+# The tabletop's hues: a colour name looks the same in both scenes.
 BOX_COLORS: dict[str, tuple[float, float, float]] = {
-    "red": (0.86, 0.08, 0.08),
-    "yellow": (0.96, 0.86, 0.08),
-    "orange": (1.00, 0.50, 0.00),
-    "green": (0.10, 0.66, 0.16),
-    "blue": (0.08, 0.25, 0.92),
-    "purple": (0.50, 0.14, 0.72),
+    name: SEEN_COLORS[name] for name in ("red", "yellow", "orange", "green", "blue", "purple")
 }
 BOX_HALF = 0.13
 
