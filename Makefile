@@ -11,8 +11,11 @@ $(VENV)/.installed: pyproject.toml scripts/setup.sh
 	scripts/setup.sh
 	touch $@
 
+# One DoReMi stacking episode with a drop mid-transport, detected and recovered (README).
 demo: venv
-	MUJOCO_GL=osmesa $(VENV)/bin/doremi demo
+	MUJOCO_GL=osmesa $(VENV)/bin/doremi run --task stack_in_order \
+		--instruction "Stack blocks in the order of blue, red, and green" \
+		--policy doremi --seed 18 --drop-p 0.3 --detector oracle
 
 test: venv
 	MUJOCO_GL=osmesa $(PY) -m pytest -q
