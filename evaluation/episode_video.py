@@ -105,7 +105,11 @@ class _RecordingSim:
         self.inner, self.args = inner, (recorder, camera, size, period_s)
 
     async def create_session(self, spec):
-        return _RecordingSession(await self.inner.create_session(spec), *self.args)
+        session = await self.inner.create_session(spec)
+        recorder, camera, size, period_s = self.args
+        cameras = getattr(getattr(session, "info", None), "cameras", None) or [camera]
+        # The episode's own rule: the configured camera where the scene has it, else its first.
+        return _RecordingSession(session, recorder, camera if camera in cameras else cameras[0], size, period_s)
 
 
 def recording_services(services, recorder: EpisodeVideoRecorder, *, camera: str = "front", size: int = 224,

@@ -3,13 +3,14 @@
 import asyncio
 
 from fastapi import APIRouter, Depends, Header, Query, Request, Response
-from fastapi.responses import StreamingResponse
+from fastapi.responses import FileResponse, StreamingResponse
 
 from schemas.orchestrator import TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
 from services.common.app import require_ready
 from services.common.errors import ServiceError
 from orchestrator.events import sse_format
 from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound
+from orchestrator.video import task_video_path
 
 router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
 
@@ -92,3 +93,17 @@ async def task_events(
             await events.aclose()
 
     return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+@router.get("/tasks/{task_id}/video", response_class=FileResponse, responses={200: {"content": {"video/mp4": {}}}})
+async def task_video(task_id: str, request: Request) -> FileResponse:
+    """The episode's film (MP4): detector frames bordered green/red, captioned (Figures 11-12)."""
+    record = await _record(_manager(request), task_id)
+    if not record.request.record_video:
+        raise ServiceError(404, "No video", f"task {task_id!r} was not submitted with record_video=true")
+    path = task_video_path(request.app.state.settings, task_id)
+    if path.exists():
+        return FileResponse(path, media_type="video/mp4", filename=f"{task_id}.mp4")
+    if record.status in ("queued", "running"):
+        raise ServiceError(409, "Video not ready", f"task {task_id!r} is {record.status}; its video is written when the episode ends")
+    raise ServiceError(404, "No video", f"task {task_id!r} ended {record.status} without a video (no frame was taken)")

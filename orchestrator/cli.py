@@ -43,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--planner-backend", help="backend of an in-process planner (e.g. symbolic, hf)")
     s.add_argument("--detector-backend", help="backend of an in-process detector (e.g. compact, blip2)")
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
+    p.add_argument("--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): detector frames bordered green/red")
     p.set_defaults(func=run_command)
 
 
@@ -78,6 +79,13 @@ def run_command(args: argparse.Namespace) -> int:
 
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     task = build_task(args)
+    if args.video:
+        from evaluation.video import video_format
+
+        try:
+            video_format(args.video)  # a bad suffix fails before the episode runs
+        except ValueError as exc:
+            raise SystemExit(f"doremi run: --video: {exc}") from None
     try:
         result = asyncio.run(_run(task, args))
     except RuntimeError as exc:
@@ -105,8 +113,18 @@ async def _run(task, args):
     async with EmbeddedServices(settings, urls, need_detector=need_detector,
                                 planner_backend=args.planner_backend, detector_backend=args.detector_backend) as services:
         emit = None if args.json else Transcript(sys.stdout)
+        film = None
+        if args.video:
+            from orchestrator.video import EpisodeFilm
+
+            film = EpisodeFilm(services, task, settings)
+            services, emit = film.services, film.chain(emit)
         episode = Episode(task, services, make_clock(task.clock, rate=settings.realtime_rate), settings, emit=emit)
-        return await episode.run()
+        result = await episode.run()
+        if film is not None:
+            written = await film.write(args.video)
+            print(f"video: {written}" if written else "video: none (no frame was taken)", file=sys.stderr)
+        return result
 
 
 def _summary(result) -> str:

@@ -26,6 +26,7 @@ class OrchestratorSettings(ServiceSettings):
     realtime_rate: float = Field(default=1.0, gt=0, le=100.0, description="Sim seconds per wall second in the realtime clock.")
     frame_camera: str = Field(default="front", description="Camera the detector looks through.")
     frame_size: int = Field(default=224, ge=16, le=1024)
+    video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
 
     planner_timeout_s: float = Field(default=30.0, gt=0)
     detector_timeout_s: float = Field(default=5.0, gt=0)

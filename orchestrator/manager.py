@@ -16,6 +16,7 @@ from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
 from orchestrator.store import TaskStore, utcnow
+from orchestrator.video import EpisodeFilm, task_video_path
 
 log = logging.getLogger("doremi.orchestrator.tasks")
 
@@ -141,16 +142,24 @@ class TaskManager:
     async def _run(self, record: TaskRecord) -> None:
         channel = self.bus.channel(record.id)
         episode: Episode | None = None
+        film: EpisodeFilm | None = None
         try:
             async with self.slots:
                 record = await self._save(record.model_copy(update={"status": "running", "started_at": utcnow()}))
                 channel.emit("task_started", None, {})
                 request = record.request
+                services, emit = self.services(request), channel.emit
+                if request.record_video:
+                    film = EpisodeFilm(services, request, self.settings)
+                    services, emit = film.services, film.chain(emit)
                 episode = Episode(
-                    request, self.services(request), make_clock(request.clock, rate=self.settings.realtime_rate),
-                    self.settings, emit=channel.emit, task_id=record.id,
+                    request, services, make_clock(request.clock, rate=self.settings.realtime_rate),
+                    self.settings, emit=emit, task_id=record.id,
                 )
                 result = await episode.run()
+                if film is not None:
+                    written = await film.write(task_video_path(self.settings, record.id))
+                    channel.emit("video_written", None, {"path": str(written) if written else None})
                 status = "succeeded" if result.success else "failed"
                 record = await self._save(record.model_copy(update={
                     "status": status, "ended_at": utcnow(), "result": result, "error": None if result.success else result.ended_reason,

@@ -33,6 +33,10 @@ class TaskCreate(TaskSpec):
     replan_period_s: float = Field(default=3.0, gt=0.0, le=60.0, description="Periodic re-plan baseline interval (5.2.3).")
     time_limit_s: float | None = Field(default=None, gt=0.0, le=600.0, description="20 s tabletop, 90 s room by default.")
     backends: BackendHints = Field(default_factory=BackendHints)
+    record_video: bool = Field(
+        default=False,
+        description="Film the episode (the detector's frames bordered green/red, Figures 11-12); served by GET /v1/tasks/{id}/video.",
+    )
 
 
 class Confusion(WireModel):

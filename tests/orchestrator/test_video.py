@@ -1,0 +1,71 @@
+"""Episode films: `GET /v1/tasks/{id}/video` and `doremi run --video` (Figures 11-12)."""
+
+import argparse
+import asyncio
+
+import cv2
+import numpy as np
+import pytest
+
+from orchestrator.cli import register
+from orchestrator.config import OrchestratorSettings
+from orchestrator.embedded import EmbeddedServices
+from orchestrator.main import create_app
+from services.common.testing import running_app
+
+DROP_TASK = {
+    "task": "stack_in_order", "instruction": "Stack blocks in the order of blue, red, and green",
+    "seed": 18, "disturbances": {"drop_p": 0.3}, "detector": "oracle",
+}
+GREEN, RED = np.array([0, 200, 0]), np.array([0, 0, 220])  # BGR, as opencv reads them
+
+
+def _frames(path) -> list[np.ndarray]:
+    capture = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            return frames
+        frames.append(frame)
+
+
+def _border(frame: np.ndarray) -> np.ndarray:
+    return frame[2, frame.shape[1] // 2].astype(int)
+
+
+@pytest.mark.slow
+async def test_a_task_with_record_video_serves_its_film(tmp_path):
+    settings = OrchestratorSettings(db_path=str(tmp_path / "tasks.sqlite3"), video_dir=str(tmp_path / "videos"))
+    async with EmbeddedServices(settings, {}, need_detector=False) as services:
+        app = create_app(settings, services=lambda request: services)
+        async with running_app(app) as client:
+            filmed = (await client.post("/v1/tasks", json={**DROP_TASK, "record_video": True})).json()["id"]
+            plain = (await client.post("/v1/tasks", json=DROP_TASK)).json()["id"]
+            async with asyncio.timeout(120):
+                while (await client.get(f"/v1/tasks/{filmed}")).json()["status"] in ("queued", "running"):
+                    await asyncio.sleep(0.05)
+                while (await client.get(f"/v1/tasks/{plain}")).json()["status"] in ("queued", "running"):
+                    await asyncio.sleep(0.05)
+            video = await client.get(f"/v1/tasks/{filmed}/video")
+            missing = await client.get(f"/v1/tasks/{plain}/video")
+            unknown = await client.get("/v1/tasks/nope/video")
+    assert video.status_code == 200 and video.headers["content-type"] == "video/mp4"
+    path = tmp_path / "film.mp4"
+    path.write_bytes(video.content)
+    frames = _frames(path)
+    assert len(frames) >= 20  # 7.5 s of sim time at one frame per 0.2 s
+    borders = [_border(f) for f in frames]
+    # The drop at 1.45 s: frames bordered green before the violation, red when it is raised.
+    assert any(np.abs(b - GREEN).sum() < 120 for b in borders)
+    assert any(np.abs(b - RED).sum() < 120 for b in borders)
+    assert missing.status_code == 404 and "record_video" in missing.json()["detail"]
+    assert unknown.status_code == 404
+
+
+def test_cli_video_rejects_a_bad_suffix_before_running():
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["run", "--task", "pick_place", "--detector", "oracle", "--video", "episode.avi"])
+    with pytest.raises(SystemExit, match=r"\.mp4 or \.gif"):
+        args.func(args)
