@@ -112,6 +112,23 @@ def apply_predicate(belief: Belief, p: Predicate) -> None:
         belief.near = None if p.negated else p.args[0]
 
 
+def _apply_scene(belief: Belief, text: str) -> None:
+    """A scene description (Inner Monologue's descriptor) lists facts; the robot can be near several
+    things at once ("near the purple box, near place A"), so the place it went to stays its
+    'near' while the scene confirms it, instead of whichever near-fact came last."""
+    near: list[str] = []
+    for part in text.split(","):
+        predicate = try_parse(part)
+        if predicate is None or predicate.name == "obstacle_ahead":
+            continue
+        if predicate.name == "near" and not predicate.negated:
+            near.append(predicate.args[0])
+            continue
+        apply_predicate(belief, predicate)
+    if near and belief.near not in near:
+        belief.near = near[0]
+
+
 def replay(history: list[HistoryEntry]) -> Belief:
     belief = Belief()
     for entry in history:
@@ -127,10 +144,7 @@ def replay(history: list[HistoryEntry]) -> Belief:
             if feedback.kind in MISALIGNMENT_KINDS:
                 _apply_report(belief, feedback.text)
             elif feedback.kind == "scene":
-                for part in feedback.text.split(","):
-                    predicate = try_parse(part)
-                    if predicate is not None and predicate.name != "obstacle_ahead":
-                        apply_predicate(belief, predicate)
+                _apply_scene(belief, feedback.text)
         belief.last_step = skill
         belief.last_interrupted = stopped
     return belief
