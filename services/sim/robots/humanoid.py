@@ -369,16 +369,20 @@ class Humanoid:
 
     def solve_arm_ik(
         self, target: np.ndarray, local_point: np.ndarray | None = None, *, squat: float | None = None,
-        q_init: np.ndarray | None = None, tol: float = 0.01, max_iter: int = 80, damping: float = 0.05,
+        base: tuple[np.ndarray, float] | None = None, q_init: np.ndarray | None = None, tol: float = 0.01,
+        max_iter: int = 80, damping: float = 0.05,
     ) -> ArmIKResult:
         """Damped least squares for a point fixed in the right hand (default: the suction site).
 
         dq = Jᵀ(JJᵀ + λ²I)⁻¹e on a kinematics-only copy of the state (with the pelvis at
-        ``squat`` when given), joint limits enforced each iteration; ``reachable`` says whether
-        the point got within ``tol`` of the target.
+        ``squat`` when given, and the base at ``base`` = (xy, yaw) when given: a pose the robot
+        would stand in), joint limits enforced each iteration; ``reachable`` says whether the
+        point got within ``tol`` of the target.
         """
         model, kin = self.model, self._kin
         kin.qpos[:] = self.data.qpos
+        if base is not None:
+            kin.qpos[self._base_qpos] = (float(base[0][0]), float(base[0][1]), float(base[1]))
         if squat is not None:
             kin.qpos[self._height_qpos] = -float(np.clip(squat, 0.0, MAX_SQUAT))
         local = np.array([0.0, 0.0, -HAND_LENGTH]) if local_point is None else np.asarray(local_point, dtype=float)

@@ -4,25 +4,42 @@ A mixin of :class:`services.sim.scenes.room.RoomScene` (the workspace protocols 
 ``services.sim.skills.mobile`` and ``services.sim.skills.mobile_manipulation``). A go-to ends in
 front of the table the target lies on, facing it with the right shoulder (the suction hand's
 side) in line with the target, closer in for objects lying deep; an object on the floor is
-approached from where the robot stands. Puts go to a free spot on the plate within reach, or
-onto the place's table in front of the robot.
+approached from where the robot stands. Either way the end pose is one from which ``Pick up``
+reaches the object (checked by the arm's IK from that pose, with a margin for where the base
+stops), falling back to leaning in over the table, its short ends, or other sides of a floor
+object; where none reaches, the go-to fails saying why. Puts go to a free spot on the plate
+within reach, or onto the place's table in front of the robot.
 """
 
 import math
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
 
 from services.sim.robots.humanoid import SHOULDER_Y, AssistantSuction, Humanoid
 from services.sim.scenes.base import SceneError
-from services.sim.scenes.room_layout import FRONT_MARGIN, TABLE_HALF_DEPTH, TABLE_HALF_LENGTH, TABLE_HEIGHT, RoomLayout, Table
+from services.sim.scenes.room_layout import (
+    FRONT_MARGIN,
+    ROOM_HALF,
+    TABLE_HALF_DEPTH,
+    TABLE_HALF_LENGTH,
+    TABLE_HEIGHT,
+    RoomLayout,
+    Table,
+)
 from services.sim.scenes.room_objects import PLATE, PLATE_TOP, kind_of
 from services.sim.scenes.room_obstacles import ObstacleCourse
-from services.sim.skills.mobile_manipulation import shoulder_distance
+from services.sim.skills.mobile_manipulation import can_pick_from, shoulder_distance
 
 TABLE_STANDOFF_M = 0.3  # base centre to a table's front edge at a go-to's end
 MIN_TABLE_STANDOFF_M = 0.16  # the feet just under the table's edge
+# Closer still for an object that fell deep onto a table: the pelvis (0.86 m up) and torso lean out
+# over the top (0.8 m) while the legs stay in front of its edge.
+LEAN_IN_STANDOFFS_M = (0.11, 0.07, 0.04)
 FLOOR_STANDOFF_M = 0.3  # base centre to an object on the floor, along the approach
+REACH_MARGIN_M = 0.03  # a go-to's pose must also reach from this far back (it stops within its position tolerance)
+BODY_CLEARANCE_M = 0.2  # a go-to ends no closer than this to a wall or a table (base centre)
 PLATE_SPOT_RING_M = 0.12
 COMFORTABLE_REACH_M = 0.62  # a put spot this close to the right shoulder (horizontally) is reached with margin
 BARE_FORWARD_M = 1.0
@@ -55,27 +72,81 @@ class RoomWorkspace:
         to_go = self.course.finish_m + FINISH_OVERSHOOT_M - float(self.robot.xy()[0])
         return max(to_go / heading_x, BARE_FORWARD_M)
 
-    def approach_pose(self, target: str) -> tuple[np.ndarray, float]:
-        """Where ``go to target`` ends: in front of its table, right shoulder in line; or short of it on the floor."""
+    def approach_pose(self, target: str) -> tuple[np.ndarray, float] | str:
+        """Where ``go to target`` ends, or why no pose will do.
+
+        A place: in front of its table. An object: the first pose from which ``Pick up`` reaches
+        it (the pick turns in place and squats, so this is what "arrived near it" has to mean):
+        in front of its table with the right shoulder in line, closer in for objects lying deep,
+        else at the table's ends; on the floor, short of it from where the robot stands, else from
+        around it.
+        """
         if target in self.layout.places:
             table = self._tables[self.layout.places[target]]
             return self._table_approach(table, 0.0)
+        under = self._table_over(target)
+        if under is not None:
+            return f"the {target} lies on the floor under the {under.name}, where the arm cannot lift it out"
+        for xy, yaw in self._object_approaches(target):
+            backed_off = xy - REACH_MARGIN_M * np.array([math.cos(yaw), math.sin(yaw)])
+            if can_pick_from(self.robot, self, target, xy) and can_pick_from(self.robot, self, target, backed_off):
+                return xy, yaw
+        table = self._table_under(target)
+        where = f"on the {table.name}" if table is not None else "on the floor"
+        return f"the {target} lies {where} where the arm cannot reach it from anywhere the robot can stand"
+
+    def _table_over(self, target: str) -> Table | None:
+        """The table whose top covers ``target`` lying on the floor (a held object would lift into it)."""
+        pos = self.object_pos(target)
+        if pos[2] > TABLE_HEIGHT - 0.05:
+            return None
+        return next((t for t in self.layout.tables if t.contains(pos[:2], margin=kind_of(target).footprint)), None)
+
+    def _object_approaches(self, target: str) -> Iterator[tuple[np.ndarray, float]]:
+        """Candidate end poses of a go-to an object, the usual one first."""
+        pos = self.object_pos(target)[:2]
         table = self._table_under(target)
         if table is not None:
-            along, toward_front = table.local(self.object_pos(target)[:2])
+            along, toward_front = table.local(pos)
             depth = TABLE_HALF_DEPTH - toward_front + (PLATE_SPOT_RING_M / 2 if target == PLATE else 0.0)
-            return self._table_approach(table, along, depth)
-        pos = self.object_pos(target)[:2]
+            yield self._table_approach(table, along, depth)
+            for standoff in LEAN_IN_STANDOFFS_M:
+                yield self._table_approach(table, along, depth, min_standoff=standoff)
+            for end in (-1.0, 1.0):
+                xy, yaw = self._table_end_approach(table, end, toward_front)
+                if self._free_to_stand(xy):
+                    yield xy, yaw
+            return
         offset = pos - self.robot.xy()
-        direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
-        left = np.array([-direction[1], direction[0]])
-        xy = pos - direction * FLOOR_STANDOFF_M + left * SHOULDER_Y
-        return xy, math.atan2(direction[1], direction[0])
+        bearing = math.atan2(offset[1], offset[0]) if float(np.linalg.norm(offset)) > 1e-9 else self.robot.yaw()
+        turns = sorted(np.linspace(-math.pi, math.pi, 12, endpoint=False), key=abs)
+        for turn in turns:
+            direction = np.array([math.cos(bearing + turn), math.sin(bearing + turn)])
+            left = np.array([-direction[1], direction[0]])
+            xy = pos - direction * FLOOR_STANDOFF_M + left * SHOULDER_Y
+            if turn == 0.0 or self._free_to_stand(xy):
+                yield xy, math.atan2(direction[1], direction[0])
 
-    def _table_approach(self, table: Table, along: float, depth: float = 0.0) -> tuple[np.ndarray, float]:
+    def _table_end_approach(self, table: Table, end: float, toward_front: float) -> tuple[np.ndarray, float]:
+        """Beside one short end of the table, facing along it, the right shoulder in line with ``toward_front``."""
+        tangent = table.tangent
+        facing = -end * tangent
+        left = np.array([-facing[1], facing[0]])
+        beside_end = tangent * end * (TABLE_HALF_LENGTH + MIN_TABLE_STANDOFF_M)
+        xy = np.asarray(table.center) + np.asarray(table.normal) * toward_front + beside_end + left * SHOULDER_Y
+        return xy, math.atan2(facing[1], facing[0])
+
+    def _free_to_stand(self, xy: np.ndarray) -> bool:
+        """Inside the walls and off the tables, with room for the body."""
+        inside = all(abs(float(xy[i])) < ROOM_HALF[i] - BODY_CLEARANCE_M for i in (0, 1))
+        return inside and not any(t.contains(xy, margin=BODY_CLEARANCE_M) for t in self.layout.tables)
+
+    def _table_approach(
+        self, table: Table, along: float, depth: float = 0.0, min_standoff: float = MIN_TABLE_STANDOFF_M,
+    ) -> tuple[np.ndarray, float]:
         """Facing the table, the right shoulder in line with ``along``; closer in for objects lying deep."""
         along = float(np.clip(along, -TABLE_HALF_LENGTH, TABLE_HALF_LENGTH))
-        standoff = float(np.clip(TABLE_STANDOFF_M - max(depth - FRONT_MARGIN[1], 0.0), MIN_TABLE_STANDOFF_M, TABLE_STANDOFF_M))
+        standoff = float(np.clip(TABLE_STANDOFF_M - max(depth - FRONT_MARGIN[1], 0.0), min_standoff, TABLE_STANDOFF_M))
         normal = np.asarray(table.normal)
         facing = -normal
         left = np.array([-facing[1], facing[0]])

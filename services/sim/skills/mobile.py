@@ -34,7 +34,7 @@ class MobileWorkspace(Protocol):
     control_dt: float
 
     def forward_distance(self) -> float: ...
-    def approach_pose(self, target: str) -> tuple[np.ndarray, float]: ...
+    def approach_pose(self, target: str) -> tuple[np.ndarray, float] | str: ...
     def collided(self) -> bool: ...
 
 
@@ -136,7 +136,8 @@ class GoTo(MobileSkill):
     """``Go to X``: face the approach point, walk to it with heading correction, turn to face X.
 
     The approach pose comes from the scene (in front of the table an object lies on, with the
-    right shoulder in line with it; or short of an object on the floor).
+    right shoulder in line with it; or short of an object on the floor), and is one from which
+    ``Pick up X`` reaches X; where there is none the go-to fails at once with the scene's reason.
     """
 
     verb = "go_to"
@@ -146,7 +147,11 @@ class GoTo(MobileSkill):
         self.target = target
 
     def on_start(self, t: float) -> None:
-        self._goal_xy, self._goal_yaw = self.ws.approach_pose(self.target)
+        approach = self.ws.approach_pose(self.target)
+        if isinstance(approach, str):
+            self.fail(t, approach)
+            return
+        self._goal_xy, self._goal_yaw = approach
         self._phase = "walk"
         self._stall.reset(t)
 

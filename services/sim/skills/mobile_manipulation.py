@@ -63,9 +63,9 @@ def min_jerk(s: float) -> float:
     return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
 
 
-def facing_yaw(robot: Humanoid, point: np.ndarray) -> float:
-    """The base yaw that puts ``point`` straight ahead of the right shoulder."""
-    offset = np.asarray(point[:2], dtype=float) - robot.xy()
+def facing_yaw(robot: Humanoid, point: np.ndarray, base_xy: np.ndarray | None = None) -> float:
+    """The base yaw that puts ``point`` straight ahead of the right shoulder, the base at ``base_xy`` (or where it is)."""
+    offset = np.asarray(point[:2], dtype=float) - (robot.xy() if base_xy is None else np.asarray(base_xy, dtype=float))
     distance = float(np.linalg.norm(offset))
     bearing = math.atan2(offset[1], offset[0])
     if distance <= SHOULDER_Y:
@@ -73,9 +73,9 @@ def facing_yaw(robot: Humanoid, point: np.ndarray) -> float:
     return wrap_angle(bearing + math.asin(SHOULDER_Y / distance))
 
 
-def shoulder_distance(robot: Humanoid, point: np.ndarray) -> float:
+def shoulder_distance(robot: Humanoid, point: np.ndarray, base_xy: np.ndarray | None = None) -> float:
     """Horizontal distance from the right shoulder to ``point`` once the base faces it."""
-    offset = np.asarray(point[:2], dtype=float) - robot.xy()
+    offset = np.asarray(point[:2], dtype=float) - (robot.xy() if base_xy is None else np.asarray(base_xy, dtype=float))
     return math.sqrt(max(float(offset @ offset) - SHOULDER_Y**2, 0.0))
 
 
@@ -84,6 +84,33 @@ def squat_for(z: float) -> float:
     if z >= LOW_OBJECT_Z:
         return 0.0
     return float(np.clip(SHOULDER_HEIGHT - 0.55 - z, 0.0, MAX_SQUAT))
+
+
+def pick_arm_goals(
+    robot: Humanoid, ws: ManipulationWorkspace, obj: str, base_xy: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """(over, contact, squat) of a pick of ``obj``: arm joints above it and on it, and the pelvis drop.
+
+    From the base at ``base_xy`` (default where it stands), turned in place to face ``obj`` the way
+    the pick turns; None when the arm cannot get there, even squatting (B.2's height switch).
+    """
+    pos = ws.object_pos(obj)
+    top = pos + np.array([0.0, 0.0, ws.grip_offset(obj)])
+    squat = squat_for(float(top[2]))
+    base = None if base_xy is None else (np.asarray(base_xy, dtype=float), facing_yaw(robot, pos, base_xy))
+    goals = []
+    for lift in (APPROACH_CLEARANCE_M, 0.005):
+        ik = robot.solve_arm_ik(top + np.array([0.0, 0.0, lift]), squat=squat, base=base, tol=IK_TOL_M)
+        if not ik.reachable:
+            return None
+        goals.append(Humanoid.full_arm(ik.q))
+    return goals[0], goals[1], squat
+
+
+def can_pick_from(robot: Humanoid, ws: ManipulationWorkspace, obj: str, base_xy: np.ndarray) -> bool:
+    """Whether ``Pick up obj`` would reach it from a base standing at ``base_xy``: what a go-to must end in."""
+    point = ws.object_pos(obj)
+    return shoulder_distance(robot, point, base_xy) <= REACH_M and pick_arm_goals(robot, ws, obj, base_xy) is not None
 
 
 class ManipulationSkill(SkillController):
@@ -192,13 +219,10 @@ class PickUp(ManipulationSkill):
         return self.ws.object_pos(self.obj)
 
     def plan(self, t: float) -> list[Waypoint] | str:
-        pos = self.ws.object_pos(self.obj)
-        top = pos + np.array([0.0, 0.0, self.ws.grip_offset(self.obj)])
-        squat = squat_for(float(top[2]))
-        over = self._solve(top + np.array([0.0, 0.0, APPROACH_CLEARANCE_M]), squat)
-        contact = self._solve(top + np.array([0.0, 0.0, 0.005]), squat)
-        if over is None or contact is None:
+        goals = pick_arm_goals(self.robot, self.ws, self.obj)
+        if goals is None:
             return f"the {self.obj} is out of the arm's reach from here"
+        over, contact, squat = goals
         carry = (CARRY_POSE, 0.0)
         return [
             Waypoint("reach", lambda: (over, squat), 0.6),
