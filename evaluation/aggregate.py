@@ -12,6 +12,8 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from doremi.confusion import Confusion
+
 
 @dataclass(frozen=True)
 class EpisodeRecord:
@@ -51,39 +53,6 @@ class MeanStd:
             return cls(None, None, 0)
         std = statistics.pstdev(values) if len(values) > 1 else 0.0
         return cls(statistics.fmean(values), std, len(values))
-
-
-@dataclass(frozen=True)
-class Confusion:
-    """Positive = constraint satisfied (paper C.3): TN is a detected violation."""
-
-    tp: int = 0
-    tn: int = 0
-    fp: int = 0
-    fn: int = 0
-
-    def __add__(self, other: "Confusion") -> "Confusion":
-        return Confusion(self.tp + other.tp, self.tn + other.tn, self.fp + other.fp, self.fn + other.fn)
-
-    @staticmethod
-    def _ratio(num: int, den: int) -> float | None:
-        return num / den if den else None
-
-    @property
-    def tpr(self) -> float | None:
-        return self._ratio(self.tp, self.tp + self.fn)
-
-    @property
-    def tnr(self) -> float | None:
-        return self._ratio(self.tn, self.tn + self.fp)
-
-    @property
-    def ppv(self) -> float | None:
-        return self._ratio(self.tp, self.tp + self.fp)
-
-    @property
-    def npv(self) -> float | None:
-        return self._ratio(self.tn, self.tn + self.fn)
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,9 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from doremi.confusion import Confusion
 from services.detector.backends.base import DetectorBackend
 from services.detector.dataset.format import iter_frames, load_frames, read_split
-from services.detector.training.metrics import Confusion
 
 
 def evaluate(backend: DetectorBackend, root: Path, split: str, threshold: float = 0.5) -> dict:
