@@ -49,7 +49,7 @@ def success_constraint(skill: str) -> str | None:
     if parsed.verb == "pick" and parsed.obj:
         return render_constraint(parse_constraint(f"robot is holding {parsed.obj}"))
     if parsed.verb == "place" and parsed.obj and parsed.target:
-        relation = "in" if parsed.target in ("fixture", "plate") else "on"
+        relation = "in" if parsed.target == "fixture" else "on"  # the room's plate is a support, as the sim judges it
         return render_constraint(parse_constraint(f"{parsed.obj} is {relation} {parsed.target}"))
     if parsed.verb == "go_to" and parsed.target:
         return render_constraint(parse_constraint(f"robot is near {parsed.target}"))
