@@ -1,4 +1,4 @@
-"""The embedded default detector: CompactNet with committed weights, fast on one CPU core."""
+"""The embedded default detector: the compact net (ObjectNet or CompactNet) with committed weights, fast on one CPU core."""
 
 from collections.abc import Sequence
 from pathlib import Path
@@ -7,8 +7,11 @@ import numpy as np
 import torch
 
 from services.detector.backends.base import DetectorBackend
+from services.detector.compact.grounding import question_colours
 from services.detector.compact.image import frame_tensor
-from services.detector.compact.model import CompactNet, load_compact
+from torch import nn
+
+from services.detector.compact.model import load_compact
 from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
 
@@ -16,20 +19,20 @@ from services.detector.config import DetectorSettings
 class CompactDetector(DetectorBackend):
     name = "compact"
 
-    def __init__(self, settings: DetectorSettings, *, model: CompactNet | None = None, encoder: QuestionEncoder | None = None) -> None:
+    def __init__(self, settings: DetectorSettings, *, model: nn.Module | None = None, encoder: QuestionEncoder | None = None) -> None:
         folder = Path(settings.model_or_default())
         self.model = (model or load_compact(folder)).eval()
         self.model_id = self.model.config.training.get("name", f"compact:{folder.name}")
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 
-    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor]:
-        return frame_tensor([image], self.image_size, self.model.config.crop), self.encoder(questions)
+    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        return frame_tensor([image], self.image_size, self.model.config.crop), self.encoder(questions), question_colours(questions)
 
-    def forward(self, inputs: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
-        images, text = inputs
+    def forward(self, inputs: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        images, text, colours = inputs
         with torch.inference_mode():
-            return self.model.answer_logits(self.model.encode_image(images), text)
+            return self.model.answer_logits(self.model.encode_image(images), text, colours)
 
     def postprocess(self, outputs: torch.Tensor) -> list[float]:
         return torch.sigmoid(outputs).tolist()

@@ -17,6 +17,7 @@ from torch import nn
 WEIGHTS_FILE = "compact.safetensors"
 EMBED_SLOT = 384  # one MiniLM vector per slot: question, subject, object
 CONFIG_FILE = "compact.json"
+ARCHITECTURES = ("film", "object")
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class CompactConfig:
     text_dim: int = 3 * 384  # question, subject, object (compact/text.py)
     text_hidden: int = 128
     head_hidden: int = 64
-    grounding: bool = False  # colour maps of the question's subject and object at the input (CompactNet._grounded_stem)
+    architecture: str = "film"  # "film": CompactNet below; "object": ObjectNet (object_net.py), grounded on colour words
     mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
     std: tuple[float, float, float] = (0.25, 0.25, 0.25)
     crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # top, left, bottom, right (compact/image.py)
@@ -40,6 +41,8 @@ class CompactConfig:
         raw["stem_channels"] = tuple(raw["stem_channels"])
         raw["mean"], raw["std"] = tuple(raw["mean"]), tuple(raw["std"])
         raw["crop"] = tuple(raw.get("crop", (0.0, 0.0, 1.0, 1.0)))
+        if raw.get("architecture", "film") not in ARCHITECTURES:
+            raise ValueError(f"{path}: unknown architecture {raw['architecture']!r}; expected one of {', '.join(ARCHITECTURES)}")
         return cls(**raw)
 
     def save(self, path: Path) -> None:
@@ -70,16 +73,7 @@ class CompactNet(nn.Module):
     def __init__(self, config: CompactConfig) -> None:
         super().__init__()
         self.config = config
-        # Grounding (paper 4.3 asks about named objects): the subject's and the object's word vectors
-        # are mapped to colour prototypes, and a per-pixel similarity map of each joins the frame at
-        # the input, so the first convolutions already see where "the red block" is.
-        self.grounding = config.grounding
-        extra = 0
-        if self.grounding:
-            self.prototype = nn.Linear(EMBED_SLOT, 3 * 2)  # subject and object: a colour each
-            self.log_width = nn.Parameter(torch.full((2,), -2.0))
-            extra = 2
-        chans = (3 + extra, *config.stem_channels)
+        chans = (3, *config.stem_channels)
         self.stem = nn.Sequential(*[_conv_bn(a, b, 2) for a, b in zip(chans, chans[1:])])
         c = chans[-1]
         self.text = nn.Sequential(nn.Linear(config.text_dim, config.text_hidden), nn.ReLU(inplace=True))
@@ -102,30 +96,16 @@ class CompactNet(nn.Module):
         self.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(self.text_std))
 
     def encode_image(self, images: torch.Tensor) -> torch.Tensor:
-        """[b, 3, S, S] floats in [0, 1] → features shared by every question of the frame.
+        """[b, 3, S, S] floats in [0, 1] → the stem's [b, C, S/8, S/8] map, shared by every question of the frame."""
+        return self.stem((images - self.mean) / self.std)
 
-        Without grounding: the stem's [b, C, S/8, S/8] map. With grounding the stem runs per
-        question (its input carries the question's colour maps), so the shared part is the frame.
-        """
-        return images if self.grounding else self.stem((images - self.mean) / self.std)
-
-    def _grounded_stem(self, images: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+    def answer_logits(self, features: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None,
+                      frame_index: torch.Tensor | None = None) -> torch.Tensor:
+        """Features of the frames, [n, 3 × 384] embeddings and the frame of each question (default: all of
+        one frame, or one frame per question) → [n] logits of 'yes'. ``colours`` (ObjectNet's) is unused."""
         n = text.shape[0]
-        images = images.expand(n, -1, -1, -1) if images.shape[0] == 1 else images
-        slots = text.view(n, -1, EMBED_SLOT)
-        protos = torch.sigmoid(self.prototype(slots[:, 1:3].reshape(n * 2, EMBED_SLOT)).view(n, 2, 2, 3).diagonal(dim1=1, dim2=2))
-        protos = protos.permute(0, 2, 1)  # [n, 2 (subject, object), 3]
-        dist = ((images[:, None] - protos[:, :, :, None, None]) ** 2).sum(2)  # [n, 2, S, S]
-        width = torch.exp(self.log_width)[None, :, None, None]
-        present = (slots[:, 1:3].abs().sum(-1) > 0).float()[:, :, None, None]  # no object, no map
-        maps = torch.exp(-dist / (2 * width**2)) * present
-        return self.stem(torch.cat([(images - self.mean) / self.std, maps], dim=1))
-
-    def answer_logits(self, features: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
-        """Features of 1 frame (shared) or of one frame per question, [n, 3 × 384] embeddings → [n] logits of 'yes'."""
-        n = text.shape[0]
-        if self.grounding:
-            x = self._grounded_stem(features, text)
+        if frame_index is not None:
+            x = features[frame_index]
         else:
             x = features.expand(n, -1, -1, -1) if features.shape[0] == 1 else features
         film = self.film(self.text((text - self.text_mean) / self.text_std)).view(n, len(self.blocks), 2, -1)
@@ -135,11 +115,20 @@ class CompactNet(nn.Module):
         pooled = torch.cat([x.amax(dim=(2, 3)), x.mean(dim=(2, 3))], dim=1)
         return self.head(pooled).squeeze(1)
 
-    def forward(self, images: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+    def forward(self, images: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None) -> torch.Tensor:
         return self.answer_logits(self.encode_image(images), text)
 
 
-def save_compact(model: CompactNet, folder: Path) -> None:
+def build_compact(config: CompactConfig) -> nn.Module:
+    """The network a config names: CompactNet ("film") or ObjectNet ("object")."""
+    if config.architecture == "object":
+        from services.detector.compact.object_net import ObjectNet
+
+        return ObjectNet(config)
+    return CompactNet(config)
+
+
+def save_compact(model: nn.Module, folder: Path) -> None:
     from safetensors.torch import save_file
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -147,12 +136,12 @@ def save_compact(model: CompactNet, folder: Path) -> None:
     model.config.save(folder / CONFIG_FILE)
 
 
-def load_compact(folder: Path) -> CompactNet:
+def load_compact(folder: Path) -> nn.Module:
     from safetensors.torch import load_file
 
     config_path, weights_path = folder / CONFIG_FILE, folder / WEIGHTS_FILE
     if not config_path.is_file() or not weights_path.is_file():
         raise FileNotFoundError(f"no compact detector in {folder}: expected {CONFIG_FILE} and {WEIGHTS_FILE}")
-    model = CompactNet(CompactConfig.load(config_path))
+    model = build_compact(CompactConfig.load(config_path))
     model.load_state_dict(load_file(str(weights_path)))
     return model.eval()

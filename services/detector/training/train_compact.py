@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from services.detector.compact.model import CompactConfig, CompactNet, save_compact
+from services.detector.compact.grounding import question_colours
+from services.detector.compact.model import CompactConfig, build_compact, load_compact, save_compact
 from services.detector.compact.text import QuestionEncoder
 from services.detector.dataset.format import LabelledRow, load_frames, read_split
 
@@ -27,7 +28,7 @@ log = logging.getLogger("doremi.detector.train")
 class TrainRecipe:
     epochs: int = 12
     frames_per_batch: int = 16  # each frame's stem runs once for all of its questions
-    questions_per_step: int = 3  # of a frame's questions, this many (drawn anew each epoch) per step
+    questions_per_step: int = 6  # of a frame's questions, this many (drawn anew each epoch) per step
     lr: float = 2e-3
     weight_decay: float = 1e-4
     shift_px: int = 4
@@ -40,6 +41,7 @@ class Prepared:
     images: torch.Tensor  # [frames, 3, S, S] uint8
     frame_index: torch.Tensor  # [rows]
     text: torch.Tensor  # [rows, 3 × 384]
+    colours: torch.Tensor  # [rows, 2]: lexicon colour of subject and object (compact/grounding.py)
     labels: torch.Tensor  # [rows] float
     weights: torch.Tensor  # [rows]: each (predicate kind, answer) cell weighs the same in the loss
 
@@ -56,6 +58,7 @@ def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, enco
         images=images,
         frame_index=torch.tensor([position[r.frame] for r in rows]),
         text=table[torch.tensor([qpos[r.question] for r in rows])],
+        colours=question_colours([r.question for r in rows]),
         labels=torch.tensor([float(r.answer_yes) for r in rows]),
         weights=cell_weights(rows),
     )
@@ -103,13 +106,13 @@ def augment(images: torch.Tensor, shift: int, gen: torch.Generator) -> torch.Ten
 
 
 @torch.inference_mode()
-def predict(model: CompactNet, data: Prepared, batch_size: int = 256) -> torch.Tensor:
+def predict(model: torch.nn.Module, data: Prepared, batch_size: int = 256) -> torch.Tensor:
     model.eval()
     out = []
     for i in range(0, len(data.labels), batch_size):
         idx = data.frame_index[i : i + batch_size]
         images = data.images[idx].float().div_(255.0)
-        out.append(torch.sigmoid(model(images, data.text[i : i + batch_size])))
+        out.append(torch.sigmoid(model(images, data.text[i : i + batch_size], data.colours[i : i + batch_size])))
     return torch.cat(out) if out else torch.empty(0)
 
 
@@ -122,17 +125,25 @@ def balanced_accuracy(p_yes: torch.Tensor, labels: torch.Tensor) -> float:
 
 
 def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), recipe: TrainRecipe = TrainRecipe(),
-          encoder: QuestionEncoder | None = None) -> dict:
-    """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record."""
+          encoder: QuestionEncoder | None = None, init: Path | None = None) -> dict:
+    """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record.
+
+    ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
+    and input settings, and its own training record is kept under ``init``)."""
     torch.manual_seed(recipe.seed)
     random.seed(recipe.seed)
     torch.set_num_threads(recipe.threads)
     encoder = encoder or QuestionEncoder()
     start = time.perf_counter()
+    if init is not None:
+        model = load_compact(init).train()
+        config = replace(model.config, training={**config.training, "init": {"from": str(init), **model.config.training}})
+    else:
+        model = build_compact(config)
     train_data = prepare(root, read_split(root, "train"), config, encoder)
     val_data = prepare(root, read_split(root, "val"), config, encoder)
-    model = CompactNet(config)
-    model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
+    if init is None:  # a continued model keeps the standardisation its weights were trained under
+        model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     steps_per_epoch = max(1, (len(train_data.images) + recipe.frames_per_batch - 1) // recipe.frames_per_batch)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=recipe.lr, total_steps=recipe.epochs * steps_per_epoch)
@@ -151,8 +162,8 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
                 continue
             local = {f: j for j, f in enumerate(frames.tolist())}
             features = model.encode_image(augment(train_data.images[frames], recipe.shift_px, gen))  # once per frame
-            row_features = features[torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])]
-            logits = model.answer_logits(row_features, train_data.text[rows])
+            frame_of_row = torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])
+            logits = model.answer_logits(features, train_data.text[rows], train_data.colours[rows], frame_index=frame_of_row)
             loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, train_data.labels[rows], weight=train_data.weights[rows])
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

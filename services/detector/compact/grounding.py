@@ -1,0 +1,74 @@
+"""Colour words → where they are in the frame: the compact detector's grounding of 'the red block'.
+
+A few-MB CNN cannot learn what 'red' looks like from a sentence vector: MiniLM embeds 'red block'
+and 'blue block' to nearly the same vector, and trained that way the colour prototypes collapsed
+to one grey (docs/benchmarks.md, Detector). So the colour of each object a question names is
+read from the words, as any VLM knows it: a lexicon of colour terms with their standard sRGB
+values (CSS Color Module Level 4 named colours). The model maps those values into the rendered
+colour space with one learnt affine transform shared by all colours, plus a small learnt
+correction per colour it has seen in training; a colour never seen in training (the unseen
+split, B.4) still gets the shared transform of its lexicon value.
+"""
+
+from collections.abc import Sequence
+
+import torch
+
+from services.detector.compact.text import question_roles
+
+NO_COLOUR = -1
+
+# CSS named colours (sRGB, 0-255) of the colour terms a tabletop instruction uses.
+LEXICON: dict[str, tuple[int, int, int]] = {
+    "red": (255, 0, 0),
+    "green": (0, 128, 0),
+    "blue": (0, 0, 255),
+    "yellow": (255, 255, 0),
+    "purple": (128, 0, 128),
+    "orange": (255, 165, 0),
+    "brown": (165, 42, 42),
+    "cyan": (0, 255, 255),
+    "gray": (128, 128, 128),
+    "grey": (128, 128, 128),
+    "pink": (255, 192, 203),
+    "black": (0, 0, 0),
+    "white": (255, 255, 255),
+    "lime": (0, 255, 0),
+    "navy": (0, 0, 128),
+    "olive": (128, 128, 0),
+    "teal": (0, 128, 128),
+    "maroon": (128, 0, 0),
+    "beige": (245, 245, 220),
+    "gold": (255, 215, 0),
+    "magenta": (255, 0, 255),
+    "violet": (238, 130, 238),
+    "silver": (192, 192, 192),
+    "tan": (210, 180, 140),
+    "turquoise": (64, 224, 208),
+    "indigo": (75, 0, 130),
+    "crimson": (220, 20, 60),
+}
+COLOUR_NAMES = tuple(LEXICON)
+COLOUR_INDEX = {name: i for i, name in enumerate(COLOUR_NAMES)}
+
+
+def lexicon_rgb() -> torch.Tensor:
+    """[len(LEXICON), 3] floats in [0, 1], in COLOUR_NAMES order."""
+    return torch.tensor([LEXICON[n] for n in COLOUR_NAMES], dtype=torch.float32) / 255.0
+
+
+def colour_of(phrase: str) -> int:
+    """'the red block' → index of 'red'; NO_COLOUR when the phrase names no lexicon colour ('table')."""
+    for word in phrase.lower().replace("-", " ").split():
+        if word in COLOUR_INDEX:
+            return COLOUR_INDEX[word]
+    return NO_COLOUR
+
+
+def question_colours(questions: Sequence[str]) -> torch.Tensor:
+    """[n, 2] long: the lexicon colour of each question's subject and object (NO_COLOUR where none)."""
+    rows = []
+    for q in questions:
+        subject, obj = question_roles(q)
+        rows.append([colour_of(subject), colour_of(obj)])
+    return torch.tensor(rows, dtype=torch.long).view(len(rows), 2)

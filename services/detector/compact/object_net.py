@@ -1,0 +1,136 @@
+"""ObjectNet: the compact detector that looks where the question's objects are.
+
+The constraints of the tabletop (paper 4.3, Table 10) are relations between named objects and
+the robot: "the robot is holding the red block", "the blue block is on the red block", "the
+green block is in the fixture". A CNN trained end to end on a few hundred episodes learns the
+question's prior instead of such relations (docs/benchmarks.md, Detector). ObjectNet makes the
+objects explicit:
+
+1. a small dilated CNN encodes the frame once (every question of the frame shares it);
+2. each object the question names gets a soft mask: the similarity of every pixel to the
+   object's colour (compact/grounding.py), gated by a learnt per-pixel objectness, so the blue
+   arm does not count as the blue block;
+3. per object: the CNN features under its mask (the dilated receptive field sees what is around
+   it: the suction tool above it, a block under it, the fixture's frame), its centroid, spread
+   and visible area;
+4. an MLP over the question's embedding, both objects' descriptors, their offset and the
+   frame's pooled features gives the logit of "yes".
+
+A question that names no colour ("Is there any obstacle in the front?", "the table") gets
+empty descriptors and is answered from the frame's pooled features and the question.
+"""
+
+import math
+
+import torch
+from torch import nn
+
+from services.detector.compact.grounding import COLOUR_NAMES, lexicon_rgb
+from services.detector.compact.model import CompactConfig
+
+_EPS = 1e-4
+
+
+def _conv_bn(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
+
+
+class ObjectNet(nn.Module):
+    downsample = 4  # the feature map is at 1/4 of the input size
+
+    def __init__(self, config: CompactConfig) -> None:
+        super().__init__()
+        self.config = config
+        c0, c1, c = config.stem_channels
+        # Two strided convolutions, then dilated ones: at 128 px the receptive field is ~63 px, enough
+        # to see the tool above a block or the block under it, at 1/4 resolution so 4 cm blocks keep a few cells.
+        self.backbone = nn.Sequential(
+            _conv_bn(3, c0, stride=2), _conv_bn(c0, c1, stride=2),
+            _conv_bn(c1, c), _conv_bn(c, c, dilation=2), _conv_bn(c, c, dilation=4),
+        )
+        self.objectness = nn.Conv2d(c, 1, 1)
+        self.register_buffer("lexicon", lexicon_rgb())
+        self.colour_transform = nn.Linear(3, 3)  # lexicon sRGB → rendered colour, shared by every colour
+        nn.init.eye_(self.colour_transform.weight)
+        nn.init.zeros_(self.colour_transform.bias)
+        self.colour_offset = nn.Parameter(torch.zeros(len(COLOUR_NAMES), 3))  # learnt only for colours seen in training
+        self.log_width = nn.Parameter(torch.tensor(math.log(0.3)))
+        self.text = nn.Sequential(nn.Linear(config.text_dim, config.text_hidden), nn.ReLU(inplace=True))
+        descriptor = c + 5  # features under the object, centroid (2), spread (2), log area
+        self.head = nn.Sequential(
+            nn.Linear(config.text_hidden + 2 * descriptor + 2 + 2 * c, 4 * config.head_hidden), nn.ReLU(inplace=True),
+            nn.Linear(4 * config.head_hidden, config.head_hidden), nn.ReLU(inplace=True),
+            nn.Linear(config.head_hidden, 1),
+        )
+        side = config.image_size // self.downsample
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
+        self.register_buffer("grid", torch.stack([xs, ys], dim=-1).view(1, 1, side * side, 2), persistent=False)
+        self.register_buffer("text_mean", torch.zeros(config.text_dim))
+        self.register_buffer("text_std", torch.ones(config.text_dim))
+        self.register_buffer("mean", torch.tensor(config.mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(config.std).view(1, 3, 1, 1), persistent=False)
+
+    def set_text_statistics(self, embeddings: torch.Tensor) -> None:
+        self.text_mean.copy_(embeddings.mean(0))
+        self.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(self.text_std))
+
+    def encode_image(self, images: torch.Tensor) -> torch.Tensor:
+        """[b, 3, S, S] floats in [0, 1] → the frame (its colour masks are taken at full resolution) and its
+        features, packed as one tensor [b, 3·16 + C, S/4, S/4]: the frame space-to-depth, then the features.
+
+        Packing keeps the backend/trainer interface of CompactNet (encode once, index rows by frame).
+        """
+        features = self.backbone((images - self.mean) / self.std)
+        return torch.cat([nn.functional.pixel_unshuffle(images, self.downsample), features], dim=1)
+
+    def colour_prototypes(self, colours: torch.Tensor) -> torch.Tensor:
+        """[n, 2] lexicon indices (NO_COLOUR = -1 for none) → [n, 2, 3] rendered-colour prototypes."""
+        idx = colours.clamp(min=0)
+        return self.colour_transform(self.lexicon[idx]) + self.colour_offset[idx]
+
+    def answer_logits(self, features: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None,
+                      frame_index: torch.Tensor | None = None) -> torch.Tensor:
+        """Packed features of the frames (encode_image), [n, 3 × 384] question embeddings, [n, 2] colour
+        indices of subject and object (compact/grounding.py) and the frame of each question (default:
+        all of one frame, or one frame per question) → [n] logits of 'yes'."""
+        if colours is None:
+            raise ValueError("ObjectNet needs each question's colours (compact.grounding.question_colours)")
+        n = text.shape[0]
+        if frame_index is None:
+            frame_index = torch.zeros(n, dtype=torch.long) if features.shape[0] == 1 else torch.arange(n)
+        k = 3 * self.downsample**2
+        per_frame = features[:, k:]
+        _, c, h, w = per_frame.shape
+        objectness = torch.sigmoid(self.objectness(per_frame)).view(-1, 1, h * w)[frame_index]  # [n, 1, hw]
+        feats = per_frame.reshape(-1, c, h * w)[frame_index]  # [n, c, hw]
+        masks = self._colour_masks(features[:, :k], colours, frame_index)  # [n, 2, hw]
+        masks = masks * objectness * (colours >= 0).to(feats.dtype)[:, :, None]
+        area = masks.sum(-1, keepdim=True)  # [n, 2, 1]
+        attn = masks / (area + _EPS)
+        under = torch.bmm(attn, feats.transpose(1, 2))  # [n, 2, c]: features under each object
+        grid = self.grid[0, 0]  # [hw, 2]
+        centroid = attn @ grid  # [n, 2, 2]
+        spread = (attn @ grid.square() - centroid.square()).clamp(min=0).add(_EPS).sqrt()
+        log_area = torch.log(area / (h * w) + _EPS)
+        objects = torch.cat([under, centroid, spread, log_area], dim=-1)  # [n, 2, c + 5]
+        offset = centroid[:, 0] - centroid[:, 1]
+        pooled = torch.cat([feats.amax(-1), feats.mean(-1)], dim=1)
+        question = self.text((text - self.text_mean) / self.text_std)
+        return self.head(torch.cat([question, objects.flatten(1), offset, pooled], dim=1)).squeeze(1)
+
+    def _colour_masks(self, packed_frames: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor) -> torch.Tensor:
+        """Similarity of every full-resolution pixel to each object's colour, area-averaged to the feature grid."""
+        frames = nn.functional.pixel_shuffle(packed_frames, self.downsample)  # [b, 3, S, S]
+        b, _, s, _ = frames.shape
+        pixels = frames.reshape(b, 3, s * s)[frame_index]  # [n, 3, S²]
+        protos = self.colour_prototypes(colours)  # [n, 2, 3]
+        dist = (pixels.square().sum(1, keepdim=True) - 2 * torch.bmm(protos, pixels) + protos.square().sum(-1, keepdim=True))
+        sim = torch.exp(-dist.clamp(min=0) / (2 * torch.exp(self.log_width) ** 2)).view(-1, 2, s, s)
+        return nn.functional.avg_pool2d(sim, self.downsample).flatten(2)
+
+    def forward(self, images: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None) -> torch.Tensor:
+        return self.answer_logits(self.encode_image(images), text, colours)

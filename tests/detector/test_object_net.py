@@ -1,0 +1,98 @@
+"""ObjectNet and its colour grounding: learn the synthetic task, batch = single, save/load, lexicon."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from services.detector.backends.compact import CompactDetector
+from services.detector.compact.grounding import COLOUR_INDEX, NO_COLOUR, colour_of, question_colours
+from services.detector.compact.model import CompactConfig, build_compact, load_compact, save_compact
+from services.detector.compact.object_net import ObjectNet
+from services.detector.compact.text import QuestionEncoder
+from services.detector.config import DetectorSettings
+from services.detector.training.evaluate import evaluate
+from services.detector.training.train_compact import TrainRecipe, train
+from services.sim.scenes.tabletop_model import COLORS
+from tests.detector.synthetic import COLOURS, synthetic_frame, write_synthetic_dataset
+
+SMALL = CompactConfig(image_size=32, stem_channels=(8, 16, 16), text_hidden=32, head_hidden=16, architecture="object")
+
+
+@pytest.fixture(scope="module")
+def encoder():
+    return QuestionEncoder()
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, encoder):
+    root = write_synthetic_dataset(tmp_path_factory.mktemp("synthetic"), {"train": 240, "val": 40, "test": 40})
+    out = root / "weights"
+    record = train(root, out, SMALL, TrainRecipe(epochs=12, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    return root, out, record
+
+
+def test_every_block_colour_of_the_sim_is_in_the_lexicon():
+    assert {name: colour_of(f"the {name} block") for name in COLORS} == {name: COLOUR_INDEX[name] for name in COLORS}
+
+
+def test_question_colours_name_the_subject_and_the_object():
+    got = question_colours([
+        "Question: Is the red block on the blue block? Answer:",
+        "Question: Is the robot holding the lime block? Answer:",
+        "Question: Is the green block on the table? Answer:",
+        "Question: Is there any obstacle in the front? Answer:",
+    ])
+    assert got.tolist() == [[COLOUR_INDEX["red"], COLOUR_INDEX["blue"]], [COLOUR_INDEX["lime"], NO_COLOUR],
+                            [COLOUR_INDEX["green"], NO_COLOUR], [NO_COLOUR, NO_COLOUR]]
+    assert question_colours([]).shape == (0, 2)
+
+
+def test_object_net_learns_the_synthetic_task(trained, encoder):
+    root, out, record = trained
+    assert record["val_balanced_accuracy"] >= 0.9, record["history"]
+    assert isinstance(load_compact(out), ObjectNet)
+    det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
+    report = evaluate(det, root, "test")
+    assert report["TPR"] >= 0.9 and report["TNR"] >= 0.9, report
+
+
+def test_colours_never_seen_in_training_keep_their_lexicon_prototype(trained):
+    _, out, _ = trained
+    model = load_compact(out)
+    offsets = model.colour_offset.detach()
+    seen = [COLOUR_INDEX[c] for c in COLOURS]
+    unseen = [i for i in range(len(offsets)) if i not in seen]
+    assert offsets[seen].abs().sum() > 0, "training moves the prototypes of the colours it saw"
+    assert offsets[unseen].abs().sum() == 0, "a colour absent from training keeps the shared lexicon → render map"
+
+
+def test_batched_answers_equal_one_question_at_a_time(trained, encoder):
+    _, out, _ = trained
+    det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
+    questions = [f"Question: Is the robot holding the {c} block? Answer:" for c in COLOURS]
+    frame = synthetic_frame(np.random.default_rng(5), "blue")
+    batched = det.answer(frame, questions)
+    single = [det.answer(frame, [q])[0] for q in questions]
+    np.testing.assert_allclose(batched, single, atol=1e-5)
+    assert int(np.argmax(batched)) == list(COLOURS).index("blue")
+
+
+def test_object_net_save_and_load_round_trip_is_exact(tmp_path):
+    model = build_compact(SMALL).eval()
+    save_compact(model, tmp_path)
+    loaded = load_compact(tmp_path)
+    x, t = torch.rand(2, 3, 32, 32), torch.randn(2, 3 * 384)
+    colours = torch.tensor([[0, 2], [1, NO_COLOUR]])
+    torch.testing.assert_close(model(x, t, colours), loaded(x, t, colours))
+    with pytest.raises(ValueError, match="colours"):
+        model(x, t)
+
+
+def test_an_unknown_architecture_is_refused_with_the_valid_names(tmp_path):
+    save_compact(build_compact(SMALL), tmp_path)
+    config = json.loads((tmp_path / "compact.json").read_text())
+    (tmp_path / "compact.json").write_text(json.dumps({**config, "architecture": "transformer"}))
+    with pytest.raises(ValueError, match="film, object"):
+        load_compact(tmp_path)
