@@ -13,6 +13,8 @@ from pathlib import Path
 from services.detector.dataset.format import SPLITS
 
 DEFAULT_DATA = Path("data/detector")
+TABLETOP_CROP = "0.14,0.06,0.80,0.90"
+DEFAULT_CHANNELS = {"object": (24, 48, 48), "film": (16, 32, 48)}
 COMPACT_RECIPE = (
     "doremi dataset collect --out data/detector && "
     "doremi detector train --data data/detector --out services/detector/weights"
@@ -27,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     collect.add_argument("--scene", default="tabletop", help="scene to collect in (default: %(default)s)")
     collect.add_argument("--splits", default=",".join(SPLITS), help="comma-separated splits (default: %(default)s)")
     collect.add_argument("--episodes", default="", metavar="SPLIT=N,...",
-                         help="episodes per split, e.g. train=80,test=24 (default: train=80,val=12,test=24,unseen=24)")
+                         help="episodes per split, e.g. train=80,test=24 (default: train=480,val=24,test=24,unseen=24)")
     collect.add_argument("--questions-per-frame", type=int, default=6)
     collect.add_argument("--time-limit", type=float, default=None, help="seconds of sim time per episode (default: the scene's)")
     collect.add_argument("--seed", type=int, default=0, help="offsets every split's seeds")
@@ -39,12 +41,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train = det_sub.add_parser("train", help="train the compact detector on a dataset")
     train.add_argument("--data", type=Path, default=DEFAULT_DATA)
     train.add_argument("--out", type=Path, default=Path("services/detector/weights"))
-    train.add_argument("--epochs", type=int, default=8)
+    train.add_argument("--epochs", type=int, default=6)
     train.add_argument("--image-size", type=int, default=128)
-    train.add_argument("--crop", default="0,0,1,1", metavar="TOP,LEFT,BOTTOM,RIGHT",
-                       help="region of interest as fractions of the frame (default: the whole frame)")
-    train.add_argument("--grounding", action="store_true", help="add the question's colour maps at the input (CompactNet._grounded_stem)")
-    train.add_argument("--lr", type=float, default=3e-3)
+    train.add_argument("--crop", default=TABLETOP_CROP, metavar="TOP,LEFT,BOTTOM,RIGHT",
+                       help="region of interest as fractions of the frame (default: %(default)s, the tabletop workspace "
+                       "in the front camera; 0,0,1,1 for the whole frame)")
+    train.add_argument("--architecture", choices=["film", "object"], default="object",
+                       help="object: ObjectNet, grounded on the question's colour words (compact/object_net.py); film: CompactNet")
+    train.add_argument("--channels", default=None, metavar="C0,C1,C2",
+                       help="backbone channels (default: " + "; ".join(f"{k} {','.join(map(str, v))}" for k, v in DEFAULT_CHANNELS.items()) + ")")
+    train.add_argument("--lr", type=float, default=2e-3)
+    train.add_argument("--init", type=Path, default=None, help="continue training a saved compact model (its architecture and input settings win)")
+    train.add_argument("--questions-per-step", type=int, default=6, help="of each frame's questions, this many per step")
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--seed", type=int, default=0)
     train.set_defaults(func=_train)
@@ -115,8 +123,9 @@ def _train(args: argparse.Namespace) -> int:
     crop = tuple(float(v) for v in args.crop.split(","))
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
         raise SystemExit(f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}")
-    config = CompactConfig(image_size=args.image_size, crop=crop, grounding=args.grounding, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
-    record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, threads=args.threads, seed=args.seed))
+    channels = tuple(int(c) for c in args.channels.split(",")) if args.channels else DEFAULT_CHANNELS[args.architecture]
+    config = CompactConfig(image_size=args.image_size, crop=crop, architecture=args.architecture, stem_channels=channels, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
+    record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, questions_per_step=args.questions_per_step, threads=args.threads, seed=args.seed), init=args.init)
     print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
     return 0
 

@@ -32,7 +32,7 @@ log = logging.getLogger("doremi.detector.collect")
 
 FRAME_PERIOD_S = 0.2  # paper 4.3: the detector checks every Δt = 0.2 s
 SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
-DEFAULT_EPISODES = {"train": 80, "val": 12, "test": 24, "unseen": 24}
+DEFAULT_EPISODES = {"train": 480, "val": 24, "test": 24, "unseen": 24}  # ~4 min of collection; 80 training episodes were memorised
 
 class Driver(Protocol):
     """Chooses an episode's skills from ground truth (a scene's scripted expert)."""
