@@ -54,8 +54,6 @@ async def test_default_service_loads_the_committed_weights_and_answers(lifted_fr
     assert len(body["answers"]) == 2 and all(0.0 <= a["p_yes"] <= 1.0 for a in body["answers"])
 
 
-@pytest.mark.xfail(strict=True, reason="the committed v1 weights answer 'holding' from the question prior, not the "
-                                      "frame (docs/benchmarks.md, Detector); remove this mark when retrained weights pass")
 async def test_committed_weights_see_the_held_block(lifted_frame):
     frame, held, others = lifted_frame
     constraints = [f"The robot is holding {held}", f"The robot is holding {others[0]}", f"The robot is not holding {others[1]}"]
