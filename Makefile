@@ -15,7 +15,7 @@ $(VENV)/.installed: pyproject.toml scripts/setup.sh
 demo: venv
 	MUJOCO_GL=osmesa $(VENV)/bin/doremi run --task stack_in_order \
 		--instruction "Stack blocks in the order of blue, red, and green" \
-		--policy doremi --seed 18 --drop-p 0.3 --detector oracle
+		--policy doremi --seed 18 --drop-p 0.3
 
 test: venv
 	MUJOCO_GL=osmesa $(PY) -m pytest -q
