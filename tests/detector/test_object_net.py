@@ -96,3 +96,15 @@ def test_an_unknown_architecture_is_refused_with_the_valid_names(tmp_path):
     (tmp_path / "compact.json").write_text(json.dumps({**config, "architecture": "transformer"}))
     with pytest.raises(ValueError, match="film, object"):
         load_compact(tmp_path)
+
+
+def test_training_can_continue_a_saved_model_and_records_where_it_started(trained, encoder, tmp_path):
+    root, out, record = trained
+    continued = train(root, tmp_path, CompactConfig(), TrainRecipe(epochs=1, frames_per_batch=12, lr=1e-3, threads=1),
+                      encoder=encoder, init=out)
+    model = load_compact(tmp_path)
+    assert isinstance(model, ObjectNet) and model.config.image_size == SMALL.image_size, "the saved model's config wins"
+    assert model.config.training["init"]["from"] == str(out)
+    assert model.config.training["init"]["best_epoch"] == record["best_epoch"]
+    assert continued["val_balanced_accuracy"] >= 0.9
+    torch.testing.assert_close(model.text_mean, load_compact(out).text_mean)  # the standardisation it was trained under
