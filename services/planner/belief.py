@@ -137,14 +137,16 @@ def replay(history: list[HistoryEntry]) -> Belief:
         belief.obstacle_side = None
         if skill is not None:
             _apply_effect(belief, skill, completed=not stopped, released=place_released(entry, skill))
-        for reason in refusal_reasons(entry):
-            for predicate in refusal_facts(reason):
-                apply_predicate(belief, predicate)
         for feedback in entry.feedback:
             if feedback.kind in MISALIGNMENT_KINDS:
                 _apply_report(belief, feedback.text)
             elif feedback.kind == "scene":
                 _apply_scene(belief, feedback.text)
+        # The sim's own reason for refusing the step is ground truth; a detector's answer about the
+        # same frame may be wrong ("not holding" while the sim says "already holding"), so it wins.
+        for reason in refusal_reasons(entry):
+            for predicate in refusal_facts(reason):
+                apply_predicate(belief, predicate)
         belief.last_step = skill
         belief.last_interrupted = stopped
     return belief

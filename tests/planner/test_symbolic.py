@@ -281,6 +281,19 @@ async def test_refused_pick_reason_tells_what_is_held(planner):
     assert answer.step == "Place the green block on the table"
 
 
+async def test_the_sims_refusal_outranks_a_wrong_detector_answer_of_the_same_step(planner):
+    # Inner Monologue: its success check wrongly says "not holding"; the re-pick is refused because
+    # the robot does hold the block. Believing the detector would re-pick until the time limit.
+    history = [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"],
+                     feedback=[Feedback(kind="detector", text="The robot is not holding red block")]),
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"],
+                     feedback=[Feedback(kind="success", text="no, the robot is already holding the red block"),
+                               Feedback(kind="detector", text="The robot is not holding red block")]),
+    ]
+    assert (await planner.plan(request_for(STACK, history))).step == "Place the red block on the blue block"
+
+
 async def test_refused_place_reason_names_the_block_actually_held(planner):
     history = [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
