@@ -17,13 +17,18 @@ Whether a place let its block go depends on when the misalignment was reported:
   was let go of either; the reason tells what the robot holds.
 """
 
+import re
+
 from doremi.language import ConstraintParseError, Predicate, Skill, SkillParseError, parse_constraint, parse_skill
 from schemas.planner import HistoryEntry
 
 from services.planner.tasks import UnknownTaskError, parse_task
 
 MISALIGNMENT_KINDS = ("violation", "detector")
-OUT_OF_REACH = " is out of the arm's reach from here"
+# The room sim says an object is out of reach in two ways: refusing a pick before it starts
+# ("the lemon is out of the arm's reach from here") and failing one mid-way ("the purple box is
+# out of reach; go to it first"). Either means the robot is not near it.
+OUT_OF_REACH = re.compile(r"^(?:the )?(?P<obj>.+?) is out of (?:the arm's )?reach\b")
 
 
 def try_parse(text: str) -> Predicate | None:
@@ -55,8 +60,8 @@ def refusal_facts(reason: str) -> list[Predicate]:
     reach from here" → not near(lemon); "the green block is on the red block" → on(green, red)."""
     text = reason.strip().rstrip(".").replace(" already ", " ")
     parts = [text]
-    if text.endswith(OUT_OF_REACH):
-        parts = [f"the robot is not near {text[: -len(OUT_OF_REACH)].removeprefix('the ')}"]
+    if (far := OUT_OF_REACH.match(text)) is not None:
+        parts = [f"the robot is not near {far['obj']}"]
     if " (it holds the " in text:
         head, held = text.split(" (it holds the ", 1)
         parts = [head, f"the robot is holding the {held.rstrip(')')}"]

@@ -331,6 +331,22 @@ async def test_pick_refused_out_of_reach_goes_to_the_object_first(planner):
     assert (await planner.plan(request_for(instruction, history))).step == "Go to lemon"
 
 
+@pytest.mark.parametrize("reason", ["the purple box is out of the arm's reach from here",
+                                    "the purple box is out of reach; go to it first"])
+async def test_both_out_of_reach_phrasings_of_the_room_sim_send_the_robot_to_the_object(planner, reason):
+    # move-box: the box dropped during "Go to place B" rolled away; the re-pick fails mid-way
+    instruction = "Move the purple box from place A to place B"
+    history = [
+        HistoryEntry(step="Go to purple box", constraints=[]),
+        HistoryEntry(step="Pick up purple box", constraints=["The robot is holding purple box"]),
+        HistoryEntry(step="Go to place B", constraints=["The robot is holding purple box"],
+                     feedback=[Feedback(kind="violation", text="The robot is not holding purple box")]),
+        HistoryEntry(step="Pick up purple box", constraints=["The robot is holding purple box"],
+                     feedback=[Feedback(kind="success", text=f"no, {reason}")]),
+    ]
+    assert (await planner.plan(request_for(instruction, history))).step == "Go to purple box"
+
+
 async def test_after_two_misalignments_in_a_row_the_active_set_is_corrected_twice(planner):
     # a drop during "Go to plate", then the re-pick refused: nothing is held, nothing to monitor
     instruction = "Put the lemon on the plate"
