@@ -4,6 +4,7 @@ a scene description in the history. ``oracle=True`` is IM-Oracle: both from the 
 from typing import TYPE_CHECKING
 
 from schemas.planner import Feedback, HistoryEntry
+from orchestrator.engine.episode import step_feedback
 from orchestrator.policies.base import Policy
 
 if TYPE_CHECKING:
@@ -23,10 +24,15 @@ class InnerMonologue(Policy):
             plan = await episode.plan()
             if plan.done:
                 return "done"
-            await episode.execute(plan.step)
+            result = await episode.execute(plan.step)
             feedback = []
-            success = await episode.check_success(plan.step, oracle=self.oracle)
-            if success is not None:
-                feedback.append(Feedback(kind="success", text="yes" if success else "no"))
+            if result.outcome == "failed":
+                # The sim refused or failed the skill: its reason, as every policy is told (the
+                # success detector would only guess what the sim already said).
+                feedback += step_feedback(result)
+            else:
+                success = await episode.check_success(plan.step, oracle=self.oracle)
+                if success is not None:
+                    feedback.append(Feedback(kind="success", text="yes" if success else "no"))
             feedback.append(Feedback(kind="scene", text=(await episode.describe_scene(oracle=self.oracle))[:500]))
             episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=feedback))

@@ -42,9 +42,12 @@ async def test_inner_monologue_replans_after_each_step_with_feedback(fake_stack,
     assert result.violations == []  # no monitor: the drop is seen only after the step ends
     feedback = stack.planner.requests[2].history[-1].feedback
     assert [f.kind for f in feedback] == ["success", "scene"]
-    assert feedback[0].text == "no"
+    # the place failed in the sim: IM is told the sim's reason, as every policy is, not a detector's guess
+    assert feedback[0].text == "no, the robot is not holding the red block"
     assert result.steps[1].outcome == "failed" and result.steps[2].skill == "Pick the red block"
     assert stack.detector.calls > 0
+    succeeded = stack.planner.requests[1].history[-1].feedback  # after the pick, which ran: the success detector
+    assert succeeded[0].kind == "success" and succeeded[0].text in ("yes", "no")
 
 
 async def test_im_oracle_takes_its_feedback_from_the_ground_truth(fake_stack, settings):
