@@ -53,6 +53,25 @@ def _conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
     return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
 
+def register_input_statistics(module: nn.Module, config: CompactConfig) -> None:
+    """The frame's normalisation (from the config) and the question embeddings' standardisation.
+
+    Questions differ by a word or two, so their MiniLM vectors are close; standardising each
+    dimension over the training questions (set by the trainer, saved with the weights) lets the
+    small projection see the differences.
+    """
+    module.register_buffer("text_mean", torch.zeros(config.text_dim))
+    module.register_buffer("text_std", torch.ones(config.text_dim))
+    module.register_buffer("mean", torch.tensor(config.mean).view(1, 3, 1, 1), persistent=False)
+    module.register_buffer("std", torch.tensor(config.std).view(1, 3, 1, 1), persistent=False)
+
+
+def set_text_statistics(module: nn.Module, embeddings: torch.Tensor) -> None:
+    """Standardise by the training questions' embeddings [n, text_dim]."""
+    module.text_mean.copy_(embeddings.mean(0))
+    module.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(module.text_std))
+
+
 class FiLMBlock(nn.Module):
     """1x1 conv over features + coordinates, 3x3 conv, BN, FiLM by the question, ReLU, residual."""
 
@@ -83,17 +102,10 @@ class CompactNet(nn.Module):
         side = config.image_size // 2 ** len(config.stem_channels)
         ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
         self.register_buffer("coords", torch.stack([xs, ys])[None], persistent=False)
-        # Questions differ by a word or two, so their MiniLM vectors are close; standardising each
-        # dimension over the training questions (set by the trainer, saved with the weights) lets
-        # the small projection see the differences.
-        self.register_buffer("text_mean", torch.zeros(config.text_dim))
-        self.register_buffer("text_std", torch.ones(config.text_dim))
-        self.register_buffer("mean", torch.tensor(config.mean).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(config.std).view(1, 3, 1, 1), persistent=False)
+        register_input_statistics(self, config)
 
     def set_text_statistics(self, embeddings: torch.Tensor) -> None:
-        self.text_mean.copy_(embeddings.mean(0))
-        self.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(self.text_std))
+        set_text_statistics(self, embeddings)
 
     def encode_image(self, images: torch.Tensor) -> torch.Tensor:
         """[b, 3, S, S] floats in [0, 1] → the stem's [b, C, S/8, S/8] map, shared by every question of the frame."""

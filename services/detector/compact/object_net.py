@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from services.detector.compact.grounding import COLOUR_NAMES, lexicon_rgb
-from services.detector.compact.model import CompactConfig
+from services.detector.compact.model import CompactConfig, register_input_statistics, set_text_statistics
 
 _EPS = 1e-4
 
@@ -69,14 +69,10 @@ class ObjectNet(nn.Module):
         side = config.image_size // self.downsample
         ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
         self.register_buffer("grid", torch.stack([xs, ys], dim=-1).view(1, 1, side * side, 2), persistent=False)
-        self.register_buffer("text_mean", torch.zeros(config.text_dim))
-        self.register_buffer("text_std", torch.ones(config.text_dim))
-        self.register_buffer("mean", torch.tensor(config.mean).view(1, 3, 1, 1), persistent=False)
-        self.register_buffer("std", torch.tensor(config.std).view(1, 3, 1, 1), persistent=False)
+        register_input_statistics(self, config)
 
     def set_text_statistics(self, embeddings: torch.Tensor) -> None:
-        self.text_mean.copy_(embeddings.mean(0))
-        self.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(self.text_std))
+        set_text_statistics(self, embeddings)
 
     def encode_image(self, images: torch.Tensor) -> torch.Tensor:
         """[b, 3, S, S] floats in [0, 1] → the frame (its colour masks are taken at full resolution) and its
