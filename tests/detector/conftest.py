@@ -2,4 +2,14 @@
 
 import os
 
+import pytest
+
 os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+
+@pytest.fixture(scope="session")
+def encoder():
+    """The MiniLM question encoder, loaded once for every compact-detector test."""
+    from services.detector.compact.text import QuestionEncoder
+
+    return QuestionEncoder()

@@ -6,18 +6,12 @@ import torch
 
 from services.detector.backends.compact import CompactDetector
 from services.detector.compact.model import CompactConfig, CompactNet, load_compact, save_compact
-from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
 from services.detector.training.evaluate import evaluate
 from services.detector.training.train_compact import TrainRecipe, train
 from tests.detector.synthetic import synthetic_frame, write_synthetic_dataset
 
 SMALL = CompactConfig(image_size=32, stem_channels=(16, 32, 32), film_blocks=2, text_hidden=64, head_hidden=32)
-
-
-@pytest.fixture(scope="module")
-def encoder():
-    return QuestionEncoder()
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ from services.detector.backends.compact import CompactDetector
 from services.detector.compact.grounding import COLOUR_INDEX, NO_COLOUR, colour_of, question_colours
 from services.detector.compact.model import CompactConfig, build_compact, load_compact, save_compact
 from services.detector.compact.object_net import ObjectNet
-from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
 from services.detector.training.evaluate import evaluate
 from services.detector.training.train_compact import TrainRecipe, train
@@ -18,11 +17,6 @@ from services.sim.scenes.tabletop_model import COLORS
 from tests.detector.synthetic import COLOURS, synthetic_frame, write_synthetic_dataset
 
 SMALL = CompactConfig(image_size=32, stem_channels=(8, 16, 16), text_hidden=32, head_hidden=16, architecture="object")
-
-
-@pytest.fixture(scope="module")
-def encoder():
-    return QuestionEncoder()
 
 
 @pytest.fixture(scope="module")

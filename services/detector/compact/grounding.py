@@ -11,6 +11,7 @@ split, B.4) still gets the shared transform of its lexicon value.
 """
 
 from collections.abc import Sequence
+from functools import lru_cache
 
 import torch
 
@@ -65,10 +66,14 @@ def colour_of(phrase: str) -> int:
     return NO_COLOUR
 
 
+@lru_cache(maxsize=4096)
+def _colours_of_question(question: str) -> tuple[int, int]:
+    subject, obj = question_roles(question)
+    return colour_of(subject), colour_of(obj)
+
+
 def question_colours(questions: Sequence[str]) -> torch.Tensor:
-    """[n, 2] long: the lexicon colour of each question's subject and object (NO_COLOUR where none)."""
-    rows = []
-    for q in questions:
-        subject, obj = question_roles(q)
-        rows.append([colour_of(subject), colour_of(obj)])
-    return torch.tensor(rows, dtype=torch.long).view(len(rows), 2)
+    """[n, 2] long: the lexicon colour of each question's subject and object (NO_COLOUR where none).
+
+    A monitor asks the same few questions every 0.2 s, so each is parsed once (as its embedding is)."""
+    return torch.tensor([_colours_of_question(q) for q in questions], dtype=torch.long).view(len(questions), 2)

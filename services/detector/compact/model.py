@@ -15,7 +15,6 @@ import torch
 from torch import nn
 
 WEIGHTS_FILE = "compact.safetensors"
-EMBED_SLOT = 384  # one MiniLM vector per slot: question, subject, object
 CONFIG_FILE = "compact.json"
 ARCHITECTURES = ("film", "object")
 

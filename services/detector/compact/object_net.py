@@ -68,7 +68,7 @@ class ObjectNet(nn.Module):
         )
         side = config.image_size // self.downsample
         ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
-        self.register_buffer("grid", torch.stack([xs, ys], dim=-1).view(1, 1, side * side, 2), persistent=False)
+        self.register_buffer("grid", torch.stack([xs, ys], dim=-1).view(side * side, 2), persistent=False)  # cell centres in [-1, 1]
         register_input_statistics(self, config)
 
     def set_text_statistics(self, embeddings: torch.Tensor) -> None:
@@ -108,9 +108,8 @@ class ObjectNet(nn.Module):
         area = masks.sum(-1, keepdim=True)  # [n, 2, 1]
         attn = masks / (area + _EPS)
         under = torch.bmm(attn, feats.transpose(1, 2))  # [n, 2, c]: features under each object
-        grid = self.grid[0, 0]  # [hw, 2]
-        centroid = attn @ grid  # [n, 2, 2]
-        spread = (attn @ grid.square() - centroid.square()).clamp(min=0).add(_EPS).sqrt()
+        centroid = attn @ self.grid  # [n, 2, 2]
+        spread = (attn @ self.grid.square() - centroid.square()).clamp(min=0).add(_EPS).sqrt()
         log_area = torch.log(area / (h * w) + _EPS)
         objects = torch.cat([under, centroid, spread, log_area], dim=-1)  # [n, 2, c + 5]
         offset = centroid[:, 0] - centroid[:, 1]
