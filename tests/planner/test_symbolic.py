@@ -317,17 +317,27 @@ async def test_scene_on_the_table_ends_the_believed_support(planner):
     assert answer.step == "Pick the red block"
 
 
+def _dropped_on_the_way(obj: str, destination: str) -> list[HistoryEntry]:
+    """Room: go to the object, pick it up, drop it on the way to the destination (a violation)."""
+    holding = f"The robot is holding {obj}"
+    return [
+        HistoryEntry(step=f"Go to {obj}", constraints=[]),
+        HistoryEntry(step=f"Pick up {obj}", constraints=[holding]),
+        HistoryEntry(step=f"Go to {destination}", constraints=[holding],
+                     feedback=[Feedback(kind="violation", text=f"The robot is not holding {obj}")]),
+    ]
+
+
+def _pick_refused(obj: str, reason: str) -> HistoryEntry:
+    return HistoryEntry(step=f"Pick up {obj}", constraints=[f"The robot is holding {obj}"],
+                        feedback=[Feedback(kind="success", text=f"no, {reason}")])
+
+
 async def test_pick_refused_out_of_reach_goes_to_the_object_first(planner):
     instruction = "Put the lemon on the plate"
-    history = [
-        HistoryEntry(step="Go to lemon", constraints=[]),
-        HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"]),
-        HistoryEntry(step="Go to plate", constraints=["The robot is holding lemon"],
-                     feedback=[Feedback(kind="violation", text="The robot is not holding lemon")]),
-    ]
+    history = _dropped_on_the_way("lemon", "plate")
     assert (await planner.plan(request_for(instruction, history))).step == "Pick up lemon"  # D.2: dropped where the robot is
-    history.append(HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"],
-                                feedback=[Feedback(kind="success", text="no, the lemon is out of the arm's reach from here")]))
+    history.append(_pick_refused("lemon", "the lemon is out of the arm's reach from here"))
     assert (await planner.plan(request_for(instruction, history))).step == "Go to lemon"
 
 
@@ -336,28 +346,14 @@ async def test_pick_refused_out_of_reach_goes_to_the_object_first(planner):
 async def test_both_out_of_reach_phrasings_of_the_room_sim_send_the_robot_to_the_object(planner, reason):
     # move-box: the box dropped during "Go to place B" rolled away; the re-pick fails mid-way
     instruction = "Move the purple box from place A to place B"
-    history = [
-        HistoryEntry(step="Go to purple box", constraints=[]),
-        HistoryEntry(step="Pick up purple box", constraints=["The robot is holding purple box"]),
-        HistoryEntry(step="Go to place B", constraints=["The robot is holding purple box"],
-                     feedback=[Feedback(kind="violation", text="The robot is not holding purple box")]),
-        HistoryEntry(step="Pick up purple box", constraints=["The robot is holding purple box"],
-                     feedback=[Feedback(kind="success", text=f"no, {reason}")]),
-    ]
+    history = [*_dropped_on_the_way("purple box", "place B"), _pick_refused("purple box", reason)]
     assert (await planner.plan(request_for(instruction, history))).step == "Go to purple box"
 
 
 async def test_after_two_misalignments_in_a_row_the_active_set_is_corrected_twice(planner):
     # a drop during "Go to plate", then the re-pick refused: nothing is held, nothing to monitor
     instruction = "Put the lemon on the plate"
-    history = [
-        HistoryEntry(step="Go to lemon", constraints=[]),
-        HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"]),
-        HistoryEntry(step="Go to plate", constraints=["The robot is holding lemon"],
-                     feedback=[Feedback(kind="violation", text="The robot is not holding lemon")]),
-        HistoryEntry(step="Pick up lemon", constraints=["The robot is holding lemon"],
-                     feedback=[Feedback(kind="success", text="no, the lemon is out of the arm's reach from here")]),
-    ]
+    history = [*_dropped_on_the_way("lemon", "plate"), _pick_refused("lemon", "the lemon is out of the arm's reach from here")]
     answer = await planner.plan(request_for(instruction, history))
     assert answer.step == "Go to lemon"
     assert answer.active_constraints == []
