@@ -21,7 +21,15 @@ from dataclasses import dataclass, field
 from doremi.language import Predicate, Skill
 from schemas.planner import HistoryEntry
 
-from services.planner.constraint_sets import MISALIGNMENT_KINDS, interrupted, place_released, refusal_facts, refusal_reasons, try_parse
+from services.planner.constraint_sets import (
+    MISALIGNMENT_KINDS,
+    interrupted,
+    place_released,
+    refusal_facts,
+    refusal_reasons,
+    try_parse,
+    unreachable_object,
+)
 from services.planner.skills import try_parse_skill
 
 _SIDES = ("left", "right", "front")
@@ -40,6 +48,8 @@ class Belief:
     """Where the last misalignment put an obstacle, when it said so."""
     lost: dict[str, int] = field(default_factory=dict)
     """How often each object was reported not held since the robot last went to it."""
+    unreachable: set[str] = field(default_factory=set)
+    """Objects the sim said no pose of the robot reaches (fell under a table, rolled away)."""
 
     def holds(self, rel: str, x: str, y: str) -> bool:
         return self.relations.get((rel, x, y), False)
@@ -98,6 +108,7 @@ def apply_predicate(belief: Belief, p: Predicate) -> None:
         obj = p.args[0]
         if not p.negated:
             belief.holding = obj
+            belief.unreachable.discard(obj)
         elif belief.holding == obj:
             belief.holding = None
             belief.lost[obj] = belief.lost.get(obj, 0) + 1
@@ -147,6 +158,8 @@ def replay(history: list[HistoryEntry]) -> Belief:
         for reason in refusal_reasons(entry):
             for predicate in refusal_facts(reason):
                 apply_predicate(belief, predicate)
+            if (lost := unreachable_object(reason)) is not None:
+                belief.unreachable.add(lost)
         belief.last_step = skill
         belief.last_interrupted = stopped
     return belief

@@ -29,6 +29,10 @@ MISALIGNMENT_KINDS = ("violation", "detector")
 # ("the lemon is out of the arm's reach from here") and failing one mid-way ("the purple box is
 # out of reach; go to it first"). Either means the robot is not near it.
 OUT_OF_REACH = re.compile(r"^(?:the )?(?P<obj>.+?) is out of (?:the arm's )?reach\b")
+# A go-to refused because no pose reaches the object ("the banana lies on the floor where the arm
+# cannot reach it from anywhere the robot can stand", "... under the north table, where the arm
+# cannot lift it out"): the object does not move by itself, so going to it again cannot help.
+UNREACHABLE = re.compile(r"^(?:the )?(?P<obj>.+?) lies .*\bwhere the arm cannot (?:reach|lift) it\b")
 
 
 def try_parse(text: str) -> Predicate | None:
@@ -66,6 +70,12 @@ def refusal_facts(reason: str) -> list[Predicate]:
         head, held = text.split(" (it holds the ", 1)
         parts = [head, f"the robot is holding the {held.rstrip(')')}"]
     return [p for p in map(try_parse, parts) if p is not None]
+
+
+def unreachable_object(reason: str) -> str | None:
+    """The object a refusal says no pose of the robot can reach, if it says so."""
+    found = UNREACHABLE.match(reason.strip())
+    return found["obj"] if found is not None else None
 
 
 def reported_facts(entry: HistoryEntry) -> list[Predicate]:

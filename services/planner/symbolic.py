@@ -59,7 +59,10 @@ def _tabletop(task: Task, belief: Belief) -> Skill | None:
 
 
 def _room_objects(task: Task, belief: Belief) -> Skill | None:
-    goal = _first_unmet(task, belief)
+    """Fetch each object to its target. An object the sim said no pose reaches is skipped (the
+    others are fetched) and, when only such objects remain, the plan ends (Done): re-trying "Go to" it cannot succeed
+    and would only run the episode into its step limit; the sim's check then reports the failure."""
+    goal = next((g for g in goals(task) if not belief.holds(*g) and g[1] not in belief.unreachable), None)
     carried = belief.holding
     if goal is None and carried is None:
         return None

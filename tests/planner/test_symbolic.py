@@ -357,3 +357,31 @@ async def test_after_two_misalignments_in_a_row_the_active_set_is_corrected_twic
     answer = await planner.plan(request_for(instruction, history))
     assert answer.step == "Go to lemon"
     assert answer.active_constraints == []
+
+
+def _go_to_refused(obj: str, reason: str) -> HistoryEntry:
+    return HistoryEntry(step=f"Go to {obj}", constraints=[], feedback=[Feedback(kind="success", text=f"no, {reason}")])
+
+
+@pytest.mark.parametrize("reason", ["the banana lies on the floor where the arm cannot reach it from anywhere the robot can stand",
+                                    "the banana lies on the floor under the north table, where the arm cannot lift it out"])
+async def test_an_object_no_pose_reaches_is_skipped_then_the_plan_ends(planner, reason):
+    # prepare-food: the banana dropped on the way rolled under a table; going to it again cannot help
+    instruction = "Put the banana and apple on the plate"
+    history = [*_dropped_on_the_way("banana", "plate"), _pick_refused("banana", "the banana is out of reach; go to it first")]
+    assert (await planner.plan(request_for(instruction, history))).step == "Go to banana"
+    history.append(_go_to_refused("banana", reason))
+    assert (await planner.plan(request_for(instruction, history))).step == "Go to apple"
+    history += [
+        HistoryEntry(step="Go to apple", constraints=[]),
+        HistoryEntry(step="Pick up apple", constraints=["The robot is holding apple"]),
+        HistoryEntry(step="Go to plate", constraints=["The robot is holding apple"]),
+        HistoryEntry(step="Put apple on plate", constraints=[]),
+    ]
+    assert (await planner.plan(request_for(instruction, history))).done
+
+
+async def test_a_go_to_refused_for_another_reason_is_retried(planner):
+    instruction = "Put the banana on the plate"
+    history = [_go_to_refused("banana", "the robot collided with the table")]
+    assert (await planner.plan(request_for(instruction, history))).step == "Go to banana"
