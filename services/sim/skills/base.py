@@ -18,6 +18,36 @@ from schemas.sim import SkillState, SkillStatus
 
 EmitFn = Callable[..., None]
 
+AT_REST_SPEED_M_S = 0.02  # an object slower than this has come to rest
+REST_WAIT_S = 3.0  # how long a skill waits for its moving target before it gives up
+
+
+class RestGate:
+    """Holds a skill's start while the object it goes for still moves (falls, rolls, topples).
+
+    A dropped object is judged where it comes to rest, not from one frame of its fall: a reach
+    planned at a falling apple misses it, and "no pose reaches it" said of an apple bouncing off a
+    table edge is not true a second later. The gate opens the tick the object is at rest; the
+    skill brakes meanwhile. An object still moving after :data:`REST_WAIT_S` fails the skill with
+    "the X is still moving", which a planner may retry.
+    """
+
+    def __init__(self, speed_of: Callable[[], float], what: str) -> None:
+        self.speed_of = speed_of
+        self.what = what
+        self._deadline = 0.0
+
+    def start(self, t: float) -> None:
+        self._deadline = t + REST_WAIT_S
+
+    def state(self, t: float) -> str:
+        """``open`` (at rest), ``wait`` or, past the deadline, the failure reason."""
+        if self.speed_of() <= AT_REST_SPEED_M_S:
+            return "open"
+        if t >= self._deadline:
+            return f"the {self.what} is still moving"
+        return "wait"
+
 
 class StallDetector:
     """Fails a motion whose distance to its goal stops shrinking.

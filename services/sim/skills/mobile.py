@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from services.sim.robots.humanoid import LINEAR_ACCEL, MAX_LINEAR_SPEED, MAX_YAW_RATE, YAW_ACCEL, Humanoid, wrap_angle
-from services.sim.skills.base import EmitFn, SkillController, StallDetector
+from services.sim.skills.base import EmitFn, RestGate, SkillController, StallDetector
 
 TURN_ANGLE_DEG = 45.0
 POSITION_TOL_M = 0.02
@@ -35,6 +35,7 @@ class MobileWorkspace(Protocol):
 
     def forward_distance(self) -> float: ...
     def approach_pose(self, target: str) -> tuple[np.ndarray, float] | str: ...
+    def object_speed(self, name: str) -> float: ...
     def collided(self) -> bool: ...
 
 
@@ -138,6 +139,8 @@ class GoTo(MobileSkill):
     The approach pose comes from the scene (in front of the table an object lies on, with the
     right shoulder in line with it; or short of an object on the floor), and is one from which
     ``Pick up X`` reaches X; where there is none the go-to fails at once with the scene's reason.
+    An object still falling or rolling (just dropped) is waited for, standing, until it is at
+    rest (``RestGate``): the pose is chosen for where it lies, not where it was bouncing.
     """
 
     verb = "go_to"
@@ -145,8 +148,21 @@ class GoTo(MobileSkill):
     def __init__(self, text: str, ws: MobileWorkspace, target: str, **kw) -> None:
         super().__init__(text, ws, **kw)
         self.target = target
+        self._rest = RestGate(lambda: ws.object_speed(target), target)
 
     def on_start(self, t: float) -> None:
+        self._phase = "wait"
+        self._rest.start(t)
+        self._start_when_at_rest(t)
+
+    def _start_when_at_rest(self, t: float) -> None:
+        gate = self._rest.state(t)
+        if gate == "wait":
+            self.robot.stop(self.ws.control_dt)
+            return
+        if gate != "open":
+            self.fail(t, gate)
+            return
         approach = self.ws.approach_pose(self.target)
         if isinstance(approach, str):
             self.fail(t, approach)
@@ -163,6 +179,9 @@ class GoTo(MobileSkill):
 
     def on_tick(self, t: float) -> None:
         if self._check_collision(t):
+            return
+        if self._phase == "wait":
+            self._start_when_at_rest(t)
             return
         dt = self.ws.control_dt
         offset = self._goal_xy - self.robot.xy()

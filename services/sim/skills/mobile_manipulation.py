@@ -27,7 +27,7 @@ from services.sim.robots.humanoid import (
     Humanoid,
     wrap_angle,
 )
-from services.sim.skills.base import EmitFn, SkillController, StallDetector
+from services.sim.skills.base import EmitFn, RestGate, SkillController, StallDetector
 from services.sim.skills.mobile import YAW_TOL, yaw_rate_towards
 
 REACH_M = 0.78  # horizontal reach from the right shoulder, hand length included
@@ -45,6 +45,7 @@ class ManipulationWorkspace(Protocol):
     control_dt: float
 
     def object_pos(self, name: str) -> np.ndarray: ...
+    def object_speed(self, name: str) -> float: ...
     def grip_offset(self, name: str) -> float: ...
     def place_point(self, obj: str, receptacle: str) -> np.ndarray: ...
     def draw_pick_failure(self, t: float, obj: str) -> bool: ...
@@ -119,6 +120,7 @@ class ManipulationSkill(SkillController):
         self.ws = ws
         self.obj = obj
         self._stall = StallDetector(window_s=0.6, min_progress=0.003)
+        self._rest = RestGate(lambda: ws.object_speed(obj), obj)
 
     @property
     def robot(self) -> Humanoid:
@@ -132,8 +134,24 @@ class ManipulationSkill(SkillController):
         """Waypoints, or why the motion cannot be planned."""
         raise NotImplementedError
 
+    def waits_for_rest(self) -> bool:
+        """Whether the skill starts only once its object is at rest (a pick: see ``RestGate``)."""
+        return False
+
     # -- lifecycle
     def on_start(self, t: float) -> None:
+        self._phase = "wait"
+        self._rest.start(t)
+        self._start_when_at_rest(t)
+
+    def _start_when_at_rest(self, t: float) -> None:
+        gate = self._rest.state(t) if self.waits_for_rest() else "open"
+        if gate == "wait":
+            self.robot.stop(self.ws.control_dt)
+            return
+        if gate != "open":
+            self.fail(t, gate)
+            return
         point = self.target_point()
         if shoulder_distance(self.robot, point) > REACH_M:
             self.fail(t, f"the {self.describe_target()} is out of reach; go to it first")
@@ -150,6 +168,9 @@ class ManipulationSkill(SkillController):
         self.robot.command_squat(self.robot.squat())
 
     def on_tick(self, t: float) -> None:
+        if self._phase == "wait":
+            self._start_when_at_rest(t)
+            return
         if self._phase == "face":
             error = wrap_angle(self._yaw_goal - self.robot.yaw())
             self.robot.command_velocity(0.0, 0.0, yaw_rate_towards(error), self.ws.control_dt)
@@ -208,6 +229,9 @@ class PickUp(ManipulationSkill):
     """``Pick up X``: face it, reach over it, down onto it, suction, back to the carry pose."""
 
     verb = "pick"
+
+    def waits_for_rest(self) -> bool:
+        return True
 
     def precondition_failure(self) -> str | None:
         held = self.ws.suction.held

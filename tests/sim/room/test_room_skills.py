@@ -148,3 +148,51 @@ def test_stand_still_holds_the_pose():
     status, _ = run_skill(session, "Stand still")
     assert status.state == "succeeded"
     assert np.linalg.norm(session.scene.robot.xy() - xy) < 1e-3
+
+
+def _drop_from(session, name: str, xy, height: float) -> None:
+    scene = session.scene
+    body = scene._body[name]
+    adr = scene.model.jnt_qposadr[scene.model.body_jntadr[body]]
+    scene.data.qpos[adr:adr + 3] = (*xy, height)
+
+
+def test_go_to_and_pick_wait_for_a_falling_object_to_come_to_rest():
+    session = room_session("prepare_food", 0, params={"foods": ["apple", "banana"]})
+    scene = session.scene
+    start_xy = scene.robot.xy().copy()
+    _drop_from(session, "apple", scene.robot.xy() + [1.2, 0.3], 1.0)
+    session.step(0.05)  # falling
+    session.start_skill("Go to apple")
+    for _ in range(3):
+        status = session.step(0.1).skill
+        assert status.state == "running"
+        assert scene.object_speed("apple") > 0.02  # still falling ...
+        assert np.linalg.norm(scene.robot.xy() - start_xy) < 1e-3  # ... and the robot waits where it stands
+        assert np.abs(scene.robot.world_velocity()).max() < 1e-3
+    while status.state == "running":
+        status = session.step(0.2).skill
+    assert status.state == "succeeded", status.reason
+    # the same for a pick: no reach is planned at a falling object
+    arm = scene.robot.arm_q().copy()
+    _drop_from(session, "apple", scene.object_pos("apple")[:2], 0.3)
+    session.step(0.02)
+    session.start_skill("Pick up apple")
+    status = session.step(0.05).skill
+    assert status.state == "running" and scene.object_speed("apple") > 0.02
+    assert np.abs(scene.robot.arm_q() - arm).max() < 0.02
+    while status.state == "running":
+        status = session.step(0.2).skill
+    assert status.state == "succeeded" or "out of reach" in status.reason
+
+
+def test_rest_gate_opens_at_rest_and_gives_up_on_an_object_that_keeps_moving():
+    from services.sim.skills.base import REST_WAIT_S, RestGate
+
+    speed = {"v": 0.5}
+    gate = RestGate(lambda: speed["v"], "apple")
+    gate.start(10.0)
+    assert gate.state(10.5) == "wait"
+    assert gate.state(10.0 + REST_WAIT_S) == "the apple is still moving"
+    speed["v"] = 0.0
+    assert gate.state(10.0 + REST_WAIT_S) == "open"
