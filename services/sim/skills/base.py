@@ -48,6 +48,17 @@ class RestGate:
             return f"the {self.what} is still moving"
         return "wait"
 
+    def passed(self, t: float, skill: "SkillController", brake: Callable[[], None]) -> bool:
+        """True once the object is at rest; until then ``brake()``, and past the deadline fail ``skill``."""
+        gate = self.state(t)
+        if gate == "open":
+            return True
+        if gate == "wait":
+            brake()
+        else:
+            skill.fail(t, gate)
+        return False
+
 
 class StallDetector:
     """Fails a motion whose distance to its goal stops shrinking.

@@ -156,12 +156,7 @@ class GoTo(MobileSkill):
         self._start_when_at_rest(t)
 
     def _start_when_at_rest(self, t: float) -> None:
-        gate = self._rest.state(t)
-        if gate == "wait":
-            self.robot.stop(self.ws.control_dt)
-            return
-        if gate != "open":
-            self.fail(t, gate)
+        if not self._rest.passed(t, self, lambda: self.robot.stop(self.ws.control_dt)):
             return
         approach = self.ws.approach_pose(self.target)
         if isinstance(approach, str):

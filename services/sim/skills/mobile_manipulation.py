@@ -145,12 +145,7 @@ class ManipulationSkill(SkillController):
         self._start_when_at_rest(t)
 
     def _start_when_at_rest(self, t: float) -> None:
-        gate = self._rest.state(t) if self.waits_for_rest() else "open"
-        if gate == "wait":
-            self.robot.stop(self.ws.control_dt)
-            return
-        if gate != "open":
-            self.fail(t, gate)
+        if self.waits_for_rest() and not self._rest.passed(t, self, lambda: self.robot.stop(self.ws.control_dt)):
             return
         point = self.target_point()
         if shoulder_distance(self.robot, point) > REACH_M:
