@@ -43,7 +43,8 @@ def goals(task: Task) -> list[tuple[str, str, str]]:
 
 
 def _first_unmet(task: Task, belief: Belief) -> tuple[str, str, str] | None:
-    return next((g for g in goals(task) if not belief.holds(*g)), None)
+    """The first goal not yet achieved, skipping objects the sim said no pose reaches (room)."""
+    return next((g for g in goals(task) if not belief.holds(*g) and g[1] not in belief.unreachable), None)
 
 
 def _tabletop(task: Task, belief: Belief) -> Skill | None:
@@ -59,10 +60,10 @@ def _tabletop(task: Task, belief: Belief) -> Skill | None:
 
 
 def _room_objects(task: Task, belief: Belief) -> Skill | None:
-    """Fetch each object to its target. An object the sim said no pose reaches is skipped (the
-    others are fetched) and, when only such objects remain, the plan ends (Done): re-trying "Go to" it cannot succeed
-    and would only run the episode into its step limit; the sim's check then reports the failure."""
-    goal = next((g for g in goals(task) if not belief.holds(*g) and g[1] not in belief.unreachable), None)
+    """Fetch each object to its target. An object the sim said no pose reaches is skipped and,
+    when only such objects remain, the plan ends (Done): re-trying "Go to" it cannot succeed and
+    would only run the episode into its step limit; the sim's goal check reports the failure."""
+    goal = _first_unmet(task, belief)
     carried = belief.holding
     if goal is None and carried is None:
         return None
