@@ -32,3 +32,13 @@ def expert_for(session: Session) -> RoomExpert:
 
 def kinds(events) -> list[str]:
     return [e.kind for e in events]
+
+
+def teleport(scene, name: str, pos, quat=(1.0, 0.0, 0.0, 0.0)) -> None:
+    """Put a movable object at ``pos`` (world frame), at rest."""
+    body = scene._body[name]
+    qadr = scene.model.jnt_qposadr[scene.model.body_jntadr[body]]
+    vadr = scene.model.jnt_dofadr[scene.model.body_jntadr[body]]
+    scene.data.qpos[qadr:qadr + 3] = pos
+    scene.data.qpos[qadr + 3:qadr + 7] = quat
+    scene.data.qvel[vadr:vadr + 6] = 0.0

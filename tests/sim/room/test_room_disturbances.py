@@ -14,7 +14,7 @@ from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.sim.scenes.room import RoomScene
 from services.sim.scenes.room_obstacles import CLEAR_BEFORE_FINISH_M, FIRST_AT_M, STRETCH_M, trigger_points
 from services.sim.session import Session
-from tests.sim.room.conftest import SETTINGS, kinds, room_session, run_skill
+from tests.sim.room.conftest import SETTINGS, kinds, room_session, run_skill, teleport
 
 Z = 4.0
 
@@ -22,15 +22,6 @@ Z = 4.0
 def within(count: int, n: int, q: float) -> bool:
     expected = n * q
     return abs(count - expected) <= Z * math.sqrt(n * q * (1.0 - q))
-
-
-def _teleport(scene, name: str, pos, quat=(1.0, 0.0, 0.0, 0.0)) -> None:
-    body = scene._body[name]
-    qadr = scene.model.jnt_qposadr[scene.model.body_jntadr[body]]
-    vadr = scene.model.jnt_dofadr[scene.model.body_jntadr[body]]
-    scene.data.qpos[qadr:qadr + 3] = pos
-    scene.data.qpos[qadr + 3:qadr + 7] = quat
-    scene.data.qvel[vadr:vadr + 6] = 0.0
 
 
 @pytest.mark.parametrize("control_dt", [SETTINGS.control_dt_s, 2 * SETTINGS.control_dt_s])
@@ -43,7 +34,7 @@ def test_held_objects_drop_at_p_per_second_whatever_the_control_period(control_d
     held_ticks, drops = 0, 0
     for _ in range(int(60.0 / control_dt)):
         if scene.held() is None:
-            _teleport(scene, "apple", scene.robot.hand_pos() - [0.0, 0.0, scene.grip_offset("apple")])
+            teleport(scene, "apple", scene.robot.hand_pos() - [0.0, 0.0, scene.grip_offset("apple")])
             scene.suction.grasp("apple", scene.grip_offset("apple"))
         held_ticks += 1
         events = session.step(control_dt).events
@@ -83,7 +74,7 @@ def test_picks_fail_with_probability_p1_and_a_failed_pick_holds_nothing():
         else:
             assert scene.held() == "apple"
             scene.suction.release()
-        _teleport(scene, "apple", start)
+        teleport(scene, "apple", start)
         session.step(0.3)
     assert within(failures, picks, p1), failures
 

@@ -8,7 +8,7 @@ import pytest
 from doremi.language import Predicate
 from services.sim.scenes.base import SceneError
 from services.sim.skills.mobile import TURN_ANGLE_DEG
-from tests.sim.room.conftest import kinds, room_session, run_skill
+from tests.sim.room.conftest import kinds, room_session, run_skill, teleport
 
 
 def test_go_forward_n_metres_walks_that_far_along_its_heading_at_walking_speed():
@@ -150,18 +150,11 @@ def test_stand_still_holds_the_pose():
     assert np.linalg.norm(session.scene.robot.xy() - xy) < 1e-3
 
 
-def _drop_from(session, name: str, xy, height: float) -> None:
-    scene = session.scene
-    body = scene._body[name]
-    adr = scene.model.jnt_qposadr[scene.model.body_jntadr[body]]
-    scene.data.qpos[adr:adr + 3] = (*xy, height)
-
-
 def test_go_to_and_pick_wait_for_a_falling_object_to_come_to_rest():
     session = room_session("prepare_food", 0, params={"foods": ["apple", "banana"]})
     scene = session.scene
     start_xy = scene.robot.xy().copy()
-    _drop_from(session, "apple", scene.robot.xy() + [1.2, 0.3], 1.0)
+    teleport(scene, "apple", (*(scene.robot.xy() + [1.2, 0.3]), 1.0))
     session.step(0.05)  # falling
     session.start_skill("Go to apple")
     for _ in range(3):
@@ -175,7 +168,7 @@ def test_go_to_and_pick_wait_for_a_falling_object_to_come_to_rest():
     assert status.state == "succeeded", status.reason
     # the same for a pick: no reach is planned at a falling object
     arm = scene.robot.arm_q().copy()
-    _drop_from(session, "apple", scene.object_pos("apple")[:2], 0.3)
+    teleport(scene, "apple", (*scene.object_pos("apple")[:2], 0.3))
     session.step(0.02)
     session.start_skill("Pick up apple")
     status = session.step(0.05).skill
