@@ -27,8 +27,15 @@ class ConstraintAnswer(WireModel):
     satisfied: bool = Field(description="The constraint holds: answer 'yes' for a positive constraint, 'no' for a negated one.")
 
 
+WARNINGS_FIELD = Field(
+    default_factory=list,
+    description="Why these answers may not be trusted, e.g. a model trained on another scene's frames.",
+)
+
+
 class DetectResponse(ModelWork):
     answers: list[ConstraintAnswer]
+    warnings: list[str] = WARNINGS_FIELD
 
 
 class DescribeRequest(WireModel):
@@ -38,3 +45,4 @@ class DescribeRequest(WireModel):
 
 class DescribeResponse(ModelWork):
     description: str
+    warnings: list[str] = WARNINGS_FIELD

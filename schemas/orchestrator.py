@@ -84,6 +84,7 @@ class EpisodeResult(WireModel):
     detector_ticks: int = Field(default=0, description="Monitor ticks the detector answered.")
     misalignment_events: int = Field(default=0, description="Drops, pick failures, collapses and obstacles the sim reported.")
     ended_reason: str
+    detector_warnings: list[str] = Field(default_factory=list, description="Distinct warnings the detector gave, e.g. a model trained on another scene.")
 
 
 class EpisodeEvent(WireModel):

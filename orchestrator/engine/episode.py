@@ -102,6 +102,7 @@ class Episode:
         self.session: SimSession | None = None
         self.observer: Observer | None = None
         self.ended_reason = "not started"
+        self.detector_warnings: list[str] = []
         self.success = False
         self._wall_start = clock.wall.now()
 
@@ -110,6 +111,14 @@ class Episode:
     def emit(self, kind: str, sim_time_s: float | None, data: dict[str, Any] | None = None) -> None:
         if self._emit is not None:
             self._emit(kind, sim_time_s, data or {})
+
+    def _detector_warned(self, warnings: list[str]) -> None:
+        """Each distinct detector warning once: logged, an event, and in the result."""
+        for warning in warnings:
+            if warning not in self.detector_warnings:
+                self.detector_warnings.append(warning)
+                log.warning("episode %s: detector: %s", self.task_id, warning)
+                self.emit("detector_warning", self.sim_time_s, {"warning": warning})
 
     # -- the episode -------------------------------------------------------------------------
 
@@ -129,7 +138,7 @@ class Episode:
         self.observer = Observer(
             self.session, self.services.detector, self.spec.detector,
             camera=self.settings.frame_camera if self.settings.frame_camera in info.cameras or not info.cameras else info.cameras[0],
-            size=self.settings.frame_size, scene=info.scene,
+            size=self.settings.frame_size, scene=info.scene, on_warnings=self._detector_warned,
         )
         self.emit("session_opened", self.sim_time_s, {"session_id": info.session_id, "instruction": info.instruction, "goal": info.goal, "objects": info.objects})
         try:
@@ -189,6 +198,7 @@ class Episode:
             detector_ticks=r.detector_ticks,
             misalignment_events=len(r.misalignments),
             ended_reason=self.ended_reason,
+            detector_warnings=list(self.detector_warnings),
         )
 
     # -- primitives for policies -------------------------------------------------------------

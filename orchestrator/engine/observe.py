@@ -6,6 +6,7 @@ so they see the same state). With ``detector="oracle"`` the ground truth is the 
 """
 
 import asyncio
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from schemas.detector import DescribeRequest, DetectRequest
@@ -30,8 +31,13 @@ class Observation:
 
 
 class Observer:
-    def __init__(self, session: SimSession, detector: DetectorClient | None, mode: DetectorMode, *, camera: str, size: int, scene: str) -> None:
+    def __init__(
+        self, session: SimSession, detector: DetectorClient | None, mode: DetectorMode, *, camera: str, size: int, scene: str,
+        on_warnings: Callable[[list[str]], None] | None = None,
+    ) -> None:
+        """``on_warnings`` gets the detector's warnings (e.g. a model trained on another scene)."""
         self.session = session
+        self.on_warnings = on_warnings
         self.detector = detector
         self.mode = mode
         self.camera = camera
@@ -48,6 +54,7 @@ class Observer:
             raise RuntimeError("detector mode 'service' needs a detector client")
         frame, truth = await asyncio.gather(self.session.frame(camera=self.camera, size=self.size), self.session.check(constraints))
         detected = await self.detector.detect(frame.image, DetectRequest(constraints=constraints, scene=self.scene), media_type=frame.media_type)
+        self._warn(detected.warnings)
         answers = [
             Answer(c, a.satisfied, t.satisfied, a.p_yes)
             for c, a, t in zip(constraints, detected.answers, truth.results, strict=True)
@@ -63,7 +70,12 @@ class Observer:
             raise RuntimeError("detector mode 'service' needs a detector client")
         frame = await self.session.frame(camera=self.camera, size=self.size)
         answer = await self.detector.describe(frame.image, DescribeRequest(objects=objects, scene=self.scene), media_type=frame.media_type)
+        self._warn(answer.warnings)
         return answer.description
+
+    def _warn(self, warnings: list[str]) -> None:
+        if warnings and self.on_warnings is not None:
+            self.on_warnings(warnings)
 
 
 def describe_state(state: StateResponse) -> str:

@@ -5,6 +5,7 @@ Forwards run off the event loop, one at a time: the backend's thread pool is siz
 """
 
 import asyncio
+import logging
 import time
 
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
@@ -14,12 +15,26 @@ from services.detector.config import DetectorSettings
 from services.detector.frames import decode_frame
 from services.detector.questions import pose_questions
 
+log = logging.getLogger("doremi.detector")
+
 
 class Detector:
     def __init__(self, backend: DetectorBackend, settings: DetectorSettings) -> None:
         self.backend = backend
         self.settings = settings
         self._lock = asyncio.Lock()
+        self._warned_scenes: set[str] = set()
+
+    def _scene_warnings(self, scene: str | None) -> list[str]:
+        """A model trained on one scene's frames answers another's without any evidence it can."""
+        trained = self.backend.trained_scene
+        if scene is None or trained is None or scene == trained:
+            return []
+        warning = f"model {self.backend.model_id} was trained on {trained} frames only; its answers on {scene} frames are untested"
+        if scene not in self._warned_scenes:
+            self._warned_scenes.add(scene)
+            log.warning("%s", warning)
+        return [warning]
 
     def _decode(self, frame: bytes):
         return decode_frame(frame, max_bytes=self.settings.max_frame_bytes, max_pixels=self.settings.max_frame_pixels)
@@ -46,7 +61,10 @@ class Detector:
                     satisfied=satisfied_from_answer(q.predicate, yes),  # a negated constraint holds on 'no'
                 )
             )
-        return DetectResponse(backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, answers=answers)
+        return DetectResponse(
+            backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, answers=answers,
+            warnings=self._scene_warnings(request.scene),
+        )
 
     async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
         start = time.perf_counter()
@@ -54,4 +72,7 @@ class Detector:
         async with self._lock:
             text = await asyncio.to_thread(self.backend.describe, image, request.objects, self.settings.threshold)
         latency_ms = (time.perf_counter() - start) * 1000.0
-        return DescribeResponse(backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, description=text)
+        return DescribeResponse(
+            backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, description=text,
+            warnings=self._scene_warnings(request.scene),
+        )

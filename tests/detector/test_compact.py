@@ -1,5 +1,7 @@
 """CompactNet: train on a synthetic dataset, save, load through the backend, predict, evaluate."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -76,6 +78,28 @@ def test_save_and_load_round_trip_is_exact(tmp_path):
     torch.testing.assert_close(model(x, t), loaded(x, t))
     with pytest.raises(FileNotFoundError, match="compact.json"):
         load_compact(tmp_path / "missing")
+
+
+async def test_a_request_for_another_scene_than_the_weights_were_trained_on_is_warned(tmp_path, encoder, caplog):
+    from schemas.detector import DescribeRequest, DetectRequest
+    from services.detector.detection import Detector
+    from services.detector.frames import encode_frame
+
+    config = dataclasses.replace(SMALL, training={"name": "tabletop-only", "data": {"config": {"scene": "tabletop"}}})
+    save_compact(CompactNet(config), tmp_path)
+    settings = DetectorSettings(backend="compact", model=str(tmp_path))
+    detector = Detector(CompactDetector(settings, encoder=encoder), settings)
+    assert detector.backend.trained_scene == "tabletop"
+    frame = encode_frame(synthetic_frame(np.random.default_rng(0), "red"), "png")
+    constraints = ["The robot is holding the red block"]
+    with caplog.at_level("WARNING", logger="doremi.detector"):
+        room = [await detector.detect(frame, DetectRequest(constraints=constraints, scene="room")) for _ in range(2)]
+        described = await detector.describe(frame, DescribeRequest(objects=["red block"], scene="room"))
+    assert room[0].warnings == room[1].warnings == described.warnings
+    assert "tabletop-only was trained on tabletop frames only" in room[0].warnings[0] and "room" in room[0].warnings[0]
+    assert sum("tabletop-only" in r.getMessage() for r in caplog.records) == 1, "logged once per scene, not per frame"
+    for scene in ("tabletop", None):
+        assert (await detector.detect(frame, DetectRequest(constraints=constraints, scene=scene))).warnings == []
 
 
 def test_describe_writes_the_positive_answers_of_a_question_bank(trained, encoder):

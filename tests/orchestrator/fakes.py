@@ -361,6 +361,7 @@ class FakeDetector:
         self.sim = sim
         self.lie = lie or (lambda index, constraint: False)
         self.calls = 0
+        self.warnings: list[str] = []  # returned with every answer, as a mismatched model's would be
         self.app = FastAPI()
 
         @self.app.post("/v1/detect")
@@ -378,7 +379,7 @@ class FakeDetector:
                     negated=p.negated, satisfied=satisfied_from_answer(p, yes),
                 ))
             self.calls += 1
-            return DetectResponse(backend="fake", model="fake", latency_ms=0.0, answers=answers)
+            return DetectResponse(backend="fake", model="fake", latency_ms=0.0, answers=answers, warnings=self.warnings)
 
         @self.app.post("/v1/describe")
         async def describe(frame: bytes = File(...), request: str = Form(...)) -> DescribeResponse:

@@ -86,6 +86,20 @@ async def test_detector_down_fails_the_episode(fake_stack, settings):
     assert stack.sim.calls.count("abort") >= 1
 
 
+async def test_detector_warnings_are_logged_once_and_kept_in_the_result(fake_stack, settings, caplog):
+    events = []
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    warning = "model m was trained on room frames only; its answers on tabletop frames are untested"
+    stack.detector.warnings = [warning]
+    with caplog.at_level("WARNING", logger="doremi.orchestrator.episode"):
+        _, result = await run_episode(stack_task(), stack.services(), settings, events)
+    assert stack.detector.calls > 5, "the warning came with every answer"
+    assert result.detector_warnings == [warning]
+    assert [e[2] for e in events if e[0] == "detector_warning"] == [{"warning": warning}]
+    assert sum(warning in r.getMessage() for r in caplog.records) == 1
+    assert result.success, "a warning alone changes nothing about the episode"
+
+
 async def test_sim_step_500_fails_the_episode_and_is_not_resent(fake_stack, settings):
     stack = fake_stack()
     svc, clients = faulty_sim(stack)

@@ -17,6 +17,9 @@ from doremi.language import Predicate, question_for
 class DetectorBackend(ABC):
     name: str
     model_id: str
+    # The one scene whose frames the model was trained on (compact weights record it); None for a
+    # general-purpose VLM. A request for another scene gets a warning (detection.py).
+    trained_scene: str | None = None
 
     @abstractmethod
     def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> Any:

@@ -23,6 +23,7 @@ class CompactDetector(DetectorBackend):
         folder = Path(settings.model_or_default())
         self.model = (model or load_compact(folder)).eval()
         self.model_id = self.model.config.training.get("name", f"compact:{folder.name}")
+        self.trained_scene = self.model.config.training.get("data", {}).get("config", {}).get("scene")
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 
