@@ -181,3 +181,16 @@ def test_report_shows_ours_beside_the_paper(tmp_path) -> None:
     assert "Beside the paper's numbers" in table
     assert "| Pick and place with random drop p | p=0 | 100 (±0) / 100 (±0) |" in table
     assert "/ 2.7 (±0.0)" in table
+
+
+def test_report_names_the_detector_warnings_its_episodes_got(tmp_path) -> None:
+    from evaluation.report import markdown_report
+
+    run_suites("table1", tmp_path, SweepOptions(seeds=1, episodes=1, runner=TOY, max_levels=1, quiet=True))
+    document = load_results(tmp_path)
+    assert "Detector warnings" not in markdown_report(get_suite("table1"), document)
+    warning = "model m was trained on tabletop frames only; its answers on room frames are untested"
+    for row in document["episodes"][:2]:
+        row["result"]["detector_warnings"] = [warning]
+    report = markdown_report(get_suite("table1"), document)
+    assert report.count(warning) == 1 and "Detector warnings" in report
