@@ -88,10 +88,18 @@ class AbortResponse(WireModel):
     sim_time_s: float
 
 
+VIEW_SEPARATOR = "+"  # camera "front+wrist": both views side by side in one frame, left to right
+
+
+def view_cameras(view: str) -> list[str]:
+    """'front+wrist' → ['front', 'wrist']; a plain camera name → [name]."""
+    return view.split(VIEW_SEPARATOR)
+
+
 class FrameQuery(WireModel):
     """Query of ``GET /v1/sessions/{id}/frame``; the body is the image bytes."""
 
-    camera: str = "front"
+    camera: str = Field(default="front", description="A camera of the scene, or several joined by '+' (views side by side).")
     width: int = Field(default=224, ge=16, le=1024)
     height: int = Field(default=224, ge=16, le=1024)
     format: ImageFormat = "jpeg"

@@ -11,6 +11,8 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 
 from schemas.sim import (
+    VIEW_SEPARATOR,
+    view_cameras,
     AbortResponse,
     CheckRequest,
     CheckResponse,
@@ -113,9 +115,12 @@ async def step(session_id: str, body: StepRequest, request: Request) -> StepResp
 @router.get("/sessions/{session_id}/frame", response_class=Response)
 async def frame(session_id: str, query: Annotated[FrameQuery, Query()], request: Request) -> Response:
     session = _session(session_id, request)
-    if query.camera not in session.scene.cameras:
+    unknown = [c for c in view_cameras(query.camera) if c not in session.scene.cameras]
+    if unknown:
         raise ServiceError.bad_field(
-            "query.camera", f"unknown camera {query.camera!r}; cameras: {', '.join(session.scene.cameras)}"
+            "query.camera",
+            f"unknown camera {unknown[0]!r}; cameras: {', '.join(session.scene.cameras)}"
+            f" (join several with '{VIEW_SEPARATOR}' for side-by-side views)",
         )
     settings = request.app.state.settings
     updates = {}

@@ -15,7 +15,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from schemas.sim import FrameQuery
+from schemas.sim import FrameQuery, view_cameras
 from services.sim.session import Session
 
 class SessionClosed(RuntimeError):
@@ -41,24 +41,36 @@ class FrameRenderer:
 
     def __init__(self) -> None:
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-render")
-        self._renderers: dict[tuple[str, int, int], mujoco.Renderer] = {}
+        self._renderers: dict[tuple[str, int, int, int], mujoco.Renderer] = {}
 
     async def run(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
 
     def render_rgb(self, session: Session, camera: str, width: int, height: int) -> tuple[np.ndarray, float]:
-        """On the render thread: the frame as RGB and the sim time it shows."""
+        """On the render thread: the frame as RGB and the sim time it shows.
+
+        ``camera`` may join several cameras with '+': each is rendered at width × height from the
+        same instant (one renderer per view, all updated under one hold of the session lock) and
+        the views are laid side by side, so the frame is (len × width) wide.
+        """
         if session.closed:
             raise SessionClosed(session.id)
-        key = (session.id, width, height)
+        cameras = view_cameras(camera)
+        renderers = [self._renderer(session, width, height, slot) for slot in range(len(cameras))]
+        with session.lock:
+            for renderer, name in zip(renderers, cameras):
+                renderer.update_scene(session.scene.data, camera=name)
+            sim_time = session.sim_time
+        views = [renderer.render() for renderer in renderers]
+        return (views[0] if len(views) == 1 else np.concatenate(views, axis=1)), sim_time
+
+    def _renderer(self, session: Session, width: int, height: int, slot: int) -> mujoco.Renderer:
+        key = (session.id, width, height, slot)
         renderer = self._renderers.get(key)
         if renderer is None:
             renderer = mujoco.Renderer(session.scene.model, height=height, width=width)
             self._renderers[key] = renderer
-        with session.lock:
-            renderer.update_scene(session.scene.data, camera=camera)
-            sim_time = session.sim_time
-        return renderer.render(), sim_time
+        return renderer
 
     def frame(self, session: Session, query: FrameQuery) -> tuple[bytes, float]:
         rgb, sim_time = self.render_rgb(session, query.camera, query.width, query.height)

@@ -94,6 +94,24 @@ async def test_frames_are_images_with_their_sim_time(client):
     _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"format": "gif"}), 422, "query.format")
 
 
+async def test_joined_cameras_give_their_views_side_by_side_from_one_instant(client):
+    sid = (await _create(client)).session_id
+    await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.4})
+
+    async def png(camera: str) -> np.ndarray:
+        r = await client.get(f"/v1/sessions/{sid}/frame", params={"camera": camera, "width": 96, "height": 64, "format": "png"})
+        assert r.status_code == 200, r.text
+        return cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
+
+    both, front, wrist = await png("front+wrist"), await png("front"), await png("wrist")
+    assert both.shape == (64, 192, 3)
+    np.testing.assert_array_equal(both[:, :96], front)
+    np.testing.assert_array_equal(both[:, 96:], wrist)
+    assert not np.array_equal(front, wrist)
+    body = _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "front+ceiling"}), 422, "query.camera")
+    assert "'ceiling'" in body["detail"] and "'+'" in body["detail"]
+
+
 async def _front_rgb(client, sid: str) -> np.ndarray:
     r = await client.get(f"/v1/sessions/{sid}/frame", params={"format": "png"})
     return cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)[..., ::-1].astype(int)
