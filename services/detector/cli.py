@@ -8,6 +8,7 @@ import argparse
 import json
 import logging
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from services.detector.dataset.format import SPLITS
@@ -33,6 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     collect.add_argument("--questions-per-frame", type=int, default=6)
     collect.add_argument("--time-limit", type=float, default=None, help="seconds of sim time per episode (default: the scene's)")
     collect.add_argument("--seed", type=int, default=0, help="offsets every split's seeds")
+    collect.add_argument("--camera", default=None,
+                         help="camera of the frames, or several joined by '+' side by side, e.g. front+wrist (default: the scene's)")
     collect.set_defaults(func=_collect)
 
     detector = subparsers.add_parser("detector", help="train, fine-tune and evaluate the constraint detector")
@@ -108,7 +111,7 @@ def _collect(args: argparse.Namespace) -> int:
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
     splits = tuple(s.strip() for s in args.splits.split(",") if s.strip())
     config = CollectConfig(scene=args.scene, episodes=_episodes(args.episodes), questions_per_frame=args.questions_per_frame,
-                           seed=args.seed, time_limit_s=args.time_limit)
+                           seed=args.seed, time_limit_s=args.time_limit, camera=args.camera)
     meta = collect(args.out, config, splits)
     print(json.dumps(meta["splits"], indent=2))
     return 0
@@ -167,9 +170,10 @@ def _eval(args: argparse.Namespace) -> int:
     missing = [s for s in splits if not has_split(args.data, s)]
     if missing:  # a split that is not on disk yet is collected first
         print(f"collecting missing split(s) {', '.join(missing)} into {args.data}", file=sys.stderr)
-        config = CollectConfig()
+        on_disk = _data_meta(args.data).get("config", {})  # the same scene and camera as the splits there
+        config = CollectConfig(**{k: on_disk[k] for k in ("scene", "camera", "frame_size") if k in on_disk})
         if args.collect_episodes is not None:
-            config = CollectConfig(episodes={**config.episodes, **{s: args.collect_episodes for s in missing}})
+            config = replace(config, episodes={**config.episodes, **{s: args.collect_episodes for s in missing}})
         collect(args.data, config, tuple(missing))
     settings = DetectorSettings(backend=args.backend, model=args.model, lora_adapter=args.lora_adapter, device=args.device,
                                 dtype=args.dtype, threshold=args.threshold, threads=args.threads)

@@ -10,7 +10,9 @@ import time
 
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from doremi.language import satisfied_from_answer
+from services.common.errors import ServiceError
 from services.detector.backends.base import DetectorBackend
+from services.detector.compact.image import FrameShapeError
 from services.detector.config import DetectorSettings
 from services.detector.frames import decode_frame
 from services.detector.questions import pose_questions
@@ -37,7 +39,12 @@ class Detector:
         return [warning]
 
     def _decode(self, frame: bytes):
-        return decode_frame(frame, max_bytes=self.settings.max_frame_bytes, max_pixels=self.settings.max_frame_pixels)
+        image = decode_frame(frame, max_bytes=self.settings.max_frame_bytes, max_pixels=self.settings.max_frame_pixels)
+        try:
+            self.backend.check_frame(image)
+        except FrameShapeError as exc:
+            raise ServiceError.bad_field("frame", str(exc)) from None
+        return image
 
     async def detect(self, frame: bytes, request: DetectRequest) -> DetectResponse:
         posed = pose_questions(

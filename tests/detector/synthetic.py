@@ -27,7 +27,9 @@ def synthetic_frame(rng: np.random.Generator, held: str | None, size: int = 64) 
     return img
 
 
-def write_synthetic_dataset(root: Path, frames_per_split: dict[str, int], seed: int = 0) -> Path:
+def write_synthetic_dataset(root: Path, frames_per_split: dict[str, int], seed: int = 0, views: int = 1) -> Path:
+    """``views=2``: each frame is an uninformative view (no square held) beside the informative one,
+    so a model can only answer from the second view."""
     rng = np.random.default_rng(seed)
     for split, n in frames_per_split.items():
         (root / "frames" / split).mkdir(parents=True, exist_ok=True)
@@ -35,7 +37,10 @@ def write_synthetic_dataset(root: Path, frames_per_split: dict[str, int], seed: 
         for i in range(n):
             held = [None, *COLOURS][i % 4]
             rel = f"frames/{split}/{i:05d}.png"
-            cv2.imwrite(str(root / rel), cv2.cvtColor(synthetic_frame(rng, held), cv2.COLOR_RGB2BGR))
+            frame = synthetic_frame(rng, held)
+            if views == 2:
+                frame = np.concatenate([synthetic_frame(rng, None), frame], axis=1)
+            cv2.imwrite(str(root / rel), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
             for j, colour in enumerate(COLOURS):
                 p = Predicate("holding", (f"{colour} block",))
                 negated = (i + j) % 5 == 0

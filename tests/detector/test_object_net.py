@@ -102,3 +102,47 @@ def test_training_can_continue_a_saved_model_and_records_where_it_started(traine
     assert model.config.training["init"]["best_epoch"] == record["best_epoch"]
     assert continued["val_balanced_accuracy"] >= 0.9
     torch.testing.assert_close(model.text_mean, load_compact(out).text_mean)  # the standardisation it was trained under
+
+
+def test_model_input_cuts_the_views_and_crops_only_the_first():
+    from services.detector.compact.image import FrameShapeError, model_input
+
+    front = np.zeros((40, 40, 3), np.uint8)
+    front[:20] = 200  # the top half, which the crop keeps
+    wrist = np.full((40, 40, 3), 50, np.uint8)
+    x = model_input(np.concatenate([front, wrist], axis=1), 20, crop=(0.0, 0.0, 0.5, 1.0), views=2)
+    assert x.shape == (20, 20, 6)
+    assert (x[..., :3] == 200).all() and (x[..., 3:] == 50).all()
+    with pytest.raises(FrameShapeError, match="2 camera views side by side"):
+        model_input(front, 20, views=2)
+
+
+async def test_two_view_objectnet_answers_from_the_second_view(tmp_path, encoder):
+    """The first view never shows what is held, so all it learns it learns from the second."""
+    from dataclasses import replace
+
+    from schemas.detector import DetectRequest
+    from services.common.errors import ServiceError
+    from services.detector.detection import Detector
+    from services.detector.frames import encode_frame
+
+    root = write_synthetic_dataset(tmp_path, {"train": 240, "val": 40}, views=2)
+    config = replace(SMALL, views=2)
+    record = train(root, root / "weights", config, TrainRecipe(epochs=12, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    assert record["val_balanced_accuracy"] >= 0.9, record["history"]
+
+    settings = DetectorSettings(backend="compact", model=str(root / "weights"))
+    detector = Detector(CompactDetector(settings, encoder=encoder), settings)
+    rng = np.random.default_rng(11)
+    frame = np.concatenate([synthetic_frame(rng, None), synthetic_frame(rng, "blue")], axis=1)
+    answers = (await detector.detect(encode_frame(frame, "png"), DetectRequest(constraints=[
+        "The robot is holding blue block", "The robot is holding red block"]))).answers
+    assert [a.satisfied for a in answers] == [True, False]
+    with pytest.raises(ServiceError) as refused:
+        await detector.detect(encode_frame(synthetic_frame(rng, "blue"), "png"), DetectRequest(constraints=["The robot is holding blue block"]))
+    assert refused.value.status == 422 and "front+wrist" in refused.value.detail
+
+
+def test_several_views_need_the_object_architecture():
+    with pytest.raises(ValueError, match="views=2"):
+        CompactConfig(views=2)

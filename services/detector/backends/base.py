@@ -20,6 +20,9 @@ class DetectorBackend(ABC):
     # The one scene whose frames the model was trained on (compact weights record it); None for a
     # general-purpose VLM. A request for another scene gets a warning (detection.py).
     trained_scene: str | None = None
+    # The sim camera (or '+'-joined views) whose frames the model reads; None: any single view.
+    # /readyz reports it and the orchestrator's frame_camera 'auto' follows it.
+    camera: str | None = None
 
     @abstractmethod
     def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> Any:
@@ -32,6 +35,9 @@ class DetectorBackend(ABC):
     @abstractmethod
     def postprocess(self, outputs: Any) -> list[float]:
         """P('yes') per question, in the order of the questions."""
+
+    def check_frame(self, image: np.ndarray) -> None:
+        """Raise FrameShapeError (compact/image.py) for a frame this model cannot read; any frame by default."""
 
     def answer(self, image: np.ndarray, questions: Sequence[str]) -> list[float]:
         """P('yes') per question; blocking, so the service calls it off the event loop."""

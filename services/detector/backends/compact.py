@@ -8,7 +8,7 @@ import torch
 
 from services.detector.backends.base import DetectorBackend
 from services.detector.compact.grounding import question_colours
-from services.detector.compact.image import frame_tensor
+from services.detector.compact.image import frame_tensor, split_views
 from torch import nn
 
 from services.detector.compact.model import load_compact
@@ -23,12 +23,18 @@ class CompactDetector(DetectorBackend):
         folder = Path(settings.model_or_default())
         self.model = (model or load_compact(folder)).eval()
         self.model_id = self.model.config.training.get("name", f"compact:{folder.name}")
-        self.trained_scene = self.model.config.training.get("data", {}).get("config", {}).get("scene")
+        data_config = self.model.config.training.get("data", {}).get("config", {})
+        self.trained_scene = data_config.get("scene")
+        self.camera = data_config.get("camera")
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 
     def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        return frame_tensor([image], self.image_size, self.model.config.crop), self.encoder(questions), question_colours(questions)
+        config = self.model.config
+        return frame_tensor([image], self.image_size, config.crop, config.views), self.encoder(questions), question_colours(questions)
+
+    def check_frame(self, image: np.ndarray) -> None:
+        split_views(image, self.model.config.views)
 
     def forward(self, inputs: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
         images, text, colours = inputs

@@ -31,6 +31,7 @@ class CompactConfig:
     mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
     std: tuple[float, float, float] = (0.25, 0.25, 0.25)
     crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # top, left, bottom, right (compact/image.py)
+    views: int = 1  # camera views side by side in each frame (sim camera 'front+wrist': 2); the crop is the first's
     text_model: str = "sentence-transformers/all-MiniLM-L6-v2"
     training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
 
@@ -43,6 +44,10 @@ class CompactConfig:
         if raw.get("architecture", "film") not in ARCHITECTURES:
             raise ValueError(f"{path}: unknown architecture {raw['architecture']!r}; expected one of {', '.join(ARCHITECTURES)}")
         return cls(**raw)
+
+    def __post_init__(self) -> None:
+        if self.views < 1 or (self.views > 1 and self.architecture != "object"):
+            raise ValueError(f"views={self.views}: one view, or several with the 'object' architecture")
 
     def save(self, path: Path) -> None:
         path.write_text(json.dumps(asdict(self), indent=2) + "\n")

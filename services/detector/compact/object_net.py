@@ -18,6 +18,9 @@ objects explicit:
 
 A question that names no colour ("Is there any obstacle in the front?", "the table") gets
 empty descriptors and is answered from the frame's pooled features and the question.
+
+With several camera views per frame (``config.views``, e.g. front and wrist) the same CNN
+encodes each view, steps 2-3 run per view, and the MLP sees every view's descriptors.
 """
 
 import math
@@ -61,8 +64,9 @@ class ObjectNet(nn.Module):
         self.log_width = nn.Parameter(torch.tensor(math.log(0.3)))
         self.text = nn.Sequential(nn.Linear(config.text_dim, config.text_hidden), nn.ReLU(inplace=True))
         descriptor = c + 5  # features under the object, centroid (2), spread (2), log area
+        per_view = 2 * descriptor + 2 + 2 * c  # both objects, their offset, the view's pooled features
         self.head = nn.Sequential(
-            nn.Linear(config.text_hidden + 2 * descriptor + 2 + 2 * c, 4 * config.head_hidden), nn.ReLU(inplace=True),
+            nn.Linear(config.text_hidden + config.views * per_view, 4 * config.head_hidden), nn.ReLU(inplace=True),
             nn.Linear(4 * config.head_hidden, config.head_hidden), nn.ReLU(inplace=True),
             nn.Linear(config.head_hidden, 1),
         )
@@ -75,13 +79,17 @@ class ObjectNet(nn.Module):
         set_text_statistics(self, embeddings)
 
     def encode_image(self, images: torch.Tensor) -> torch.Tensor:
-        """[b, 3, S, S] floats in [0, 1] → the frame (its colour masks are taken at full resolution) and its
-        features, packed as one tensor [b, 3·16 + C, S/4, S/4]: the frame space-to-depth, then the features.
+        """[b, 3·V, S, S] floats in [0, 1] (V views) → each view (its colour masks are taken at full
+        resolution) and its features, packed as one tensor [b, V·(3·16 + C), S/4, S/4]: per view the
+        frame space-to-depth, then the features.
 
         Packing keeps the backend/trainer interface of CompactNet (encode once, index rows by frame).
         """
-        features = self.backbone((images - self.mean) / self.std)
-        return torch.cat([nn.functional.pixel_unshuffle(images, self.downsample), features], dim=1)
+        b, _, s, _ = images.shape
+        views = images.reshape(b * self.config.views, 3, s, s)
+        features = self.backbone((views - self.mean) / self.std)
+        packed = torch.cat([nn.functional.pixel_unshuffle(views, self.downsample), features], dim=1)
+        return packed.reshape(b, -1, *packed.shape[2:])
 
     def colour_prototypes(self, colours: torch.Tensor) -> torch.Tensor:
         """[n, 2] lexicon indices (NO_COLOUR = -1 for none) → [n, 2, 3] rendered-colour prototypes."""
@@ -98,6 +106,14 @@ class ObjectNet(nn.Module):
         n = text.shape[0]
         if frame_index is None:
             frame_index = torch.zeros(n, dtype=torch.long) if features.shape[0] == 1 else torch.arange(n)
+        per_view = features.chunk(self.config.views, dim=1)
+        question = self.text((text - self.text_mean) / self.text_std)
+        described = [self._describe_view(view, colours, frame_index) for view in per_view]
+        return self.head(torch.cat([question, *described], dim=1)).squeeze(1)
+
+    def _describe_view(self, features: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor) -> torch.Tensor:
+        """One view's packed features → per question [n, 2·(C + 5) + 2 + 2·C]: both objects' descriptors,
+        their offset and the view's pooled features."""
         k = 3 * self.downsample**2
         per_frame = features[:, k:]
         _, c, h, w = per_frame.shape
@@ -114,8 +130,7 @@ class ObjectNet(nn.Module):
         objects = torch.cat([under, centroid, spread, log_area], dim=-1)  # [n, 2, c + 5]
         offset = centroid[:, 0] - centroid[:, 1]
         pooled = torch.cat([feats.amax(-1), feats.mean(-1)], dim=1)
-        question = self.text((text - self.text_mean) / self.text_std)
-        return self.head(torch.cat([question, objects.flatten(1), offset, pooled], dim=1)).squeeze(1)
+        return torch.cat([objects.flatten(1), offset, pooled], dim=1)
 
     def _colour_masks(self, packed_frames: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor) -> torch.Tensor:
         """Similarity of every full-resolution pixel to each object's colour, area-averaged to the feature grid."""

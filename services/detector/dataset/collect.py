@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from doremi.language import Predicate, normalize_name, question_for
-from schemas.sim import SessionInfo, StateResponse
+from schemas.sim import SessionInfo, StateResponse, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
 from services.detector.dataset.phrasing import constraint_text
@@ -90,7 +90,8 @@ RECIPES = {
 class CollectConfig:
     scene: str = "tabletop"
     episodes: dict[str, int] = field(default_factory=lambda: dict(DEFAULT_EPISODES))
-    frame_size: int = 224
+    frame_size: int = 224  # per view
+    camera: str | None = None  # default: the scene's (RECIPES); 'front+wrist' stores both views side by side
     jpeg_quality: int = 90
     questions_per_frame: int = 6  # at most; half yes, half no
     negated_fraction: float = 0.25
@@ -173,7 +174,12 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
 
     scene = SCENES.resolve(spec.scene)(spec)
     session = Session(f"{split}-{spec.seed}", scene)
-    renderer = mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)
+    cameras = view_cameras(config.camera or recipe.camera)
+    unknown = [c for c in cameras if c not in scene.cameras]
+    if unknown:
+        session.close()
+        raise ValueError(f"camera {unknown[0]!r} is not one of the {spec.scene} scene's: {', '.join(scene.cameras)}")
+    renderers = [(c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in cameras]
     sampler = LabelSampler(config.questions_per_frame, config.negated_fraction, rng)
     episode = f"{split}-{spec.task}-{spec.seed}"
     frame_dir = root / "frames" / split
@@ -190,24 +196,26 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
             status = session.start_skill(skill)
             while status.state == "running" and session.sim_time < limit:
                 status = session.step(FRAME_PERIOD_S).skill
-                rows += _label_frame(session, renderer, recipe, config, sampler, rng, root, frame_dir, episode, split, tick)
+                rows += _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick)
                 tick += 1
             driver.observe(skill, status.state)
     finally:
-        renderer.close()
+        for _, renderer in renderers:
+            renderer.close()
         session.close()
     return rows
 
 
-def _label_frame(session, renderer, recipe, config, sampler, rng, root, frame_dir, episode, split, tick) -> list[LabelledRow]:
+def _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick) -> list[LabelledRow]:
     state = session.state()
     truth = {Predicate(p.name, tuple(normalize_name(a) for a in p.args)): p.value for p in state.predicates}
     picked = sampler.sample(truth, state.held)
     if not picked:
         return []
     with session.lock:
-        renderer.update_scene(session.scene.data, camera=recipe.camera)
-    rgb = renderer.render()
+        for camera, renderer in renderers:
+            renderer.update_scene(session.scene.data, camera=camera)
+    rgb = np.concatenate([renderer.render() for _, renderer in renderers], axis=1)  # views side by side
     path = frame_dir / f"{episode}_{tick:04d}.jpg"
     cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality])
     rows = []

@@ -68,8 +68,9 @@ def write_rows(root: Path, split: str, rows: Iterable[LabelledRow]) -> int:
 
 
 def load_frames(root: Path, rows: Iterable[LabelledRow], size: int | None = None,
-                crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)) -> dict[str, np.ndarray]:
-    """Each distinct frame of the rows, decoded to RGB (and cropped and resized to ``size``×``size``)."""
+                crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0), views: int = 1) -> dict[str, np.ndarray]:
+    """Each distinct frame of the rows, decoded to RGB (and, given ``size``, cut into its views, cropped
+    and resized to ``size``×``size``×(3·views), compact/image.py)."""
     import cv2
 
     from services.detector.compact.image import model_input
@@ -82,7 +83,7 @@ def load_frames(root: Path, rows: Iterable[LabelledRow], size: int | None = None
         if bgr is None:
             raise FileNotFoundError(f"frame {row.frame} of the dataset is missing or unreadable")
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        frames[row.frame] = model_input(rgb, size, crop) if size is not None else rgb
+        frames[row.frame] = model_input(rgb, size, crop, views) if size is not None else rgb
     return frames
 
 

@@ -38,7 +38,7 @@ class TrainRecipe:
 
 @dataclass
 class Prepared:
-    images: torch.Tensor  # [frames, 3, S, S] uint8
+    images: torch.Tensor  # [frames, 3 · views, S, S] uint8
     frame_index: torch.Tensor  # [rows]
     text: torch.Tensor  # [rows, 3 × 384]
     colours: torch.Tensor  # [rows, 2]: lexicon colour of subject and object (compact/grounding.py)
@@ -47,7 +47,7 @@ class Prepared:
 
 
 def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, encoder: QuestionEncoder) -> Prepared:
-    frames = load_frames(root, rows, config.image_size, config.crop)
+    frames = load_frames(root, rows, config.image_size, config.crop, config.views)
     keys = list(frames)
     position = {k: i for i, k in enumerate(keys)}
     images = torch.from_numpy(np.stack([frames[k] for k in keys])).permute(0, 3, 1, 2).contiguous()
