@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from evaluation.video import VideoFormat, VideoFrame, encode_video, write_video
+from orchestrator.engine.observe import choose_camera
 
 _SAME_INSTANT_S = 1e-6
 
@@ -107,12 +108,12 @@ class _RecordingSim:
     async def create_session(self, spec):
         session = await self.inner.create_session(spec)
         recorder, camera, size, period_s = self.args
-        cameras = getattr(getattr(session, "info", None), "cameras", None) or [camera]
-        # The episode's own rule: the configured camera where the scene has it, else its first.
-        return _RecordingSession(session, recorder, camera if camera in cameras else cameras[0], size, period_s)
+        cameras = getattr(getattr(session, "info", None), "cameras", None) or []
+        # The episode's own rule (detector frames it films are the episode's own, whatever camera they asked).
+        return _RecordingSession(session, recorder, choose_camera(camera, cameras), size, period_s)
 
 
-def recording_services(services, recorder: EpisodeVideoRecorder, *, camera: str = "front", size: int = 224,
+def recording_services(services, recorder: EpisodeVideoRecorder, *, camera: str = "auto", size: int = 224,
                        period_s: float = 0.2):
     """The episode's services with the sim filmed for ``recorder``; chain ``recorder.on_event`` into
     the episode's event sink. This is how ``doremi video`` (and a task's video endpoint) record."""

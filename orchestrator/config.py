@@ -24,7 +24,11 @@ class OrchestratorSettings(ServiceSettings):
     max_steps: int = Field(default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit).")
     sim_step_s: float = Field(default=0.05, gt=0, le=1.0, description="Sim time advanced by one step call while a skill runs.")
     realtime_rate: float = Field(default=1.0, gt=0, le=100.0, description="Sim seconds per wall second in the realtime clock.")
-    frame_camera: str = Field(default="front", description="Camera the detector looks through.")
+    frame_camera: str = Field(
+        default="auto",
+        description="Camera the detector looks through, or several joined by '+'; 'auto': the one the detector's "
+                    "model names (its /readyz 'camera'), else 'front'. A camera the scene lacks falls back to its first.",
+    )
     frame_size: int = Field(default=224, ge=16, le=1024)
     video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
 

@@ -1,11 +1,20 @@
 """Detector client: multipart frame + JSON request; detection has no side effect, so it is safe to retry."""
 
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
-from orchestrator.clients.base import ServiceClient
+from orchestrator.clients.base import ServiceCallError, ServiceClient
 
 
 class DetectorClient(ServiceClient):
     service = "detector"
+
+    async def camera(self) -> str | None:
+        """The camera the detector's model reads (its /readyz 'camera'); None when it names none or cannot say."""
+        try:
+            response = await self.request("GET", "/readyz", operation="readyz", safe=True)
+            camera = response.json().get("camera")
+        except (ServiceCallError, ValueError, AttributeError):
+            return None
+        return camera if isinstance(camera, str) and camera else None
 
     async def detect(self, frame: bytes, request: DetectRequest, *, media_type: str = "image/jpeg") -> DetectResponse:
         response = await self.request(

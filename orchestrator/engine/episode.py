@@ -15,7 +15,7 @@ from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine.errors import DetectorUnavailable, StepLimitReached, TimeLimitReached
-from orchestrator.engine.observe import Observer
+from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
 
@@ -135,9 +135,12 @@ class Episode:
             return self.result()
         info = self.session.info
         self.sim_time_s = self.start_sim_s = info.sim_time_s
+        wanted = None
+        if self.services.detector is not None and self.spec.detector == "service" and self.settings.frame_camera == AUTO_CAMERA:
+            wanted = await self.services.detector.camera()
         self.observer = Observer(
             self.session, self.services.detector, self.spec.detector,
-            camera=self.settings.frame_camera if self.settings.frame_camera in info.cameras or not info.cameras else info.cameras[0],
+            camera=choose_camera(self.settings.frame_camera, info.cameras, wanted),
             size=self.settings.frame_size, scene=info.scene, on_warnings=self._detector_warned,
         )
         self.emit("session_opened", self.sim_time_s, {"session_id": info.session_id, "instruction": info.instruction, "goal": info.goal, "objects": info.objects})

@@ -11,9 +11,21 @@ from dataclasses import dataclass
 
 from schemas.detector import DescribeRequest, DetectRequest
 from schemas.orchestrator import DetectorMode
-from schemas.sim import StateResponse
+from schemas.sim import StateResponse, view_cameras
 from doremi.language import Predicate, render_constraint
 from orchestrator.clients import DetectorClient, SimSession
+
+
+AUTO_CAMERA = "auto"
+
+
+def choose_camera(configured: str, cameras: list[str], wanted: str | None = None) -> str:
+    """The camera the detector looks through: ``configured`` ('auto': the detector's ``wanted`` one,
+    else 'front') where the scene has all its views, else the scene's first camera."""
+    camera = (wanted or "front") if configured == AUTO_CAMERA else configured
+    if not cameras or all(c in cameras for c in view_cameras(camera)):
+        return camera
+    return cameras[0]
 
 
 @dataclass(frozen=True)

@@ -142,6 +142,7 @@ class FakeSim:
         self.worlds: dict[str, FakeWorld] = {}
         self.closed: list[str] = []
         self.calls: list[str] = []
+        self.frame_cameras: list[str] = []
         self.app = self._build()
 
     def _build(self) -> FastAPI:
@@ -163,7 +164,7 @@ class FakeSim:
             constraints = [f"The robot is holding {b}" for b in blocks] + [f"The {b} is on the {o}" for b in blocks for o in blocks if o != b]
             return SessionInfo(
                 session_id=sid, scene="tabletop", task=body.task, instruction=instruction, goal="goal", objects=blocks,
-                admissible_skills=skills, admissible_constraints=constraints, cameras=["front"], physics_dt_s=PHYSICS_DT, sim_time_s=0.0,
+                admissible_skills=skills, admissible_constraints=constraints, cameras=["front", "wrist"], physics_dt_s=PHYSICS_DT, sim_time_s=0.0,
             )
 
         def world(sid: str) -> FakeWorld:
@@ -207,6 +208,7 @@ class FakeSim:
         @app.get("/v1/sessions/{sid}/frame")
         async def frame(sid: str, camera: str = "front", width: int = 224, height: int = 224, format: str = "jpeg") -> Response:
             w = world(sid)
+            self.frame_cameras.append(camera)
             return Response(b"FAKE" + json.dumps({"session": sid, "t": w.t}).encode(), media_type="image/jpeg", headers={"X-Sim-Time-S": str(w.t)})
 
         @app.get("/v1/sessions/{sid}/state")
@@ -362,7 +364,12 @@ class FakeDetector:
         self.lie = lie or (lambda index, constraint: False)
         self.calls = 0
         self.warnings: list[str] = []  # returned with every answer, as a mismatched model's would be
+        self.camera: str | None = None  # the camera its model reads, on /readyz
         self.app = FastAPI()
+
+        @self.app.get("/readyz")
+        async def readyz() -> dict:
+            return {"status": "ready", "service": "detector", **({"camera": self.camera} if self.camera else {})}
 
         @self.app.post("/v1/detect")
         async def detect(frame: bytes = File(...), request: str = Form(...)) -> DetectResponse:

@@ -155,3 +155,23 @@ async def test_a_sim_that_refuses_the_session_fails_the_episode_with_the_reason(
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert not result.success and result.steps == []
     assert result.ended_reason.startswith("sim failure") and "16 sessions are open" in result.ended_reason
+
+
+async def test_auto_frame_camera_follows_the_detector_model_and_the_scene(fake_stack, settings):
+    from orchestrator.engine.observe import choose_camera
+
+    stack = fake_stack()
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success and set(stack.sim.frame_cameras) == {"front"}, "a model that names no camera gets the front one"
+    stack = fake_stack()
+    stack.detector.camera = "front+wrist"
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success and set(stack.sim.frame_cameras) == {"front+wrist"}
+    stack = fake_stack()
+    stack.detector.camera = "front+wrist"
+    _, result = await run_episode(stack_task(), stack.services(), settings.model_copy(update={"frame_camera": "wrist"}))
+    assert set(stack.sim.frame_cameras) == {"wrist"}, "a configured camera wins over the model's"
+    room = ["first_person", "third_person"]
+    assert choose_camera("auto", room, "front+wrist") == choose_camera("front", room) == "first_person"
+    assert choose_camera("auto", ["front", "wrist"], None) == "front"
+    assert choose_camera("front+ceiling", ["front", "wrist"]) == "front"
