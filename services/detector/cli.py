@@ -118,6 +118,7 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from schemas.sim import view_cameras
     from services.detector.compact.model import CompactConfig
     from services.detector.training.train_compact import TrainRecipe, train
 
@@ -127,7 +128,10 @@ def _train(args: argparse.Namespace) -> int:
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
         raise SystemExit(f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}")
     channels = tuple(int(c) for c in args.channels.split(",")) if args.channels else DEFAULT_CHANNELS[args.architecture]
-    config = CompactConfig(image_size=args.image_size, crop=crop, architecture=args.architecture, stem_channels=channels, training={"name": "doremi-compact", "command": command, "data": _data_meta(args.data)})
+    data = _data_meta(args.data)
+    views = len(view_cameras(data.get("config", {}).get("camera") or "front"))  # frames of 'front+wrist': 2 views
+    config = CompactConfig(image_size=args.image_size, crop=crop, architecture=args.architecture, stem_channels=channels, views=views,
+                           training={"name": "doremi-compact", "command": command, "data": data})
     record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, questions_per_step=args.questions_per_step, threads=args.threads, seed=args.seed), init=args.init)
     print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
     return 0

@@ -85,3 +85,19 @@ def test_the_room_scene_joins_by_its_recipe(tmp_path):
     for r in rows:
         assert str(parse_constraint(r.constraint).positive()) == r.predicate
     assert cv2.imread(str(tmp_path / rows[0].frame)).shape == (224, 224, 3)
+
+
+def test_two_view_frames_flow_from_collection_to_a_two_view_model(tmp_path, capsys):
+    root, weights = tmp_path / "data", tmp_path / "weights"
+    assert doremi(["dataset", "collect", "--out", str(root), "--camera", "front+wrist", "--splits", "train,val",
+                   "--episodes", "train=1,val=1", "--time-limit", "3"]) == 0
+    assert cv2.imread(str(root / read_split(root, "train")[0].frame)).shape == (224, 448, 3), "front and wrist side by side"
+    assert doremi(["detector", "train", "--data", str(root), "--out", str(weights), "--epochs", "1", "--image-size", "32",
+                   "--threads", "1"]) == 0
+    config = json.loads((weights / "compact.json").read_text())
+    assert config["views"] == 2 and config["training"]["data"]["config"]["camera"] == "front+wrist"
+    capsys.readouterr()
+    assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--collect-episodes", "1",
+                   "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n"] == len(read_split(root, "test")) > 0
+    assert cv2.imread(str(root / read_split(root, "test")[0].frame)).shape == (224, 448, 3), "a missing split comes in the data's camera"
