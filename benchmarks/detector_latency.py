@@ -6,6 +6,10 @@ trip and the server's own ``latency_ms`` (decode + forward). The tiny random BLI
 checkpoint) is measured the same way, for reference only: it says nothing of a real BLIP-2.
 
     .venv/bin/python benchmarks/detector_latency.py [--requests 300] [--backends compact,blip2-tiny]
+                                                    [--model DIR --frames data/detector-2view/frames/test]
+
+``--model`` measures other compact weights than the committed ones; ``--frames`` takes the sim
+frames from another dataset (a two-view model needs its 448×224 front+wrist frames).
 """
 
 import argparse
@@ -42,8 +46,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def sample_frames(n: int) -> list[bytes]:
-    data = ROOT / "data" / "detector" / "frames" / "test"
+def sample_frames(n: int, data: Path = ROOT / "data" / "detector" / "frames" / "test") -> list[bytes]:
     files = sorted(data.glob("*.jpg"))[:n] if data.is_dir() else []
     if files:
         return [f.read_bytes() for f in files]
@@ -102,9 +105,9 @@ def percentiles(xs: list[float]) -> dict:
             "mean_ms": round(statistics.fmean(xs), 2), "max_ms": round(max(xs), 2)}
 
 
-def backend_env(name: str, tmp: Path) -> dict[str, str]:
+def backend_env(name: str, tmp: Path, model: str | None = None) -> dict[str, str]:
     if name == "compact":
-        return {"DETECTOR_BACKEND": "compact"}
+        return {"DETECTOR_BACKEND": "compact", **({"DETECTOR_MODEL": model} if model else {})}
     if name == "blip2-tiny":
         from tests.detector.tiny_vlm import save_tiny_blip2
 
@@ -118,12 +121,14 @@ def main() -> int:
     parser.add_argument("--warmup", type=int, default=20)
     parser.add_argument("--backends", default="compact,blip2-tiny")
     parser.add_argument("--core", type=int, default=0, help="CPU core the server is pinned to")
+    parser.add_argument("--model", default=None, help="compact weights folder (default: the committed ones)")
+    parser.add_argument("--frames", type=Path, default=ROOT / "data" / "detector" / "frames" / "test")
     args = parser.parse_args()
-    frames = sample_frames(64)
+    frames = sample_frames(64, args.frames)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.backends.split(","):
-            proc, url = start_server(backend_env(name, Path(tmp)), args.core)
+            proc, url = start_server(backend_env(name, Path(tmp), args.model), args.core)
             try:
                 for n in (1, 4):
                     row = {"backend": name, **measure(url, frames, n, args.requests, args.warmup)}

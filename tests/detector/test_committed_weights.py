@@ -3,8 +3,10 @@
 import json
 
 import mujoco
+import numpy as np
 import pytest
 
+from schemas.sim import view_cameras
 from schemas.tasks import TaskSpec
 from services.common.testing import running_app
 from services.detector.config import DEFAULT_COMPACT_WEIGHTS, DetectorSettings
@@ -17,9 +19,15 @@ from services.sim.session import Session
 pytestmark = pytest.mark.skipif(not (DEFAULT_COMPACT_WEIGHTS / "compact.safetensors").is_file(), reason="no committed weights")
 
 
+def weights_camera() -> str:
+    """The camera (or '+'-joined views) the committed weights were trained on."""
+    config = json.loads((DEFAULT_COMPACT_WEIGHTS / "compact.json").read_text())
+    return config.get("training", {}).get("data", {}).get("config", {}).get("camera") or "front"
+
+
 @pytest.fixture(scope="module")
 def lifted_frame():
-    """A front-camera frame 0.6 s after the expert grasped its first block, and which block it holds."""
+    """A frame of the weights' camera 0.6 s after the expert grasped its first block, and which block it holds."""
     spec = TaskSpec(task="pick_place", seed=424242)
     scene = SCENES.resolve("tabletop")(spec)
     session = Session("weights-test", scene)
@@ -30,9 +38,12 @@ def lifted_frame():
     session.step(0.6)
     held = session.state().held
     others = [b for b in scene.block_names if b != held]
+    views = []
     with mujoco.Renderer(scene.model, height=224, width=224) as renderer:
-        renderer.update_scene(scene.data, camera="front")
-        rgb = renderer.render()
+        for camera in view_cameras(weights_camera()):
+            renderer.update_scene(scene.data, camera=camera)
+            views.append(renderer.render())
+    rgb = np.concatenate(views, axis=1)
     session.close()
     assert held is not None
     return encode_frame(rgb, "jpeg", 90), held, others
