@@ -124,6 +124,9 @@ class _ComparingDetector:
     async def describe(self, frame: bytes, request, *, media_type: str = "image/jpeg"):
         return await self.inner.describe(frame, request, media_type=media_type)
 
+    async def camera(self):
+        return await self.inner.camera()
+
 
 class _ComparingSession:
     """Ground-truth judging (oracle mode): the sim's check of both constraint sets, same instant."""
