@@ -48,6 +48,7 @@ def test_collected_rows_are_balanced_labelled_and_consistent(dataset):
         assert r.task in ("pick_place", "stack_in_order")
     image = cv2.imread(str(root / rows[0].frame))
     assert image.shape == (224, 224, 3)
+    assert meta["config"]["camera"] == "front", "the scene's default camera is recorded: training reads the views from it"
     times = sorted({r.sim_time_s for r in rows if r.episode == rows[0].episode})
     assert all(abs((b - a) - 0.2) < 1e-6 or b - a > 0.2 for a, b in zip(times, times[1:])), "a frame every 0.2 s"
     assert any(r.predicate.startswith("holding") and r.answer_yes for r in rows), "the expert's picks give held blocks"

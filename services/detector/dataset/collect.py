@@ -254,7 +254,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
             "seconds": round(time.perf_counter() - start, 1),
         }
         log.info("%s: %s", split, meta["splits"][split])
-    meta["config"] = {k: v for k, v in asdict(config).items()}
+    meta["config"] = {**asdict(config), "camera": config.camera or recipe.camera}  # the camera resolved: training reads it
     meta["frame_period_s"] = FRAME_PERIOD_S
     root.mkdir(parents=True, exist_ok=True)
     meta_path.write_text(json.dumps(meta, indent=2) + "\n")
