@@ -9,6 +9,7 @@ cached per session and frame size. Shadows and multisampling are off in the scen
 
 import asyncio
 import os
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import cv2
@@ -36,6 +37,17 @@ def encode(rgb: np.ndarray, fmt: str, quality: int) -> bytes:
     return buf.tobytes()
 
 
+def render_views(session: Session, renderers: Sequence[tuple[str, mujoco.Renderer]]) -> tuple[np.ndarray, float]:
+    """Each (camera, renderer) updated from the same instant under one hold of the session lock,
+    then drawn; the views side by side (left to right) and the sim time they show."""
+    with session.lock:
+        for camera, renderer in renderers:
+            renderer.update_scene(session.scene.data, camera=camera)
+        sim_time = session.sim_time
+    views = [renderer.render() for _, renderer in renderers]
+    return (views[0] if len(views) == 1 else np.concatenate(views, axis=1)), sim_time
+
+
 class FrameRenderer:
     """Renders session frames on its own thread."""
 
@@ -49,20 +61,13 @@ class FrameRenderer:
     def render_rgb(self, session: Session, camera: str, width: int, height: int) -> tuple[np.ndarray, float]:
         """On the render thread: the frame as RGB and the sim time it shows.
 
-        ``camera`` may join several cameras with '+': each is rendered at width × height from the
-        same instant (one renderer per view, all updated under one hold of the session lock) and
-        the views are laid side by side, so the frame is (len × width) wide.
+        ``camera`` may join several cameras with '+': each is rendered at width × height by its own
+        renderer from the same instant (render_views), so the frame is (len × width) wide.
         """
         if session.closed:
             raise SessionClosed(session.id)
         cameras = view_cameras(camera)
-        renderers = [self._renderer(session, width, height, slot) for slot in range(len(cameras))]
-        with session.lock:
-            for renderer, name in zip(renderers, cameras):
-                renderer.update_scene(session.scene.data, camera=name)
-            sim_time = session.sim_time
-        views = [renderer.render() for renderer in renderers]
-        return (views[0] if len(views) == 1 else np.concatenate(views, axis=1)), sim_time
+        return render_views(session, [(name, self._renderer(session, width, height, slot)) for slot, name in enumerate(cameras)])
 
     def _renderer(self, session: Session, width: int, height: int, slot: int) -> mujoco.Renderer:
         key = (session.id, width, height, slot)

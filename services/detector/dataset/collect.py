@@ -20,7 +20,6 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 from doremi.language import Predicate, normalize_name, question_for
 from schemas.sim import SessionInfo, StateResponse, view_cameras
@@ -207,15 +206,14 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
 
 
 def _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick) -> list[LabelledRow]:
+    from services.sim.render import render_views
+
     state = session.state()
     truth = {Predicate(p.name, tuple(normalize_name(a) for a in p.args)): p.value for p in state.predicates}
     picked = sampler.sample(truth, state.held)
     if not picked:
         return []
-    with session.lock:
-        for camera, renderer in renderers:
-            renderer.update_scene(session.scene.data, camera=camera)
-    rgb = np.concatenate([renderer.render() for _, renderer in renderers], axis=1)  # views side by side
+    rgb, _ = render_views(session, renderers)
     path = frame_dir / f"{episode}_{tick:04d}.jpg"
     cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality])
     rows = []
