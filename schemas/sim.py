@@ -96,6 +96,11 @@ def view_cameras(view: str) -> list[str]:
     return view.split(VIEW_SEPARATOR)
 
 
+def missing_cameras(view: str, cameras: list[str]) -> list[str]:
+    """The cameras of ``view`` that are not among ``cameras`` (a scene's), in order."""
+    return [c for c in view_cameras(view) if c not in cameras]
+
+
 class FrameQuery(WireModel):
     """Query of ``GET /v1/sessions/{id}/frame``; the body is the image bytes."""
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from schemas.detector import DescribeRequest, DetectRequest
 from schemas.orchestrator import DetectorMode
-from schemas.sim import StateResponse, view_cameras
+from schemas.sim import StateResponse, missing_cameras
 from doremi.language import Predicate, render_constraint
 from orchestrator.clients import DetectorClient, SimSession
 
@@ -23,7 +23,7 @@ def choose_camera(configured: str, cameras: list[str], wanted: str | None = None
     """The camera the detector looks through: ``configured`` ('auto': the detector's ``wanted`` one,
     else 'front') where the scene has all its views, else the scene's first camera."""
     camera = (wanted or "front") if configured == AUTO_CAMERA else configured
-    if not cameras or all(c in cameras for c in view_cameras(camera)):
+    if not cameras or not missing_cameras(camera, cameras):
         return camera
     return cameras[0]
 

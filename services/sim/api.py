@@ -11,8 +11,6 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 
 from schemas.sim import (
-    VIEW_SEPARATOR,
-    view_cameras,
     AbortResponse,
     CheckRequest,
     CheckResponse,
@@ -25,6 +23,8 @@ from schemas.sim import (
     StateResponse,
     StepRequest,
     StepResponse,
+    VIEW_SEPARATOR,
+    missing_cameras,
 )
 from services.common.app import require_ready
 from services.common.errors import ServiceError
@@ -115,7 +115,7 @@ async def step(session_id: str, body: StepRequest, request: Request) -> StepResp
 @router.get("/sessions/{session_id}/frame", response_class=Response)
 async def frame(session_id: str, query: Annotated[FrameQuery, Query()], request: Request) -> Response:
     session = _session(session_id, request)
-    unknown = [c for c in view_cameras(query.camera) if c not in session.scene.cameras]
+    unknown = missing_cameras(query.camera, session.scene.cameras)
     if unknown:
         raise ServiceError.bad_field(
             "query.camera",

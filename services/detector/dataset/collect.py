@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 
 from doremi.language import Predicate, normalize_name, question_for
-from schemas.sim import SessionInfo, StateResponse, view_cameras
+from schemas.sim import SessionInfo, StateResponse, missing_cameras, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
 from services.detector.dataset.phrasing import constraint_text
@@ -173,12 +173,12 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
 
     scene = SCENES.resolve(spec.scene)(spec)
     session = Session(f"{split}-{spec.seed}", scene)
-    cameras = view_cameras(config.camera or recipe.camera)
-    unknown = [c for c in cameras if c not in scene.cameras]
+    view = config.camera or recipe.camera
+    unknown = missing_cameras(view, scene.cameras)
     if unknown:
         session.close()
         raise ValueError(f"camera {unknown[0]!r} is not one of the {spec.scene} scene's: {', '.join(scene.cameras)}")
-    renderers = [(c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in cameras]
+    renderers = [(c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in view_cameras(view)]
     sampler = LabelSampler(config.questions_per_frame, config.negated_fraction, rng)
     episode = f"{split}-{spec.task}-{spec.seed}"
     frame_dir = root / "frames" / split
