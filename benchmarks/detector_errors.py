@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT))
 from services.detector.backends.compact import CompactDetector  # noqa: E402
 from services.detector.config import DEFAULT_COMPACT_WEIGHTS, DetectorSettings  # noqa: E402
 from services.detector.dataset.format import iter_frames, load_frames, read_split  # noqa: E402
+from services.detector.operating_point import SYMMETRIC, is_violated  # noqa: E402
 
 BUCKETS = ((0.21, "≤ 0.2 s"), (0.61, "≤ 0.6 s"), (float("inf"), "> 0.6 s"))
 
@@ -30,12 +31,14 @@ def main() -> int:
     ap.add_argument("--data", type=Path, default=ROOT / "data" / "detector")
     ap.add_argument("--split", default="test")
     ap.add_argument("--model", type=Path, default=DEFAULT_COMPACT_WEIGHTS)
-    ap.add_argument("--threshold", type=float, default=0.5)
+    ap.add_argument("--violation-confidence", type=float, default=None,
+                    help="P(violated) that counts as a violation (default: the model's operating point, else 0.5)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--list", type=int, default=20, help="far errors to list")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     detector = CompactDetector(DetectorSettings(backend="compact", model=str(args.model)))
+    confidence = next(c for c in (args.violation_confidence, detector.violation_confidence, SYMMETRIC) if c is not None)
     rows = read_split(args.data, args.split)
     frames = load_frames(args.data, rows)
     answers = collections.defaultdict(dict)  # (episode, predicate) → {sim time: answer}
@@ -48,12 +51,12 @@ def main() -> int:
             distance = min((abs(t - r.sim_time_s) for t, a in timeline.items() if a != r.answer_yes), default=float("inf"))
             bucket = next(name for limit, name in BUCKETS if distance <= limit)
             totals[bucket] += 1
-            if (p >= args.threshold) != r.answer_yes:
+            if is_violated(p, r.negated, confidence) == r.satisfied:
                 errors[bucket] += 1
                 if bucket == BUCKETS[-1][1]:
                     far.append({"frame": r.frame, "predicate": r.predicate, "answer_yes": r.answer_yes, "p_yes": round(p, 3)})
     report = {
-        "split": args.split, "model": detector.model_id,
+        "split": args.split, "model": detector.model_id, "violation_confidence": confidence,
         "by_distance_to_an_answer_change": {name: {"errors": errors[name], "questions": totals[name]} for _, name in BUCKETS},
         "far_errors": far[: args.list],
     }

@@ -35,6 +35,10 @@ WARNINGS_FIELD = Field(
 
 class DetectResponse(ModelWork):
     answers: list[ConstraintAnswer]
+    violation_confidence: float = Field(
+        default=0.5, gt=0.0, lt=1.0,
+        description="The operating point: a constraint was reported violated when P(violated) >= this.",
+    )
     warnings: list[str] = WARNINGS_FIELD
 
 

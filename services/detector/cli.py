@@ -1,4 +1,4 @@
-"""``doremi dataset collect`` and ``doremi detector {train,finetune-blip2,eval}``.
+"""``doremi dataset collect`` and ``doremi detector {train,calibrate,finetune-blip2,eval}``.
 
 Heavy imports (torch, transformers, mujoco) happen inside the handlers, so ``doremi --help``
 stays fast.
@@ -60,6 +60,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--seed", type=int, default=0)
     train.set_defaults(func=_train)
 
+    cal = det_sub.add_parser("calibrate", help="choose compact weights' operating point on a validation split and save it with them")
+    cal.add_argument("--model", type=Path, default=Path("services/detector/weights"), help="compact weights folder (default: %(default)s)")
+    cal.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    cal.add_argument("--split", choices=[s for s in SPLITS if s != "test"], default="val")
+    cal.add_argument("--target-tpr", type=float, default=None, help="default: 0.98 (operating_point.py)")
+    cal.add_argument("--target-tnr", type=float, default=None, help="default: 0.95")
+    cal.add_argument("--threads", type=int, default=2)
+    cal.set_defaults(func=_calibrate)
+
     ft = det_sub.add_parser("finetune-blip2", help="LoRA fine-tune a blip-family detector (paper: 128 pairs from 5 demos)")
     ft.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ft.add_argument("--backend", choices=["blip2", "instructblip", "blip"], default="blip2")
@@ -85,7 +94,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.add_argument("--lora-adapter", type=Path, default=None)
     ev.add_argument("--device", default="cpu")
     ev.add_argument("--dtype", default="auto")
-    ev.add_argument("--threshold", type=float, default=0.5)
+    ev.add_argument("--violation-confidence", type=float, default=None, metavar="C",
+                    help="report a constraint violated when P(violated) >= C (default: the model's operating point, else 0.5)")
     ev.add_argument("--threads", type=int, default=1)
     ev.add_argument("--collect-episodes", type=int, default=None, metavar="N",
                     help="episodes per missing split when one has to be collected first (default: the collect defaults)")
@@ -120,6 +130,7 @@ def _collect(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from schemas.sim import view_cameras
     from services.detector.compact.model import CompactConfig
+    from services.detector.training.calibrate import calibrate
     from services.detector.training.train_compact import TrainRecipe, train
 
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
@@ -133,7 +144,21 @@ def _train(args: argparse.Namespace) -> int:
     config = CompactConfig(image_size=args.image_size, crop=crop, architecture=args.architecture, stem_channels=channels, views=views,
                            training={"name": "doremi-compact", "command": command, "data": data})
     record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, questions_per_step=args.questions_per_step, threads=args.threads, seed=args.seed), init=args.init)
+    record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen
     print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from services.common.threads import limit_threads
+    from services.detector.operating_point import TARGET_TNR, TARGET_TPR
+    from services.detector.training.calibrate import calibrate
+
+    limit_threads(args.threads)
+    point = calibrate(args.model, args.data, args.split,
+                      target_tpr=TARGET_TPR if args.target_tpr is None else args.target_tpr,
+                      target_tnr=TARGET_TNR if args.target_tnr is None else args.target_tnr)
+    print(json.dumps(point, indent=2))
     return 0
 
 
@@ -180,9 +205,9 @@ def _eval(args: argparse.Namespace) -> int:
             config = replace(config, episodes={**config.episodes, **{s: args.collect_episodes for s in missing}})
         collect(args.data, config, tuple(missing))
     settings = DetectorSettings(backend=args.backend, model=args.model, lora_adapter=args.lora_adapter, device=args.device,
-                                dtype=args.dtype, threshold=args.threshold, threads=args.threads)
+                                dtype=args.dtype, violation_confidence=args.violation_confidence, threads=args.threads)
     backend = REGISTRY.resolve(args.backend)(settings)
-    reports = [evaluate(backend, args.data, split, threshold=args.threshold) for split in splits]
+    reports = [evaluate(backend, args.data, split, violation_confidence=args.violation_confidence) for split in splits]
     if args.json:
         print(json.dumps(reports if len(reports) > 1 else reports[0], indent=2))
     else:

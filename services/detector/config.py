@@ -42,7 +42,12 @@ class DetectorSettings(ServiceSettings):
     max_frame_pixels: int = Field(default=4096 * 4096, ge=16 * 16, description="Decoded width × height above this is refused.")
     max_constraints: int = Field(default=MAX_CONSTRAINTS_PER_FRAME, ge=1, le=MAX_CONSTRAINTS_PER_FRAME)
     max_constraint_chars: int = Field(default=200, ge=8, le=1000)
-    threshold: float = Field(default=0.5, gt=0.0, lt=1.0, description="answer = 'yes' when p_yes >= threshold.")
+    violation_confidence: float | None = Field(
+        default=None, gt=0.0, lt=1.0,
+        description="A constraint is reported violated when P(violated) >= this (operating_point.py). "
+        "Default: the operating point saved with the compact weights, else 0.5 (the symmetric yes/no rule).",
+    )
+    describe_threshold: float = Field(default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this.")
     describe_max_tokens: int = Field(default=30, ge=1, le=200, description="Caption length of /v1/describe (blip family).")
 
     @field_validator("backend")

@@ -9,12 +9,12 @@ import logging
 import time
 
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
-from doremi.language import satisfied_from_answer
 from services.common.errors import ServiceError
 from services.detector.backends.base import DetectorBackend
 from services.detector.compact.image import FrameShapeError
 from services.detector.config import DetectorSettings
 from services.detector.frames import decode_frame
+from services.detector.operating_point import SYMMETRIC, answer_is_yes, is_violated
 from services.detector.questions import pose_questions
 
 log = logging.getLogger("doremi.detector")
@@ -26,6 +26,14 @@ class Detector:
         self.settings = settings
         self._lock = asyncio.Lock()
         self._warned_scenes: set[str] = set()
+
+    @property
+    def violation_confidence(self) -> float:
+        """The settings' value, else the model's own operating point, else the symmetric rule."""
+        for value in (self.settings.violation_confidence, self.backend.violation_confidence):
+            if value is not None:
+                return value
+        return SYMMETRIC
 
     def _scene_warnings(self, scene: str | None) -> list[str]:
         """A model trained on one scene's frames answers another's without any evidence it can."""
@@ -56,28 +64,29 @@ class Detector:
             p_yes = await asyncio.to_thread(self.backend.answer, image, [q.question for q in posed])
         latency_ms = (time.perf_counter() - start) * 1000.0
         answers = []
+        confidence = self.violation_confidence
         for q, p in zip(posed, p_yes, strict=True):
-            yes = p >= self.settings.threshold
+            negated = q.predicate.negated
             answers.append(
                 ConstraintAnswer(
                     constraint=q.constraint,
                     question=q.question,
                     p_yes=min(max(float(p), 0.0), 1.0),
-                    answer="yes" if yes else "no",
-                    negated=q.predicate.negated,
-                    satisfied=satisfied_from_answer(q.predicate, yes),  # a negated constraint holds on 'no'
+                    answer="yes" if answer_is_yes(p, negated, confidence) else "no",
+                    negated=negated,
+                    satisfied=not is_violated(p, negated, confidence),  # a negated constraint holds on 'no'
                 )
             )
         return DetectResponse(
             backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, answers=answers,
-            warnings=self._scene_warnings(request.scene),
+            violation_confidence=confidence, warnings=self._scene_warnings(request.scene),
         )
 
     async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
         start = time.perf_counter()
         image = self._decode(frame)
         async with self._lock:
-            text = await asyncio.to_thread(self.backend.describe, image, request.objects, self.settings.threshold)
+            text = await asyncio.to_thread(self.backend.describe, image, request.objects, self.settings.describe_threshold)
         latency_ms = (time.perf_counter() - start) * 1000.0
         return DescribeResponse(
             backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, description=text,

@@ -1,6 +1,8 @@
-"""CompactNet: train on a synthetic dataset, save, load through the backend, predict, evaluate."""
+"""CompactNet: train on a synthetic dataset, save, load through the backend, predict, calibrate, evaluate."""
 
 import dataclasses
+import json
+import shutil
 
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ import torch
 from services.detector.backends.compact import CompactDetector
 from services.detector.compact.model import CompactConfig, CompactNet, load_compact, save_compact
 from services.detector.config import DetectorSettings
+from services.detector.training.calibrate import calibrate
 from services.detector.training.evaluate import evaluate
 from services.detector.training.train_compact import TrainRecipe, train
 from tests.detector.synthetic import synthetic_frame, write_synthetic_dataset
@@ -68,6 +71,24 @@ def test_evaluation_counts_with_the_paper_definitions(trained, encoder):
     assert report["TPR"] >= 0.9 and report["TNR"] >= 0.9
     assert set(report["per_task"]) == {"pick_place", "stack_in_order"}
     assert sum(t["n"] for t in report["per_task"].values()) == 120
+
+
+def test_calibrate_saves_the_point_with_the_weights_and_the_backend_and_eval_use_it(trained, tmp_path, encoder):
+    root, out, _ = trained
+    weights = shutil.copytree(out, tmp_path / "weights")
+    assert CompactDetector(DetectorSettings(backend="compact", model=str(weights)), encoder=encoder).violation_confidence is None
+    point = calibrate(weights, root, "val", encoder=encoder)
+    saved = json.loads((weights / "compact.json").read_text())["operating_point"]
+    assert saved == json.loads(json.dumps(point)) and saved["split"] == "val"
+    assert 0.05 <= point["violation_confidence"] <= 0.95 and point["at_choice"]["n"] == 120
+    backend = CompactDetector(DetectorSettings(backend="compact", model=str(weights)), encoder=encoder)
+    assert backend.violation_confidence == point["violation_confidence"]
+    report = evaluate(backend, root, "val")
+    assert report["violation_confidence"] == point["violation_confidence"]
+    assert {k: report[k] for k in ("TP", "TN", "FP", "FN")} == {k: point["at_choice"][k] for k in ("TP", "TN", "FP", "FN")}
+    assert evaluate(backend, root, "val", violation_confidence=0.5)["violation_confidence"] == 0.5
+    with pytest.raises(ValueError, match="choose the operating point on val"):
+        calibrate(weights, root, "test", encoder=encoder)
 
 
 def test_save_and_load_round_trip_is_exact(tmp_path):

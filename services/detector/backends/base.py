@@ -23,6 +23,9 @@ class DetectorBackend(ABC):
     # The sim camera (or '+'-joined views) whose frames the model reads; None: any single view.
     # /readyz reports it and the orchestrator's frame_camera 'auto' follows it.
     camera: str | None = None
+    # The operating point measured on the model's validation split (operating_point.py); None: the
+    # symmetric 0.5. DETECTOR_VIOLATION_CONFIDENCE overrides it.
+    violation_confidence: float | None = None
 
     @abstractmethod
     def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> Any:

@@ -26,6 +26,7 @@ class CompactDetector(DetectorBackend):
         data_config = self.model.config.training.get("data", {}).get("config", {})
         self.trained_scene = data_config.get("scene")
         self.camera = data_config.get("camera")
+        self.violation_confidence = self.model.config.operating_point.get("violation_confidence")
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 

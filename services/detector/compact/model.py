@@ -34,6 +34,9 @@ class CompactConfig:
     views: int = 1  # camera views side by side in each frame (sim camera 'front+wrist': 2); the crop is the first's
     text_model: str = "sentence-transformers/all-MiniLM-L6-v2"
     training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
+    # When an answer counts as a violation, chosen on the validation split (operating_point.py):
+    # {"violation_confidence": c, "rule": ..., "split": "val", "at_choice": {...}, ...}; empty: 0.5.
+    operating_point: dict = field(default_factory=dict)
 
     @classmethod
     def load(cls, path: Path) -> "CompactConfig":

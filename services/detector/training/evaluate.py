@@ -9,30 +9,44 @@ from pathlib import Path
 
 from doremi.confusion import Confusion
 from services.detector.backends.base import DetectorBackend
-from services.detector.dataset.format import iter_frames, load_frames, read_split
+from services.detector.dataset.format import LabelledRow, iter_frames, load_frames, read_split
+from services.detector.operating_point import SYMMETRIC, Scored, is_violated
 
 
-def evaluate(backend: DetectorBackend, root: Path, split: str, threshold: float = 0.5) -> dict:
+def score_split(backend: DetectorBackend, root: Path, split: str) -> tuple[list[tuple[LabelledRow, float]], int, float]:
+    """(row, P('yes')) for every question of the split, its frame count and the seconds it took."""
     rows = read_split(root, split)
     frames = load_frames(root, rows)
-    overall, by_task, by_predicate = Confusion(), defaultdict(Confusion), defaultdict(Confusion)
+    scored: list[tuple[LabelledRow, float]] = []
     start = time.perf_counter()
     for frame, group in iter_frames(rows):
-        p_yes = backend.answer(frames[frame], [r.question for r in group])
-        for row, p in zip(group, p_yes, strict=True):
-            predicted = (p >= threshold) != row.negated  # satisfied_from_answer
-            overall.add(predicted, row.satisfied)
-            by_task[row.task].add(predicted, row.satisfied)
-            by_predicate[row.predicate.split("(")[0]].add(predicted, row.satisfied)
-    elapsed = time.perf_counter() - start
+        scored += zip(group, backend.answer(frames[frame], [r.question for r in group]), strict=True)
+    return scored, len(frames), time.perf_counter() - start
+
+
+def labelled(scored: list[tuple[LabelledRow, float]]) -> list[Scored]:
+    return [Scored(p, row.negated, row.satisfied) for row, p in scored]
+
+
+def evaluate(backend: DetectorBackend, root: Path, split: str, violation_confidence: float | None = None) -> dict:
+    """The split's confusion at ``violation_confidence`` (default: the model's operating point, else 0.5)."""
+    if violation_confidence is None:
+        violation_confidence = backend.violation_confidence if backend.violation_confidence is not None else SYMMETRIC
+    scored, n_frames, elapsed = score_split(backend, root, split)
+    overall, by_task, by_predicate = Confusion(), defaultdict(Confusion), defaultdict(Confusion)
+    for row, p in scored:
+        predicted = not is_violated(p, row.negated, violation_confidence)
+        overall.add(predicted, row.satisfied)
+        by_task[row.task].add(predicted, row.satisfied)
+        by_predicate[row.predicate.split("(")[0]].add(predicted, row.satisfied)
     return {
         "split": split,
         "backend": backend.name,
         "model": backend.model_id,
-        "threshold": threshold,
-        "frames": len(frames),
+        "violation_confidence": violation_confidence,
+        "frames": n_frames,
         **overall.as_dict(),
         "per_task": {task: c.as_dict() for task, c in sorted(by_task.items())},
         "per_predicate": {name: c.as_dict() for name, c in sorted(by_predicate.items())},
-        "seconds_per_frame": round(elapsed / max(1, len(frames)), 5),
+        "seconds_per_frame": round(elapsed / max(1, n_frames), 5),
     }
