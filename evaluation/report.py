@@ -163,6 +163,9 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
         reasons = sorted({r.result["ended_reason"][:160] for r in records if ended_on_service_failure(r)})
         parts.append(f"Episodes ended by a service failure (counted as failures): {service_failures}; "
                      "reasons: " + "; ".join(f"`{reason}`" for reason in reasons[:5]) + "\n")
+    models = sorted({m for r in records if r.result is not None for m in r.result.get("detector_models", [])})
+    if models:
+        parts.append("Detector: " + "; ".join(f"`{m}`" for m in models) + "\n")
     warnings = sorted({w for r in records if r.result is not None for w in r.result.get("detector_warnings", [])})
     if warnings:
         parts.append("**Detector warnings** (these cells' detector answers may not be trusted): "

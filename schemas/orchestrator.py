@@ -85,6 +85,10 @@ class EpisodeResult(WireModel):
     misalignment_events: int = Field(default=0, description="Drops, pick failures, collapses and obstacles the sim reported.")
     ended_reason: str
     detector_warnings: list[str] = Field(default_factory=list, description="Distinct warnings the detector gave, e.g. a model trained on another scene.")
+    detector_models: list[str] = Field(
+        default_factory=list,
+        description="Which detector answered: 'backend/model at violation confidence c' (detect), 'backend/model describing' (describe).",
+    )
 
 
 class EpisodeEvent(WireModel):

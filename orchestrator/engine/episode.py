@@ -103,6 +103,7 @@ class Episode:
         self.observer: Observer | None = None
         self.ended_reason = "not started"
         self.detector_warnings: list[str] = []
+        self.detector_models: list[str] = []
         self.success = False
         self._wall_start = clock.wall.now()
 
@@ -119,6 +120,10 @@ class Episode:
                 self.detector_warnings.append(warning)
                 log.warning("episode %s: detector: %s", self.task_id, warning)
                 self.emit("detector_warning", self.sim_time_s, {"warning": warning})
+
+    def _detector_answered(self, model: str) -> None:
+        if model not in self.detector_models:
+            self.detector_models.append(model)
 
     # -- the episode -------------------------------------------------------------------------
 
@@ -142,6 +147,7 @@ class Episode:
             self.session, self.services.detector, self.spec.detector,
             camera=choose_camera(self.settings.frame_camera, info.cameras, wanted),
             size=self.settings.frame_size, scene=info.scene, on_warnings=self._detector_warned,
+            on_detector=self._detector_answered,
         )
         self.emit("session_opened", self.sim_time_s, {"session_id": info.session_id, "instruction": info.instruction, "goal": info.goal, "objects": info.objects})
         try:
@@ -202,6 +208,7 @@ class Episode:
             misalignment_events=len(r.misalignments),
             ended_reason=self.ended_reason,
             detector_warnings=list(self.detector_warnings),
+            detector_models=list(self.detector_models),
         )
 
     # -- primitives for policies -------------------------------------------------------------

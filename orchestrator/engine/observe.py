@@ -46,10 +46,13 @@ class Observer:
     def __init__(
         self, session: SimSession, detector: DetectorClient | None, mode: DetectorMode, *, camera: str, size: int, scene: str,
         on_warnings: Callable[[list[str]], None] | None = None,
+        on_detector: Callable[[str], None] | None = None,
     ) -> None:
-        """``on_warnings`` gets the detector's warnings (e.g. a model trained on another scene)."""
+        """``on_warnings`` gets the detector's warnings (e.g. a model trained on another scene),
+        ``on_detector`` which model answered ('compact/doremi-compact-tabletop-v3 at violation confidence 0.87')."""
         self.session = session
         self.on_warnings = on_warnings
+        self.on_detector = on_detector
         self.detector = detector
         self.mode = mode
         self.camera = camera
@@ -67,6 +70,8 @@ class Observer:
         frame, truth = await asyncio.gather(self.session.frame(camera=self.camera, size=self.size), self.session.check(constraints))
         detected = await self.detector.detect(frame.image, DetectRequest(constraints=constraints, scene=self.scene), media_type=frame.media_type)
         self._warn(detected.warnings)
+        if self.on_detector is not None:
+            self.on_detector(f"{detected.backend}/{detected.model} at violation confidence {detected.violation_confidence:g}")
         answers = [
             Answer(c, a.satisfied, t.satisfied, a.p_yes)
             for c, a, t in zip(constraints, detected.answers, truth.results, strict=True)
@@ -83,6 +88,8 @@ class Observer:
         frame = await self.session.frame(camera=self.camera, size=self.size)
         answer = await self.detector.describe(frame.image, DescribeRequest(objects=objects, scene=self.scene), media_type=frame.media_type)
         self._warn(answer.warnings)
+        if self.on_detector is not None:
+            self.on_detector(f"{answer.backend}/{answer.model} describing")
         return answer.description
 
     def _warn(self, warnings: list[str]) -> None:

@@ -70,3 +70,13 @@ async def test_committed_weights_see_the_held_block(lifted_frame):
     constraints = [f"The robot is holding {held}", f"The robot is holding {others[0]}", f"The robot is not holding {others[1]}"]
     answers = (await _detect(frame, constraints))["answers"]
     assert [a["satisfied"] for a in answers] == [True, False, True], answers
+
+
+async def test_committed_weights_run_at_the_operating_point_chosen_on_their_validation_split(lifted_frame):
+    point = json.loads((DEFAULT_COMPACT_WEIGHTS / "compact.json").read_text())["operating_point"]
+    assert point["split"] == "val" and point["meets_targets"], point
+    assert point["at_choice"]["TPR"] >= 0.98 and point["at_choice"]["TNR"] >= 0.95
+    frame, held, _ = lifted_frame
+    async with running_app(create_app(DetectorSettings())) as client:
+        assert (await client.get("/readyz")).json()["violation_confidence"] == point["violation_confidence"]
+    assert (await _detect(frame, [f"The robot is holding {held}"]))["violation_confidence"] == point["violation_confidence"]

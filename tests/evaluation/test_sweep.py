@@ -183,7 +183,7 @@ def test_report_shows_ours_beside_the_paper(tmp_path) -> None:
     assert "/ 2.7 (±0.0)" in table
 
 
-def test_report_names_the_detector_warnings_its_episodes_got(tmp_path) -> None:
+def test_report_names_the_detector_models_and_warnings_its_episodes_got(tmp_path) -> None:
     from evaluation.report import markdown_report
 
     run_suites("table1", tmp_path, SweepOptions(seeds=1, episodes=1, runner=TOY, max_levels=1, quiet=True))
@@ -192,5 +192,7 @@ def test_report_names_the_detector_warnings_its_episodes_got(tmp_path) -> None:
     warning = "model m was trained on tabletop frames only; its answers on room frames are untested"
     for row in document["episodes"][:2]:
         row["result"]["detector_warnings"] = [warning]
+        row["result"]["detector_models"] = ["compact/doremi-compact-tabletop-v3 at violation confidence 0.87"]
     report = markdown_report(get_suite("table1"), document)
     assert report.count(warning) == 1 and "Detector warnings" in report
+    assert report.count("Detector: `compact/doremi-compact-tabletop-v3 at violation confidence 0.87`") == 1

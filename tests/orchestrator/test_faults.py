@@ -98,6 +98,7 @@ async def test_detector_warnings_are_logged_once_and_kept_in_the_result(fake_sta
     assert [e[2] for e in events if e[0] == "detector_warning"] == [{"warning": warning}]
     assert sum(warning in r.getMessage() for r in caplog.records) == 1
     assert result.success, "a warning alone changes nothing about the episode"
+    assert result.detector_models == ["fake/fake at violation confidence 0.5"], "which model answered, once"
 
 
 async def test_sim_step_500_fails_the_episode_and_is_not_resent(fake_stack, settings):
