@@ -144,7 +144,11 @@ def _train(args: argparse.Namespace) -> int:
     config = CompactConfig(image_size=args.image_size, crop=crop, architecture=args.architecture, stem_channels=channels, views=views,
                            training={"name": "doremi-compact", "command": command, "data": data})
     record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, questions_per_step=args.questions_per_step, threads=args.threads, seed=args.seed), init=args.init)
-    record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen
+    try:
+        record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen
+    except ValueError as exc:  # e.g. a val split without a single violated constraint
+        logging.getLogger("doremi.detector").warning("weights saved uncalibrated (the service will use 0.5): %s", exc)
+        record["operating_point"] = None
     print(json.dumps({k: v for k, v in record.items() if k != "history"}, indent=2))
     return 0
 

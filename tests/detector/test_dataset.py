@@ -67,6 +67,8 @@ def test_cli_trains_and_evaluates_collecting_a_missing_split(dataset, tmp_path, 
     assert doremi(["detector", "train", "--data", str(root), "--out", str(weights), "--epochs", "1", "--image-size", "32",
                    "--threads", "1"]) == 0
     assert (weights / "compact.safetensors").is_file()
+    point = json.loads((weights / "compact.json").read_text())["operating_point"]
+    assert point["split"] == "val" and point["at_choice"]["n"] == len(read_split(root, "val")), "train ends by calibrating on val"
     capsys.readouterr()
     assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--collect-episodes", "2",
                    "--json"]) == 0
@@ -75,6 +77,13 @@ def test_cli_trains_and_evaluates_collecting_a_missing_split(dataset, tmp_path, 
     assert report["split"] == "test" and report["n"] == len(read_split(root, "test"))
     assert report["TP"] + report["TN"] + report["FP"] + report["FN"] == report["n"]
     assert set(report) >= {"TPR", "TNR", "PPV", "NPV", "per_task"}
+    assert report["violation_confidence"] == point["violation_confidence"], "eval scores at the weights' operating point"
+    assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--json",
+                   "--violation-confidence", "0.5"]) == 0
+    assert json.loads(capsys.readouterr().out)["violation_confidence"] == 0.5
+    assert doremi(["detector", "calibrate", "--model", str(weights), "--data", str(root), "--target-tnr", "0.9"]) == 0
+    assert "min(TPR - 0.98, TNR - 0.9)" in json.loads(capsys.readouterr().out)["rule"]
+    assert "TNR - 0.9)" in json.loads((weights / "compact.json").read_text())["operating_point"]["rule"], "saved"
 
 
 @pytest.mark.slow
@@ -102,3 +111,19 @@ def test_two_view_frames_flow_from_collection_to_a_two_view_model(tmp_path, caps
                    "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n"] == len(read_split(root, "test")) > 0
     assert cv2.imread(str(root / read_split(root, "test")[0].frame)).shape == (224, 448, 3), "a missing split comes in the data's camera"
+
+
+def test_cli_train_saves_uncalibrated_weights_when_val_cannot_choose_a_point(dataset, tmp_path, monkeypatch, caplog, capsys):
+    import services.detector.training.calibrate as calibration
+    import services.detector.training.train_compact as training
+
+    def no_violations(*args, **kwargs):
+        raise ValueError("an operating point needs both satisfied and violated constraints in the split")
+
+    monkeypatch.setattr(training, "train", lambda *args, **kwargs: {"best_epoch": 1})
+    monkeypatch.setattr(calibration, "calibrate", no_violations)
+    root, _ = dataset
+    with caplog.at_level("WARNING", logger="doremi.detector"):
+        assert doremi(["detector", "train", "--data", str(root), "--out", str(tmp_path / "w"), "--threads", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["operating_point"] is None
+    assert any("uncalibrated (the service will use 0.5)" in r.getMessage() for r in caplog.records)
