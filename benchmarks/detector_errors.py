@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 from services.detector.backends.compact import CompactDetector  # noqa: E402
 from services.detector.config import DEFAULT_COMPACT_WEIGHTS, DetectorSettings  # noqa: E402
 from services.detector.dataset.format import iter_frames, load_frames, read_split  # noqa: E402
-from services.detector.operating_point import SYMMETRIC, is_violated  # noqa: E402
+from services.detector.operating_point import effective, is_violated  # noqa: E402
 
 BUCKETS = ((0.21, "≤ 0.2 s"), (0.61, "≤ 0.6 s"), (float("inf"), "> 0.6 s"))
 
@@ -38,7 +38,7 @@ def main() -> int:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     detector = CompactDetector(DetectorSettings(backend="compact", model=str(args.model)))
-    confidence = next(c for c in (args.violation_confidence, detector.violation_confidence, SYMMETRIC) if c is not None)
+    confidence = effective(args.violation_confidence, detector.violation_confidence)
     rows = read_split(args.data, args.split)
     frames = load_frames(args.data, rows)
     answers = collections.defaultdict(dict)  # (episode, predicate) → {sim time: answer}

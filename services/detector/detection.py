@@ -14,7 +14,7 @@ from services.detector.backends.base import DetectorBackend
 from services.detector.compact.image import FrameShapeError
 from services.detector.config import DetectorSettings
 from services.detector.frames import decode_frame
-from services.detector.operating_point import SYMMETRIC, answer_is_yes, is_violated
+from services.detector.operating_point import answer_is_yes, effective, is_violated
 from services.detector.questions import pose_questions
 
 log = logging.getLogger("doremi.detector")
@@ -30,10 +30,7 @@ class Detector:
     @property
     def violation_confidence(self) -> float:
         """The settings' value, else the model's own operating point, else the symmetric rule."""
-        for value in (self.settings.violation_confidence, self.backend.violation_confidence):
-            if value is not None:
-                return value
-        return SYMMETRIC
+        return effective(self.settings.violation_confidence, self.backend.violation_confidence)
 
     def _scene_warnings(self, scene: str | None) -> list[str]:
         """A model trained on one scene's frames answers another's without any evidence it can."""

@@ -28,6 +28,13 @@ TARGET_TPR, TARGET_TNR = 0.98, 0.95
 GRID = tuple(round(0.05 + 0.01 * i, 2) for i in range(91))  # 0.05 … 0.95
 
 
+def effective(setting: float | None, model: float | None) -> float:
+    """The point to run at: the one asked for, else the model's own (saved with its weights), else 0.5."""
+    if setting is not None:
+        return setting
+    return model if model is not None else SYMMETRIC
+
+
 def p_violated(p_yes: float, negated: bool) -> float:
     return p_yes if negated else 1.0 - p_yes
 

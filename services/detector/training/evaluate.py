@@ -10,7 +10,7 @@ from pathlib import Path
 from doremi.confusion import Confusion
 from services.detector.backends.base import DetectorBackend
 from services.detector.dataset.format import LabelledRow, iter_frames, load_frames, read_split
-from services.detector.operating_point import SYMMETRIC, Scored, is_violated
+from services.detector.operating_point import Scored, effective, is_violated
 
 
 def score_split(backend: DetectorBackend, root: Path, split: str) -> tuple[list[tuple[LabelledRow, float]], int, float]:
@@ -30,8 +30,7 @@ def labelled(scored: list[tuple[LabelledRow, float]]) -> list[Scored]:
 
 def evaluate(backend: DetectorBackend, root: Path, split: str, violation_confidence: float | None = None) -> dict:
     """The split's confusion at ``violation_confidence`` (default: the model's operating point, else 0.5)."""
-    if violation_confidence is None:
-        violation_confidence = backend.violation_confidence if backend.violation_confidence is not None else SYMMETRIC
+    violation_confidence = effective(violation_confidence, backend.violation_confidence)
     scored, n_frames, elapsed = score_split(backend, root, split)
     overall, by_task, by_predicate = Confusion(), defaultdict(Confusion), defaultdict(Confusion)
     for row, p in scored:
