@@ -31,8 +31,12 @@ def main() -> int:
     ap.add_argument("--data", type=Path, default=ROOT / "data" / "detector")
     ap.add_argument("--split", default="test")
     ap.add_argument("--model", type=Path, default=DEFAULT_COMPACT_WEIGHTS)
-    ap.add_argument("--violation-confidence", type=float, default=None,
-                    help="P(violated) that counts as a violation (default: the model's operating point, else 0.5)")
+    ap.add_argument(
+        "--violation-confidence",
+        type=float,
+        default=None,
+        help="P(violated) that counts as a violation (default: the model's operating point, else 0.5)",
+    )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--list", type=int, default=20, help="far errors to list")
     args = ap.parse_args()
@@ -48,16 +52,24 @@ def main() -> int:
     for frame, group in iter_frames(rows):
         for r, p in zip(group, detector.answer(frames[frame], [r.question for r in group]), strict=True):
             timeline = answers[(r.episode, r.predicate)]
-            distance = min((abs(t - r.sim_time_s) for t, a in timeline.items() if a != r.answer_yes), default=float("inf"))
+            distance = min(
+                (abs(t - r.sim_time_s) for t, a in timeline.items() if a != r.answer_yes), default=float("inf")
+            )
             bucket = next(name for limit, name in BUCKETS if distance <= limit)
             totals[bucket] += 1
             if is_violated(p, r.negated, confidence) == r.satisfied:
                 errors[bucket] += 1
                 if bucket == BUCKETS[-1][1]:
-                    far.append({"frame": r.frame, "predicate": r.predicate, "answer_yes": r.answer_yes, "p_yes": round(p, 3)})
+                    far.append(
+                        {"frame": r.frame, "predicate": r.predicate, "answer_yes": r.answer_yes, "p_yes": round(p, 3)}
+                    )
     report = {
-        "split": args.split, "model": detector.model_id, "violation_confidence": confidence,
-        "by_distance_to_an_answer_change": {name: {"errors": errors[name], "questions": totals[name]} for _, name in BUCKETS},
+        "split": args.split,
+        "model": detector.model_id,
+        "violation_confidence": confidence,
+        "by_distance_to_an_answer_change": {
+            name: {"errors": errors[name], "questions": totals[name]} for _, name in BUCKETS
+        },
         "far_errors": far[: args.list],
     }
     print(json.dumps(report, indent=2, ensure_ascii=False))

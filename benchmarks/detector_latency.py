@@ -57,8 +57,19 @@ def sample_frames(n: int, data: Path = ROOT / "data" / "detector" / "frames" / "
 def start_server(env_extra: dict[str, str], core: int) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = {**os.environ, "DETECTOR_THREADS": "1", "OMP_NUM_THREADS": "1", "DETECTOR_PORT": str(port), **env_extra}
-    cmd = [sys.executable, "-m", "uvicorn", "--factory", "services.detector.main:app_factory", "--host", "127.0.0.1",
-           "--port", str(port), "--log-level", "warning"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "uvicorn",
+        "--factory",
+        "services.detector.main:app_factory",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--log-level",
+        "warning",
+    ]
     if hasattr(os, "sched_setaffinity") and shutil_which("taskset"):
         cmd = ["taskset", "-c", str(core), *cmd]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env)
@@ -96,13 +107,23 @@ def measure(url: str, frames: list[bytes], n_constraints: int, requests: int, wa
             if i >= warmup:
                 client_ms.append(elapsed)
                 server_ms.append(r.json()["latency_ms"])
-    return {"constraints": n_constraints, "requests": requests, "http": percentiles(client_ms), "server": percentiles(server_ms)}
+    return {
+        "constraints": n_constraints,
+        "requests": requests,
+        "http": percentiles(client_ms),
+        "server": percentiles(server_ms),
+    }
 
 
 def percentiles(xs: list[float]) -> dict:
     q = np.percentile(xs, [50, 90, 99])
-    return {"p50_ms": round(float(q[0]), 2), "p90_ms": round(float(q[1]), 2), "p99_ms": round(float(q[2]), 2),
-            "mean_ms": round(statistics.fmean(xs), 2), "max_ms": round(max(xs), 2)}
+    return {
+        "p50_ms": round(float(q[0]), 2),
+        "p90_ms": round(float(q[1]), 2),
+        "p99_ms": round(float(q[2]), 2),
+        "mean_ms": round(statistics.fmean(xs), 2),
+        "max_ms": round(max(xs), 2),
+    }
 
 
 def backend_env(name: str, tmp: Path, model: str | None = None) -> dict[str, str]:
@@ -133,13 +154,24 @@ def main() -> int:
                 for n in (1, 4):
                     row = {"backend": name, **measure(url, frames, n, args.requests, args.warmup)}
                     results.append(row)
-                    print(f"{name:<11} {n} constraint(s): HTTP p50 {row['http']['p50_ms']:.2f} ms  p99 {row['http']['p99_ms']:.2f} ms"
-                          f"  | server p50 {row['server']['p50_ms']:.2f} ms  p99 {row['server']['p99_ms']:.2f} ms")
+                    print(
+                        f"{name:<11} {n} constraint(s): HTTP p50 {row['http']['p50_ms']:.2f} ms  p99 {row['http']['p99_ms']:.2f} ms"
+                        f"  | server p50 {row['server']['p50_ms']:.2f} ms  p99 {row['server']['p99_ms']:.2f} ms"
+                    )
             finally:
                 proc.terminate()
                 proc.wait(timeout=30)
-    print(json.dumps({"date": time.strftime("%Y-%m-%d"), "machine": f"{os.cpu_count()}-core CPU, {platform.machine()}",
-                      "server": f"pinned to core {args.core}, 1 thread", "results": results}, indent=2))
+    print(
+        json.dumps(
+            {
+                "date": time.strftime("%Y-%m-%d"),
+                "machine": f"{os.cpu_count()}-core CPU, {platform.machine()}",
+                "server": f"pinned to core {args.core}, 1 thread",
+                "results": results,
+            },
+            indent=2,
+        )
+    )
     return 0
 
 

@@ -42,9 +42,16 @@ def main() -> int:
         row = {"violation_confidence": c}
         for split in splits:
             confusion = confusion_at(scores[split], c)
-            row[split] = {"TPR": round(confusion.tpr, 4), "TNR": round(confusion.tnr, 4), "FP": confusion.fp, "FN": confusion.fn}
+            row[split] = {
+                "TPR": round(confusion.tpr, 4),
+                "TNR": round(confusion.tnr, 4),
+                "FP": confusion.fp,
+                "FN": confusion.fn,
+            }
         rows.append(row)
-    print(json.dumps({"model": detector.model_id, "saved_point": detector.violation_confidence, "points": rows}, indent=2))
+    print(
+        json.dumps({"model": detector.model_id, "saved_point": detector.violation_confidence, "points": rows}, indent=2)
+    )
     return 0
 
 

@@ -26,12 +26,16 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def describe(label: str, walls: list[float], sims: list[float], elapsed: float) -> None:
-    print(f"| {label} | {len(walls)} | {elapsed:.1f} | {len(walls) / elapsed:.2f} | {percentile(walls, 0.5):.2f} | "
-          f"{percentile(walls, 0.9):.2f} | {percentile(walls, 0.99):.2f} | {sum(sims) / sum(walls):.1f} |")
+    print(
+        f"| {label} | {len(walls)} | {elapsed:.1f} | {len(walls) / elapsed:.2f} | {percentile(walls, 0.5):.2f} | "
+        f"{percentile(walls, 0.9):.2f} | {percentile(walls, 0.99):.2f} | {sum(sims) / sum(walls):.1f} |"
+    )
 
 
-HEADER = ("| run | episodes | wall s | episodes/s | episode wall p50 s | p90 | p99 | sim s per wall s (per worker) |\n"
-          "|---|---|---|---|---|---|---|---|")
+HEADER = (
+    "| run | episodes | wall s | episodes/s | episode wall p50 s | p90 | p99 | sim s per wall s (per worker) |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
 
 
 def main() -> None:
@@ -45,22 +49,35 @@ def main() -> None:
     if args.results:
         document = load_results(args.results)
         records = [r for r in records_of(document) if r.result]
-        describe(f"{document['suite']} ({document['workers']} workers)", [r.result["wall_time_s"] for r in records],
-                 [r.result["exec_time_s"] for r in records], document["wall_s"])
+        describe(
+            f"{document['suite']} ({document['workers']} workers)",
+            [r.result["wall_time_s"] for r in records],
+            [r.result["exec_time_s"] for r in records],
+            document["wall_s"],
+        )
         return
     suite = get_suite("table1")
-    job_list = [j for j in jobs(suite, 1, args.episodes, extra_options={"detector": args.detector_mode})
-                if (j.setting, j.level) in ROWS]
+    job_list = [
+        j
+        for j in jobs(suite, 1, args.episodes, extra_options={"detector": args.detector_mode})
+        if (j.setting, j.level) in ROWS
+    ]
     kwargs = {"planner_backend": "symbolic", **({"detector_backend": "none"} if args.detector_mode == "oracle" else {})}
     for workers in args.workers:
         started = time.perf_counter()
         records = run_jobs(job_list, workers=workers, factory="evaluation.engine:InProcessStack", factory_kwargs=kwargs)
         elapsed = time.perf_counter() - started
         finished = [r for r in records if r.result]
-        describe(f"{workers} worker(s), detector {args.detector_mode}", [r.result["wall_time_s"] for r in finished],
-                 [r.result["exec_time_s"] for r in finished], elapsed)
-        print(f"<!-- success rate {statistics.fmean(r.success for r in records):.2f}, errors "
-              f"{sum(r.error is not None for r in records)} -->")
+        describe(
+            f"{workers} worker(s), detector {args.detector_mode}",
+            [r.result["wall_time_s"] for r in finished],
+            [r.result["exec_time_s"] for r in finished],
+            elapsed,
+        )
+        print(
+            f"<!-- success rate {statistics.fmean(r.success for r in records):.2f}, errors "
+            f"{sum(r.error is not None for r in records)} -->"
+        )
 
 
 if __name__ == "__main__":

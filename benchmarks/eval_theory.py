@@ -29,19 +29,23 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     print(f"Monte-Carlo: {args.n} skills per regime, seed {args.seed}; durations gamma(mean μ, std σ)")
-    print("| regime | μ | σ | λ | p_d | eq.(2) t_s | MC t_s | MC−eq.(2) | capped exact | exact gain | MC gain "
-          "| MC−exact | eq.(3) gain | eq.(3)−exact | MC s |")
+    print(
+        "| regime | μ | σ | λ | p_d | eq.(2) t_s | MC t_s | MC−eq.(2) | capped exact | exact gain | MC gain "
+        "| MC−exact | eq.(3) gain | eq.(3)−exact | MC s |"
+    )
     print("|" + "---|" * 15)
     for name, m in REGIMES.items():
         started = time.perf_counter()
         out = compare(m, n=args.n, seed=args.seed)
         elapsed = time.perf_counter() - started
         cf, mc, err = out["closed_form"], out["monte_carlo"], out["errors"]
-        print(f"| {name} | {m.mu:g} | {m.sigma:g} | {m.lam:g} | {m.p_d:g} | {cf['time_saving_s']:.4f} "
-              f"| {mc['time_saving_s']:.4f} | {err['time_saving_mc_vs_eq2_rel']:+.2%} "
-              f"| {cf['exact_capped_time_saving_s']:.4f} | {cf['exact_success_gain']:.4f} | {mc['success_gain']:.4f} "
-              f"| {err['success_gain_mc_vs_exact_rel']:+.2%} | {cf['success_gain']:.4f} "
-              f"| {err['success_gain_eq3_vs_exact_rel']:+.1%} | {elapsed:.2f} |")
+        print(
+            f"| {name} | {m.mu:g} | {m.sigma:g} | {m.lam:g} | {m.p_d:g} | {cf['time_saving_s']:.4f} "
+            f"| {mc['time_saving_s']:.4f} | {err['time_saving_mc_vs_eq2_rel']:+.2%} "
+            f"| {cf['exact_capped_time_saving_s']:.4f} | {cf['exact_success_gain']:.4f} | {mc['success_gain']:.4f} "
+            f"| {err['success_gain_mc_vs_exact_rel']:+.2%} | {cf['success_gain']:.4f} "
+            f"| {err['success_gain_eq3_vs_exact_rel']:+.1%} | {elapsed:.2f} |"
+        )
 
 
 if __name__ == "__main__":

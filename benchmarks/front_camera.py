@@ -91,9 +91,11 @@ def occlusion(pos: np.ndarray, target: np.ndarray, fovy: float, episodes: int, s
         session.close()
     free_a, held_a = np.array(free), np.array(held)
     return {
-        "block_views": len(free_a), "under_half_visible": round(float((free_a < 0.5).mean()), 4),
+        "block_views": len(free_a),
+        "under_half_visible": round(float((free_a < 0.5).mean()), 4),
         "under_80pct_visible": round(float((free_a < 0.8).mean()), 4),
-        "held_views": len(held_a), "held_under_half_visible": round(float((held_a < 0.5).mean()), 4),
+        "held_views": len(held_a),
+        "held_under_half_visible": round(float((held_a < 0.5).mean()), 4),
     }
 
 
@@ -108,8 +110,17 @@ def crop_cut(pos: np.ndarray, target: np.ndarray, fovy: float, crop: np.ndarray,
     for seed in range(layouts):
         _, _, positions = _sample_layout(np.random.default_rng(seed), 5)
         for x, y in positions:
-            corners = np.array([(x + dx, y + dy, dz) for dx in (-BLOCK_HALF, BLOCK_HALF)
-                                for dy in (-BLOCK_HALF, BLOCK_HALF) for dz in (0.0, 2 * BLOCK_HALF)]) - pos
+            corners = (
+                np.array(
+                    [
+                        (x + dx, y + dy, dz)
+                        for dx in (-BLOCK_HALF, BLOCK_HALF)
+                        for dy in (-BLOCK_HALF, BLOCK_HALF)
+                        for dz in (0.0, 2 * BLOCK_HALF)
+                    ]
+                )
+                - pos
+            )
             depth = corners @ forward
             u = 0.5 + 0.5 * (corners @ right) / depth / half
             v = 0.5 - 0.5 * (corners @ up) / depth / half
@@ -132,9 +143,16 @@ def main() -> int:
     args = ap.parse_args()
     if args.fovy is None:
         args.fovy = float(SCENES.resolve("tabletop")(TaskSpec(task="pick_place", seed=0)).model.camera("front").fovy[0])
-    elevation = float(np.degrees(np.arctan2(args.pos[2] - args.target[2], np.linalg.norm(args.pos[:2] - args.target[:2]))))
+    elevation = float(
+        np.degrees(np.arctan2(args.pos[2] - args.target[2], np.linalg.norm(args.pos[:2] - args.target[:2])))
+    )
     report = {
-        "camera": {"pos": args.pos.tolist(), "target": args.target.tolist(), "fovy": args.fovy, "elevation_deg": round(elevation, 1)},
+        "camera": {
+            "pos": args.pos.tolist(),
+            "target": args.target.tolist(),
+            "fovy": args.fovy,
+            "elevation_deg": round(elevation, 1),
+        },
         "crop": args.crop.tolist(),
         "occlusion_by_arm": occlusion(args.pos, args.target, args.fovy, args.episodes, args.size),
         "initial_blocks": crop_cut(args.pos, args.target, args.fovy, args.crop, args.layouts),

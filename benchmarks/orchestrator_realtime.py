@@ -25,11 +25,11 @@ def percentile(values: list[float], q: float) -> float:
 
 
 async def main(args: argparse.Namespace) -> None:
-    from schemas.orchestrator import TaskCreate
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
     from orchestrator.embedded import EmbeddedServices
     from orchestrator.engine import Episode
+    from schemas.orchestrator import TaskCreate
 
     settings = OrchestratorSettings(db_path=":memory:")
     lateness, intervals, aborts, wall, sim = [], [], [], 0.0, 0.0
@@ -37,8 +37,12 @@ async def main(args: argparse.Namespace) -> None:
     async with EmbeddedServices(settings, {}, need_detector=args.detector == "service") as services:
         for seed in range(args.episodes):
             task = TaskCreate(
-                task="stack_in_order", instruction="Stack blocks in the order of blue, red, and green", seed=seed,
-                clock="realtime", detector=args.detector, disturbances={"drop_p": args.drop_p},
+                task="stack_in_order",
+                instruction="Stack blocks in the order of blue, red, and green",
+                seed=seed,
+                clock="realtime",
+                detector=args.detector,
+                disturbances={"drop_p": args.drop_p},
             )
             episode = Episode(task, services, make_clock("realtime"), settings)
             start = time.perf_counter()
@@ -54,18 +58,31 @@ async def main(args: argparse.Namespace) -> None:
             violations += len(result.violations)
             successes += result.success
             missed += result.missed_ticks
-            print(f"seed {seed}: success={result.success} sim={result.exec_time_s:.2f}s violations={len(result.violations)} "
-                  f"ticks={len(episode.recorder.tick_lateness_s)} missed={result.missed_ticks}", flush=True)
+            print(
+                f"seed {seed}: success={result.success} sim={result.exec_time_s:.2f}s violations={len(result.violations)} "
+                f"ticks={len(episode.recorder.tick_lateness_s)} missed={result.missed_ticks}",
+                flush=True,
+            )
 
     ms = lambda xs, q: percentile(xs, q) * 1000  # noqa: E731
     print()
-    print(f"machine: {platform.machine()} {os.cpu_count()} CPU(s), load average {os.getloadavg()[0]:.1f}; python {platform.python_version()}")
-    print(f"episodes: {args.episodes} (successes {successes}), sim {sim:.1f} s in wall {wall:.1f} s (realtime factor {sim / wall:.2f})")
+    print(
+        f"machine: {platform.machine()} {os.cpu_count()} CPU(s), load average {os.getloadavg()[0]:.1f}; python {platform.python_version()}"
+    )
+    print(
+        f"episodes: {args.episodes} (successes {successes}), sim {sim:.1f} s in wall {wall:.1f} s (realtime factor {sim / wall:.2f})"
+    )
     print(f"monitor ticks: {len(lateness)}, missed {missed}")
-    print(f"tick lateness vs absolute deadline (ms): p50 {ms(lateness, 0.5):.2f}  p95 {ms(lateness, 0.95):.2f}  p99 {ms(lateness, 0.99):.2f}  max {max(lateness) * 1000:.2f}")
-    print(f"tick period jitter |Δ lateness| (ms): p50 {ms(intervals, 0.5):.2f}  p95 {ms(intervals, 0.95):.2f}  p99 {ms(intervals, 0.99):.2f}")
+    print(
+        f"tick lateness vs absolute deadline (ms): p50 {ms(lateness, 0.5):.2f}  p95 {ms(lateness, 0.95):.2f}  p99 {ms(lateness, 0.99):.2f}  max {max(lateness) * 1000:.2f}"
+    )
+    print(
+        f"tick period jitter |Δ lateness| (ms): p50 {ms(intervals, 0.5):.2f}  p95 {ms(intervals, 0.95):.2f}  p99 {ms(intervals, 0.99):.2f}"
+    )
     if aborts:
-        print(f"abort latency (ms, n={len(aborts)}): p50 {ms(aborts, 0.5):.2f}  p95 {ms(aborts, 0.95):.2f}  max {max(aborts) * 1000:.2f}  mean {statistics.mean(aborts) * 1000:.2f}")
+        print(
+            f"abort latency (ms, n={len(aborts)}): p50 {ms(aborts, 0.5):.2f}  p95 {ms(aborts, 0.95):.2f}  max {max(aborts) * 1000:.2f}  mean {statistics.mean(aborts) * 1000:.2f}"
+        )
     print(f"violations: {violations}")
 
 

@@ -31,20 +31,33 @@ def d3_request():
     skills, constraints = vocabulary(parse_task(INSTRUCTION))
     history = [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
-        HistoryEntry(step="Place the red block on the brown block", constraints=["The red block is on the brown block"]),
-        HistoryEntry(step="Pick the green block", constraints=["The robot is holding green block", "The red block is on the brown block"]),
+        HistoryEntry(
+            step="Place the red block on the brown block", constraints=["The red block is on the brown block"]
+        ),
+        HistoryEntry(
+            step="Pick the green block",
+            constraints=["The robot is holding green block", "The red block is on the brown block"],
+        ),
         HistoryEntry(
             step="Place the green block on the red block",
             constraints=["The red block is on the brown block", "The green block is on the red block"],
             feedback=[Feedback(kind="detector", text="the red block is not on the brown block")],
         ),
     ]
-    return PlanRequest(instruction=INSTRUCTION, scene="tabletop", admissible_skills=skills, admissible_constraints=constraints, history=history)
+    return PlanRequest(
+        instruction=INSTRUCTION,
+        scene="tabletop",
+        admissible_skills=skills,
+        admissible_constraints=constraints,
+        history=history,
+    )
 
 
 def percentiles(samples: list[float]) -> tuple[float, float]:
     ordered = sorted(samples)
-    return statistics.median(ordered) * 1000, ordered[min(len(ordered) - 1, int(round(0.95 * (len(ordered) - 1))))] * 1000
+    return statistics.median(ordered) * 1000, ordered[
+        min(len(ordered) - 1, int(round(0.95 * (len(ordered) - 1))))
+    ] * 1000
 
 
 async def time_backend(backend, request, runs: int) -> tuple[list[float], str]:
@@ -66,7 +79,17 @@ def stand_in_chat_server() -> tuple[str, object]:
 
     @app.post("/v1/chat/completions")
     async def complete(body: dict) -> dict:
-        return {"choices": [{"index": 0, "message": {"role": "assistant", "content": "Pick the red block, [Constraint: The robot is holding red block]"}}]}
+        return {
+            "choices": [
+                {
+                    "index": 0,
+                    "message": {
+                        "role": "assistant",
+                        "content": "Pick the red block, [Constraint: The robot is holding red block]",
+                    },
+                }
+            ]
+        }
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -97,7 +120,9 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     request = d3_request()
     rows = []
-    rows.append(("symbolic", *asyncio.run(time_backend(SymbolicPlanner(PlannerSettings()), request, args.symbolic_runs))))
+    rows.append(
+        ("symbolic", *asyncio.run(time_backend(SymbolicPlanner(PlannerSettings()), request, args.symbolic_runs)))
+    )
     url, server = stand_in_chat_server()
     openai = OpenAIPlanner(PlannerSettings(backend="openai", openai_base_url=url, openai_model="stand-in"))
     rows.append(("openai (stand-in server)", *asyncio.run(time_backend(openai, request, args.openai_runs))))
@@ -107,7 +132,9 @@ def main() -> int:
     load_s = time.perf_counter() - t0
     rows.append((f"hf ({hf.model_id})", *asyncio.run(time_backend(hf, request, args.hf_runs))))
 
-    print(f"state: D.3 step 5 ({len(request.admissible_skills)} admissible skills, {len(request.admissible_constraints)} constraint phrases)")
+    print(
+        f"state: D.3 step 5 ({len(request.admissible_skills)} admissible skills, {len(request.admissible_constraints)} constraint phrases)"
+    )
     print(f"hf load (safetensors cache): {load_s:.1f} s\n")
     print("| backend | runs | p50 ms | p95 ms | answer |\n| --- | ---: | ---: | ---: | --- |")
     for name, samples, answer in rows:

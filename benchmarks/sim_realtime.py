@@ -77,8 +77,10 @@ async def main() -> None:
     parser.add_argument("--port", type=int, default=8193)
     args = parser.parse_args()
 
-    print(f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; python {platform.python_version()}; "
-          f"cpus: {os.cpu_count()}; MUJOCO_GL={os.environ.get('MUJOCO_GL', 'osmesa')}")
+    print(
+        f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; python {platform.python_version()}; "
+        f"cpus: {os.cpu_count()}; MUJOCO_GL={os.environ.get('MUJOCO_GL', 'osmesa')}"
+    )
     async with sim_server(args.port) as (url, server_pid):
         results = []
         async with httpx.AsyncClient(base_url=url, timeout=60.0) as client:
@@ -90,12 +92,16 @@ async def main() -> None:
             latencies = await frame_latencies(client, args.samples)
 
     rtf = [r["realtime_factor"] for r in results]
-    print(f"\n3-block stack over loopback HTTP (uvicorn, 1 thread), one 224x224 JPEG front frame every 0.2 s sim:")
-    print(f"  success {sum(r['success'] for r in results)}/{len(results)}; sim time mean {statistics.fmean(r['sim_time_s'] for r in results):.2f} s")
+    print("\n3-block stack over loopback HTTP (uvicorn, 1 thread), one 224x224 JPEG front frame every 0.2 s sim:")
+    print(
+        f"  success {sum(r['success'] for r in results)}/{len(results)}; sim time mean {statistics.fmean(r['sim_time_s'] for r in results):.2f} s"
+    )
     print(f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x")
     total_sim = sum(r["sim_time_s"] for r in results)
-    print(f"  CPU time: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {total_sim:.1f} s of sim time -> "
-          f"{total_sim / server_cpu:.1f}x real time per server core, {total_sim / (server_cpu + client_cpu):.1f}x for server and client on one core")
+    print(
+        f"  CPU time: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {total_sim:.1f} s of sim time -> "
+        f"{total_sim / server_cpu:.1f}x real time per server core, {total_sim / (server_cpu + client_cpu):.1f}x for server and client on one core"
+    )
     print(f"  load average during the run: {os.getloadavg()[0]:.1f}")
     print("  " + summary("frame call during episodes", [m for r in results for m in r["frame_ms"]]))
     print("  " + summary("step call (0.2 s) during episodes", [m for r in results for m in r["step_ms"]]))
@@ -105,7 +111,9 @@ async def main() -> None:
 
     in_process = [await run_demo(stack_spec(seed)) for seed in range(min(3, args.episodes))]
     rtf_ip = [r["realtime_factor"] for r in in_process]
-    print(f"\nIn process (ASGI transport, no sockets), same episodes: realtime factor median {statistics.median(rtf_ip):.1f}x")
+    print(
+        f"\nIn process (ASGI transport, no sockets), same episodes: realtime factor median {statistics.median(rtf_ip):.1f}x"
+    )
 
 
 if __name__ == "__main__":

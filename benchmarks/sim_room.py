@@ -54,18 +54,26 @@ async def over_http(url: str, server_pid: int, tasks: list[str], episodes: int, 
             results = []
             for seed in range(episodes):
                 snapshot = SNAPSHOT_AT_S[task] if frames is not None and seed == 0 else None
-                results.append(await run_room_episode(client, spec_for(task, seed), snapshot_at_s=snapshot, snapshot_dir=frames))
+                results.append(
+                    await run_room_episode(client, spec_for(task, seed), snapshot_at_s=snapshot, snapshot_dir=frames)
+                )
             server_cpu = process_cpu_s(server_pid) - server0
             client_cpu = time.process_time() - client0
             sim = sum(r["sim_time_s"] for r in results)
             rtf = [r["realtime_factor"] for r in results]
             print(f"\n{task} over loopback HTTP, 224x224 JPEG first-person frame + ground-truth check every 0.2 s:")
-            print(f"  success {sum(r['success'] for r in results)}/{len(results)}; sim time mean "
-                  f"{statistics.fmean(r['sim_time_s'] for r in results):.1f} s; violations (re-plans) "
-                  f"{sum(r['violations'] for r in results)}")
-            print(f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x")
-            print(f"  CPU: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {sim:.1f} s of sim time -> "
-                  f"{sim / server_cpu:.1f}x per server core, {sim / (server_cpu + client_cpu):.1f}x server and client on one core")
+            print(
+                f"  success {sum(r['success'] for r in results)}/{len(results)}; sim time mean "
+                f"{statistics.fmean(r['sim_time_s'] for r in results):.1f} s; violations (re-plans) "
+                f"{sum(r['violations'] for r in results)}"
+            )
+            print(
+                f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x"
+            )
+            print(
+                f"  CPU: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {sim:.1f} s of sim time -> "
+                f"{sim / server_cpu:.1f}x per server core, {sim / (server_cpu + client_cpu):.1f}x server and client on one core"
+            )
             print("  " + summary("frame call", [m for r in results for m in r["frame_ms"]]))
             print("  " + summary("step call (0.2 s)", [m for r in results for m in r["step_ms"]]))
             print(f"  load average now: {os.getloadavg()[0]:.1f}")
@@ -78,9 +86,13 @@ def in_process(tasks: list[str], episodes: int) -> None:
         cpu0, sim = time.process_time(), 0.0
         for seed in range(episodes):
             spec = spec_for(task, seed)
-            session = Session("bench", RoomScene(spec, physics_dt=settings.physics_dt_s, control_dt=settings.control_dt_s))
+            session = Session(
+                "bench", RoomScene(spec, physics_dt=settings.physics_dt_s, control_dt=settings.control_dt_s)
+            )
             info = session.info()
-            sim += run_in_process(session, RoomExpert(info.task, **task_objects(info.task, info.instruction))).sim_time_s
+            sim += run_in_process(
+                session, RoomExpert(info.task, **task_objects(info.task, info.instruction))
+            ).sim_time_s
         cpu = time.process_time() - cpu0
         print(f"  {task}: {sim:.1f} s of sim time in {cpu:.2f} CPU s -> {sim / cpu:.1f}x real time on one core")
 
@@ -94,8 +106,10 @@ async def main() -> None:
     args = parser.parse_args()
     tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
 
-    print(f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; python {platform.python_version()}; "
-          f"cpus: {os.cpu_count()}; MUJOCO_GL={os.environ['MUJOCO_GL']}; load average {os.getloadavg()[0]:.1f}")
+    print(
+        f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; python {platform.python_version()}; "
+        f"cpus: {os.cpu_count()}; MUJOCO_GL={os.environ['MUJOCO_GL']}; load average {os.getloadavg()[0]:.1f}"
+    )
     async with sim_server(args.port) as (url, server_pid):
         await over_http(url, server_pid, tasks, args.episodes, args.frames)
     in_process(tasks, args.episodes)

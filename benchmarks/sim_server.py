@@ -51,9 +51,19 @@ async def sim_server(port: int) -> AsyncIterator[tuple[str, int]]:
     """A ready sim service (uvicorn, ``SIM_THREADS=1``: one thread per library) → (its URL, its pid)."""
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "osmesa"), "SIM_PORT": str(port), "SIM_THREADS": "1"}
     server = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "services.sim.main:app_factory", "--port", str(port),
-         "--log-level", "warning"],
-        cwd=ROOT, env=env,
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "--factory",
+            "services.sim.main:app_factory",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=ROOT,
+        env=env,
     )
     url = f"http://127.0.0.1:{port}"
     try:

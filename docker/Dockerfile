@@ -22,6 +22,7 @@ RUN if [ -n "$TORCH_INDEX_URL" ]; then pip install torch==2.13.0 --index-url "$T
 
 COPY pyproject.toml README.md ./
 COPY schemas schemas
+COPY language language
 COPY services services
 COPY orchestrator orchestrator
 COPY evaluation evaluation

@@ -79,7 +79,9 @@ def _service_env(name: str, host: str, ports: Mapping[str, int], extra_env: Mapp
     return env
 
 
-def spawn(name: str, host: str, ports: Mapping[str, int], log_dir: Path, extra_env: Mapping[str, str] | None = None) -> RunningService:
+def spawn(
+    name: str, host: str, ports: Mapping[str, int], log_dir: Path, extra_env: Mapping[str, str] | None = None
+) -> RunningService:
     spec = SERVICES[name]
     port = ports[name]
     if not port_is_free(host, port):
@@ -87,13 +89,28 @@ def spawn(name: str, host: str, ports: Mapping[str, int], log_dir: Path, extra_e
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"{name}.log"
     cmd = [
-        sys.executable, "-m", "uvicorn", "--factory", spec.factory,
-        "--host", host, "--port", str(port), "--log-level", "warning", "--timeout-graceful-shutdown", "5",
+        sys.executable,
+        "-m",
+        "uvicorn",
+        "--factory",
+        spec.factory,
+        "--host",
+        host,
+        "--port",
+        str(port),
+        "--log-level",
+        "warning",
+        "--timeout-graceful-shutdown",
+        "5",
     ]
     with open(log_path, "ab") as log:
         process = subprocess.Popen(
-            cmd, env=_service_env(name, host, ports, extra_env), stdout=log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, start_new_session=True,
+            cmd,
+            env=_service_env(name, host, ports, extra_env),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
         )
     return RunningService(name, f"http://{host}:{port}", process.pid, log_path, process)
 
@@ -245,7 +262,12 @@ def register(subparsers) -> None:
     up = subparsers.add_parser("up", help="start the four services on loopback and wait until they are ready")
     up.add_argument("--host", default="127.0.0.1")
     for name in START_ORDER:
-        up.add_argument(f"--{name}-port", type=int, default=SERVICES[name].default_port, help=f"default {SERVICES[name].default_port}")
+        up.add_argument(
+            f"--{name}-port",
+            type=int,
+            default=SERVICES[name].default_port,
+            help=f"default {SERVICES[name].default_port}",
+        )
     up.add_argument("--only", default=",".join(START_ORDER), help="comma-separated subset of services to start")
     up.add_argument("--detach", action="store_true", help="start in the background; stop with `doremi down`")
     up.add_argument("--state-dir", type=Path, default=DEFAULT_STATE_DIR, help="where logs and the process record go")
@@ -260,11 +282,17 @@ def register(subparsers) -> None:
 def cmd_up(args) -> int:
     names = [n.strip() for n in args.only.split(",") if n.strip()]
     state_file = args.state_dir / STATE_FILE
-    if args.detach and state_file.exists() and any(_pid_alive(s["pid"]) for s in json.loads(state_file.read_text())["services"]):
+    if (
+        args.detach
+        and state_file.exists()
+        and any(_pid_alive(s["pid"]) for s in json.loads(state_file.read_text())["services"])
+    ):
         print(f"services already running (see {state_file}); run `doremi down` first", file=sys.stderr)
         return 1
     ports = {name: getattr(args, f"{name}_port") for name in START_ORDER}
-    group = ServiceGroup(names, host=args.host, ports=ports, log_dir=args.state_dir / "logs", ready_timeout_s=args.ready_timeout)
+    group = ServiceGroup(
+        names, host=args.host, ports=ports, log_dir=args.state_dir / "logs", ready_timeout_s=args.ready_timeout
+    )
 
     stopping = False
 
@@ -297,7 +325,10 @@ def cmd_up(args) -> int:
         while True:
             for svc in group.running:
                 if svc.process is not None and svc.process.poll() is not None:
-                    print(f"{svc.name} exited with code {svc.process.returncode}; stopping the others:\n{_tail(svc.log_path)}", file=sys.stderr)
+                    print(
+                        f"{svc.name} exited with code {svc.process.returncode}; stopping the others:\n{_tail(svc.log_path)}",
+                        file=sys.stderr,
+                    )
                     return 1
             time.sleep(0.5)
     except KeyboardInterrupt:

@@ -12,7 +12,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from doremi.confusion import Confusion
+from schemas.confusion import Confusion
 
 
 @dataclass(frozen=True)
@@ -106,8 +106,7 @@ def summarize_cell(records: Sequence[EpisodeRecord]) -> CellSummary:
         if (plans := [r.result["n_plans"] for r in group if r.result is not None])
     ]
     finished = [r.result for r in records if r.result is not None]
-    confusion = sum((Confusion(**{k: res["detector_confusion"][k] for k in ("tp", "tn", "fp", "fn")})
-                     for res in finished), Confusion())
+    confusion = sum((Confusion.model_validate(res["detector_confusion"]) for res in finished), Confusion())
     durations = [s["ended_s"] - s["started_s"] for res in finished for s in res["steps"]]
     violations = [v for res in finished for v in res["violations"]]
     return CellSummary(
@@ -154,7 +153,9 @@ class AcceptanceCheck:
     time_ok: bool | None
 
 
-def acceptance(records: Sequence[EpisodeRecord], doremi: str = "DoReMi", time_baseline: str = "IM") -> list[AcceptanceCheck]:
+def acceptance(
+    records: Sequence[EpisodeRecord], doremi: str = "DoReMi", time_baseline: str = "IM"
+) -> list[AcceptanceCheck]:
     """Success of DoReMi ≥ every baseline; its time ≤ IM's on the episodes both solved (paired by seed)."""
     cells = {(c.setting, c.level, c.variant): c for c in summarize(records)}
     by_episode = {(r.setting, r.level, r.variant, r.seed): r for r in records}
@@ -170,20 +171,27 @@ def acceptance(records: Sequence[EpisodeRecord], doremi: str = "DoReMi", time_ba
             for (s, lv, v, seed), mine in by_episode.items()
             if (s, lv, v) == (setting, level, doremi)
             and (theirs := by_episode.get((setting, level, variant, seed))) is not None
-            and mine.success and theirs.success
+            and mine.success
+            and theirs.success
         ]
         ours_pct, theirs_pct = ours.success_pct.mean, cell.success_pct.mean
         timed = variant == time_baseline and bool(pairs)
         mine_t = statistics.fmean(p[0] for p in pairs) if timed else None
         theirs_t = statistics.fmean(p[1] for p in pairs) if timed else None
-        checks.append(AcceptanceCheck(
-            setting, level, variant, ours_pct, theirs_pct,
-            success_ok=ours_pct is not None and theirs_pct is not None and ours_pct >= theirs_pct,
-            paired_episodes=len(pairs),
-            doremi_paired_time_s=mine_t,
-            baseline_paired_time_s=theirs_t,
-            time_ok=None if not timed else bool(mine_t <= theirs_t + 1e-9),
-        ))
+        checks.append(
+            AcceptanceCheck(
+                setting,
+                level,
+                variant,
+                ours_pct,
+                theirs_pct,
+                success_ok=ours_pct is not None and theirs_pct is not None and ours_pct >= theirs_pct,
+                paired_episodes=len(pairs),
+                doremi_paired_time_s=mine_t,
+                baseline_paired_time_s=theirs_t,
+                time_ok=None if not timed else bool(mine_t <= theirs_t + 1e-9),
+            )
+        )
     return checks
 
 

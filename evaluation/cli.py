@@ -19,10 +19,14 @@ def _register_video(subparsers: argparse._SubParsersAction) -> None:
         "the camera view: the frames the detector judged bordered green (satisfied) or red (violation), "
         "captioned with the running skill and its constraints (paper Figures 11-12).",
     )
-    p.add_argument("--task", required=True,
-                   choices=["pick_place", "stack_in_order", "obstacle_avoidance", "move_box", "prepare_food"])
-    p.add_argument("--policy", default="doremi",
-                   choices=["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"])
+    p.add_argument(
+        "--task",
+        required=True,
+        choices=["pick_place", "stack_in_order", "obstacle_avoidance", "move_box", "prepare_food"],
+    )
+    p.add_argument(
+        "--policy", default="doremi", choices=["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"]
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--drop-p", type=float, default=0.0, help="drop rate per second while holding")
     p.add_argument("--noise-cm", type=float, default=0.0, help="place noise radius (cm)")
@@ -44,17 +48,28 @@ def video_command(args: argparse.Namespace) -> int:
 
     try:
         task = TaskCreate(
-            task=args.task, policy=args.policy, seed=args.seed, clock="fast", detector=args.detector_mode,
-            disturbances={"drop_p": args.drop_p, "place_noise_cm": args.noise_cm,
-                          "pick_failure_p": args.pick_failure_p, "obstacle_density": args.obstacle_density},
+            task=args.task,
+            policy=args.policy,
+            seed=args.seed,
+            clock="fast",
+            detector=args.detector_mode,
+            disturbances={
+                "drop_p": args.drop_p,
+                "place_noise_cm": args.noise_cm,
+                "pick_failure_p": args.pick_failure_p,
+                "obstacle_density": args.obstacle_density,
+            },
         )
-        result, path = record_episode(task, args.out, planner_backend=args.planner_backend,
-                                      detector_backend=args.detector_backend, fps=args.fps)
+        result, path = record_episode(
+            task, args.out, planner_backend=args.planner_backend, detector_backend=args.detector_backend, fps=args.fps
+        )
     except (ValueError, ValidationError) as exc:
         print(f"doremi video: {exc}", file=sys.stderr)
         return 2
-    print(f"{path}: success={result.success} exec_time={result.exec_time_s:.1f}s violations={len(result.violations)} "
-          f"({result.ended_reason})")
+    print(
+        f"{path}: success={result.success} exec_time={result.exec_time_s:.1f}s violations={len(result.violations)} "
+        f"({result.ended_reason})"
+    )
     return 0
 
 
@@ -97,15 +112,25 @@ def theory_command(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
         return 0
     cf, mc, err = out["closed_form"], out["monte_carlo"], out["errors"]
-    print(f"Theorem 1 for μ={args.mu} s, σ={args.sigma} s, λ={args.lam}/s, p_d={args.pd}, Δt={args.dt} s "
-          f"(Monte-Carlo: {args.monte_carlo} skills, seed {args.seed})")
-    print(f"  time saving   eq. (2) {cf['time_saving_s']:.5f} s   Monte-Carlo {mc['time_saving_s']:.5f} s "
-          f"(±{mc['time_saving_se']:.5f})   rel. diff {err['time_saving_mc_vs_eq2_rel']:+.2%}")
-    print(f"  capped cost   exact   {cf['exact_capped_time_saving_s']:.5f} s   Monte-Carlo {mc['capped_time_saving_s']:.5f} s")
-    print(f"  success gain  exact   {cf['exact_success_gain']:.5f}     Monte-Carlo {mc['success_gain']:.5f} "
-          f"(±{mc['success_gain_se']:.5f})   rel. diff {err['success_gain_mc_vs_exact_rel']:+.2%}")
-    print(f"                eq. (3) {cf['success_gain']:.5f}     error of the second-order formula "
-          f"{err['success_gain_eq3_vs_exact_rel']:+.2%}")
+    print(
+        f"Theorem 1 for μ={args.mu} s, σ={args.sigma} s, λ={args.lam}/s, p_d={args.pd}, Δt={args.dt} s "
+        f"(Monte-Carlo: {args.monte_carlo} skills, seed {args.seed})"
+    )
+    print(
+        f"  time saving   eq. (2) {cf['time_saving_s']:.5f} s   Monte-Carlo {mc['time_saving_s']:.5f} s "
+        f"(±{mc['time_saving_se']:.5f})   rel. diff {err['time_saving_mc_vs_eq2_rel']:+.2%}"
+    )
+    print(
+        f"  capped cost   exact   {cf['exact_capped_time_saving_s']:.5f} s   Monte-Carlo {mc['capped_time_saving_s']:.5f} s"
+    )
+    print(
+        f"  success gain  exact   {cf['exact_success_gain']:.5f}     Monte-Carlo {mc['success_gain']:.5f} "
+        f"(±{mc['success_gain_se']:.5f})   rel. diff {err['success_gain_mc_vs_exact_rel']:+.2%}"
+    )
+    print(
+        f"                eq. (3) {cf['success_gain']:.5f}     error of the second-order formula "
+        f"{err['success_gain_eq3_vs_exact_rel']:+.2%}"
+    )
     return 0
 
 
@@ -129,9 +154,11 @@ def _measured(args: argparse.Namespace) -> int:
     for row in rows:
         p = row["params"]
         measured = "-" if row["measured_saving_s"] is None else f"{row['measured_saving_s']:.2f}"
-        print(f"{row['setting']} {row['level']}: μ={p['mu']:.2f} σ={p['sigma']:.2f} λ={p['lam']:g} p_d={p['p_d']:.2f} "
-              f"Δt={p['dt']:g}  predicted {row['predicted_saving_s']:.2f} s/episode, measured {measured} s "
-              f"({row['paired_episodes']} paired episodes)")
+        print(
+            f"{row['setting']} {row['level']}: μ={p['mu']:.2f} σ={p['sigma']:.2f} λ={p['lam']:g} p_d={p['p_d']:.2f} "
+            f"Δt={p['dt']:g}  predicted {row['predicted_saving_s']:.2f} s/episode, measured {measured} s "
+            f"({row['paired_episodes']} paired episodes)"
+        )
     return 0
 
 
@@ -154,11 +181,20 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--max-levels", type=int, metavar="L", help="only the first L (smallest) levels of each setting")
     p.add_argument("--runner", default=None, metavar="MODULE:CALLABLE", help="episode runner factory")
     p.add_argument("--planner-backend", default=None, help="planner backend of the in-process stack")
-    p.add_argument("--detector-backend", default=None, help="detector backend of the in-process stack ('none': load none)")
-    p.add_argument("--detector-mode", choices=["service", "oracle"], default=None,
-                   help="override every column's detector: 'oracle' answers from the sim's ground truth")
-    p.add_argument("--report-only", action="store_true",
-                   help="rewrite table.md and plots of the run in --out from its results.json")
+    p.add_argument(
+        "--detector-backend", default=None, help="detector backend of the in-process stack ('none': load none)"
+    )
+    p.add_argument(
+        "--detector-mode",
+        choices=["service", "oracle"],
+        default=None,
+        help="override every column's detector: 'oracle' answers from the sim's ground truth",
+    )
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="rewrite table.md and plots of the run in --out from its results.json",
+    )
     p.set_defaults(func=eval_command)
 
 
@@ -180,9 +216,16 @@ def eval_command(args: argparse.Namespace) -> int:
         return 0
 
     options = SweepOptions(
-        seeds=args.seeds, episodes=args.episodes, workers=args.workers, ray_address=args.ray_address,
-        base_seed=args.base_seed, max_levels=args.max_levels, runner=args.runner,
-        planner_backend=args.planner_backend, detector_backend=args.detector_backend, detector_mode=args.detector_mode,
+        seeds=args.seeds,
+        episodes=args.episodes,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        base_seed=args.base_seed,
+        max_levels=args.max_levels,
+        runner=args.runner,
+        planner_backend=args.planner_backend,
+        detector_backend=args.detector_backend,
+        detector_mode=args.detector_mode,
         command="doremi " + " ".join(sys.argv[1:]) if sys.argv[0].endswith("doremi") else " ".join(sys.argv),
     )
     try:

@@ -24,9 +24,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from doremi.language import ConstraintParseError, parse_constraint
 from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
+from language import ConstraintParseError, parse_constraint
 from schemas.detector import DetectRequest
 from schemas.orchestrator import EpisodeResult, TaskCreate
 from schemas.tasks import Disturbances
@@ -62,7 +62,7 @@ class ConsistencyProbe:
     _last: tuple[list[str], list[str]] = field(default_factory=lambda: ([], []))
 
     def record_plan(self, tested: list[str], reference: list[str]) -> None:
-        # the set produced when step n is planned is monitored while step n+1 runs (D, DESIGN.md)
+        # the set produced when step n is planned is monitored while step n+1 runs (D, docs/design.md)
         self.monitored_tested, self.monitored_reference = self._last
         self._last = (list(tested), list(reference))
         tested_keys = {predicate_key(c) for c in tested}
@@ -115,8 +115,9 @@ class _ComparingDetector:
             reference = self.probe.reference_for(request.constraints)
             reference_ok = True
             if reference:
-                judged = await self.inner.detect(frame, DetectRequest(constraints=reference, scene=request.scene),
-                                                 media_type=media_type)
+                judged = await self.inner.detect(
+                    frame, DetectRequest(constraints=reference, scene=request.scene), media_type=media_type
+                )
                 reference_ok = all(a.satisfied for a in judged.answers)
             self.probe.record_frame(tested_ok, reference_ok)
         return answer
@@ -161,8 +162,9 @@ class ConsistencyStack(InProcessStack):
 
     def __init__(self, planner_backend: str | None = None, detector_backend: str | None = None, **kwargs: Any) -> None:
         super().__init__(planner_backend, detector_backend, **kwargs)
-        self._reference = InProcessStack(REFERENCE_PLANNER, detector_backend="none", apps=self._reference_apps(),
-                                         wait_ready=self.wait_ready)
+        self._reference = InProcessStack(
+            REFERENCE_PLANNER, detector_backend="none", apps=self._reference_apps(), wait_ready=self.wait_ready
+        )
 
     def _reference_apps(self):
         if self.apps is not None:
@@ -191,48 +193,79 @@ class ConsistencyStack(InProcessStack):
             super().close()
 
 
-def consistency_jobs(seeds: int, episodes: int, base_seed: int, task_options: dict[str, Any],
-                     max_levels: int | None = None):
+def consistency_jobs(
+    seeds: int, episodes: int, base_seed: int, task_options: dict[str, Any], max_levels: int | None = None
+):
     from evaluation.suites import EpisodeJob, episode_seed
 
     settings = CONSISTENCY_SETTINGS[:max_levels] if max_levels else CONSISTENCY_SETTINGS
     for name, task, disturbances in settings:
         for seed_index in range(seeds):
             for episode_index in range(episodes):
-                spec = TaskCreate(task=task, seed=episode_seed(base_seed, seed_index, episode_index),
-                                  disturbances=disturbances, policy="doremi", clock="fast", **task_options)
+                spec = TaskCreate(
+                    task=task,
+                    seed=episode_seed(base_seed, seed_index, episode_index),
+                    disturbances=disturbances,
+                    policy="doremi",
+                    clock="fast",
+                    **task_options,
+                )
                 yield EpisodeJob("constraints", name, "-", "DoReMi", seed_index, episode_index, spec)
 
 
 def summarize_consistency(records: list[EpisodeRecord]) -> list[dict[str, Any]]:
     rows: dict[str, dict[str, int]] = {}
     for record in records:
-        row = rows.setdefault(record.setting, {"episodes": 0, "errors": 0, "plans": 0, "plans_matching": 0,
-                                               "reference_constraints": 0, "reference_covered": 0,
-                                               "frames": 0, "frames_consistent": 0})
+        row = rows.setdefault(
+            record.setting,
+            {
+                "episodes": 0,
+                "errors": 0,
+                "plans": 0,
+                "plans_matching": 0,
+                "reference_constraints": 0,
+                "reference_covered": 0,
+                "frames": 0,
+                "frames_consistent": 0,
+            },
+        )
         row["episodes"] += 1
         if record.extra is None:
             row["errors"] += 1
             continue
-        for key in ("plans", "plans_matching", "reference_constraints", "reference_covered", "frames", "frames_consistent"):
+        for key in (
+            "plans",
+            "plans_matching",
+            "reference_constraints",
+            "reference_covered",
+            "frames",
+            "frames_consistent",
+        ):
             row[key] += record.extra[key]
     ratio = lambda num, den: num / den if den else None  # noqa: E731
     return [
-        {"setting": name, **row,
-         "constraint_match_rate": ratio(row["plans_matching"], row["plans"]),
-         "reference_coverage": ratio(row["reference_covered"], row["reference_constraints"]),
-         "verdict_consistency": ratio(row["frames_consistent"], row["frames"])}
+        {
+            "setting": name,
+            **row,
+            "constraint_match_rate": ratio(row["plans_matching"], row["plans"]),
+            "reference_coverage": ratio(row["reference_covered"], row["reference_constraints"]),
+            "verdict_consistency": ratio(row["frames_consistent"], row["frames"]),
+        }
         for name, row in rows.items()
     ]
 
 
 def consistency_table(rows: list[dict[str, Any]]) -> str:
     fmt = lambda v: "-" if v is None else f"{100 * v:.0f}%"  # noqa: E731
-    lines = ["| Task | Episodes | Planned steps | Constraint match | Reference coverage | Frames | Verdict consistency |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "| Task | Episodes | Planned steps | Constraint match | Reference coverage | Frames | Verdict consistency |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in rows:
-        lines.append(f"| {r['setting']} | {r['episodes']} | {r['plans']} | {fmt(r['constraint_match_rate'])} | "
-                     f"{fmt(r['reference_coverage'])} | {r['frames']} | {fmt(r['verdict_consistency'])} |")
+        lines.append(
+            f"| {r['setting']} | {r['episodes']} | {r['plans']} | {fmt(r['constraint_match_rate'])} | "
+            f"{fmt(r['reference_coverage'])} | {r['frames']} | {fmt(r['verdict_consistency'])} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -241,15 +274,23 @@ def run_consistency(out: Path, options) -> dict[str, Any]:
     from evaluation.sweep import machine_description
 
     started = time.monotonic()
-    job_list = list(consistency_jobs(options.seeds, options.episodes, options.base_seed, options.task_options(),
-                                     options.max_levels))
+    job_list = list(
+        consistency_jobs(options.seeds, options.episodes, options.base_seed, options.task_options(), options.max_levels)
+    )
+
     def progress(done: int, total: int, record: EpisodeRecord) -> None:
         if not options.quiet:
             outcome = "error" if record.error else ("ok" if record.result and record.result["success"] else "fail")
             print(f"[constraints {done}/{total}] {record.setting} seed {record.seed}: {outcome}", file=sys.stderr)
 
-    records = run_jobs(job_list, options.workers, options.runner or "evaluation.consistency:ConsistencyStack",
-                       options.factory_kwargs(), options.ray_address, progress)
+    records = run_jobs(
+        job_list,
+        options.workers,
+        options.runner or "evaluation.consistency:ConsistencyStack",
+        options.factory_kwargs(),
+        options.ray_address,
+        progress,
+    )
     rows = summarize_consistency(records)
     document = {
         "suite": "constraints",
@@ -270,5 +311,6 @@ def run_consistency(out: Path, options) -> dict[str, Any]:
     (out / "table.md").write_text(
         f"# {document['title']}\n\nPaper (D.1): 97% of the VLM's answers agree between LLM-generated and manual "
         f"constraints. Reference planner: `{REFERENCE_PLANNER}`.\n\nCommand: `{options.command}`  \n"
-        f"Date: {document['date']}  \nMachine: {document['machine']}\n\n" + consistency_table(rows))
+        f"Date: {document['date']}  \nMachine: {document['machine']}\n\n" + consistency_table(rows)
+    )
     return document

@@ -54,14 +54,18 @@ class InProcessStack:
         from services.sim.main import create_app as sim_app
 
         apps = {
-            "planner": planner_app(PlannerSettings(**({"backend": self.planner_backend} if self.planner_backend else {}))),
+            "planner": planner_app(
+                PlannerSettings(**({"backend": self.planner_backend} if self.planner_backend else {}))
+            ),
             "sim": sim_app(SimSettings()),
         }
         if self.detector_backend != NO_DETECTOR:
             from services.detector.config import DetectorSettings
             from services.detector.main import create_app as detector_app
 
-            apps["detector"] = detector_app(DetectorSettings(**({"backend": self.detector_backend} if self.detector_backend else {})))
+            apps["detector"] = detector_app(
+                DetectorSettings(**({"backend": self.detector_backend} if self.detector_backend else {}))
+            )
         return apps
 
     async def _open(self) -> None:
@@ -75,7 +79,9 @@ class InProcessStack:
         if self.detector_backend == NO_DETECTOR:
             apps.pop("detector", None)
         http = {
-            name: await self._exit.enter_async_context(running_app(app, base_url=f"http://{name}", wait_ready=self.wait_ready))
+            name: await self._exit.enter_async_context(
+                running_app(app, base_url=f"http://{name}", wait_ready=self.wait_ready)
+            )
             for name, app in apps.items()
         }
         planner_http, sim_http = http["planner"], http.get("sim")

@@ -55,8 +55,12 @@ class EpisodeVideoRecorder:
         violated = tuple(a["constraint"] for a in answers if not a.get("satisfied"))
         asked = tuple(a["constraint"] for a in answers)
         self._frames[-1] = VideoFrame(
-            last.image, last.time_s, last.skill, asked or last.constraints,
-            "violation" if violated else "satisfied", violated,
+            last.image,
+            last.time_s,
+            last.skill,
+            asked or last.constraints,
+            "violation" if violated else "satisfied",
+            violated,
         )
 
     @property
@@ -113,11 +117,15 @@ class _RecordingSim:
         return _RecordingSession(session, recorder, choose_camera(camera, cameras), size, period_s)
 
 
-def recording_services(services, recorder: EpisodeVideoRecorder, *, camera: str = "auto", size: int = 224,
-                       period_s: float = 0.2):
+def recording_services(
+    services, recorder: EpisodeVideoRecorder, *, camera: str = "auto", size: int = 224, period_s: float = 0.2
+):
     """The episode's services with the sim filmed for ``recorder``; chain ``recorder.on_event`` into
     the episode's event sink. This is how ``doremi video`` (and a task's video endpoint) record."""
     from orchestrator.engine import EpisodeServices
 
-    return EpisodeServices(planner=services.planner, detector=services.detector,
-                           sim=_RecordingSim(services.sim, recorder, camera, size, period_s))
+    return EpisodeServices(
+        planner=services.planner,
+        detector=services.detector,
+        sim=_RecordingSim(services.sim, recorder, camera, size, period_s),
+    )

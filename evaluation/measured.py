@@ -49,16 +49,18 @@ def compare_measured(
         )
         per_skill = closed_form_time_saving(model)
         measured, pairs = _paired_saving(records, setting, level, doremi, baseline)
-        rows.append({
-            "setting": setting,
-            "level": level,
-            "params": {"mu": model.mu, "sigma": model.sigma, "lam": model.lam, "p_d": model.p_d, "dt": model.dt},
-            "steps_per_episode": base.steps_per_episode,
-            "predicted_saving_per_skill_s": per_skill,
-            "predicted_saving_s": per_skill * base.steps_per_episode,
-            "measured_saving_s": measured,
-            "paired_episodes": pairs,
-        })
+        rows.append(
+            {
+                "setting": setting,
+                "level": level,
+                "params": {"mu": model.mu, "sigma": model.sigma, "lam": model.lam, "p_d": model.p_d, "dt": model.dt},
+                "steps_per_episode": base.steps_per_episode,
+                "predicted_saving_per_skill_s": per_skill,
+                "predicted_saving_s": per_skill * base.steps_per_episode,
+                "measured_saving_s": measured,
+                "paired_episodes": pairs,
+            }
+        )
     return rows
 
 
@@ -72,12 +74,16 @@ def _detection_probability(records: list[EpisodeRecord], setting: str, level: st
     return tn / (tn + fp) if tn + fp else 1.0
 
 
-def _paired_saving(records: list[EpisodeRecord], setting: str, level: str, doremi: str, baseline: str) -> tuple[float | None, int]:
+def _paired_saving(
+    records: list[EpisodeRecord], setting: str, level: str, doremi: str, baseline: str
+) -> tuple[float | None, int]:
     ours = {r.seed: r for r in records if (r.setting, r.level, r.variant) == (setting, level, doremi)}
     savings = [
         theirs.exec_time_s - ours[theirs.seed].exec_time_s
         for theirs in records
         if (theirs.setting, theirs.level, theirs.variant) == (setting, level, baseline)
-        and theirs.seed in ours and theirs.success and ours[theirs.seed].success
+        and theirs.seed in ours
+        and theirs.success
+        and ours[theirs.seed].success
     ]
     return (statistics.fmean(savings) if savings else None), len(savings)

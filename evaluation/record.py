@@ -25,8 +25,13 @@ def record_episode(
     stack = stack or InProcessStack(planner_backend, detector_backend)
     try:
         recorder = EpisodeVideoRecorder()
-        services = recording_services(stack.services, recorder, camera=stack.settings.frame_camera,
-                                      size=stack.settings.frame_size, period_s=task.detector_period_s)
+        services = recording_services(
+            stack.services,
+            recorder,
+            camera=stack.settings.frame_camera,
+            size=stack.settings.frame_size,
+            period_s=task.detector_period_s,
+        )
         result = stack.run(task, emit=recorder.on_event, services=services)
         return result, recorder.write(path, fps)
     finally:

@@ -8,7 +8,13 @@ from pathlib import Path
 from typing import Any
 
 from evaluation.aggregate import (
-    AcceptanceCheck, CellSummary, EpisodeRecord, MeanStd, acceptance, ended_on_service_failure, summarize,
+    AcceptanceCheck,
+    CellSummary,
+    EpisodeRecord,
+    MeanStd,
+    acceptance,
+    ended_on_service_failure,
+    summarize,
 )
 from evaluation.suites import Suite
 
@@ -68,8 +74,22 @@ def markdown_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
             for variant in variants:
                 cell = index[(setting, level, variant.name)]
                 k = cell.confusion
-                lines.append(_row([setting, level, str(k.tp), str(k.tn), str(k.fp), str(k.fn),
-                                   _rate(k.tpr), _rate(k.tnr), _rate(k.ppv), _rate(k.npv)]))
+                lines.append(
+                    _row(
+                        [
+                            setting,
+                            level,
+                            str(k.tp),
+                            str(k.tn),
+                            str(k.fp),
+                            str(k.fn),
+                            _rate(k.tpr),
+                            _rate(k.tnr),
+                            _rate(k.ppv),
+                            _rate(k.npv),
+                        ]
+                    )
+                )
         return "\n".join(lines) + "\n"
     columns: list[tuple[str, str]] = []
     for metric in suite.metrics:
@@ -111,13 +131,17 @@ def paper_comparison_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
     levels = list(dict.fromkeys((c.setting, c.level) for c in cells))
     variants = [v for v in suite.variants if any(c.variant == v.name for c in cells)]
     columns = [("success", v.name) for v in variants] + [("exec_time", v.name) for v in variants if v.timed]
-    header = ["Task", "Level"] + [("SR % " if m == "success" else "Time s ") + v + " (ours / paper)" for m, v in columns]
+    header = ["Task", "Level"] + [
+        ("SR % " if m == "success" else "Time s ") + v + " (ours / paper)" for m, v in columns
+    ]
     lines = [_row(header), _row(["---"] * len(header))]
     for setting, level in levels:
         row = [setting, level]
         for metric, variant in columns:
             cell = index.get((setting, level, variant))
-            ours = "" if cell is None else (_pct(cell.success_pct) if metric == "success" else _seconds(cell.exec_time_s))
+            ours = (
+                "" if cell is None else (_pct(cell.success_pct) if metric == "success" else _seconds(cell.exec_time_s))
+            )
             theirs = paper.get((setting, level), {}).get(variant, {}).get(metric)
             row.append(f"{ours} / {_paper(theirs, metric)}")
         lines.append(_row(row))
@@ -127,16 +151,36 @@ def paper_comparison_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
 def acceptance_table(checks: Sequence[AcceptanceCheck]) -> str:
     if not checks:
         return ""
-    header = ["Task", "Level", "Baseline", "SR DoReMi", "SR baseline", "SR ok",
-              "Paired", "Time DoReMi", "Time baseline", "Time ok"]
+    header = [
+        "Task",
+        "Level",
+        "Baseline",
+        "SR DoReMi",
+        "SR baseline",
+        "SR ok",
+        "Paired",
+        "Time DoReMi",
+        "Time baseline",
+        "Time ok",
+    ]
     lines = [_row(header), _row(["---"] * len(header))]
     for c in checks:
-        lines.append(_row([
-            c.setting, c.level, c.baseline, _num(c.doremi_success_pct, 0), _num(c.baseline_success_pct, 0),
-            "yes" if c.success_ok else "NO", str(c.paired_episodes),
-            _num(c.doremi_paired_time_s, 1), _num(c.baseline_paired_time_s, 1),
-            "-" if c.time_ok is None else ("yes" if c.time_ok else "NO"),
-        ]))
+        lines.append(
+            _row(
+                [
+                    c.setting,
+                    c.level,
+                    c.baseline,
+                    _num(c.doremi_success_pct, 0),
+                    _num(c.baseline_success_pct, 0),
+                    "yes" if c.success_ok else "NO",
+                    str(c.paired_episodes),
+                    _num(c.doremi_paired_time_s, 1),
+                    _num(c.baseline_paired_time_s, 1),
+                    "-" if c.time_ok is None else ("yes" if c.time_ok else "NO"),
+                ]
+            )
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -161,15 +205,20 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
         parts.append(f"Episodes that crashed (counted as failures): {errors}\n")
     if service_failures:
         reasons = sorted({r.result["ended_reason"][:160] for r in records if ended_on_service_failure(r)})
-        parts.append(f"Episodes ended by a service failure (counted as failures): {service_failures}; "
-                     "reasons: " + "; ".join(f"`{reason}`" for reason in reasons[:5]) + "\n")
+        parts.append(
+            f"Episodes ended by a service failure (counted as failures): {service_failures}; "
+            "reasons: " + "; ".join(f"`{reason}`" for reason in reasons[:5]) + "\n"
+        )
     models = sorted({m for r in records if r.result is not None for m in r.result.get("detector_models", [])})
     if models:
         parts.append("Detector: " + "; ".join(f"`{m}`" for m in models) + "\n")
     warnings = sorted({w for r in records if r.result is not None for w in r.result.get("detector_warnings", [])})
     if warnings:
-        parts.append("**Detector warnings** (these cells' detector answers may not be trusted): "
-                     + "; ".join(f"`{w}`" for w in warnings) + "\n")
+        parts.append(
+            "**Detector warnings** (these cells' detector answers may not be trusted): "
+            + "; ".join(f"`{w}`" for w in warnings)
+            + "\n"
+        )
     parts.append(markdown_table(suite, cells))
     from evaluation.paper import has_paper_numbers
 
@@ -211,11 +260,18 @@ def write_plots(suite: Suite, cells: Sequence[CellSummary], folder: Path) -> lis
                 points = [(levels.index(c.level), _metric(c, metric)) for c in rows if c.variant == variant]
                 points = [(x, v) for x, v in points if v.mean is not None]
                 if points:
-                    axis.errorbar([p[0] for p in points], [p[1].mean for p in points],
-                                  yerr=[p[1].std for p in points], marker="o", capsize=3, label=variant)
+                    axis.errorbar(
+                        [p[0] for p in points],
+                        [p[1].mean for p in points],
+                        yerr=[p[1].std for p in points],
+                        marker="o",
+                        capsize=3,
+                        label=variant,
+                    )
             axis.set_xticks(range(len(levels)), levels)
-            axis.set_ylabel({"success": "success rate (%)", "exec_time": "execution time (s)",
-                             "n_plans": "planning calls"}[metric])
+            axis.set_ylabel(
+                {"success": "success rate (%)", "exec_time": "execution time (s)", "n_plans": "planning calls"}[metric]
+            )
             axis.grid(alpha=0.3)
         axes[0][0].legend(fontsize=7)
         fig.suptitle(setting, fontsize=10)

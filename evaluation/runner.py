@@ -37,11 +37,18 @@ def load_factory(spec: str) -> Callable[..., EpisodeRunner]:
     return getattr(importlib.import_module(module_name), attribute)
 
 
-def _record(job: EpisodeJob, result: EpisodeResult | None, error: str | None,
-            extra: dict[str, Any] | None = None) -> EpisodeRecord:
+def _record(
+    job: EpisodeJob, result: EpisodeResult | None, error: str | None, extra: dict[str, Any] | None = None
+) -> EpisodeRecord:
     return EpisodeRecord(
-        suite=job.suite, setting=job.setting, level=job.level, variant=job.variant, policy=job.task.policy,
-        seed_index=job.seed_index, episode_index=job.episode_index, seed=job.task.seed,
+        suite=job.suite,
+        setting=job.setting,
+        level=job.level,
+        variant=job.variant,
+        policy=job.task.policy,
+        seed_index=job.seed_index,
+        episode_index=job.episode_index,
+        seed=job.task.seed,
         task=job.task.model_dump(mode="json"),
         result=None if result is None else result.model_dump(mode="json"),
         error=error,
@@ -95,7 +102,9 @@ def run_jobs(
     return _run_pool(job_list, workers, factory, kwargs, progress)
 
 
-def _run_inline(jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, progress: Progress | None) -> list[EpisodeRecord]:
+def _run_inline(
+    jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, progress: Progress | None
+) -> list[EpisodeRecord]:
     runner = load_factory(factory)(**kwargs)
     records: list[EpisodeRecord] = []
     try:
@@ -110,8 +119,9 @@ def _run_inline(jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, progress
     return records
 
 
-def _run_pool(jobs: Sequence[EpisodeJob], workers: int, factory: str, kwargs: dict,
-              progress: Progress | None) -> list[EpisodeRecord]:
+def _run_pool(
+    jobs: Sequence[EpisodeJob], workers: int, factory: str, kwargs: dict, progress: Progress | None
+) -> list[EpisodeRecord]:
     records: list[EpisodeRecord | None] = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(factory, kwargs)) as pool:
         futures = {pool.submit(_run_in_worker, job): i for i, job in enumerate(jobs)}
@@ -126,8 +136,9 @@ class RayUnavailable(RuntimeError):
     pass
 
 
-def _run_ray(jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, address: str,
-             progress: Progress | None) -> list[EpisodeRecord]:
+def _run_ray(
+    jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, address: str, progress: Progress | None
+) -> list[EpisodeRecord]:
     try:
         import ray
         from ray.util import ActorPool

@@ -83,7 +83,8 @@ STACK_NOISE_DROP = Setting(
 OBSTACLE = Setting("Obstacle-avoidance with density d", "obstacle_avoidance", _levels("d", (0.0, 0.3, 0.6)))
 MOVE_BOX = Setting("Move-box with random drop p", "move_box", _levels("p", (0.0, 0.02, 0.04)))
 PREPARE_FOOD = Setting(
-    "Prepare-food with pick failure p1=0.1, random drop p", "prepare_food",
+    "Prepare-food with pick failure p1=0.1, random drop p",
+    "prepare_food",
     _levels("p", (0.0, 0.02, 0.04), pick_failure_p=0.1),
 )
 
@@ -95,8 +96,11 @@ def _hardest(setting: Setting) -> Setting:
 
 def _stack_grid(drops: Sequence[float]) -> tuple[Setting, ...]:
     return tuple(
-        Setting(f"Stack in order with noise n, random drop p={p:g}", "stack_in_order",
-                _levels("n", (0.0, 1.0, 2.0, 3.0), drop_p=p))
+        Setting(
+            f"Stack in order with noise n, random drop p={p:g}",
+            "stack_in_order",
+            _levels("n", (0.0, 1.0, 2.0, 3.0), drop_p=p),
+        )
         for p in drops
     )
 
@@ -113,43 +117,72 @@ TABLE5_DETECTORS = ("compact", "blip2")
 
 SUITES: dict[str, Suite] = {
     "table1": Suite(
-        "table1", "Table 1: tabletop success rate and execution time under disturbances",
-        (PICK_PLACE_DROP, STACK_NOISE, STACK_NOISE_DROP), (SAYCAN, CLIPORT, IM, DOREMI, IM_ORACLE),
-        ("success", "exec_time"), paper_seeds=4, paper_episodes=12,
+        "table1",
+        "Table 1: tabletop success rate and execution time under disturbances",
+        (PICK_PLACE_DROP, STACK_NOISE, STACK_NOISE_DROP),
+        (SAYCAN, CLIPORT, IM, DOREMI, IM_ORACLE),
+        ("success", "exec_time"),
+        paper_seeds=4,
+        paper_episodes=12,
     ),
     "table2": Suite(
-        "table2", "Table 2: room success rate and execution time under disturbances",
-        (OBSTACLE, MOVE_BOX, PREPARE_FOOD), (SAYCAN, IM, PERIODIC, DOREMI, IM_ORACLE),
-        ("success", "exec_time"), paper_seeds=5, paper_episodes=20,
+        "table2",
+        "Table 2: room success rate and execution time under disturbances",
+        (OBSTACLE, MOVE_BOX, PREPARE_FOOD),
+        (SAYCAN, IM, PERIODIC, DOREMI, IM_ORACLE),
+        ("success", "exec_time"),
+        paper_seeds=5,
+        paper_episodes=20,
     ),
     "table5": Suite(
-        "table5", "Table 5: detector backends on the same episodes (max disturbance)",
+        "table5",
+        "Table 5: detector backends on the same episodes (max disturbance)",
         tuple(_hardest(s) for s in (OBSTACLE, MOVE_BOX, PREPARE_FOOD)),
         tuple(Variant(f"DoReMi ({name})", "doremi", {"backends": {"detector": name}}) for name in TABLE5_DETECTORS)
         + (Variant("DoReMi (oracle)", "doremi", {"detector": "oracle"}),),
-        ("success", "exec_time"), paper_seeds=5, paper_episodes=20,
+        ("success", "exec_time"),
+        paper_seeds=5,
+        paper_episodes=20,
     ),
     "table6": Suite(
-        "table6", "Table 6: number of planning calls per episode",
-        (OBSTACLE, MOVE_BOX, PREPARE_FOOD), (SAYCAN, IM, IM_ORACLE, DOREMI),
-        ("n_plans", "success"), paper_seeds=5, paper_episodes=20,
+        "table6",
+        "Table 6: number of planning calls per episode",
+        (OBSTACLE, MOVE_BOX, PREPARE_FOOD),
+        (SAYCAN, IM, IM_ORACLE, DOREMI),
+        ("n_plans", "success"),
+        paper_seeds=5,
+        paper_episodes=20,
     ),
     "table7": Suite(
-        "table7", "Table 7: detection interval Δt (max disturbance)",
+        "table7",
+        "Table 7: detection interval Δt (max disturbance)",
         tuple(_hardest(s) for s in (OBSTACLE, MOVE_BOX, PREPARE_FOOD)),
         tuple(Variant(f"Δt={dt:g}s", "doremi", {"detector_period_s": dt}) for dt in DETECTION_INTERVALS_S),
-        ("success", "exec_time"), paper_seeds=5, paper_episodes=20,
+        ("success", "exec_time"),
+        paper_seeds=5,
+        paper_episodes=20,
     ),
     "table8": Suite(
-        "table8", "Table 8: ensembling of consecutive detections on/off",
+        "table8",
+        "Table 8: ensembling of consecutive detections on/off",
         _stack_grid((0.05, 0.15)),
-        (IM, Variant("DoReMi (w/o ensembling)", "doremi", {"ensemble_k": 1}), Variant("DoReMi", "doremi", {"ensemble_k": 2})),
-        ("success", "exec_time"), paper_seeds=4, paper_episodes=12,
+        (
+            IM,
+            Variant("DoReMi (w/o ensembling)", "doremi", {"ensemble_k": 1}),
+            Variant("DoReMi", "doremi", {"ensemble_k": 2}),
+        ),
+        ("success", "exec_time"),
+        paper_seeds=4,
+        paper_episodes=12,
     ),
     "table9": Suite(
-        "table9", "Table 9: detector answers against ground truth (positive = constraint satisfied)",
-        _stack_grid((0.0, 0.05, 0.1, 0.15)), (DOREMI,),
-        ("confusion",), paper_seeds=4, paper_episodes=12,
+        "table9",
+        "Table 9: detector answers against ground truth (positive = constraint satisfied)",
+        _stack_grid((0.0, 0.05, 0.1, 0.15)),
+        (DOREMI,),
+        ("confusion",),
+        paper_seeds=4,
+        paper_episodes=12,
     ),
 }
 
@@ -188,8 +221,9 @@ def jobs(
                             clock="fast",
                             **options,
                         )
-                        yield EpisodeJob(suite.name, setting.name, level.label, variant.name,
-                                         seed_index, episode_index, task)
+                        yield EpisodeJob(
+                            suite.name, setting.name, level.label, variant.name, seed_index, episode_index, task
+                        )
 
 
 def get_suite(name: str) -> Suite:

@@ -10,8 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from evaluation.aggregate import EpisodeRecord
-from evaluation.report import TABLE_FILE, write_outputs
 from evaluation.engine import NO_DETECTOR
+from evaluation.report import TABLE_FILE, write_outputs
 from evaluation.runner import DEFAULT_FACTORY, run_jobs
 from evaluation.suites import ALL_SUITES, EpisodeJob, get_suite, jobs
 
@@ -35,8 +35,11 @@ class SweepOptions:
         detector = self.detector_backend
         if detector is None and self.detector_mode == "oracle":
             detector = NO_DETECTOR
-        return {k: v for k, v in (("planner_backend", self.planner_backend),
-                                  ("detector_backend", detector)) if v is not None}
+        return {
+            k: v
+            for k, v in (("planner_backend", self.planner_backend), ("detector_backend", detector))
+            if v is not None
+        }
 
     def task_options(self) -> dict[str, Any]:
         return {"detector": self.detector_mode} if self.detector_mode else {}
@@ -60,8 +63,14 @@ def run_grouped(job_list: list[EpisodeJob], options: "SweepOptions", progress) -
         groups.setdefault(tuple(sorted(_kwargs_for(job, options.factory_kwargs()).items())), []).append(i)
     records: list[EpisodeRecord | None] = [None] * len(job_list)
     for key, indices in groups.items():
-        done = run_jobs([job_list[i] for i in indices], options.workers, options.runner or DEFAULT_FACTORY,
-                        dict(key), options.ray_address, progress)
+        done = run_jobs(
+            [job_list[i] for i in indices],
+            options.workers,
+            options.runner or DEFAULT_FACTORY,
+            dict(key),
+            options.ray_address,
+            progress,
+        )
         for i, record in zip(indices, done, strict=True):
             records[i] = record
     return [r for r in records if r is not None]
@@ -79,15 +88,19 @@ def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
     suite = get_suite(name)
     if options.detector_mode == "oracle" and any("backends" in v.options for v in suite.variants):
         raise ValueError(f"suite {name} compares detector backends; it cannot run with --detector-mode oracle")
-    job_list = list(jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels,
-                         options.task_options()))
+    job_list = list(
+        jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels, options.task_options())
+    )
     started = time.monotonic()
 
     def progress(done: int, total: int, record: EpisodeRecord) -> None:
         if not options.quiet:
             outcome = "error" if record.error else ("ok" if record.success else "fail")
-            print(f"[{name} {done}/{total}] {record.setting} {record.level} {record.variant} "
-                  f"seed {record.seed}: {outcome}", file=sys.stderr)
+            print(
+                f"[{name} {done}/{total}] {record.setting} {record.level} {record.variant} "
+                f"seed {record.seed}: {outcome}",
+                file=sys.stderr,
+            )
 
     records = run_grouped(job_list, options, progress)
     meta = {

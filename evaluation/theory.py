@@ -104,8 +104,9 @@ def _positive_part_second_moment(m: SkillModel) -> float:
     k, theta = shape_scale
     x = m.dt / theta
     # E[t^j; t < Δt] = θ^j Γ(k + j) / Γ(k) · P(k + j, Δt / θ)
-    partial = [theta**j * math.exp(math.lgamma(k + j) - math.lgamma(k)) * regularized_lower_gamma(k + j, x)
-               for j in range(3)]
+    partial = [
+        theta**j * math.exp(math.lgamma(k + j) - math.lgamma(k)) * regularized_lower_gamma(k + j, x) for j in range(3)
+    ]
     below = partial[2] - 2 * m.dt * partial[1] + m.dt**2 * partial[0]
     return full - below
 

@@ -5,12 +5,12 @@ import asyncio
 from fastapi import APIRouter, Depends, Header, Query, Request, Response
 from fastapi.responses import FileResponse, StreamingResponse
 
-from schemas.orchestrator import TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
-from services.common.app import require_ready
-from services.common.errors import ServiceError
 from orchestrator.events import sse_format
 from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound
 from orchestrator.video import task_video_path
+from schemas.orchestrator import TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
+from services.common.app import require_ready
+from services.common.errors import ServiceError
 
 router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
 
@@ -40,7 +40,9 @@ async def create_task(body: TaskCreate, request: Request, response: Response) ->
 
 
 @router.get("/tasks", response_model=TaskList)
-async def list_tasks(request: Request, status: TaskStatus | None = None, limit: int = Query(default=100, ge=1, le=1000)) -> TaskList:
+async def list_tasks(
+    request: Request, status: TaskStatus | None = None, limit: int = Query(default=100, ge=1, le=1000)
+) -> TaskList:
     return TaskList(tasks=await _manager(request).list(status, limit))
 
 
@@ -61,7 +63,8 @@ async def cancel_task(task_id: str, request: Request) -> TaskRecord:
 
 @router.get("/tasks/{task_id}/events")
 async def task_events(
-    task_id: str, request: Request,
+    task_id: str,
+    request: Request,
     after: int = Query(default=-1, ge=-1, description="Replay events after this seq (-1: from the start)."),
     last_event_id: str | None = Header(default=None),
 ) -> StreamingResponse:
@@ -92,7 +95,9 @@ async def task_events(
             pending.cancel()
             await events.aclose()
 
-    return StreamingResponse(stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+    return StreamingResponse(
+        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
+    )
 
 
 @router.get("/tasks/{task_id}/video", response_class=FileResponse, responses={200: {"content": {"video/mp4": {}}}})
@@ -105,5 +110,7 @@ async def task_video(task_id: str, request: Request) -> FileResponse:
     if path.exists():
         return FileResponse(path, media_type="video/mp4", filename=f"{task_id}.mp4")
     if record.status in ("queued", "running"):
-        raise ServiceError(409, "Video not ready", f"task {task_id!r} is {record.status}; its video is written when the episode ends")
+        raise ServiceError(
+            409, "Video not ready", f"task {task_id!r} is {record.status}; its video is written when the episode ends"
+        )
     raise ServiceError(404, "No video", f"task {task_id!r} ended {record.status} without a video (no frame was taken)")

@@ -31,7 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--obstacle-density", type=float, default=0.0, help="room: density of obstacles that appear")
     m = p.add_argument_group("monitoring and time")
     m.add_argument("--clock", default="fast", choices=CLOCKS)
-    m.add_argument("--detector", default="service", choices=DETECTORS, help="'oracle': ground-truth answers (the upper bound)")
+    m.add_argument(
+        "--detector", default="service", choices=DETECTORS, help="'oracle': ground-truth answers (the upper bound)"
+    )
     m.add_argument("--period", type=float, default=0.2, help="detector period Δt in sim seconds (4.3)")
     m.add_argument("--ensemble", type=int, default=2, help="consecutive 'no' answers that make a violation (C.1)")
     m.add_argument("--replan-period", type=float, default=3.0, help="periodic policy: re-plan interval (s)")
@@ -43,7 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--planner-backend", help="backend of an in-process planner (e.g. symbolic, hf)")
     s.add_argument("--detector-backend", help="backend of an in-process detector (e.g. compact, blip2)")
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
-    p.add_argument("--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): detector frames bordered green/red")
+    p.add_argument(
+        "--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): detector frames bordered green/red"
+    )
     p.set_defaults(func=run_command)
 
 
@@ -58,13 +62,22 @@ def build_task(args: argparse.Namespace):
     if args.block:
         params["block"] = args.block
     fields = {
-        "task": args.task, "instruction": args.instruction, "seed": args.seed, "params": params,
+        "task": args.task,
+        "instruction": args.instruction,
+        "seed": args.seed,
+        "params": params,
         "disturbances": {
-            "drop_p": args.drop_p, "place_noise_cm": args.place_noise_cm,
-            "pick_failure_p": args.pick_failure_p, "obstacle_density": args.obstacle_density,
+            "drop_p": args.drop_p,
+            "place_noise_cm": args.place_noise_cm,
+            "pick_failure_p": args.pick_failure_p,
+            "obstacle_density": args.obstacle_density,
         },
-        "policy": args.policy, "clock": args.clock, "detector": args.detector,
-        "detector_period_s": args.period, "ensemble_k": args.ensemble, "replan_period_s": args.replan_period,
+        "policy": args.policy,
+        "clock": args.clock,
+        "detector": args.detector,
+        "detector_period_s": args.period,
+        "ensemble_k": args.ensemble,
+        "replan_period_s": args.replan_period,
         "time_limit_s": args.time_limit,
     }
     try:
@@ -110,8 +123,13 @@ async def _run(task, args):
     settings = OrchestratorSettings(db_path=":memory:")
     urls = {"planner": args.planner_url, "detector": args.detector_url, "sim": args.sim_url}
     need_detector = task.detector == "service"
-    async with EmbeddedServices(settings, urls, need_detector=need_detector,
-                                planner_backend=args.planner_backend, detector_backend=args.detector_backend) as services:
+    async with EmbeddedServices(
+        settings,
+        urls,
+        need_detector=need_detector,
+        planner_backend=args.planner_backend,
+        detector_backend=args.detector_backend,
+    ) as services:
         emit = None if args.json else Transcript(sys.stdout)
         film = None
         if args.video:

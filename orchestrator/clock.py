@@ -1,4 +1,4 @@
-"""Clocks of an episode (DESIGN.md "Clocks"). The episode logic is the same for every clock; only
+"""Clocks of an episode (docs/design.md "Clocks"). The episode logic is the same for every clock; only
 how sim time relates to wall time differs:
 
 - ``realtime``: sim stepping is paced to the wall clock on absolute deadlines, the monitor ticks on

@@ -15,19 +15,30 @@ class OrchestratorSettings(ServiceSettings):
     planner_url: str = Field(default="http://127.0.0.1:8101", description="Base URL of the planner service.")
     detector_url: str = Field(default="http://127.0.0.1:8102", description="Base URL of the detector service.")
     sim_url: str = Field(default="http://127.0.0.1:8103", description="Base URL of the sim service.")
-    db_path: str = Field(default=".doremi/orchestrator.sqlite3", description="SQLite file of tasks, results and events (':memory:' for none).")
-    max_concurrent_episodes: int = Field(default=2, ge=1, le=256, description="Episodes that run at once; the rest wait in a queue.")
+    db_path: str = Field(
+        default=".doremi/orchestrator.sqlite3",
+        description="SQLite file of tasks, results and events (':memory:' for none).",
+    )
+    max_concurrent_episodes: int = Field(
+        default=2, ge=1, le=256, description="Episodes that run at once; the rest wait in a queue."
+    )
     max_queued_tasks: int = Field(default=1000, ge=1, description="Submissions beyond this get a 429 problem.")
 
     time_limit_tabletop_s: float = Field(default=20.0, gt=0, description="Episode limit of the tabletop tasks (5.1).")
     time_limit_room_s: float = Field(default=90.0, gt=0, description="Episode limit of the room tasks.")
-    max_steps: int = Field(default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit).")
-    sim_step_s: float = Field(default=0.05, gt=0, le=1.0, description="Sim time advanced by one step call while a skill runs.")
-    realtime_rate: float = Field(default=1.0, gt=0, le=100.0, description="Sim seconds per wall second in the realtime clock.")
+    max_steps: int = Field(
+        default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit)."
+    )
+    sim_step_s: float = Field(
+        default=0.05, gt=0, le=1.0, description="Sim time advanced by one step call while a skill runs."
+    )
+    realtime_rate: float = Field(
+        default=1.0, gt=0, le=100.0, description="Sim seconds per wall second in the realtime clock."
+    )
     frame_camera: str = Field(
         default="auto",
         description="Camera the detector looks through, or several joined by '+'; 'auto': the one the detector's "
-                    "model names (its /readyz 'camera'), else 'front'. A camera the scene lacks falls back to its first.",
+        "model names (its /readyz 'camera'), else 'front'. A camera the scene lacks falls back to its first.",
     )
     frame_size: int = Field(default=224, ge=16, le=1024)
     video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
@@ -35,11 +46,15 @@ class OrchestratorSettings(ServiceSettings):
     planner_timeout_s: float = Field(default=30.0, gt=0)
     detector_timeout_s: float = Field(default=5.0, gt=0)
     sim_timeout_s: float = Field(default=10.0, gt=0)
-    retries: int = Field(default=3, ge=0, le=10, description="Retries of a safe call after a timeout, 5xx or dropped connection.")
+    retries: int = Field(
+        default=3, ge=0, le=10, description="Retries of a safe call after a timeout, 5xx or dropped connection."
+    )
     backoff_base_s: float = Field(default=0.05, ge=0, description="First retry delay; doubles each retry.")
     backoff_max_s: float = Field(default=1.0, ge=0, description="Cap of one retry delay.")
     max_consecutive_missed_ticks: int = Field(
-        default=5, ge=1, le=1000,
+        default=5,
+        ge=1,
+        le=1000,
         description="Detector ticks in a row without an answer after which the episode fails (fault policy).",
     )
 

@@ -12,8 +12,15 @@ class EmbeddedServices:
     """``async with EmbeddedServices(settings, urls, ...) as services``: each service is the URL
     given for it, or, without one, its app started in this process."""
 
-    def __init__(self, settings: OrchestratorSettings, urls: dict[str, str | None], *, need_detector: bool = True,
-                 planner_backend: str | None = None, detector_backend: str | None = None) -> None:
+    def __init__(
+        self,
+        settings: OrchestratorSettings,
+        urls: dict[str, str | None],
+        *,
+        need_detector: bool = True,
+        planner_backend: str | None = None,
+        detector_backend: str | None = None,
+    ) -> None:
         self.settings = settings
         self.urls = urls
         self.need_detector = need_detector

@@ -12,8 +12,8 @@ import logging
 from collections.abc import AsyncIterator
 from typing import Any
 
-from schemas.orchestrator import EpisodeEvent
 from orchestrator.store import TaskStore, utcnow
+from schemas.orchestrator import EpisodeEvent
 
 log = logging.getLogger("doremi.orchestrator.events")
 
@@ -32,7 +32,14 @@ class TaskChannel:
         self.closed = False
 
     def emit(self, kind: str, sim_time_s: float | None, data: dict[str, Any] | None = None) -> EpisodeEvent:
-        event = EpisodeEvent(seq=self.next_seq, task_id=self.task_id, kind=kind, sim_time_s=sim_time_s, wall_time=utcnow(), data=data or {})
+        event = EpisodeEvent(
+            seq=self.next_seq,
+            task_id=self.task_id,
+            kind=kind,
+            sim_time_s=sim_time_s,
+            wall_time=utcnow(),
+            data=data or {},
+        )
         self.next_seq += 1
         self.events.append(event)
         for queue in self.subscribers:

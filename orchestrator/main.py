@@ -6,8 +6,6 @@ from collections.abc import Callable
 import httpx
 from fastapi import FastAPI
 
-from schemas.orchestrator import TaskCreate
-from services.common.app import build_app
 from orchestrator.api import router
 from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient
 from orchestrator.config import OrchestratorSettings, get_settings
@@ -15,6 +13,8 @@ from orchestrator.engine import EpisodeServices
 from orchestrator.events import EventBus
 from orchestrator.manager import EpisodeMetrics, TaskManager
 from orchestrator.store import TaskStore
+from schemas.orchestrator import TaskCreate
+from services.common.app import build_app
 
 ServicesFactory = Callable[[TaskCreate], EpisodeServices]
 
@@ -27,7 +27,11 @@ class HttpServices:
         limits = httpx.Limits(max_connections=64, max_keepalive_connections=32)
         self.http = {
             name: httpx.AsyncClient(base_url=url, limits=limits)
-            for name, url in (("planner", settings.planner_url), ("detector", settings.detector_url), ("sim", settings.sim_url))
+            for name, url in (
+                ("planner", settings.planner_url),
+                ("detector", settings.detector_url),
+                ("sim", settings.sim_url),
+            )
         }
         self.services = EpisodeServices(
             planner=PlannerClient(self.http["planner"], timeout_s=settings.planner_timeout_s, retry=self.retry),
@@ -53,7 +57,9 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         bus = EventBus(store)
         bus.writer.start()
         app.state.http_services = None if services is not None else HttpServices(settings)
-        manager = TaskManager(settings, store, bus, services or app.state.http_services, EpisodeMetrics(app.state.metrics))
+        manager = TaskManager(
+            settings, store, bus, services or app.state.http_services, EpisodeMetrics(app.state.metrics)
+        )
         app.state.manager = manager
         interrupted = await manager.recover()
         return {"backend": "sqlite", "db_path": settings.db_path, "interrupted_on_start": len(interrupted)}

@@ -10,13 +10,13 @@ import logging
 import uuid
 from collections.abc import Callable
 
-from schemas.orchestrator import TaskCreate, TaskRecord
 from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
 from orchestrator.store import TaskStore, utcnow
 from orchestrator.video import EpisodeFilm, task_video_path
+from schemas.orchestrator import TaskCreate, TaskRecord
 
 log = logging.getLogger("doremi.orchestrator.tasks")
 
@@ -42,15 +42,21 @@ class EpisodeMetrics:
 
     def __init__(self, metrics) -> None:
         self.service = metrics.service
-        self.episodes = metrics.counter("doremi_episodes_total", "Episodes that ended, by policy and status.", ("policy", "status"))
+        self.episodes = metrics.counter(
+            "doremi_episodes_total", "Episodes that ended, by policy and status.", ("policy", "status")
+        )
         self.violations = metrics.counter("doremi_violations_total", "Constraint violations raised.", ("policy",))
-        self.missed_ticks = metrics.counter("doremi_detector_missed_ticks_total", "Detector ticks without an answer.", ("policy",))
+        self.missed_ticks = metrics.counter(
+            "doremi_detector_missed_ticks_total", "Detector ticks without an answer.", ("policy",)
+        )
         self.abort_latency = metrics.histogram(
-            "doremi_abort_latency_seconds", "Violation raised to skill aborted on the sim (wall time).",
+            "doremi_abort_latency_seconds",
+            "Violation raised to skill aborted on the sim (wall time).",
             buckets=(0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0),
         )
         self.detection_time = metrics.histogram(
-            "doremi_detection_time_seconds", "Misalignment event to violation raised (sim time).",
+            "doremi_detection_time_seconds",
+            "Misalignment event to violation raised (sim time).",
             buckets=(0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0, 2.0, 5.0),
         )
 
@@ -68,7 +74,11 @@ class EpisodeMetrics:
 
 class TaskManager:
     def __init__(
-        self, settings: OrchestratorSettings, store: TaskStore, bus: EventBus, services: Callable[[TaskCreate], EpisodeServices],
+        self,
+        settings: OrchestratorSettings,
+        store: TaskStore,
+        bus: EventBus,
+        services: Callable[[TaskCreate], EpisodeServices],
         metrics: EpisodeMetrics | None = None,
     ) -> None:
         self.settings = settings
@@ -85,7 +95,13 @@ class TaskManager:
         """After a restart: running → interrupted (events kept); queued → run again."""
         interrupted = []
         for record in await self.store.tasks_with_status("running"):
-            record = record.model_copy(update={"status": "interrupted", "ended_at": utcnow(), "error": "the orchestrator stopped while the episode ran"})
+            record = record.model_copy(
+                update={
+                    "status": "interrupted",
+                    "ended_at": utcnow(),
+                    "error": "the orchestrator stopped while the episode ran",
+                }
+            )
             await self.store.update_task(record)
             channel = self.bus.channel(record.id, await self.store.last_seq(record.id) + 1)
             channel.emit("task_interrupted", None, {"reason": record.error})
@@ -104,7 +120,9 @@ class TaskManager:
             raise QueueFull(f"{self.settings.max_queued_tasks} tasks are already queued (max_queued_tasks)")
         record = TaskRecord(id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request)
         await self.store.insert_task(record)
-        self.bus.channel(record.id).emit("task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed})
+        self.bus.channel(record.id).emit(
+            "task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed}
+        )
         self._launch(record)
         return record
 
@@ -153,31 +171,59 @@ class TaskManager:
                     film = EpisodeFilm(services, request, self.settings)
                     services, emit = film.services, film.chain(emit)
                 episode = Episode(
-                    request, services, make_clock(request.clock, rate=self.settings.realtime_rate),
-                    self.settings, emit=emit, task_id=record.id,
+                    request,
+                    services,
+                    make_clock(request.clock, rate=self.settings.realtime_rate),
+                    self.settings,
+                    emit=emit,
+                    task_id=record.id,
                 )
                 result = await episode.run()
                 if film is not None:
                     written = await film.write(task_video_path(self.settings, record.id))
                     channel.emit("video_written", None, {"path": str(written) if written else None})
                 status = "succeeded" if result.success else "failed"
-                record = await self._save(record.model_copy(update={
-                    "status": status, "ended_at": utcnow(), "result": result, "error": None if result.success else result.ended_reason,
-                }))
+                record = await self._save(
+                    record.model_copy(
+                        update={
+                            "status": status,
+                            "ended_at": utcnow(),
+                            "result": result,
+                            "error": None if result.success else result.ended_reason,
+                        }
+                    )
+                )
         except asyncio.CancelledError:
             status = "interrupted" if self._shutting_down else "cancelled"
             reason = "the orchestrator shut down" if self._shutting_down else "cancelled by request"
-            record = await asyncio.shield(self._save(record.model_copy(update={
-                "status": status, "ended_at": utcnow(), "result": episode.result() if episode and episode.session else None, "error": reason,
-            })))
+            record = await asyncio.shield(
+                self._save(
+                    record.model_copy(
+                        update={
+                            "status": status,
+                            "ended_at": utcnow(),
+                            "result": episode.result() if episode and episode.session else None,
+                            "error": reason,
+                        }
+                    )
+                )
+            )
             channel.emit(f"task_{status}", None, {"reason": reason})
             raise
         except Exception as exc:
             log.exception("task %s failed", record.id)
-            record = await asyncio.shield(self._save(record.model_copy(update={
-                "status": "failed", "ended_at": utcnow(), "error": f"{type(exc).__name__}: {exc}",
-                "result": episode.result() if episode and episode.session else None,
-            })))
+            record = await asyncio.shield(
+                self._save(
+                    record.model_copy(
+                        update={
+                            "status": "failed",
+                            "ended_at": utcnow(),
+                            "error": f"{type(exc).__name__}: {exc}",
+                            "result": episode.result() if episode and episode.session else None,
+                        }
+                    )
+                )
+            )
         finally:
             if self.metrics is not None and record.status in TERMINAL:
                 self.metrics.observe(record.request.policy, record.status, record.result)

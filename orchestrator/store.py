@@ -8,7 +8,7 @@ import asyncio
 import json
 import sqlite3
 from concurrent.futures import ThreadPoolExecutor
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,7 @@ _TASK_FIELDS = ("id", "status", "created_at", "started_at", "ended_at", "request
 
 
 def utcnow() -> datetime:
-    return datetime.now(timezone.utc)
+    return datetime.now(UTC)
 
 
 class TaskStore:
@@ -77,11 +77,19 @@ class TaskStore:
 
     async def insert_task(self, record: TaskRecord) -> None:
         row = _task_row(record)
-        await self._run(self._execute, f"INSERT INTO tasks ({', '.join(_TASK_FIELDS)}) VALUES ({', '.join('?' * len(_TASK_FIELDS))})", row)
+        await self._run(
+            self._execute,
+            f"INSERT INTO tasks ({', '.join(_TASK_FIELDS)}) VALUES ({', '.join('?' * len(_TASK_FIELDS))})",
+            row,
+        )
 
     async def update_task(self, record: TaskRecord) -> None:
         row = _task_row(record)
-        await self._run(self._execute, f"UPDATE tasks SET {', '.join(f'{f} = ?' for f in _TASK_FIELDS[1:])} WHERE id = ?", (*row[1:], row[0]))
+        await self._run(
+            self._execute,
+            f"UPDATE tasks SET {', '.join(f'{f} = ?' for f in _TASK_FIELDS[1:])} WHERE id = ?",
+            (*row[1:], row[0]),
+        )
 
     async def get_task(self, task_id: str) -> TaskRecord | None:
         rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE id = ?", (task_id,))
@@ -89,25 +97,48 @@ class TaskStore:
 
     async def list_tasks(self, status: str | None = None, limit: int = 100) -> list[TaskRecord]:
         if status:
-            rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at DESC LIMIT ?", (status, limit))
+            rows = await self._run(
+                self._query,
+                f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at DESC LIMIT ?",
+                (status, limit),
+            )
         else:
-            rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks ORDER BY created_at DESC LIMIT ?", (limit,))
+            rows = await self._run(
+                self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks ORDER BY created_at DESC LIMIT ?", (limit,)
+            )
         return [_task_from_row(r) for r in rows]
 
     async def tasks_with_status(self, status: str) -> list[TaskRecord]:
-        rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at", (status,))
+        rows = await self._run(
+            self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at", (status,)
+        )
         return [_task_from_row(r) for r in rows]
 
     # -- events ------------------------------------------------------------------------------
 
     async def append_events(self, events: list[EpisodeEvent]) -> None:
         rows = [(e.task_id, e.seq, e.kind, e.sim_time_s, e.wall_time.isoformat(), json.dumps(e.data)) for e in events]
-        await self._run(self._executemany, "INSERT OR REPLACE INTO events (task_id, seq, kind, sim_time_s, wall_time, data) VALUES (?, ?, ?, ?, ?, ?)", rows)
+        await self._run(
+            self._executemany,
+            "INSERT OR REPLACE INTO events (task_id, seq, kind, sim_time_s, wall_time, data) VALUES (?, ?, ?, ?, ?, ?)",
+            rows,
+        )
 
     async def events(self, task_id: str, after_seq: int = -1) -> list[EpisodeEvent]:
-        rows = await self._run(self._query, "SELECT task_id, seq, kind, sim_time_s, wall_time, data FROM events WHERE task_id = ? AND seq > ? ORDER BY seq", (task_id, after_seq))
+        rows = await self._run(
+            self._query,
+            "SELECT task_id, seq, kind, sim_time_s, wall_time, data FROM events WHERE task_id = ? AND seq > ? ORDER BY seq",
+            (task_id, after_seq),
+        )
         return [
-            EpisodeEvent(task_id=r[0], seq=r[1], kind=r[2], sim_time_s=r[3], wall_time=datetime.fromisoformat(r[4]), data=json.loads(r[5]))
+            EpisodeEvent(
+                task_id=r[0],
+                seq=r[1],
+                kind=r[2],
+                sim_time_s=r[3],
+                wall_time=datetime.fromisoformat(r[4]),
+                data=json.loads(r[5]),
+            )
             for r in rows
         ]
 
@@ -135,15 +166,23 @@ def _iso(value: datetime | None) -> str | None:
 
 def _task_row(record: TaskRecord) -> tuple:
     return (
-        record.id, record.status, _iso(record.created_at), _iso(record.started_at), _iso(record.ended_at),
-        record.request.model_dump_json(), record.result.model_dump_json() if record.result else None, record.error,
+        record.id,
+        record.status,
+        _iso(record.created_at),
+        _iso(record.started_at),
+        _iso(record.ended_at),
+        record.request.model_dump_json(),
+        record.result.model_dump_json() if record.result else None,
+        record.error,
     )
 
 
 def _task_from_row(row: tuple) -> TaskRecord:
     fields = dict(zip(_TASK_FIELDS, row))
-    return TaskRecord.model_validate({
-        **fields,
-        "request": json.loads(fields["request"]),
-        "result": json.loads(fields["result"]) if fields["result"] else None,
-    })
+    return TaskRecord.model_validate(
+        {
+            **fields,
+            "request": json.loads(fields["request"]),
+            "result": json.loads(fields["result"]) if fields["result"] else None,
+        }
+    )

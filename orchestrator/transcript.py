@@ -28,7 +28,14 @@ class Transcript:
         if kind == "step_started":
             watched = ", ".join(d["constraints"]) or "nothing"
             return f"step {d['step']:<4} {d['skill']}   (monitoring: {watched})"
-        if kind == "sim_event" and d["kind"] in ("drop", "collapse", "pick_failure", "obstacle_appeared", "collision", "place_noise"):
+        if kind == "sim_event" and d["kind"] in (
+            "drop",
+            "collapse",
+            "pick_failure",
+            "obstacle_appeared",
+            "collision",
+            "place_noise",
+        ):
             return f"sim       {d['kind']}" + (f": {d['object']}" if d.get("object") else "")
         if kind == "violation":
             if d.get("detection_time_s") is not None:
@@ -40,10 +47,16 @@ class Transcript:
             label = "Detector" if d.get("feedback_kind") == "detector" else "Constraint violation"
             return f"VIOLATION {d['constraint']}   ({detected}) → [{label}: {d['feedback']}]"
         if kind == "skill_aborted":
-            latency = f", {d['abort_latency_s'] * 1000:.1f} ms after the violation" if d.get("abort_latency_s") is not None else ""
+            latency = (
+                f", {d['abort_latency_s'] * 1000:.1f} ms after the violation"
+                if d.get("abort_latency_s") is not None
+                else ""
+            )
             return f"abort     {d.get('skill') or 'no skill running'}{latency}"
         if kind == "step_ended":
-            return f"step {d['step']:<4} {d['outcome']}" + (f": {d['reason']}" if d.get("reason") and d["outcome"] != "aborted_violation" else "")
+            return f"step {d['step']:<4} {d['outcome']}" + (
+                f": {d['reason']}" if d.get("reason") and d["outcome"] != "aborted_violation" else ""
+            )
         if kind == "detector_tick_missed":
             return f"detector  tick {d['tick']} missed: {d['reason']}"
         if kind == "success_check":

@@ -21,7 +21,11 @@ class EpisodeFilm:
 
         self.recorder = EpisodeVideoRecorder()
         self.services = recording_services(
-            services, self.recorder, camera=settings.frame_camera, size=settings.frame_size, period_s=task.detector_period_s,
+            services,
+            self.recorder,
+            camera=settings.frame_camera,
+            size=settings.frame_size,
+            period_s=task.detector_period_s,
         )
 
     def chain(self, emit: EventSink | None) -> EventSink:

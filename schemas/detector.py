@@ -24,7 +24,9 @@ class ConstraintAnswer(WireModel):
     p_yes: float = Field(ge=0.0, le=1.0, description="P('yes') from the yes/no logits of the question.")
     answer: Literal["yes", "no"]
     negated: bool = Field(description="The constraint was negative ('The robot is not holding meat').")
-    satisfied: bool = Field(description="The constraint holds: answer 'yes' for a positive constraint, 'no' for a negated one.")
+    satisfied: bool = Field(
+        description="The constraint holds: answer 'yes' for a positive constraint, 'no' for a negated one."
+    )
 
 
 WARNINGS_FIELD = Field(
@@ -36,7 +38,9 @@ WARNINGS_FIELD = Field(
 class DetectResponse(ModelWork):
     answers: list[ConstraintAnswer]
     violation_confidence: float = Field(
-        default=0.5, gt=0.0, lt=1.0,
+        default=0.5,
+        gt=0.0,
+        lt=1.0,
         description="The operating point: a constraint was reported violated when P(violated) >= this.",
     )
     warnings: list[str] = WARNINGS_FIELD

@@ -6,6 +6,7 @@ from typing import Any, Literal
 from pydantic import Field
 
 from schemas.base import WireModel
+from schemas.confusion import Confusion
 from schemas.tasks import TaskSpec
 
 PolicyName = Literal["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"]
@@ -30,22 +31,17 @@ class TaskCreate(TaskSpec):
     detector: DetectorMode = Field(default="service", description="'oracle': ground truth answers (upper bound).")
     detector_period_s: float = Field(default=0.2, gt=0.0, le=10.0, description="Δt of Algorithm 1 (4.3).")
     ensemble_k: int = Field(default=2, ge=1, le=10, description="Consecutive 'no' answers that make a violation (B.4).")
-    replan_period_s: float = Field(default=3.0, gt=0.0, le=60.0, description="Periodic re-plan baseline interval (5.2.3).")
-    time_limit_s: float | None = Field(default=None, gt=0.0, le=600.0, description="20 s tabletop, 90 s room by default.")
+    replan_period_s: float = Field(
+        default=3.0, gt=0.0, le=60.0, description="Periodic re-plan baseline interval (5.2.3)."
+    )
+    time_limit_s: float | None = Field(
+        default=None, gt=0.0, le=600.0, description="20 s tabletop, 90 s room by default."
+    )
     backends: BackendHints = Field(default_factory=BackendHints)
     record_video: bool = Field(
         default=False,
         description="Film the episode (the detector's frames bordered green/red, Figures 11-12); served by GET /v1/tasks/{id}/video.",
     )
-
-
-class Confusion(WireModel):
-    """Detector answers against ground truth; positive = constraint satisfied (C.3)."""
-
-    tp: int = 0
-    tn: int = 0
-    fp: int = 0
-    fn: int = 0
 
 
 class StepRecord(WireModel):
@@ -64,9 +60,15 @@ class Violation(WireModel):
     step_index: int
     raised_at_s: float
     aborted_at_s: float | None = None
-    detection_time_s: float | None = Field(default=None, description="Misalignment event to this violation (sim time); None for a false alarm.")
-    abort_latency_s: float | None = Field(default=None, description="This violation raised to the skill aborted on the sim (wall time).")
-    ground_truth_satisfied: bool | None = Field(default=None, description="False for a true detection, True for a false alarm.")
+    detection_time_s: float | None = Field(
+        default=None, description="Misalignment event to this violation (sim time); None for a false alarm."
+    )
+    abort_latency_s: float | None = Field(
+        default=None, description="This violation raised to the skill aborted on the sim (wall time)."
+    )
+    ground_truth_satisfied: bool | None = Field(
+        default=None, description="False for a true detection, True for a false alarm."
+    )
 
 
 class EpisodeResult(WireModel):
@@ -82,9 +84,13 @@ class EpisodeResult(WireModel):
     detector_confusion: Confusion
     missed_ticks: int = Field(default=0, description="Detector ticks that got no answer (see the fault policy).")
     detector_ticks: int = Field(default=0, description="Monitor ticks the detector answered.")
-    misalignment_events: int = Field(default=0, description="Drops, pick failures, collapses and obstacles the sim reported.")
+    misalignment_events: int = Field(
+        default=0, description="Drops, pick failures, collapses and obstacles the sim reported."
+    )
     ended_reason: str
-    detector_warnings: list[str] = Field(default_factory=list, description="Distinct warnings the detector gave, e.g. a model trained on another scene.")
+    detector_warnings: list[str] = Field(
+        default_factory=list, description="Distinct warnings the detector gave, e.g. a model trained on another scene."
+    )
     detector_models: list[str] = Field(
         default_factory=list,
         description="Which detector answered: 'backend/model at violation confidence c' (detect), 'backend/model describing' (describe).",

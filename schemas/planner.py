@@ -65,7 +65,9 @@ class PlanResponse(ModelWork):
             "`added`/`removed` are relative to it."
         ),
     )
-    scores: list[CandidateScore] | None = Field(default=None, description="Per-candidate scores, where the backend has them.")
+    scores: list[CandidateScore] | None = Field(
+        default=None, description="Per-candidate scores, where the backend has them."
+    )
     prompt: str | None = Field(default=None, description="The prompt the backend saw.")
 
 

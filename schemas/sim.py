@@ -104,7 +104,9 @@ def missing_cameras(view: str, cameras: list[str]) -> list[str]:
 class FrameQuery(WireModel):
     """Query of ``GET /v1/sessions/{id}/frame``; the body is the image bytes."""
 
-    camera: str = Field(default="front", description="A camera of the scene, or several joined by '+' (views side by side).")
+    camera: str = Field(
+        default="front", description="A camera of the scene, or several joined by '+' (views side by side)."
+    )
     width: int = Field(default=224, ge=16, le=1024)
     height: int = Field(default=224, ge=16, le=1024)
     format: ImageFormat = "jpeg"
@@ -143,7 +145,9 @@ class CheckRequest(WireModel):
 class ConstraintTruth(WireModel):
     constraint: str
     satisfied: bool
-    predicates: list[str] = Field(description="The predicates the text was parsed into, e.g. ['on(red block, blue block)'].")
+    predicates: list[str] = Field(
+        description="The predicates the text was parsed into, e.g. ['on(red block, blue block)']."
+    )
 
 
 class CheckResponse(WireModel):

@@ -26,18 +26,24 @@ class Disturbances(WireModel):
     """
 
     drop_p: float = Field(
-        default=0.0, ge=0.0, le=10.0,
+        default=0.0,
+        ge=0.0,
+        le=10.0,
         description="Rate (per second) at which a held object drops; per tick 1-exp(-p*dt) (5.1, 5.2.1).",
     )
     place_noise_cm: float = Field(
-        default=0.0, ge=0.0, le=10.0,
+        default=0.0,
+        ge=0.0,
+        le=10.0,
         description="Place positions are offset by a radius uniform in [0, n] cm (5.1).",
     )
     pick_failure_p: float = Field(
         default=0.0, ge=0.0, le=1.0, description="Probability that a pick fails (p1 of 5.2.1)."
     )
     obstacle_density: float = Field(
-        default=0.0, ge=0.0, le=1.0,
+        default=0.0,
+        ge=0.0,
+        le=1.0,
         description="Density d of obstacles that appear ahead of the robot (room, 5.2.1).",
     )
 
@@ -46,7 +52,9 @@ class TaskParams(WireModel):
     """Structured task parameters; any left out are drawn from the seed or parsed from the instruction."""
 
     blocks: list[str] | None = Field(
-        default=None, min_length=2, max_length=4,
+        default=None,
+        min_length=2,
+        max_length=4,
         description="stack_in_order: block colours bottom first, e.g. ['blue', 'red', 'green'].",
     )
     block: str | None = Field(default=None, description="pick_place: the block colour to put in the fixture.")
@@ -68,7 +76,9 @@ class TaskSpec(WireModel):
     scene: SceneName | None = Field(default=None, description="Defaults to the scene of the task.")
     task: TaskName
     instruction: str | None = Field(
-        default=None, min_length=1, max_length=500,
+        default=None,
+        min_length=1,
+        max_length=500,
         description="Natural-language instruction; generated from params when left out.",
     )
     params: TaskParams = Field(default_factory=TaskParams)

@@ -65,7 +65,9 @@ class ServiceClient:
         self.retry = retry
         self.retries_done = 0
 
-    async def request(self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None = None, **kwargs: Any) -> httpx.Response:
+    async def request(
+        self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None = None, **kwargs: Any
+    ) -> httpx.Response:
         attempt = 0
         while True:
             timeout = timeout_s or self.timeout_s
@@ -84,7 +86,9 @@ class ServiceClient:
                 if response.status_code < 400:
                     return response
                 if response.status_code not in RETRYABLE_STATUS or not safe:
-                    raise ServiceCallError(self.service, operation, _problem_detail(response), status=response.status_code)
+                    raise ServiceCallError(
+                        self.service, operation, _problem_detail(response), status=response.status_code
+                    )
                 failure = _problem_detail(response)
             if attempt >= self.retry.retries:
                 raise ServiceCallError(self.service, operation, f"{failure} (after {attempt} retries)")

@@ -4,11 +4,19 @@ except a skill start, whose fate after a lost answer is read back from the sessi
 
 from dataclasses import dataclass
 
-from schemas.sim import (
-    AbortResponse, CheckRequest, CheckResponse, SessionCreate, SessionInfo, SkillRequest, SkillStatus,
-    StateResponse, StepRequest, StepResponse,
-)
 from orchestrator.clients.base import ServiceCallError, ServiceClient
+from schemas.sim import (
+    AbortResponse,
+    CheckRequest,
+    CheckResponse,
+    SessionCreate,
+    SessionInfo,
+    SkillRequest,
+    SkillStatus,
+    StateResponse,
+    StepRequest,
+    StepResponse,
+)
 
 
 @dataclass(frozen=True)
@@ -22,7 +30,9 @@ class SimClient(ServiceClient):
     service = "sim"
 
     async def create_session(self, spec: SessionCreate) -> "SimSession":
-        response = await self.request("POST", "/v1/sessions", operation="create_session", safe=False, json=spec.model_dump(mode="json"))
+        response = await self.request(
+            "POST", "/v1/sessions", operation="create_session", safe=False, json=spec.model_dump(mode="json")
+        )
         return SimSession(self, SessionInfo.model_validate(response.json()))
 
 
@@ -37,7 +47,13 @@ class SimSession:
 
     async def start_skill(self, skill: str) -> SkillStatus:
         try:
-            response = await self.client.request("POST", f"{self._base}/skill", operation="start_skill", safe=False, json=SkillRequest(skill=skill).model_dump())
+            response = await self.client.request(
+                "POST",
+                f"{self._base}/skill",
+                operation="start_skill",
+                safe=False,
+                json=SkillRequest(skill=skill).model_dump(),
+            )
         except ServiceCallError as exc:
             if exc.status is not None and exc.status < 500:
                 raise
@@ -49,7 +65,9 @@ class SimSession:
         return SkillStatus.model_validate(response.json())
 
     async def step(self, dt_s: float) -> StepResponse:
-        response = await self.client.request("POST", f"{self._base}/step", operation="step", safe=False, json=StepRequest(dt_s=dt_s).model_dump())
+        response = await self.client.request(
+            "POST", f"{self._base}/step", operation="step", safe=False, json=StepRequest(dt_s=dt_s).model_dump()
+        )
         return StepResponse.model_validate(response.json())
 
     async def abort(self) -> AbortResponse:
@@ -58,18 +76,29 @@ class SimSession:
 
     async def frame(self, *, camera: str, size: int) -> Frame:
         response = await self.client.request(
-            "GET", f"{self._base}/frame", operation="frame", safe=True,
+            "GET",
+            f"{self._base}/frame",
+            operation="frame",
+            safe=True,
             params={"camera": camera, "width": size, "height": size, "format": "jpeg"},
         )
         header = response.headers.get("x-sim-time-s")
-        return Frame(response.content, response.headers.get("content-type", "image/jpeg"), float(header) if header else None)
+        return Frame(
+            response.content, response.headers.get("content-type", "image/jpeg"), float(header) if header else None
+        )
 
     async def state(self) -> StateResponse:
         response = await self.client.request("GET", f"{self._base}/state", operation="state", safe=True)
         return StateResponse.model_validate(response.json())
 
     async def check(self, constraints: list[str]) -> CheckResponse:
-        response = await self.client.request("POST", f"{self._base}/check", operation="check", safe=True, json=CheckRequest(constraints=constraints).model_dump())
+        response = await self.client.request(
+            "POST",
+            f"{self._base}/check",
+            operation="check",
+            safe=True,
+            json=CheckRequest(constraints=constraints).model_dump(),
+        )
         return CheckResponse.model_validate(response.json())
 
     async def close(self) -> None:

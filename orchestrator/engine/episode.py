@@ -1,4 +1,4 @@
-"""One episode (Algorithm 1; DESIGN.md "One episode"): open a sim session, let the policy plan and
+"""One episode (Algorithm 1; docs/design.md "One episode"): open a sim session, let the policy plan and
 execute steps through the primitives below, and judge success from the sim's ground truth."""
 
 import asyncio
@@ -7,10 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
-from schemas.planner import Feedback, FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
-from schemas.sim import SessionCreate, SkillStatus
-from doremi.language import ConstraintParseError, Predicate, SkillParseError, parse_constraint, parse_skill, render_constraint
+from language import ConstraintParseError, Predicate, SkillParseError, parse_constraint, parse_skill, render_constraint
 from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
@@ -18,6 +15,9 @@ from orchestrator.engine.errors import DetectorUnavailable, StepLimitReached, Ti
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
+from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
+from schemas.planner import Feedback, FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
+from schemas.sim import SessionCreate, SkillStatus
 
 log = logging.getLogger("doremi.orchestrator.episode")
 
@@ -70,7 +70,11 @@ def step_feedback(result: StepResult) -> list[Feedback]:
     if result.violation is not None:
         out.append(Feedback(kind="violation", text=negation_of(result.violation.constraint)))
         for kind, obj in result.own_effects[-1:]:
-            out.append(Feedback(kind="detector", text=render_constraint(Predicate("holding", (obj,), negated=kind == "released"))))
+            out.append(
+                Feedback(
+                    kind="detector", text=render_constraint(Predicate("holding", (obj,), negated=kind == "released"))
+                )
+            )
     elif result.outcome == "failed":
         out.append(Feedback(kind="success", text=f"no, {result.reason}"[:500] if result.reason else "no"))
     return out
@@ -80,8 +84,14 @@ class Episode:
     """The state of one running episode and the primitives a policy is written in."""
 
     def __init__(
-        self, spec: TaskCreate, services: EpisodeServices, clock: Clock, settings: OrchestratorSettings,
-        *, emit: EventSink | None = None, task_id: str = "local",
+        self,
+        spec: TaskCreate,
+        services: EpisodeServices,
+        clock: Clock,
+        settings: OrchestratorSettings,
+        *,
+        emit: EventSink | None = None,
+        task_id: str = "local",
     ) -> None:
         from orchestrator.policies import make_policy
 
@@ -130,7 +140,11 @@ class Episode:
     async def run(self) -> EpisodeResult:
         """Run to the end. A cancellation still closes the session and leaves :meth:`result` usable."""
         self._wall_start = self.clock.wall.now()
-        self.emit("episode_started", None, {"policy": self.spec.policy, "clock": self.clock.name, "detector": self.spec.detector})
+        self.emit(
+            "episode_started",
+            None,
+            {"policy": self.spec.policy, "clock": self.clock.name, "detector": self.spec.detector},
+        )
         create = SessionCreate.model_validate(self.spec.model_dump(include=set(SessionCreate.model_fields)))
         try:
             self.session = await self.services.sim.create_session(create)
@@ -141,15 +155,32 @@ class Episode:
         info = self.session.info
         self.sim_time_s = self.start_sim_s = info.sim_time_s
         wanted = None
-        if self.services.detector is not None and self.spec.detector == "service" and self.settings.frame_camera == AUTO_CAMERA:
+        if (
+            self.services.detector is not None
+            and self.spec.detector == "service"
+            and self.settings.frame_camera == AUTO_CAMERA
+        ):
             wanted = await self.services.detector.camera()
         self.observer = Observer(
-            self.session, self.services.detector, self.spec.detector,
+            self.session,
+            self.services.detector,
+            self.spec.detector,
             camera=choose_camera(self.settings.frame_camera, info.cameras, wanted),
-            size=self.settings.frame_size, scene=info.scene, on_warnings=self._detector_warned,
+            size=self.settings.frame_size,
+            scene=info.scene,
+            on_warnings=self._detector_warned,
             on_detector=self._detector_answered,
         )
-        self.emit("session_opened", self.sim_time_s, {"session_id": info.session_id, "instruction": info.instruction, "goal": info.goal, "objects": info.objects})
+        self.emit(
+            "session_opened",
+            self.sim_time_s,
+            {
+                "session_id": info.session_id,
+                "instruction": info.instruction,
+                "goal": info.goal,
+                "objects": info.objects,
+            },
+        )
         try:
             try:
                 self.ended_reason = await self.policy.run(self)
@@ -172,7 +203,7 @@ class Episode:
         return self.result()
 
     async def _judge(self) -> None:
-        """Success from the sim's ground truth of the goal, never from the detector (DESIGN.md)."""
+        """Success from the sim's ground truth of the goal, never from the detector (docs/design.md)."""
         try:
             state = await self.session.state()
         except ServiceCallError as exc:
@@ -231,26 +262,40 @@ class Episode:
         self._check_time()
         info = self.session.info
         request = PlanRequest(
-            instruction=info.instruction, scene=info.scene, admissible_skills=info.admissible_skills,
-            admissible_constraints=info.admissible_constraints, history=self.history[-128:],
+            instruction=info.instruction,
+            scene=info.scene,
+            admissible_skills=info.admissible_skills,
+            admissible_constraints=info.admissible_constraints,
+            history=self.history[-128:],
         )
         response = await self.think(self.services.planner.plan(request))
         self.n_planner_calls += 1
         if not response.done:
             self.n_plans += 1
-        self.emit("plan", self.sim_time_s, {
-            "step": response.step, "done": response.done, "constraints": response.constraints,
-            "active_constraints": response.active_constraints, "added": response.added, "removed": response.removed, "latency_ms": response.latency_ms,
-            "history_len": len(self.history),
-            "after_violation": bool(self.history) and any(f.kind == "violation" for f in self.history[-1].feedback),
-        })
+        self.emit(
+            "plan",
+            self.sim_time_s,
+            {
+                "step": response.step,
+                "done": response.done,
+                "constraints": response.constraints,
+                "active_constraints": response.active_constraints,
+                "added": response.added,
+                "removed": response.removed,
+                "latency_ms": response.latency_ms,
+                "history_len": len(self.history),
+                "after_violation": bool(self.history) and any(f.kind == "violation" for f in self.history[-1].feedback),
+            },
+        )
         return response
 
     async def plan_full(self) -> FullPlanResponse:
         self._check_time()
         info = self.session.info
         request = FullPlanRequest(
-            instruction=info.instruction, scene=info.scene, admissible_skills=info.admissible_skills,
+            instruction=info.instruction,
+            scene=info.scene,
+            admissible_skills=info.admissible_skills,
             admissible_constraints=info.admissible_constraints,
         )
         response = await self.think(self.services.planner.plan_full(request))
@@ -262,7 +307,9 @@ class Episode:
         response = response.model_copy(update={"steps": steps})
         self.n_planner_calls += 1
         self.n_plans += len(response.steps)
-        self.emit("plan_full", self.sim_time_s, {"steps": [s.step for s in response.steps], "latency_ms": response.latency_ms})
+        self.emit(
+            "plan_full", self.sim_time_s, {"steps": [s.step for s in response.steps], "latency_ms": response.latency_ms}
+        )
         return response
 
     async def advance(self, dt_s: float, on_event: Callable[[str, str | None], None] | None = None) -> SkillStatus:
@@ -274,10 +321,16 @@ class Episode:
             if event.kind in ("grasped", "released") and on_event is not None:
                 on_event(event.kind, event.object)
             if event.kind not in ("skill_started",):
-                self.emit("sim_event", event.sim_time_s, {"kind": event.kind, "object": event.object, **({"detail": event.detail} if event.detail else {})})
+                self.emit(
+                    "sim_event",
+                    event.sim_time_s,
+                    {"kind": event.kind, "object": event.object, **({"detail": event.detail} if event.detail else {})},
+                )
         return response.skill
 
-    async def execute(self, skill: str, monitor: list[str] | None = None, *, replan_at_s: float | None = None) -> StepResult:
+    async def execute(
+        self, skill: str, monitor: list[str] | None = None, *, replan_at_s: float | None = None
+    ) -> StepResult:
         """Run one step (the monitor watches ``monitor`` while the policy monitors at all)."""
         self._check_time()
         index = len(self.recorder.steps) + 1
@@ -290,7 +343,12 @@ class Episode:
         try:
             result = await runner.run()
         except asyncio.CancelledError:
-            self._record_step(index, skill, runner.constraints, StepResult("cancelled", None, self.sim_time_s, self.sim_time_s, reason="cancelled"))
+            self._record_step(
+                index,
+                skill,
+                runner.constraints,
+                StepResult("cancelled", None, self.sim_time_s, self.sim_time_s, reason="cancelled"),
+            )
             raise
         self._record_step(index, skill, runner.constraints, result)
         if result.outcome == "aborted_time_limit":
@@ -305,27 +363,52 @@ class Episode:
         except ConstraintParseError:
             objects = ()
         detection = self.recorder.violation_raised(violation.sim_time_s, objects)
-        self.emit("violation", violation.sim_time_s, {
-            "step": step_index, "constraint": violation.constraint, "feedback": negation_of(violation.constraint), "feedback_kind": feedback_kind,
-            "detection_time_s": detection, "ground_truth_satisfied": violation.truth,
-        })
+        self.emit(
+            "violation",
+            violation.sim_time_s,
+            {
+                "step": step_index,
+                "constraint": violation.constraint,
+                "feedback": negation_of(violation.constraint),
+                "feedback_kind": feedback_kind,
+                "detection_time_s": detection,
+                "ground_truth_satisfied": violation.truth,
+            },
+        )
         return detection
 
     def _record_step(self, index: int, skill: str, constraints: list[str], result: StepResult) -> None:
         violation = result.violation
-        self.recorder.steps.append(StepRecord(
-            index=index, skill=skill, constraints=constraints, outcome=result.outcome,
-            started_s=round(result.started_s, 6), ended_s=round(result.ended_s, 6),
-            violation=violation.constraint if violation else None, reason=result.reason,
-        ))
+        self.recorder.steps.append(
+            StepRecord(
+                index=index,
+                skill=skill,
+                constraints=constraints,
+                outcome=result.outcome,
+                started_s=round(result.started_s, 6),
+                ended_s=round(result.ended_s, 6),
+                violation=violation.constraint if violation else None,
+                reason=result.reason,
+            )
+        )
         if violation is not None:
             latency = self.recorder.abort_latencies_s[-1] if self.recorder.abort_latencies_s else None
-            self.recorder.violations.append(Violation(
-                constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
-                aborted_at_s=round(result.ended_s, 6), abort_latency_s=latency, detection_time_s=result.detection_time_s,
-                ground_truth_satisfied=violation.truth,
-            ))
-        self.emit("step_ended", result.ended_s, {"step": index, "skill": skill, "outcome": result.outcome, "reason": result.reason})
+            self.recorder.violations.append(
+                Violation(
+                    constraint=violation.constraint,
+                    step_index=index,
+                    raised_at_s=round(violation.sim_time_s, 6),
+                    aborted_at_s=round(result.ended_s, 6),
+                    abort_latency_s=latency,
+                    detection_time_s=result.detection_time_s,
+                    ground_truth_satisfied=violation.truth,
+                )
+            )
+        self.emit(
+            "step_ended",
+            result.ended_s,
+            {"step": index, "skill": skill, "outcome": result.outcome, "reason": result.reason},
+        )
 
     async def idle(self, seconds: float) -> None:
         """Let sim time pass with no skill running (fast: at once; realtime: paced)."""
@@ -334,7 +417,9 @@ class Episode:
             while self.sim_time_s < target - SIM_TIME_EPS_S:
                 await self.advance(min(self.settings.sim_step_s, target - self.sim_time_s))
         else:
-            await self.clock.while_thinking(asyncio.sleep(seconds / self.clock.rate), self.advance, self.settings.sim_step_s)
+            await self.clock.while_thinking(
+                asyncio.sleep(seconds / self.clock.rate), self.advance, self.settings.sim_step_s
+            )
         self._check_time()
 
     async def verify_done(self, constraints: list[str]) -> StepResult | None:
@@ -359,11 +444,24 @@ class Episode:
             await monitor.verify()
         except ConstraintViolated as violation:
             detection = self.violation_raised(index, violation, feedback_kind="detector")
-            self.recorder.violations.append(Violation(
-                constraint=violation.constraint, step_index=index, raised_at_s=round(violation.sim_time_s, 6),
-                detection_time_s=detection, ground_truth_satisfied=violation.truth,
-            ))
-            return StepResult("aborted_violation", None, self.sim_time_s, self.sim_time_s, violation, f"constraint violated: {violation.constraint}", detection)
+            self.recorder.violations.append(
+                Violation(
+                    constraint=violation.constraint,
+                    step_index=index,
+                    raised_at_s=round(violation.sim_time_s, 6),
+                    detection_time_s=detection,
+                    ground_truth_satisfied=violation.truth,
+                )
+            )
+            return StepResult(
+                "aborted_violation",
+                None,
+                self.sim_time_s,
+                self.sim_time_s,
+                violation,
+                f"constraint violated: {violation.constraint}",
+                detection,
+            )
         return None
 
     async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:
@@ -374,7 +472,11 @@ class Episode:
         observation = await self.think(self.observer.observe([constraint], mode="oracle" if oracle else None))
         answer = observation.answers[0]
         self.recorder.label(answer.satisfied, answer.truth)
-        self.emit("success_check", observation.sim_time_s, {"skill": skill, "question": constraint, "success": answer.satisfied, "truth": answer.truth})
+        self.emit(
+            "success_check",
+            observation.sim_time_s,
+            {"skill": skill, "question": constraint, "success": answer.satisfied, "truth": answer.truth},
+        )
         return answer.satisfied
 
     async def describe_scene(self, *, oracle: bool = False) -> str:

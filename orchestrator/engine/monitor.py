@@ -24,7 +24,7 @@ class Monitor:
     def __init__(self, episode: "Episode", constraints: list[str], suppressed: set[str], step_index: int) -> None:
         self.episode = episode
         self.constraints = constraints
-        self.suppressed = suppressed  # ended by the running skill's own effect (DESIGN.md)
+        self.suppressed = suppressed  # ended by the running skill's own effect (docs/design.md)
         self.step_index = step_index
         self.streaks = {c: 0 for c in constraints}
         self.last_unsatisfied: set[str] = set()
@@ -55,14 +55,23 @@ class Monitor:
             ep.recorder.consecutive_missed = 0
             ep.recorder.detector_ticks += 1
             violated = self._update(observation.answers)
-            ep.emit("detector_tick", observation.sim_time_s, {
-                "step": self.step_index,
-                "tick": tick.index,
-                "answers": [{"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes} for a in observation.answers],
-            })
+            ep.emit(
+                "detector_tick",
+                observation.sim_time_s,
+                {
+                    "step": self.step_index,
+                    "tick": tick.index,
+                    "answers": [
+                        {"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes}
+                        for a in observation.answers
+                    ],
+                },
+            )
             if violated is not None:
                 truth = next(a.truth for a in observation.answers if a.constraint == violated)
-                raise ConstraintViolated(violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth)
+                raise ConstraintViolated(
+                    violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth
+                )
             pacer.tick_done()
 
     async def verify(self) -> None:
@@ -87,13 +96,24 @@ class Monitor:
             ep.recorder.consecutive_missed = 0
             ep.recorder.detector_ticks += 1
             violated = self._update(observation.answers)
-            ep.emit("detector_tick", observation.sim_time_s, {
-                "step": self.step_index, "tick": tick, "verify": True,
-                "answers": [{"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes} for a in observation.answers],
-            })
+            ep.emit(
+                "detector_tick",
+                observation.sim_time_s,
+                {
+                    "step": self.step_index,
+                    "tick": tick,
+                    "verify": True,
+                    "answers": [
+                        {"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes}
+                        for a in observation.answers
+                    ],
+                },
+            )
             if violated is not None:
                 truth = next(a.truth for a in observation.answers if a.constraint == violated)
-                raise ConstraintViolated(violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth)
+                raise ConstraintViolated(
+                    violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth
+                )
             if not self.last_unsatisfied:
                 return
             tick += 1
@@ -124,7 +144,12 @@ class Monitor:
         if not answered:
             ep.recorder.consecutive_missed += n
         log.warning("episode %s: detector tick %d missed (%s)", ep.task_id, tick_index, reason)
-        ep.emit("detector_tick_missed", ep.sim_time_s, {"step": self.step_index, "tick": tick_index, "missed": n, "reason": reason})
+        ep.emit(
+            "detector_tick_missed",
+            ep.sim_time_s,
+            {"step": self.step_index, "tick": tick_index, "missed": n, "reason": reason},
+        )
         if ep.recorder.consecutive_missed >= ep.settings.max_consecutive_missed_ticks:
-            raise DetectorUnavailable(f"{ep.recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}")
-
+            raise DetectorUnavailable(
+                f"{ep.recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}"
+            )

@@ -9,12 +9,11 @@ import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from language import Predicate, render_constraint
+from orchestrator.clients import DetectorClient, SimSession
 from schemas.detector import DescribeRequest, DetectRequest
 from schemas.orchestrator import DetectorMode
 from schemas.sim import StateResponse, missing_cameras
-from doremi.language import Predicate, render_constraint
-from orchestrator.clients import DetectorClient, SimSession
-
 
 AUTO_CAMERA = "auto"
 
@@ -44,7 +43,14 @@ class Observation:
 
 class Observer:
     def __init__(
-        self, session: SimSession, detector: DetectorClient | None, mode: DetectorMode, *, camera: str, size: int, scene: str,
+        self,
+        session: SimSession,
+        detector: DetectorClient | None,
+        mode: DetectorMode,
+        *,
+        camera: str,
+        size: int,
+        scene: str,
         on_warnings: Callable[[list[str]], None] | None = None,
         on_detector: Callable[[str], None] | None = None,
     ) -> None:
@@ -67,11 +73,17 @@ class Observer:
             return Observation(truth.sim_time_s, answers)
         if self.detector is None:
             raise RuntimeError("detector mode 'service' needs a detector client")
-        frame, truth = await asyncio.gather(self.session.frame(camera=self.camera, size=self.size), self.session.check(constraints))
-        detected = await self.detector.detect(frame.image, DetectRequest(constraints=constraints, scene=self.scene), media_type=frame.media_type)
+        frame, truth = await asyncio.gather(
+            self.session.frame(camera=self.camera, size=self.size), self.session.check(constraints)
+        )
+        detected = await self.detector.detect(
+            frame.image, DetectRequest(constraints=constraints, scene=self.scene), media_type=frame.media_type
+        )
         self._warn(detected.warnings)
         if self.on_detector is not None:
-            self.on_detector(f"{detected.backend}/{detected.model} at violation confidence {detected.violation_confidence:g}")
+            self.on_detector(
+                f"{detected.backend}/{detected.model} at violation confidence {detected.violation_confidence:g}"
+            )
         answers = [
             Answer(c, a.satisfied, t.satisfied, a.p_yes)
             for c, a, t in zip(constraints, detected.answers, truth.results, strict=True)
@@ -86,7 +98,9 @@ class Observer:
         if self.detector is None:
             raise RuntimeError("detector mode 'service' needs a detector client")
         frame = await self.session.frame(camera=self.camera, size=self.size)
-        answer = await self.detector.describe(frame.image, DescribeRequest(objects=objects, scene=self.scene), media_type=frame.media_type)
+        answer = await self.detector.describe(
+            frame.image, DescribeRequest(objects=objects, scene=self.scene), media_type=frame.media_type
+        )
         self._warn(answer.warnings)
         if self.on_detector is not None:
             self.on_detector(f"{answer.backend}/{answer.model} describing")

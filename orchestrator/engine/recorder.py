@@ -2,7 +2,8 @@
 
 from dataclasses import dataclass, field
 
-from schemas.orchestrator import Confusion, StepRecord, Violation
+from schemas.confusion import Confusion
+from schemas.orchestrator import StepRecord, Violation
 from schemas.sim import SimEvent
 
 # Sim events that misalign plan and execution (5.1, 5.2.1): each one starts a detection-time clock.
@@ -26,14 +27,7 @@ class EpisodeRecorder:
 
     def label(self, detected_satisfied: bool, truly_satisfied: bool) -> None:
         """C.3: positive = the constraint holds. TP: no violation, correctly; TN: a violation, correctly."""
-        if detected_satisfied and truly_satisfied:
-            self.confusion.tp += 1
-        elif not detected_satisfied and not truly_satisfied:
-            self.confusion.tn += 1
-        elif detected_satisfied:
-            self.confusion.fp += 1
-        else:
-            self.confusion.fn += 1
+        self.confusion.add(detected_satisfied, truly_satisfied)
 
     def sim_event(self, event: SimEvent) -> None:
         if event.kind in MISALIGNMENT_EVENTS:

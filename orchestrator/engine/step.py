@@ -1,4 +1,4 @@
-"""One step as structured concurrency (DESIGN.md "One episode", STYLE.md "asyncio"): a TaskGroup
+"""One step as structured concurrency (docs/design.md "One episode" and "Concurrency"): a TaskGroup
 of the skill task and the monitor task. The first of them to end the step raises — the monitor
 :class:`ConstraintViolated`, the skill task the private :class:`_SkillFinished` or
 :class:`StepDeadline` — and the TaskGroup cancels the other at once. The sim's skill is aborted
@@ -9,12 +9,12 @@ import asyncio
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from schemas.orchestrator import StepOutcome
-from schemas.sim import SkillStatus
-from doremi.language import ConstraintParseError, SkillParseError, ended_by_own_effect, parse_constraint, parse_skill
+from language import ConstraintParseError, SkillParseError, ended_by_own_effect, parse_constraint, parse_skill
 from orchestrator.clock import SIM_TIME_EPS_S, Pacer
 from orchestrator.engine.errors import ConstraintViolated, StepDeadline
 from orchestrator.engine.monitor import Monitor
+from schemas.orchestrator import StepOutcome
+from schemas.sim import SkillStatus
 
 if TYPE_CHECKING:
     from orchestrator.engine.episode import Episode
@@ -40,7 +40,9 @@ class StepResult:
 
 
 class StepRunner:
-    def __init__(self, episode: "Episode", index: int, skill: str, constraints: list[str], deadline_s: float, deadline_kind: str) -> None:
+    def __init__(
+        self, episode: "Episode", index: int, skill: str, constraints: list[str], deadline_s: float, deadline_kind: str
+    ) -> None:
         self.episode = episode
         self.index = index
         self.skill_text = skill
@@ -62,7 +64,9 @@ class StepRunner:
             try:
                 predicates[text] = parse_constraint(text)
             except ConstraintParseError as exc:
-                self.episode.emit("constraint_unmonitorable", self.episode.sim_time_s, {"constraint": text, "reason": exc.reason})
+                self.episode.emit(
+                    "constraint_unmonitorable", self.episode.sim_time_s, {"constraint": text, "reason": exc.reason}
+                )
                 continue
             kept.append(text)
         return kept, predicates
@@ -71,14 +75,26 @@ class StepRunner:
         ep = self.episode
         started = ep.sim_time_s
         status = await ep.session.start_skill(self.skill_text)
-        ep.emit("step_started", started, {"step": self.index, "skill": self.skill_text, "constraints": self.constraints, "state": status.state})
+        ep.emit(
+            "step_started",
+            started,
+            {"step": self.index, "skill": self.skill_text, "constraints": self.constraints, "state": status.state},
+        )
         if status.state in ("failed", "succeeded"):
             # a skill the sim refused at once still costs one control cycle, so no loop of refusals is free
             await ep.advance(ep.settings.sim_step_s)
-            return StepResult("failed" if status.state == "failed" else "succeeded", status, started, ep.sim_time_s, reason=status.reason)
+            return StepResult(
+                "failed" if status.state == "failed" else "succeeded",
+                status,
+                started,
+                ep.sim_time_s,
+                reason=status.reason,
+            )
 
         monitored = bool(self.constraints) and ep.policy.monitors
-        pacer = ep.clock.pacer(sim_start_s=started, period_s=ep.spec.detector_period_s, step_s=ep.settings.sim_step_s, monitored=monitored)
+        pacer = ep.clock.pacer(
+            sim_start_s=started, period_s=ep.spec.detector_period_s, step_s=ep.settings.sim_step_s, monitored=monitored
+        )
         monitor = Monitor(ep, self.constraints, self.suppressed, self.index) if monitored else None
         violation: ConstraintViolated | None = None
         finished: _SkillFinished | None = None
@@ -104,8 +120,14 @@ class StepRunner:
 
         if violation is not None:
             return StepResult(
-                "aborted_violation", finished.status if finished else None, started, ep.sim_time_s, violation,
-                f"constraint violated: {violation.constraint}", self.detection_time_s, list(self.own_effects),
+                "aborted_violation",
+                finished.status if finished else None,
+                started,
+                ep.sim_time_s,
+                violation,
+                f"constraint violated: {violation.constraint}",
+                self.detection_time_s,
+                list(self.own_effects),
             )
         if finished is not None:
             state = finished.status.state
@@ -138,7 +160,11 @@ class StepRunner:
         for text, predicate in self.predicates.items():
             if text not in self.suppressed and ended_by_own_effect(self.skill, predicate, kind, obj):
                 self.suppressed.add(text)
-                self.episode.emit("constraint_ended_by_skill", self.episode.sim_time_s, {"step": self.index, "constraint": text, "event": kind})
+                self.episode.emit(
+                    "constraint_ended_by_skill",
+                    self.episode.sim_time_s,
+                    {"step": self.index, "constraint": text, "event": kind},
+                )
 
     async def _stop_skill(self, violation: ConstraintViolated | None) -> None:
         ep = self.episode
@@ -150,4 +176,13 @@ class StepRunner:
         if violation is not None:
             latency = ep.clock.wall.now() - violation.wall_time
             ep.recorder.abort_latencies_s.append(round(latency, 6))
-        ep.emit("skill_aborted", aborted.sim_time_s, {"step": self.index, "skill": aborted.skill.skill, "state": aborted.skill.state, "abort_latency_s": latency})
+        ep.emit(
+            "skill_aborted",
+            aborted.sim_time_s,
+            {
+                "step": self.index,
+                "skill": aborted.skill.skill,
+                "state": aborted.skill.state,
+                "abort_latency_s": latency,
+            },
+        )

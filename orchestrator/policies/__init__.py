@@ -1,12 +1,12 @@
-"""Policies (DESIGN.md "Baselines"): each a small object over the same episode machinery."""
+"""Policies (docs/design.md "Baselines"): each a small object over the same episode machinery."""
 
-from schemas.orchestrator import TaskCreate
 from orchestrator.policies.base import Policy
 from orchestrator.policies.doremi import DoReMi
 from orchestrator.policies.inner_monologue import InnerMonologue
 from orchestrator.policies.periodic import PeriodicReplan
 from orchestrator.policies.repeat import RepeatUntilSuccess
 from orchestrator.policies.saycan import SayCan
+from schemas.orchestrator import TaskCreate
 
 POLICIES: dict[str, type[Policy]] = {
     "saycan": SayCan,

@@ -19,9 +19,9 @@ With ``detector="oracle"`` the monitor asks the sim's ground truth: the upper bo
 
 from typing import TYPE_CHECKING
 
-from schemas.planner import Feedback, HistoryEntry
 from orchestrator.engine.episode import negation_of, step_feedback
 from orchestrator.policies.base import Policy
+from schemas.planner import Feedback, HistoryEntry
 
 if TYPE_CHECKING:
     from orchestrator.engine.episode import Episode
@@ -39,8 +39,12 @@ class DoReMi(Policy):
                 if failed_check is None:
                     return "done"
                 # D.3: the last step completed, then the detector found what it promised broken
-                episode.history[-1].feedback.append(Feedback(kind="detector", text=negation_of(failed_check.violation.constraint)))
+                episode.history[-1].feedback.append(
+                    Feedback(kind="detector", text=negation_of(failed_check.violation.constraint))
+                )
                 continue
             result = await episode.execute(plan.step, monitor=plan.active_constraints)
             # Algorithm 1 line 8: a violation goes into the prompt, and the LLM re-plans at once
-            episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=step_feedback(result)))
+            episode.history.append(
+                HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=step_feedback(result))
+            )

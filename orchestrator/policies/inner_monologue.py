@@ -3,9 +3,9 @@ a scene description in the history. ``oracle=True`` is IM-Oracle: both from the 
 
 from typing import TYPE_CHECKING
 
-from schemas.planner import Feedback, HistoryEntry
 from orchestrator.engine.episode import step_feedback
 from orchestrator.policies.base import Policy
+from schemas.planner import Feedback, HistoryEntry
 
 if TYPE_CHECKING:
     from orchestrator.engine.episode import Episode

@@ -4,9 +4,9 @@ step cut off by the re-plan is marked ``[Success: no]``: the orchestrator knows 
 
 from typing import TYPE_CHECKING
 
-from schemas.planner import Feedback, HistoryEntry
 from orchestrator.engine.episode import step_feedback
 from orchestrator.policies.base import Policy
+from schemas.planner import Feedback, HistoryEntry
 
 if TYPE_CHECKING:
     from orchestrator.engine.episode import Episode

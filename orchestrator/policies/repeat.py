@@ -8,7 +8,7 @@ misalignment outside the repeated unit (a collapse below it, Figure 5) is never 
 
 from typing import TYPE_CHECKING
 
-from doremi.language import SkillParseError, parse_skill
+from language import SkillParseError, parse_skill
 from orchestrator.policies.base import Policy
 
 if TYPE_CHECKING:

@@ -55,7 +55,9 @@ def field_errors_from_pydantic(errors: Sequence[dict[str, Any]]) -> list[FieldEr
     out = []
     for err in errors:
         loc = [str(part) for part in err.get("loc", ())]
-        out.append(FieldError(field=".".join(loc) or "body", reason=str(err.get("msg", "invalid")), type=err.get("type")))
+        out.append(
+            FieldError(field=".".join(loc) or "body", reason=str(err.get("msg", "invalid")), type=err.get("type"))
+        )
     return out
 
 
@@ -84,7 +86,9 @@ def install_problem_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        title = {404: "Not found", 405: "Method not allowed", 413: "Request body too large"}.get(exc.status_code, "HTTP error")
+        title = {404: "Not found", 405: "Method not allowed", 413: "Request body too large"}.get(
+            exc.status_code, "HTTP error"
+        )
         detail = exc.detail if isinstance(exc.detail, str) else None
         if exc.status_code == 404 and detail == "Not Found":
             detail = f"no route {request.method} {request.url.path}"

@@ -23,7 +23,10 @@ def health_router() -> APIRouter:
             failed = getattr(state, "load_error", None) is not None
             return problem_response(
                 Problem(
-                    title="Service not ready", status=503, detail=reason, instance=request.url.path,
+                    title="Service not ready",
+                    status=503,
+                    detail=reason,
+                    instance=request.url.path,
                     extensions={"load_failed": failed},
                 ),
                 headers={"Retry-After": "1"},

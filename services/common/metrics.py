@@ -15,11 +15,15 @@ class ServiceMetrics:
         self.service = service
         self.registry = CollectorRegistry()
         self.requests = Counter(
-            "doremi_http_requests_total", "HTTP requests handled.", ["service", "method", "route", "status"],
+            "doremi_http_requests_total",
+            "HTTP requests handled.",
+            ["service", "method", "route", "status"],
             registry=self.registry,
         )
         self.latency = Histogram(
-            "doremi_http_request_seconds", "HTTP request latency.", ["service", "method", "route"],
+            "doremi_http_request_seconds",
+            "HTTP request latency.",
+            ["service", "method", "route"],
             buckets=(0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0),
             registry=self.registry,
         )
@@ -27,7 +31,9 @@ class ServiceMetrics:
     def counter(self, name: str, doc: str, labels: tuple[str, ...] = ()) -> Counter:
         return Counter(name, doc, ["service", *labels], registry=self.registry)
 
-    def histogram(self, name: str, doc: str, labels: tuple[str, ...] = (), buckets: tuple[float, ...] | None = None) -> Histogram:
+    def histogram(
+        self, name: str, doc: str, labels: tuple[str, ...] = (), buckets: tuple[float, ...] | None = None
+    ) -> Histogram:
         kwargs = {"buckets": buckets} if buckets else {}
         return Histogram(name, doc, ["service", *labels], registry=self.registry, **kwargs)
 

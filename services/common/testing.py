@@ -8,7 +8,9 @@ from fastapi import FastAPI
 
 
 @asynccontextmanager
-async def running_app(app: FastAPI, *, base_url: str = "http://testserver", wait_ready: bool = True) -> AsyncIterator[httpx.AsyncClient]:
+async def running_app(
+    app: FastAPI, *, base_url: str = "http://testserver", wait_ready: bool = True
+) -> AsyncIterator[httpx.AsyncClient]:
     """Enter the lifespan (ASGITransport does not), wait for the backend load, yield a client."""
     async with app.router.lifespan_context(app):
         if wait_ready:

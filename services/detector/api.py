@@ -31,7 +31,9 @@ async def _read_frame(frame: UploadFile, request: Request) -> bytes:
     limit = request.app.state.settings.max_frame_bytes
     data = await frame.read(limit + 1)
     if len(data) > limit:
-        raise ServiceError.bad_field("frame", f"larger than max_frame_bytes={limit}", status=413, title="Frame too large")
+        raise ServiceError.bad_field(
+            "frame", f"larger than max_frame_bytes={limit}", status=413, title="Frame too large"
+        )
     return data
 
 

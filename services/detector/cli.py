@@ -25,17 +25,28 @@ COMPACT_RECIPE = (
 def register(subparsers: argparse._SubParsersAction) -> None:
     dataset = subparsers.add_parser("dataset", help="labelled detector datasets from the sim")
     dataset_sub = dataset.add_subparsers(dest="dataset_command", metavar="COMMAND", required=True)
-    collect = dataset_sub.add_parser("collect", help="labelled frames from scripted sim episodes with disturbances (B.4)")
+    collect = dataset_sub.add_parser(
+        "collect", help="labelled frames from scripted sim episodes with disturbances (B.4)"
+    )
     collect.add_argument("--out", type=Path, default=DEFAULT_DATA, help="dataset folder (default: %(default)s)")
     collect.add_argument("--scene", default="tabletop", help="scene to collect in (default: %(default)s)")
     collect.add_argument("--splits", default=",".join(SPLITS), help="comma-separated splits (default: %(default)s)")
-    collect.add_argument("--episodes", default="", metavar="SPLIT=N,...",
-                         help="episodes per split, e.g. train=80,test=24 (default: train=480,val=24,test=24,unseen=24)")
+    collect.add_argument(
+        "--episodes",
+        default="",
+        metavar="SPLIT=N,...",
+        help="episodes per split, e.g. train=80,test=24 (default: train=480,val=24,test=24,unseen=24)",
+    )
     collect.add_argument("--questions-per-frame", type=int, default=6)
-    collect.add_argument("--time-limit", type=float, default=None, help="seconds of sim time per episode (default: the scene's)")
+    collect.add_argument(
+        "--time-limit", type=float, default=None, help="seconds of sim time per episode (default: the scene's)"
+    )
     collect.add_argument("--seed", type=int, default=0, help="offsets every split's seeds")
-    collect.add_argument("--camera", default=None,
-                         help="camera of the frames, or several joined by '+' side by side, e.g. front+wrist (default: the scene's)")
+    collect.add_argument(
+        "--camera",
+        default=None,
+        help="camera of the frames, or several joined by '+' side by side, e.g. front+wrist (default: the scene's)",
+    )
     collect.set_defaults(func=_collect)
 
     detector = subparsers.add_parser("detector", help="train, fine-tune and evaluate the constraint detector")
@@ -46,22 +57,50 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--out", type=Path, default=Path("services/detector/weights"))
     train.add_argument("--epochs", type=int, default=6)
     train.add_argument("--image-size", type=int, default=128)
-    train.add_argument("--crop", default=TABLETOP_CROP, metavar="TOP,LEFT,BOTTOM,RIGHT",
-                       help="region of interest as fractions of the frame (default: %(default)s, the tabletop workspace "
-                       "in the front camera; 0,0,1,1 for the whole frame)")
-    train.add_argument("--architecture", choices=["film", "object"], default="object",
-                       help="object: ObjectNet, grounded on the question's colour words (compact/object_net.py); film: CompactNet")
-    train.add_argument("--channels", default=None, metavar="C0,C1,C2",
-                       help="backbone channels (default: " + "; ".join(f"{k} {','.join(map(str, v))}" for k, v in DEFAULT_CHANNELS.items()) + ")")
+    train.add_argument(
+        "--crop",
+        default=TABLETOP_CROP,
+        metavar="TOP,LEFT,BOTTOM,RIGHT",
+        help="region of interest as fractions of the frame (default: %(default)s, the tabletop workspace "
+        "in the front camera; 0,0,1,1 for the whole frame)",
+    )
+    train.add_argument(
+        "--architecture",
+        choices=["film", "object"],
+        default="object",
+        help="object: ObjectNet, grounded on the question's colour words (compact/object_net.py); film: CompactNet",
+    )
+    train.add_argument(
+        "--channels",
+        default=None,
+        metavar="C0,C1,C2",
+        help="backbone channels (default: "
+        + "; ".join(f"{k} {','.join(map(str, v))}" for k, v in DEFAULT_CHANNELS.items())
+        + ")",
+    )
     train.add_argument("--lr", type=float, default=2e-3)
-    train.add_argument("--init", type=Path, default=None, help="continue training a saved compact model (its architecture and input settings win)")
-    train.add_argument("--questions-per-step", type=int, default=6, help="of each frame's questions, this many per step")
+    train.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="continue training a saved compact model (its architecture and input settings win)",
+    )
+    train.add_argument(
+        "--questions-per-step", type=int, default=6, help="of each frame's questions, this many per step"
+    )
     train.add_argument("--threads", type=int, default=2)
     train.add_argument("--seed", type=int, default=0)
     train.set_defaults(func=_train)
 
-    cal = det_sub.add_parser("calibrate", help="choose compact weights' operating point on a validation split and save it with them")
-    cal.add_argument("--model", type=Path, default=Path("services/detector/weights"), help="compact weights folder (default: %(default)s)")
+    cal = det_sub.add_parser(
+        "calibrate", help="choose compact weights' operating point on a validation split and save it with them"
+    )
+    cal.add_argument(
+        "--model",
+        type=Path,
+        default=Path("services/detector/weights"),
+        help="compact weights folder (default: %(default)s)",
+    )
     cal.add_argument("--data", type=Path, default=DEFAULT_DATA)
     cal.add_argument("--split", choices=[s for s in SPLITS if s != "test"], default="val")
     cal.add_argument("--target-tpr", type=float, default=None, help="default: 0.98 (operating_point.py)")
@@ -69,7 +108,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     cal.add_argument("--threads", type=int, default=2)
     cal.set_defaults(func=_calibrate)
 
-    ft = det_sub.add_parser("finetune-blip2", help="LoRA fine-tune a blip-family detector (paper: 128 pairs from 5 demos)")
+    ft = det_sub.add_parser(
+        "finetune-blip2", help="LoRA fine-tune a blip-family detector (paper: 128 pairs from 5 demos)"
+    )
     ft.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ft.add_argument("--backend", choices=["blip2", "instructblip", "blip"], default="blip2")
     ft.add_argument("--model", default=None, help="hub id or local path (default: the backend's default)")
@@ -86,19 +127,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ft.set_defaults(func=_finetune)
 
     ev = det_sub.add_parser("eval", help="TP/TN/FP/FN, TPR/TNR/PPV/NPV (C.3) per split and task family")
-    ev.add_argument("--split", choices=list(SPLITS), action="append", dest="splits",
-                    help="split to score; repeat for several (default: test)")
+    ev.add_argument(
+        "--split",
+        choices=list(SPLITS),
+        action="append",
+        dest="splits",
+        help="split to score; repeat for several (default: test)",
+    )
     ev.add_argument("--data", type=Path, default=DEFAULT_DATA)
     ev.add_argument("--backend", default="compact")
     ev.add_argument("--model", default=None)
     ev.add_argument("--lora-adapter", type=Path, default=None)
     ev.add_argument("--device", default="cpu")
     ev.add_argument("--dtype", default="auto")
-    ev.add_argument("--violation-confidence", type=float, default=None, metavar="C",
-                    help="report a constraint violated when P(violated) >= C (default: the model's operating point, else 0.5)")
+    ev.add_argument(
+        "--violation-confidence",
+        type=float,
+        default=None,
+        metavar="C",
+        help="report a constraint violated when P(violated) >= C (default: the model's operating point, else 0.5)",
+    )
     ev.add_argument("--threads", type=int, default=1)
-    ev.add_argument("--collect-episodes", type=int, default=None, metavar="N",
-                    help="episodes per missing split when one has to be collected first (default: the collect defaults)")
+    ev.add_argument(
+        "--collect-episodes",
+        type=int,
+        default=None,
+        metavar="N",
+        help="episodes per missing split when one has to be collected first (default: the collect defaults)",
+    )
     ev.add_argument("--json", action="store_true", help="print the report as JSON")
     ev.set_defaults(func=_eval)
 
@@ -120,8 +176,14 @@ def _collect(args: argparse.Namespace) -> int:
 
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
     splits = tuple(s.strip() for s in args.splits.split(",") if s.strip())
-    config = CollectConfig(scene=args.scene, episodes=_episodes(args.episodes), questions_per_frame=args.questions_per_frame,
-                           seed=args.seed, time_limit_s=args.time_limit, camera=args.camera)
+    config = CollectConfig(
+        scene=args.scene,
+        episodes=_episodes(args.episodes),
+        questions_per_frame=args.questions_per_frame,
+        seed=args.seed,
+        time_limit_s=args.time_limit,
+        camera=args.camera,
+    )
     meta = collect(args.out, config, splits)
     print(json.dumps(meta["splits"], indent=2))
     return 0
@@ -134,16 +196,40 @@ def _train(args: argparse.Namespace) -> int:
     from services.detector.training.train_compact import TrainRecipe, train
 
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
-    command = " ".join(["doremi", "detector", "train", *sys.argv[3:]]) if sys.argv[1:3] == ["detector", "train"] else COMPACT_RECIPE
+    command = (
+        " ".join(["doremi", "detector", "train", *sys.argv[3:]])
+        if sys.argv[1:3] == ["detector", "train"]
+        else COMPACT_RECIPE
+    )
     crop = tuple(float(v) for v in args.crop.split(","))
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
-        raise SystemExit(f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}")
+        raise SystemExit(
+            f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}"
+        )
     channels = tuple(int(c) for c in args.channels.split(",")) if args.channels else DEFAULT_CHANNELS[args.architecture]
     data = _data_meta(args.data)
     views = len(view_cameras(data.get("config", {}).get("camera") or "front"))  # frames of 'front+wrist': 2 views
-    config = CompactConfig(image_size=args.image_size, crop=crop, architecture=args.architecture, stem_channels=channels, views=views,
-                           training={"name": "doremi-compact", "command": command, "data": data})
-    record = train(args.data, args.out, config, TrainRecipe(epochs=args.epochs, lr=args.lr, questions_per_step=args.questions_per_step, threads=args.threads, seed=args.seed), init=args.init)
+    config = CompactConfig(
+        image_size=args.image_size,
+        crop=crop,
+        architecture=args.architecture,
+        stem_channels=channels,
+        views=views,
+        training={"name": "doremi-compact", "command": command, "data": data},
+    )
+    record = train(
+        args.data,
+        args.out,
+        config,
+        TrainRecipe(
+            epochs=args.epochs,
+            lr=args.lr,
+            questions_per_step=args.questions_per_step,
+            threads=args.threads,
+            seed=args.seed,
+        ),
+        init=args.init,
+    )
     try:
         record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen
     except ValueError as exc:  # e.g. a val split without a single violated constraint
@@ -159,9 +245,13 @@ def _calibrate(args: argparse.Namespace) -> int:
     from services.detector.training.calibrate import calibrate
 
     limit_threads(args.threads)
-    point = calibrate(args.model, args.data, args.split,
-                      target_tpr=TARGET_TPR if args.target_tpr is None else args.target_tpr,
-                      target_tnr=TARGET_TNR if args.target_tnr is None else args.target_tnr)
+    point = calibrate(
+        args.model,
+        args.data,
+        args.split,
+        target_tpr=TARGET_TPR if args.target_tpr is None else args.target_tpr,
+        target_tnr=TARGET_TNR if args.target_tnr is None else args.target_tnr,
+    )
     print(json.dumps(point, indent=2))
     return 0
 
@@ -183,10 +273,21 @@ def _finetune(args: argparse.Namespace) -> int:
     samples = [LabelledQuestion(frames[r.frame], r.question, r.answer_yes) for r in rows]
     settings = DetectorSettings(backend=args.backend, model=args.model, device=args.device, dtype=args.dtype)
     backend = REGISTRY.resolve(args.backend)(settings)
-    recipe = LoraRecipe(rank=args.rank, alpha=2 * args.rank, lr=args.lr, epochs=args.epochs, batch_size=args.batch_size, seed=args.seed)
+    recipe = LoraRecipe(
+        rank=args.rank, alpha=2 * args.rank, lr=args.lr, epochs=args.epochs, batch_size=args.batch_size, seed=args.seed
+    )
     out = finetune(backend, samples, args.out, recipe)
-    print(json.dumps({"adapter": str(out), "pairs": len(samples), "demos": len({r.episode for r in rows}),
-                      "serve_with": f"DETECTOR_BACKEND={args.backend} DETECTOR_LORA_ADAPTER={out}"}, indent=2))
+    print(
+        json.dumps(
+            {
+                "adapter": str(out),
+                "pairs": len(samples),
+                "demos": len({r.episode for r in rows}),
+                "serve_with": f"DETECTOR_BACKEND={args.backend} DETECTOR_LORA_ADAPTER={out}",
+            },
+            indent=2,
+        )
+    )
     return 0
 
 
@@ -208,8 +309,15 @@ def _eval(args: argparse.Namespace) -> int:
         if args.collect_episodes is not None:
             config = replace(config, episodes={**config.episodes, **{s: args.collect_episodes for s in missing}})
         collect(args.data, config, tuple(missing))
-    settings = DetectorSettings(backend=args.backend, model=args.model, lora_adapter=args.lora_adapter, device=args.device,
-                                dtype=args.dtype, violation_confidence=args.violation_confidence, threads=args.threads)
+    settings = DetectorSettings(
+        backend=args.backend,
+        model=args.model,
+        lora_adapter=args.lora_adapter,
+        device=args.device,
+        dtype=args.dtype,
+        violation_confidence=args.violation_confidence,
+        threads=args.threads,
+    )
     backend = REGISTRY.resolve(args.backend)(settings)
     reports = [evaluate(backend, args.data, split, violation_confidence=args.violation_confidence) for split in splits]
     if args.json:
@@ -227,7 +335,9 @@ def format_report(report: dict) -> str:
 
     def line(name: str, c: dict) -> str:
         rate = lambda v: f"{v:>7.2f}" if v is not None else f"{'N/A':>7}"  # noqa: E731
-        return f"{name:<16}{c['TP']:>6}{c['TN']:>6}{c['FP']:>6}{c['FN']:>6}" + "".join(rate(c[k]) for k in ("TPR", "TNR", "PPV", "NPV"))
+        return f"{name:<16}{c['TP']:>6}{c['TN']:>6}{c['FP']:>6}{c['FN']:>6}" + "".join(
+            rate(c[k]) for k in ("TPR", "TNR", "PPV", "NPV")
+        )
 
     lines += [line(task, c) for task, c in report["per_task"].items()]
     lines.append(line("all", report))

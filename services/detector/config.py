@@ -32,23 +32,37 @@ class DetectorSettings(ServiceSettings):
     model: str | None = Field(
         default=None,
         description="Hub id or local path. compact: the weights folder (default: the committed weights); "
-        "blip2/instructblip/blip: a transformers checkpoint (default: " + ", ".join(f"{k} {v}" for k, v in DEFAULT_MODELS.items() if k != "compact") + ").",
+        "blip2/instructblip/blip: a transformers checkpoint (default: "
+        + ", ".join(f"{k} {v}" for k, v in DEFAULT_MODELS.items() if k != "compact")
+        + ").",
     )
-    lora_adapter: Path | None = Field(default=None, description="A peft LoRA adapter folder applied to blip-family models.")
+    lora_adapter: Path | None = Field(
+        default=None, description="A peft LoRA adapter folder applied to blip-family models."
+    )
     merge_lora: bool = Field(default=True, description="Merge the adapter into the weights at load (faster forwards).")
     device: str = Field(default="cpu", pattern=r"^(cpu|cuda(:\d+)?|mps)$")
     dtype: Dtype = Field(default="auto", description="auto: bfloat16 (or float16) on a GPU, float32 on the CPU.")
-    max_frame_bytes: int = Field(default=2 * 1_048_576, ge=1024, description="Larger frames get a 413 problem naming 'frame'.")
-    max_frame_pixels: int = Field(default=4096 * 4096, ge=16 * 16, description="Decoded width × height above this is refused.")
+    max_frame_bytes: int = Field(
+        default=2 * 1_048_576, ge=1024, description="Larger frames get a 413 problem naming 'frame'."
+    )
+    max_frame_pixels: int = Field(
+        default=4096 * 4096, ge=16 * 16, description="Decoded width × height above this is refused."
+    )
     max_constraints: int = Field(default=MAX_CONSTRAINTS_PER_FRAME, ge=1, le=MAX_CONSTRAINTS_PER_FRAME)
     max_constraint_chars: int = Field(default=200, ge=8, le=1000)
     violation_confidence: float | None = Field(
-        default=None, gt=0.0, lt=1.0,
+        default=None,
+        gt=0.0,
+        lt=1.0,
         description="A constraint is reported violated when P(violated) >= this (operating_point.py). "
         "Default: the operating point saved with the compact weights, else 0.5 (the symmetric yes/no rule).",
     )
-    describe_threshold: float = Field(default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this.")
-    describe_max_tokens: int = Field(default=30, ge=1, le=200, description="Caption length of /v1/describe (blip family).")
+    describe_threshold: float = Field(
+        default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this."
+    )
+    describe_max_tokens: int = Field(
+        default=30, ge=1, le=200, description="Caption length of /v1/describe (blip family)."
+    )
 
     @field_validator("backend")
     @classmethod

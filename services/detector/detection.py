@@ -53,7 +53,9 @@ class Detector:
 
     async def detect(self, frame: bytes, request: DetectRequest) -> DetectResponse:
         posed = pose_questions(
-            request.constraints, max_constraints=self.settings.max_constraints, max_chars=self.settings.max_constraint_chars
+            request.constraints,
+            max_constraints=self.settings.max_constraints,
+            max_chars=self.settings.max_constraint_chars,
         )
         start = time.perf_counter()
         image = self._decode(frame)
@@ -75,17 +77,26 @@ class Detector:
                 )
             )
         return DetectResponse(
-            backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, answers=answers,
-            violation_confidence=confidence, warnings=self._scene_warnings(request.scene),
+            backend=self.backend.name,
+            model=self.backend.model_id,
+            latency_ms=latency_ms,
+            answers=answers,
+            violation_confidence=confidence,
+            warnings=self._scene_warnings(request.scene),
         )
 
     async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
         start = time.perf_counter()
         image = self._decode(frame)
         async with self._lock:
-            text = await asyncio.to_thread(self.backend.describe, image, request.objects, self.settings.describe_threshold)
+            text = await asyncio.to_thread(
+                self.backend.describe, image, request.objects, self.settings.describe_threshold
+            )
         latency_ms = (time.perf_counter() - start) * 1000.0
         return DescribeResponse(
-            backend=self.backend.name, model=self.backend.model_id, latency_ms=latency_ms, description=text,
+            backend=self.backend.name,
+            model=self.backend.model_id,
+            latency_ms=latency_ms,
+            description=text,
             warnings=self._scene_warnings(request.scene),
         )

@@ -18,12 +18,19 @@ def decode_frame(data: bytes, *, max_bytes: int, max_pixels: int) -> np.ndarray:
             "frame", f"{len(data)} bytes exceeds max_frame_bytes={max_bytes}", status=413, title="Frame too large"
         )
     if not (data.startswith(_JPEG_MAGIC) or data.startswith(_PNG_MAGIC)):
-        raise ServiceError.bad_field("frame", "not a JPEG or PNG image (unrecognised file signature)", status=415,
-                                     title="Unsupported frame format")
+        raise ServiceError.bad_field(
+            "frame",
+            "not a JPEG or PNG image (unrecognised file signature)",
+            status=415,
+            title="Unsupported frame format",
+        )
     width, height = _declared_size(data)
     if width * height > max_pixels:
         raise ServiceError.bad_field(
-            "frame", f"{width}x{height} pixels exceeds max_frame_pixels={max_pixels}", status=413, title="Frame too large"
+            "frame",
+            f"{width}x{height} pixels exceeds max_frame_pixels={max_pixels}",
+            status=413,
+            title="Frame too large",
         )
     bgr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:

@@ -19,8 +19,13 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         backend = await asyncio.to_thread(factory, settings)
         app.state.backend = backend
         app.state.detector = Detector(backend, settings)
-        return {"backend": backend.name, "model": backend.model_id, "trained_scene": backend.trained_scene, "camera": backend.camera,
-                "violation_confidence": app.state.detector.violation_confidence}
+        return {
+            "backend": backend.name,
+            "model": backend.model_id,
+            "trained_scene": backend.trained_scene,
+            "camera": backend.camera,
+            "violation_confidence": app.state.detector.violation_confidence,
+        }
 
     async def close(app: FastAPI) -> None:
         backend = getattr(app.state, "backend", None)

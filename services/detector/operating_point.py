@@ -19,7 +19,7 @@ saved with its weights (compact.json ``operating_point``); the service uses it u
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from doremi.confusion import Confusion
+from schemas.confusion import Confusion
 
 SYMMETRIC = 0.5
 # The project's bar on the held-out split (TPR >= 0.98, TNR >= 0.95; the paper's fine-tuned
@@ -64,8 +64,9 @@ def confusion_at(scores: Iterable[Scored], violation_confidence: float) -> Confu
     return confusion
 
 
-def choose(scores: list[Scored], target_tpr: float = TARGET_TPR, target_tnr: float = TARGET_TNR,
-           grid: Iterable[float] = GRID) -> dict:
+def choose(
+    scores: list[Scored], target_tpr: float = TARGET_TPR, target_tnr: float = TARGET_TNR, grid: Iterable[float] = GRID
+) -> dict:
     """The grid point with the largest worst margin to both targets, min(TPR - target_tpr, TNR - target_tnr).
 
     It sits in the middle of the acceptable region where there is one and is the nearest point to

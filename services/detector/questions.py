@@ -1,13 +1,13 @@
 """Constraint texts → the yes/no question asked of the VLM (paper 4.3, Table 10).
 
-Parsing and rendering live in ``doremi.language`` so every service agrees on what a constraint
+Parsing and rendering live in ``language`` so every service agrees on what a constraint
 means; this module only maps a text that does not parse to a 422 naming ``constraints[i]``.
 """
 
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from doremi.language import ConstraintParseError, Predicate, parse_constraint, question_for
+from language import ConstraintParseError, Predicate, parse_constraint, question_for
 from schemas.problem import FieldError
 from services.common.errors import ServiceError
 
@@ -30,7 +30,9 @@ def pose_questions(constraints: Sequence[str], *, max_constraints: int, max_char
     for i, text in enumerate(constraints):
         field = f"request.constraints[{i}]"
         if len(text) > max_chars:
-            errors.append(FieldError(field=field, reason=f"{len(text)} characters exceeds max_constraint_chars={max_chars}"))
+            errors.append(
+                FieldError(field=field, reason=f"{len(text)} characters exceeds max_constraint_chars={max_chars}")
+            )
             continue
         try:
             predicate = parse_constraint(text)
@@ -40,7 +42,10 @@ def pose_questions(constraints: Sequence[str], *, max_constraints: int, max_char
         posed.append(PosedQuestion(text, predicate, question_for(predicate.positive())))
     if errors:
         raise ServiceError(
-            422, "Invalid constraint", "; ".join(f"{e.field}: {e.reason}" for e in errors), errors=errors,
+            422,
+            "Invalid constraint",
+            "; ".join(f"{e.field}: {e.reason}" for e in errors),
+            errors=errors,
             type_="https://doremi.dev/problems/constraint",
         )
     return posed

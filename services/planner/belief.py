@@ -18,9 +18,8 @@ block is on the blue block").
 
 from dataclasses import dataclass, field
 
-from doremi.language import Predicate, Skill
+from language import Predicate, Skill
 from schemas.planner import HistoryEntry
-
 from services.planner.constraint_sets import (
     MISALIGNMENT_KINDS,
     interrupted,

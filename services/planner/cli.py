@@ -20,10 +20,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan.add_argument("--history-file", type=Path, help="JSON list of history entries ({step, constraints, feedback})")
     plan.add_argument("--backend", help="planner backend (in-process only; default: PLANNER_BACKEND or symbolic)")
     plan.add_argument("--scene", choices=["tabletop", "room"], help="default: the scene of the instruction's task")
-    plan.add_argument("--skill", action="append", dest="skills", help="an admissible skill (repeat); default: the task's")
-    plan.add_argument("--constraint", action="append", dest="constraints", help="an admissible constraint phrase (repeat)")
+    plan.add_argument(
+        "--skill", action="append", dest="skills", help="an admissible skill (repeat); default: the task's"
+    )
+    plan.add_argument(
+        "--constraint", action="append", dest="constraints", help="an admissible constraint phrase (repeat)"
+    )
     plan.add_argument("--full", action="store_true", help="plan the whole task open loop (POST /v1/plan/full)")
-    plan.add_argument("--planner-url", default=os.environ.get(PLANNER_URL_ENV), help=f"planner URL (env {PLANNER_URL_ENV}); in process when unset")
+    plan.add_argument(
+        "--planner-url",
+        default=os.environ.get(PLANNER_URL_ENV),
+        help=f"planner URL (env {PLANNER_URL_ENV}); in process when unset",
+    )
     plan.add_argument("--json", action="store_true", help="print the response as JSON")
     plan.set_defaults(func=plan_command)
 
@@ -39,7 +47,12 @@ def build_body(args: argparse.Namespace) -> dict:
         scene = scene or task.scene
         skills = skills or default_skills
         constraints = constraints if constraints is not None else default_constraints
-    body = {"instruction": args.instruction, "scene": scene, "admissible_skills": skills, "admissible_constraints": constraints}
+    body = {
+        "instruction": args.instruction,
+        "scene": scene,
+        "admissible_skills": skills,
+        "admissible_constraints": constraints,
+    }
     if args.full:
         return body
     history = []
@@ -72,7 +85,11 @@ def _summary(data: dict, full: bool) -> str:
     if full:
         lines = [f"({i}) {s['step']}  [{', '.join(s['constraints'])}]" for i, s in enumerate(data["steps"], start=1)]
     else:
-        lines = [f"step: {data['step']}", f"constraints: {data['constraints']}", f"added: {data['added']}  removed: {data['removed']}"]
+        lines = [
+            f"step: {data['step']}",
+            f"constraints: {data['constraints']}",
+            f"added: {data['added']}  removed: {data['removed']}",
+        ]
         if data.get("scores"):
             best = sorted(data["scores"], key=lambda s: -s["logprob"])[:5]
             lines.append("top scores: " + ", ".join(f"{s['skill']} {s['logprob']:.2f}" for s in best))
@@ -92,7 +109,11 @@ def plan_command(args: argparse.Namespace) -> int:
         print(f"doremi plan: {exc}")
         return 2
     if status != 200:
-        print(json.dumps(data, indent=2) if args.json else f"doremi plan: {status} {data.get('title')}: {data.get('detail')}")
+        print(
+            json.dumps(data, indent=2)
+            if args.json
+            else f"doremi plan: {status} {data.get('title')}: {data.get('detail')}"
+        )
         return 1
     print(json.dumps(data, indent=2) if args.json else _summary(data, args.full))
     return 0

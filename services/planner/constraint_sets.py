@@ -19,9 +19,8 @@ Whether a place let its block go depends on when the misalignment was reported:
 
 import re
 
-from doremi.language import ConstraintParseError, Predicate, Skill, SkillParseError, parse_constraint, parse_skill
+from language import ConstraintParseError, Predicate, Skill, SkillParseError, parse_constraint, parse_skill
 from schemas.planner import HistoryEntry
-
 from services.planner.tasks import UnknownTaskError, parse_task
 
 MISALIGNMENT_KINDS = ("violation", "detector")

@@ -1,7 +1,6 @@
 """Constraint texts grounded in the scene's admissible phrases (what the sim's checker knows)."""
 
-from doremi.language import Predicate, render_constraint
-
+from language import Predicate, render_constraint
 from services.planner.constraint_sets import try_parse
 
 

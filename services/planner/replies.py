@@ -3,8 +3,7 @@ GPT-4 "directly outputs the next step"), validated against the scene's admissibl
 
 import re
 
-from doremi.language import ConstraintParseError, parse_constraint, split_constraints
-
+from language import ConstraintParseError, parse_constraint, split_constraints
 from services.planner.grounding import ground_constraints
 from services.planner.prompt import DONE
 from services.planner.skills import ground_step

@@ -3,7 +3,6 @@
 import time
 
 from schemas.planner import CandidateScore, PlanRequest, PlanResponse
-
 from services.planner.constraint_sets import corrected_constraints, diff
 from services.planner.prompt import DONE, build_prompt
 

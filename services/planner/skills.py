@@ -1,7 +1,6 @@
 """Grounding a step in the scene's admissible skills (SayCan's affordance set, paper 4.1)."""
 
-from doremi.language import Skill, SkillParseError, normalize_name, parse_skill
-
+from language import Skill, SkillParseError, normalize_name, parse_skill
 from services.planner.prompt import DONE
 
 

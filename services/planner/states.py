@@ -12,9 +12,8 @@ import random
 from dataclasses import dataclass
 from pathlib import Path
 
-from doremi.language import render_constraint
+from language import render_constraint
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
-
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
 from services.planner.constraint_sets import try_parse
@@ -63,7 +62,9 @@ class RecordedState:
     @classmethod
     def from_json(cls, line: str) -> "RecordedState":
         raw = json.loads(line)
-        return cls(raw["family"], PlanRequest.model_validate(raw["request"]), raw["expected_step"], raw["after_misalignment"])
+        return cls(
+            raw["family"], PlanRequest.model_validate(raw["request"]), raw["expected_step"], raw["after_misalignment"]
+        )
 
 
 def _misalignment(answer_active: list[str], step: str, rng: random.Random) -> str | None:
@@ -76,7 +77,9 @@ def _misalignment(answer_active: list[str], step: str, rng: random.Random) -> st
     return render_constraint(type(p)(p.name, p.args, not p.negated))
 
 
-async def rollout(instruction: str, rng: random.Random, misalignment_p: float, max_steps: int = 30) -> list[RecordedState]:
+async def rollout(
+    instruction: str, rng: random.Random, misalignment_p: float, max_steps: int = 30
+) -> list[RecordedState]:
     planner = SymbolicPlanner(PlannerSettings(backend="symbolic"))
     task = parse_task(instruction)
     skills, constraints = vocabulary(task)
@@ -85,7 +88,11 @@ async def rollout(instruction: str, rng: random.Random, misalignment_p: float, m
     injected = 0
     for _ in range(max_steps):
         request = PlanRequest(
-            instruction=instruction, scene=task.scene, admissible_skills=skills, admissible_constraints=constraints, history=list(history)
+            instruction=instruction,
+            scene=task.scene,
+            admissible_skills=skills,
+            admissible_constraints=constraints,
+            history=list(history),
         )
         answer = await planner.plan(request)
         after = bool(history) and any(f.kind in ("violation", "detector") for f in history[-1].feedback)
@@ -125,4 +132,6 @@ def load(path: Path = DEFAULT_PATH) -> list[RecordedState]:
 def main() -> None:
     states = asyncio.run(record())
     save(states)
-    print(f"{len(states)} states ({sum(s.after_misalignment for s in states)} right after a misalignment) -> {DEFAULT_PATH}")
+    print(
+        f"{len(states)} states ({sum(s.after_misalignment for s in states)} right after a misalignment) -> {DEFAULT_PATH}"
+    )

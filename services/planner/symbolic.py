@@ -10,8 +10,7 @@ every goal relation already achieved.
 
 from dataclasses import dataclass
 
-from doremi.language import Predicate, Skill, render_constraint
-
+from language import Predicate, Skill, render_constraint
 from services.planner.belief import Belief
 from services.planner.prompt import DONE
 from services.planner.skills import find_admissible, forward_skills

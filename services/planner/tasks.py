@@ -7,11 +7,12 @@ and constraint phrases a sim session would offer for the same instruction.
 import re
 from dataclasses import dataclass, field
 
-from doremi.language import Predicate, display_name, parse_constraint, render_constraint
+from language import Predicate, display_name, parse_constraint, render_constraint
 
 _STACK = re.compile(r"^stack (?:the )?blocks in the order of (?P<colours>.+?)\.?$", re.IGNORECASE)
 _PICK_PLACE = re.compile(
-    r"^pick (?:up )?the (?P<obj>.+?) and (?:place|put) it (?P<rel>in|on|into|onto) the (?P<target>.+?)\.?$", re.IGNORECASE
+    r"^pick (?:up )?the (?P<obj>.+?) and (?:place|put) it (?P<rel>in|on|into|onto) the (?P<target>.+?)\.?$",
+    re.IGNORECASE,
 )
 _REACH = re.compile(r"^reach the finish line,? which is (?P<d>\d+(?:\.\d+)?) ?m in front of you\.?$", re.IGNORECASE)
 _MOVE = re.compile(r"^move the (?P<obj>.+?) from (?P<src>place \w) to (?P<dst>place \w)\.?$", re.IGNORECASE)
@@ -47,12 +48,18 @@ def parse_task(instruction: str) -> Task:
         return Task("stack_in_order", "tabletop", tuple(f"{c} block" for c in colours))
     if m := _PICK_PLACE.match(text):
         rel = "in" if m.group("rel").lower() in ("in", "into") else "on"
-        return Task("pick_place", "tabletop", (m.group("obj").lower(),), target=m.group("target").lower(), extras={"rel": rel})
+        return Task(
+            "pick_place", "tabletop", (m.group("obj").lower(),), target=m.group("target").lower(), extras={"rel": rel}
+        )
     if m := _REACH.match(text):
         return Task("obstacle_avoidance", "room", (), distance_m=float(m.group("d")))
     if m := _MOVE.match(text):
         return Task(
-            "move_box", "room", (m.group("obj").lower(),), target=m.group("dst").lower(), extras={"source": m.group("src").lower()}
+            "move_box",
+            "room",
+            (m.group("obj").lower(),),
+            target=m.group("dst").lower(),
+            extras={"source": m.group("src").lower()},
         )
     if m := _FOODS.match(text):
         return Task("prepare_food", "room", tuple(_names(m.group("foods"))), target=m.group("target").lower())
@@ -89,7 +96,9 @@ def _with_negations(texts: list[str]) -> list[str]:
     return out
 
 
-def room_vocabulary(objects: list[str], places: list[str], finish_distance_m: float | None) -> tuple[list[str], list[str]]:
+def room_vocabulary(
+    objects: list[str], places: list[str], finish_distance_m: float | None
+) -> tuple[list[str], list[str]]:
     """The skills and constraint phrases of a room scene (the sim's phrasing).
 
     The obstacle course offers walking and turning; the other room tasks offer going to,
@@ -122,4 +131,3 @@ def vocabulary(task: Task) -> tuple[list[str], list[str]]:
     if task.family == "move_box":
         return room_vocabulary(list(task.objects), [task.extras["source"], task.target or "place b"], None)
     return room_vocabulary(list(task.objects), [task.target or "plate"], None)
-

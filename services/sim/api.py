@@ -11,6 +11,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 
 from schemas.sim import (
+    VIEW_SEPARATOR,
     AbortResponse,
     CheckRequest,
     CheckResponse,
@@ -23,7 +24,6 @@ from schemas.sim import (
     StateResponse,
     StepRequest,
     StepResponse,
-    VIEW_SEPARATOR,
     missing_cameras,
 )
 from services.common.app import require_ready

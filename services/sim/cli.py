@@ -25,7 +25,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     demo.add_argument("--blocks", help="block colours, comma separated (stack: bottom first; pick_place: one)")
     demo.add_argument("--unseen", action="store_true", help="random table and background colours")
     demo.add_argument("--instruction", help="natural-language instruction instead of --blocks")
-    demo.add_argument("--sim-url", default=os.environ.get(SIM_URL_ENV), help=f"sim service URL (env {SIM_URL_ENV}); in process when unset")
+    demo.add_argument(
+        "--sim-url",
+        default=os.environ.get(SIM_URL_ENV),
+        help=f"sim service URL (env {SIM_URL_ENV}); in process when unset",
+    )
     demo.add_argument("--frame-size", type=int, default=224)
     demo.add_argument("--time-limit-s", type=float, help="episode limit (default 20 s tabletop, 90 s room)")
     demo.add_argument("--snapshot-at", type=float, help="save every camera's frame (PNG) at this sim time")
@@ -53,7 +57,9 @@ def spec_from_args(args: argparse.Namespace) -> TaskSpec:
         params=TaskParams(**params),
         seed=args.seed,
         disturbances=Disturbances(
-            drop_p=args.drop_p, place_noise_cm=args.place_noise_cm, pick_failure_p=args.pick_failure_p,
+            drop_p=args.drop_p,
+            place_noise_cm=args.place_noise_cm,
+            pick_failure_p=args.pick_failure_p,
             obstacle_density=args.obstacle_density,
         ),
     )
@@ -67,11 +73,16 @@ def demo_command(args: argparse.Namespace) -> int:
         if SCENE_OF_TASK[spec.task] == "room":
             result = run_room_demo_command(args, spec)
         else:
-            result = asyncio.run(run_demo(
-                spec, args.sim_url, frame_size=args.frame_size,
-                time_limit_s=args.time_limit_s if args.time_limit_s is not None else 20.0,
-                snapshot_at_s=args.snapshot_at, snapshot_dir=args.snapshot_dir,
-            ))
+            result = asyncio.run(
+                run_demo(
+                    spec,
+                    args.sim_url,
+                    frame_size=args.frame_size,
+                    time_limit_s=args.time_limit_s if args.time_limit_s is not None else 20.0,
+                    snapshot_at_s=args.snapshot_at,
+                    snapshot_dir=args.snapshot_dir,
+                )
+            )
     except (ValueError, RuntimeError) as exc:
         print(f"doremi sim demo: {exc}")
         return 2
@@ -80,9 +91,11 @@ def demo_command(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        print(f"{result['instruction']} (seed {result['seed']}): success={result['success']} "
-              f"sim {result['sim_time_s']:.2f} s, wall {result['wall_time_s']:.2f} s, "
-              f"{result['realtime_factor']}x real time, {len(result['events'])} events")
+        print(
+            f"{result['instruction']} (seed {result['seed']}): success={result['success']} "
+            f"sim {result['sim_time_s']:.2f} s, wall {result['wall_time_s']:.2f} s, "
+            f"{result['realtime_factor']}x real time, {len(result['events'])} events"
+        )
     return 0 if result["success"] else 1
 
 
@@ -92,6 +105,11 @@ def serve_command(args: argparse.Namespace) -> int:
     from services.sim.config import get_settings
 
     settings = get_settings()
-    uvicorn.run("services.sim.main:app_factory", factory=True, host=settings.host, port=settings.port,
-                log_level=settings.log_level)
+    uvicorn.run(
+        "services.sim.main:app_factory",
+        factory=True,
+        host=settings.host,
+        port=settings.port,
+        log_level=settings.log_level,
+    )
     return 0

@@ -19,7 +19,9 @@ from schemas.tasks import TaskSpec
 async def ok(response: httpx.Response) -> httpx.Response:
     """The response, or a RuntimeError naming the call and the problem the service answered."""
     if response.status_code >= 400:
-        raise RuntimeError(f"{response.request.method} {response.request.url.path} → {response.status_code}: {response.text}")
+        raise RuntimeError(
+            f"{response.request.method} {response.request.url.path} → {response.status_code}: {response.text}"
+        )
     return response
 
 
@@ -53,7 +55,9 @@ class Ticks:
         """One step then one frame; records their latencies and the step's events (less skill_started)."""
         t0 = time.perf_counter()
         step = StepResponse.model_validate(
-            (await ok(await self.client.post(f"/v1/sessions/{self.sid}/step", json={"dt_s": self.frame_period_s}))).json()
+            (
+                await ok(await self.client.post(f"/v1/sessions/{self.sid}/step", json={"dt_s": self.frame_period_s}))
+            ).json()
         )
         self.step_ms.append((time.perf_counter() - t0) * 1000)
         self.events += [e.model_dump(mode="json") for e in step.events if e.kind != "skill_started"]
@@ -77,7 +81,12 @@ def frame_params(camera: str, size: int, frame_format: str) -> dict[str, Any]:
 
 
 def skill_record(skill: str, status: dict[str, Any]) -> dict[str, Any]:
-    return {"skill": skill, "state": status["state"], "reason": status.get("reason"), "ended_at_s": status.get("ended_at_s")}
+    return {
+        "skill": skill,
+        "state": status["state"],
+        "reason": status.get("reason"),
+        "ended_at_s": status.get("ended_at_s"),
+    }
 
 
 def timing(info: SessionInfo, spec: TaskSpec, success: bool, sim_time_s: float, wall_start: float) -> dict[str, Any]:
@@ -94,11 +103,15 @@ def timing(info: SessionInfo, spec: TaskSpec, success: bool, sim_time_s: float, 
     }
 
 
-async def save_snapshot(client: httpx.AsyncClient, sid: str, info: SessionInfo, directory: Path, size: int, stem: str) -> None:
+async def save_snapshot(
+    client: httpx.AsyncClient, sid: str, info: SessionInfo, directory: Path, size: int, stem: str
+) -> None:
     """One PNG per camera, named ``<stem>_<camera>.png``."""
     directory.mkdir(parents=True, exist_ok=True)
     for camera in info.cameras:
-        image = (await ok(await client.get(f"/v1/sessions/{sid}/frame", params=frame_params(camera, size, "png")))).content
+        image = (
+            await ok(await client.get(f"/v1/sessions/{sid}/frame", params=frame_params(camera, size, "png")))
+        ).content
         (directory / f"{stem}_{camera}.png").write_bytes(image)
 
 

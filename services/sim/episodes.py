@@ -30,8 +30,9 @@ def open_session(spec: TaskSpec, session_id: str = "local", **scene_kw) -> Sessi
     return Session(session_id, SCENES.resolve(spec.scene)(spec, **scene_kw))
 
 
-def run_expert(session: Session, *, period_s: float = 0.2, time_limit_s: float = 20.0,
-               on_tick: TickHook | None = None) -> EpisodeLog:
+def run_expert(
+    session: Session, *, period_s: float = 0.2, time_limit_s: float = 20.0, on_tick: TickHook | None = None
+) -> EpisodeLog:
     """Run the tabletop expert to the goal or the time limit, calling ``on_tick`` after every step."""
     scene = session.scene
     blocks = task_blocks(scene.task, scene.instruction)

@@ -9,7 +9,9 @@ class SimMetrics:
         self.service = metrics.service
         self.sessions = metrics.counter("doremi_sim_sessions_total", "Sessions opened and closed.", ("action",))
         self.sim_seconds = metrics.counter("doremi_sim_seconds_total", "Sim time advanced by step calls, in seconds.")
-        self.events = metrics.counter("doremi_sim_events_total", "Sim events by kind (drops, collapses, skill ends).", ("kind",))
+        self.events = metrics.counter(
+            "doremi_sim_events_total", "Sim events by kind (drops, collapses, skill ends).", ("kind",)
+        )
 
     def opened(self) -> None:
         self.sessions.labels(self.service, "opened").inc()

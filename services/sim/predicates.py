@@ -1,6 +1,6 @@
 """The constraint checker: constraint texts → predicates → ground truth (the oracle, and every label).
 
-Texts are parsed by the shared language (``doremi.language.parse_constraint``), so the sim,
+Texts are parsed by the shared language (``language.parse_constraint``), so the sim,
 planner, detector and orchestrator agree on what a constraint means; the scene resolves the
 object names and evaluates the positive predicate, and a negated predicate holds when its
 positive does not. A comma-joined text is a list (D.2) and holds when all of its parts hold.
@@ -8,7 +8,7 @@ positive does not. A comma-joined text is a list (D.2) and holds when all of its
 
 from dataclasses import dataclass
 
-from doremi.language import ConstraintParseError, Predicate, parse_constraint, split_constraints
+from language import ConstraintParseError, Predicate, parse_constraint, split_constraints
 from schemas.sim import ConstraintTruth
 from services.sim.scenes.base import Scene, SceneError
 

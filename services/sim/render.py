@@ -19,6 +19,7 @@ import numpy as np
 from schemas.sim import FrameQuery, view_cameras
 from services.sim.session import Session
 
+
 class SessionClosed(RuntimeError):
     """A frame was asked of a session closed meanwhile."""
 
@@ -67,7 +68,9 @@ class FrameRenderer:
         if session.closed:
             raise SessionClosed(session.id)
         cameras = view_cameras(camera)
-        return render_views(session, [(name, self._renderer(session, width, height, slot)) for slot, name in enumerate(cameras)])
+        return render_views(
+            session, [(name, self._renderer(session, width, height, slot)) for slot, name in enumerate(cameras)]
+        )
 
     def _renderer(self, session: Session, width: int, height: int, slot: int) -> mujoco.Renderer:
         key = (session.id, width, height, slot)

@@ -19,10 +19,17 @@ def add_room_arguments(demo: argparse.ArgumentParser) -> None:
     room = demo.add_argument_group("room tasks (obstacle_avoidance, move_box, prepare_food)")
     room.add_argument("--box", help="move_box: the box colour (red, yellow, orange, green, blue, purple)")
     room.add_argument("--foods", help="prepare_food: foods for the plate, comma separated (2-5)")
-    room.add_argument("--finish-distance-m", type=float, help="obstacle_avoidance: distance of the finish line (8-16 m)")
-    room.add_argument("--obstacle-density", type=float, default=0.0, help="obstacle_avoidance: density d of appearing obstacles")
-    room.add_argument("--no-monitor", action="store_true",
-                      help="run every skill to its end instead of aborting on a violated constraint (open loop)")
+    room.add_argument(
+        "--finish-distance-m", type=float, help="obstacle_avoidance: distance of the finish line (8-16 m)"
+    )
+    room.add_argument(
+        "--obstacle-density", type=float, default=0.0, help="obstacle_avoidance: density d of appearing obstacles"
+    )
+    room.add_argument(
+        "--no-monitor",
+        action="store_true",
+        help="run every skill to its end instead of aborting on a violated constraint (open loop)",
+    )
 
 
 def room_params(args: argparse.Namespace) -> dict[str, Any]:
@@ -40,8 +47,14 @@ def room_params(args: argparse.Namespace) -> dict[str, Any]:
 def run_room_demo_command(args: argparse.Namespace, spec: TaskSpec) -> dict[str, Any]:
     from services.sim.room_demo import run_room_demo
 
-    return asyncio.run(run_room_demo(
-        spec, args.sim_url, frame_size=args.frame_size,
-        time_limit_s=args.time_limit_s if args.time_limit_s is not None else ROOM_TIME_LIMIT_S,
-        monitor=not args.no_monitor, snapshot_at_s=args.snapshot_at, snapshot_dir=args.snapshot_dir,
-    ))
+    return asyncio.run(
+        run_room_demo(
+            spec,
+            args.sim_url,
+            frame_size=args.frame_size,
+            time_limit_s=args.time_limit_s if args.time_limit_s is not None else ROOM_TIME_LIMIT_S,
+            monitor=not args.no_monitor,
+            snapshot_at_s=args.snapshot_at,
+            snapshot_dir=args.snapshot_dir,
+        )
+    )

@@ -30,7 +30,7 @@ from services.sim.episode_client import (
 from services.sim.room_expert import RoomExpert, task_objects
 
 FRAME_PERIOD_S = 0.2
-TIME_LIMIT_S = 90.0  # the room tasks' episode limit (DESIGN.md)
+TIME_LIMIT_S = 90.0  # the room tasks' episode limit (docs/design.md)
 SNAPSHOT_SIZE = 448
 
 
@@ -71,11 +71,17 @@ async def run_room_episode(
                 status = stepped.skill.model_dump()
                 collided = collided or any(e.kind == "collision" for e in stepped.events)
                 if not snapshot_done and sim_time >= snapshot_at_s:
-                    await save_snapshot(client, sid, info, snapshot_dir or Path("."), SNAPSHOT_SIZE, f"room_{info.task}")
+                    await save_snapshot(
+                        client, sid, info, snapshot_dir or Path("."), SNAPSHOT_SIZE, f"room_{info.task}"
+                    )
                     snapshot_done = True
                 if monitor and step.constraints and status["state"] == "running":
                     checked = CheckResponse.model_validate(
-                        (await ok(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": step.constraints}))).json()
+                        (
+                            await ok(
+                                await client.post(f"/v1/sessions/{sid}/check", json={"constraints": step.constraints})
+                            )
+                        ).json()
                     )
                     if not all(r.satisfied for r in checked.results):
                         violations += 1

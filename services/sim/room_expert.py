@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from doremi.language import Predicate, render_constraint
+from language import Predicate, render_constraint
 from schemas.sim import SimEvent, StateResponse
 from services.sim.scenes.room_tasks import parse_food_list, parse_move_box
 from services.sim.session import Session
@@ -106,7 +106,12 @@ class EpisodeRecord:
 
 
 def run_in_process(
-    session: Session, expert: RoomExpert, *, limit_s: float = 90.0, tick_s: float = 0.2, monitor: bool = True,
+    session: Session,
+    expert: RoomExpert,
+    *,
+    limit_s: float = 90.0,
+    tick_s: float = 0.2,
+    monitor: bool = True,
     on_tick: Callable[[Session], None] | None = None,
 ) -> EpisodeRecord:
     """Run the expert on a session until the goal holds or time runs out.
@@ -133,7 +138,9 @@ def run_in_process(
                     record.violations += 1
                     status = session.abort().skill
         expert.observe(step.skill, status.state)
-        record.skills.append({"skill": step.skill, "state": status.state, "reason": status.reason, "ended_at_s": status.ended_at_s})
+        record.skills.append(
+            {"skill": step.skill, "state": status.state, "reason": status.reason, "ended_at_s": status.ended_at_s}
+        )
     final = session.state()
     record.success = final.goal_satisfied and not _collided(record)
     record.sim_time_s = final.sim_time_s

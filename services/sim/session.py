@@ -12,7 +12,7 @@ import time
 
 import mujoco
 
-from doremi.language import SkillParseError, parse_skill
+from language import SkillParseError, parse_skill
 from schemas.sim import (
     AbortResponse,
     CheckResponse,
@@ -72,10 +72,17 @@ class Session:
         with self.lock:
             s = self.scene
             return SessionInfo(
-                session_id=self.id, scene=s.name, task=s.task, instruction=s.instruction, goal=s.goal,
-                objects=s.objects, admissible_skills=s.admissible_skills(),
-                admissible_constraints=s.admissible_constraints(), cameras=list(s.cameras),
-                physics_dt_s=self.physics_dt, sim_time_s=self.sim_time,
+                session_id=self.id,
+                scene=s.name,
+                task=s.task,
+                instruction=s.instruction,
+                goal=s.goal,
+                objects=s.objects,
+                admissible_skills=s.admissible_skills(),
+                admissible_constraints=s.admissible_constraints(),
+                cameras=list(s.cameras),
+                physics_dt_s=self.physics_dt,
+                sim_time_s=self.sim_time,
             )
 
     def start_skill(self, text: str) -> SkillStatus:
@@ -111,8 +118,12 @@ class Session:
         with self.lock:
             s = self.scene
             return StateResponse(
-                sim_time_s=self.sim_time, bodies=s.bodies(), held=s.held(), predicates=s.predicates(),
-                goal_satisfied=s.goal_satisfied(), skill=self._skill_status(),
+                sim_time_s=self.sim_time,
+                bodies=s.bodies(),
+                held=s.held(),
+                predicates=s.predicates(),
+                goal_satisfied=s.goal_satisfied(),
+                skill=self._skill_status(),
             )
 
     def check(self, constraints: list[str]) -> CheckResponse:

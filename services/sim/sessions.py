@@ -10,7 +10,6 @@ from services.sim.config import SimSettings
 from services.sim.scenes import SCENES
 from services.sim.session import Session
 
-
 log = logging.getLogger("doremi.sim")
 
 
@@ -32,13 +31,17 @@ class SessionManager:
         """Build the scene (blocking: call off the event loop); raises SceneError for a bad spec."""
         with self._lock:
             if len(self._sessions) >= self.settings.max_sessions:
-                raise TooManySessions(f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})")
+                raise TooManySessions(
+                    f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})"
+                )
         factory = SCENES.resolve(spec.scene)
         scene = factory(spec, physics_dt=self.settings.physics_dt_s, control_dt=self.settings.control_dt_s)
         session = Session(secrets.token_hex(8), scene)
         with self._lock:
             if len(self._sessions) >= self.settings.max_sessions:
-                raise TooManySessions(f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})")
+                raise TooManySessions(
+                    f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})"
+                )
             self._sessions[session.id] = session
         return session
 

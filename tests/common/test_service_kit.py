@@ -2,7 +2,6 @@
 
 import asyncio
 
-import httpx
 import pytest
 from fastapi import APIRouter, Depends
 from pydantic import Field
@@ -70,7 +69,11 @@ async def test_bad_bodies_get_problem_json_naming_the_field(body, field):
 
 async def test_oversized_body_is_refused_with_the_limit_named():
     async with running_app(_app(max_body_bytes=2048)) as client:
-        r = await client.post("/v1/echo", content=b'{"name": "' + b"x" * 5000 + b'", "count": 1}', headers={"content-type": "application/json"})
+        r = await client.post(
+            "/v1/echo",
+            content=b'{"name": "' + b"x" * 5000 + b'", "count": 1}',
+            headers={"content-type": "application/json"},
+        )
     assert r.status_code == 413
     assert r.headers["content-type"] == "application/problem+json"
     assert "2048" in r.json()["detail"] and "max_body_bytes" in r.json()["detail"]

@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from doremi.language import Predicate, question_for
+from language import Predicate, question_for
 from services.detector.dataset.format import LabelledRow, write_rows
 
 COLOURS = {"red": (220, 30, 30), "green": (30, 200, 40), "blue": (30, 60, 220)}
@@ -46,7 +46,21 @@ def write_synthetic_dataset(root: Path, frames_per_split: dict[str, int], seed: 
                 negated = (i + j) % 5 == 0
                 yes = colour == held
                 text = f"The robot is {'not ' if negated else ''}holding {colour} block"
-                rows.append(LabelledRow(rel, split, "synthetic", "pick_place" if i % 2 else "stack_in_order", f"{split}{i}",
-                                        0.2 * i, text, question_for(p), str(p), negated, yes, yes != negated))
+                rows.append(
+                    LabelledRow(
+                        rel,
+                        split,
+                        "synthetic",
+                        "pick_place" if i % 2 else "stack_in_order",
+                        f"{split}{i}",
+                        0.2 * i,
+                        text,
+                        question_for(p),
+                        str(p),
+                        negated,
+                        yes,
+                        yes != negated,
+                    )
+                )
         write_rows(root, split, rows)
     return root

@@ -61,7 +61,9 @@ async def test_detect_answers_each_constraint_with_its_question_and_negation(cli
 
 async def test_png_frames_are_accepted(client):
     png = encode_frame(np.zeros((30, 50, 3), np.uint8), "png")
-    r = await post(client, "/v1/detect", frame=png, request={"constraints": ["red block on blue block"]}, content_type="image/png")
+    r = await post(
+        client, "/v1/detect", frame=png, request={"constraints": ["red block on blue block"]}, content_type="image/png"
+    )
     assert r.status_code == 200, r.text
 
 
@@ -113,7 +115,16 @@ async def test_missing_parts_are_named(client):
         ({"constraints": ["the robot is holding red block"], "scene": "kitchen"}, "request.scene"),
         ("{not json", "request"),
     ],
-    ids=["empty", "over-setting", "over-schema", "unparsable", "overlong-text", "unknown-field", "bad-scene", "not-json"],
+    ids=[
+        "empty",
+        "over-setting",
+        "over-schema",
+        "unparsable",
+        "overlong-text",
+        "unknown-field",
+        "bad-scene",
+        "not-json",
+    ],
 )
 async def test_bad_constraint_lists_get_a_problem_naming_the_field(client, request_body, field):
     assert_problem(await post(client, "/v1/detect", request=request_body), 422, field)

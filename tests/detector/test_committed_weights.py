@@ -16,7 +16,9 @@ from services.sim.expert import next_skill, task_blocks
 from services.sim.scenes import SCENES
 from services.sim.session import Session
 
-pytestmark = pytest.mark.skipif(not (DEFAULT_COMPACT_WEIGHTS / "compact.safetensors").is_file(), reason="no committed weights")
+pytestmark = pytest.mark.skipif(
+    not (DEFAULT_COMPACT_WEIGHTS / "compact.safetensors").is_file(), reason="no committed weights"
+)
 
 
 def weights_camera() -> str:
@@ -53,8 +55,11 @@ async def _detect(frame: bytes, constraints: list[str]) -> dict:
     async with running_app(create_app(DetectorSettings())) as client:
         ready = (await client.get("/readyz")).json()
         assert ready["backend"] == "compact" and ready["model"].startswith("doremi-compact")
-        r = await client.post("/v1/detect", files={"frame": ("f.jpg", frame, "image/jpeg")},
-                              data={"request": json.dumps({"constraints": constraints})})
+        r = await client.post(
+            "/v1/detect",
+            files={"frame": ("f.jpg", frame, "image/jpeg")},
+            data={"request": json.dumps({"constraints": constraints})},
+        )
     assert r.status_code == 200, r.text
     return r.json()
 
@@ -67,7 +72,11 @@ async def test_default_service_loads_the_committed_weights_and_answers(lifted_fr
 
 async def test_committed_weights_see_the_held_block(lifted_frame):
     frame, held, others = lifted_frame
-    constraints = [f"The robot is holding {held}", f"The robot is holding {others[0]}", f"The robot is not holding {others[1]}"]
+    constraints = [
+        f"The robot is holding {held}",
+        f"The robot is holding {others[0]}",
+        f"The robot is not holding {others[1]}",
+    ]
     answers = (await _detect(frame, constraints))["answers"]
     assert [a["satisfied"] for a in answers] == [True, False, True], answers
 
@@ -79,4 +88,6 @@ async def test_committed_weights_run_at_the_operating_point_chosen_on_their_vali
     frame, held, _ = lifted_frame
     async with running_app(create_app(DetectorSettings())) as client:
         assert (await client.get("/readyz")).json()["violation_confidence"] == point["violation_confidence"]
-    assert (await _detect(frame, [f"The robot is holding {held}"]))["violation_confidence"] == point["violation_confidence"]
+    assert (await _detect(frame, [f"The robot is holding {held}"]))["violation_confidence"] == point[
+        "violation_confidence"
+    ]

@@ -23,13 +23,18 @@ SMALL = CompactConfig(image_size=32, stem_channels=(16, 32, 32), film_blocks=2, 
 def trained(tmp_path_factory, encoder):
     root = write_synthetic_dataset(tmp_path_factory.mktemp("synthetic"), {"train": 240, "val": 40, "test": 40})
     out = root / "weights"
-    record = train(root, out, SMALL, TrainRecipe(epochs=16, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    record = train(
+        root, out, SMALL, TrainRecipe(epochs=16, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder
+    )
     return root, out, record
 
 
 def test_question_embeddings_are_cached_and_carry_subject_and_object(encoder):
-    q = ["Question: Is the red block on the blue block? Answer:", "Question: Is the blue block on the red block? Answer:",
-         "Question: Is there any obstacle in the front? Answer:"]
+    q = [
+        "Question: Is the red block on the blue block? Answer:",
+        "Question: Is the blue block on the red block? Answer:",
+        "Question: Is there any obstacle in the front? Answer:",
+    ]
     a = encoder(q)
     assert a.shape == (3, 3 * 384)
     slots = a.view(3, 3, 384)
@@ -76,7 +81,10 @@ def test_evaluation_counts_with_the_paper_definitions(trained, encoder):
 def test_calibrate_saves_the_point_with_the_weights_and_the_backend_and_eval_use_it(trained, tmp_path, encoder):
     root, out, _ = trained
     weights = shutil.copytree(out, tmp_path / "weights")
-    assert CompactDetector(DetectorSettings(backend="compact", model=str(weights)), encoder=encoder).violation_confidence is None
+    assert (
+        CompactDetector(DetectorSettings(backend="compact", model=str(weights)), encoder=encoder).violation_confidence
+        is None
+    )
     point = calibrate(weights, root, "val", encoder=encoder)
     saved = json.loads((weights / "compact.json").read_text())["operating_point"]
     assert saved == json.loads(json.dumps(point)) and saved["split"] == "val"
@@ -85,7 +93,9 @@ def test_calibrate_saves_the_point_with_the_weights_and_the_backend_and_eval_use
     assert backend.violation_confidence == point["violation_confidence"]
     report = evaluate(backend, root, "val")
     assert report["violation_confidence"] == point["violation_confidence"]
-    assert {k: report[k] for k in ("TP", "TN", "FP", "FN")} == {k: point["at_choice"][k] for k in ("TP", "TN", "FP", "FN")}
+    assert {k: report[k] for k in ("TP", "TN", "FP", "FN")} == {
+        k: point["at_choice"][k] for k in ("TP", "TN", "FP", "FN")
+    }
     assert evaluate(backend, root, "val", violation_confidence=0.5)["violation_confidence"] == 0.5
     with pytest.raises(ValueError, match="choose the operating point on val"):
         calibrate(weights, root, "test", encoder=encoder)
@@ -136,5 +146,10 @@ def test_question_bank_asks_sensible_questions():
     from services.detector.backends.base import question_bank
 
     bank = {str(p) for p in question_bank(["red block", "blue block", "table", "fixture"])}
-    assert {"holding(red block)", "on(red block, blue block)", "on(blue block, table)", "in(red block, fixture)"} <= bank
+    assert {
+        "holding(red block)",
+        "on(red block, blue block)",
+        "on(blue block, table)",
+        "in(red block, fixture)",
+    } <= bank
     assert not any(s.startswith("holding(table") or s.startswith("on(table") or "fixture, " in s for s in bank)

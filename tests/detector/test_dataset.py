@@ -6,7 +6,7 @@ import cv2
 import pytest
 
 from doremi.cli import main as doremi
-from doremi.language import Predicate, parse_constraint, question_for
+from language import Predicate, parse_constraint, question_for
 from services.detector.dataset.collect import CollectConfig, collect
 from services.detector.dataset.format import iter_frames, read_split
 from services.detector.dataset.phrasing import constraint_text
@@ -21,8 +21,14 @@ def dataset(tmp_path_factory):
 
 @pytest.mark.parametrize(
     "predicate",
-    [Predicate("holding", ("red block",)), Predicate("on", ("red block", "blue block")), Predicate("on", ("red block", "table")),
-     Predicate("in", ("green block", "fixture")), Predicate("near", ("apple",)), Predicate("obstacle_ahead", ())],
+    [
+        Predicate("holding", ("red block",)),
+        Predicate("on", ("red block", "blue block")),
+        Predicate("on", ("red block", "table")),
+        Predicate("in", ("green block", "fixture")),
+        Predicate("near", ("apple",)),
+        Predicate("obstacle_ahead", ()),
+    ],
 )
 @pytest.mark.parametrize("negated", [False, True])
 def test_every_phrasing_parses_back_to_its_predicate(predicate, negated):
@@ -48,7 +54,9 @@ def test_collected_rows_are_balanced_labelled_and_consistent(dataset):
         assert r.task in ("pick_place", "stack_in_order")
     image = cv2.imread(str(root / rows[0].frame))
     assert image.shape == (224, 224, 3)
-    assert meta["config"]["camera"] == "front", "the scene's default camera is recorded: training reads the views from it"
+    assert meta["config"]["camera"] == "front", (
+        "the scene's default camera is recorded: training reads the views from it"
+    )
     times = sorted({r.sim_time_s for r in rows if r.episode == rows[0].episode})
     assert all(abs((b - a) - 0.2) < 1e-6 or b - a > 0.2 for a, b in zip(times, times[1:])), "a frame every 0.2 s"
     assert any(r.predicate.startswith("holding") and r.answer_yes for r in rows), "the expert's picks give held blocks"
@@ -64,22 +72,75 @@ def test_splits_use_disjoint_seeds(dataset):
 def test_cli_trains_and_evaluates_collecting_a_missing_split(dataset, tmp_path, capsys):
     root, _ = dataset
     weights = tmp_path / "weights"
-    assert doremi(["detector", "train", "--data", str(root), "--out", str(weights), "--epochs", "1", "--image-size", "32",
-                   "--threads", "1"]) == 0
+    assert (
+        doremi(
+            [
+                "detector",
+                "train",
+                "--data",
+                str(root),
+                "--out",
+                str(weights),
+                "--epochs",
+                "1",
+                "--image-size",
+                "32",
+                "--threads",
+                "1",
+            ]
+        )
+        == 0
+    )
     assert (weights / "compact.safetensors").is_file()
     point = json.loads((weights / "compact.json").read_text())["operating_point"]
-    assert point["split"] == "val" and point["at_choice"]["n"] == len(read_split(root, "val")), "train ends by calibrating on val"
+    assert point["split"] == "val" and point["at_choice"]["n"] == len(read_split(root, "val")), (
+        "train ends by calibrating on val"
+    )
     capsys.readouterr()
-    assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--collect-episodes", "2",
-                   "--json"]) == 0
+    assert (
+        doremi(
+            [
+                "detector",
+                "eval",
+                "--split",
+                "test",
+                "--data",
+                str(root),
+                "--model",
+                str(weights),
+                "--collect-episodes",
+                "2",
+                "--json",
+            ]
+        )
+        == 0
+    )
     report = json.loads(capsys.readouterr().out)
     assert (root / "test.jsonl").is_file(), "the missing test split is collected first"
     assert report["split"] == "test" and report["n"] == len(read_split(root, "test"))
     assert report["TP"] + report["TN"] + report["FP"] + report["FN"] == report["n"]
     assert set(report) >= {"TPR", "TNR", "PPV", "NPV", "per_task"}
-    assert report["violation_confidence"] == point["violation_confidence"], "eval scores at the weights' operating point"
-    assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--json",
-                   "--violation-confidence", "0.5"]) == 0
+    assert report["violation_confidence"] == point["violation_confidence"], (
+        "eval scores at the weights' operating point"
+    )
+    assert (
+        doremi(
+            [
+                "detector",
+                "eval",
+                "--split",
+                "test",
+                "--data",
+                str(root),
+                "--model",
+                str(weights),
+                "--json",
+                "--violation-confidence",
+                "0.5",
+            ]
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["violation_confidence"] == 0.5
     assert doremi(["detector", "calibrate", "--model", str(weights), "--data", str(root), "--target-tnr", "0.9"]) == 0
     assert "min(TPR - 0.98, TNR - 0.9)" in json.loads(capsys.readouterr().out)["rule"]
@@ -99,21 +160,77 @@ def test_the_room_scene_joins_by_its_recipe(tmp_path):
 
 def test_two_view_frames_flow_from_collection_to_a_two_view_model(tmp_path, capsys):
     root, weights = tmp_path / "data", tmp_path / "weights"
-    assert doremi(["dataset", "collect", "--out", str(root), "--camera", "front+wrist", "--splits", "train,val",
-                   "--episodes", "train=1,val=1", "--time-limit", "3"]) == 0
-    assert cv2.imread(str(root / read_split(root, "train")[0].frame)).shape == (224, 448, 3), "front and wrist side by side"
-    assert doremi(["detector", "train", "--data", str(root), "--out", str(weights), "--epochs", "1", "--image-size", "32",
-                   "--threads", "1"]) == 0
+    assert (
+        doremi(
+            [
+                "dataset",
+                "collect",
+                "--out",
+                str(root),
+                "--camera",
+                "front+wrist",
+                "--splits",
+                "train,val",
+                "--episodes",
+                "train=1,val=1",
+                "--time-limit",
+                "3",
+            ]
+        )
+        == 0
+    )
+    assert cv2.imread(str(root / read_split(root, "train")[0].frame)).shape == (224, 448, 3), (
+        "front and wrist side by side"
+    )
+    assert (
+        doremi(
+            [
+                "detector",
+                "train",
+                "--data",
+                str(root),
+                "--out",
+                str(weights),
+                "--epochs",
+                "1",
+                "--image-size",
+                "32",
+                "--threads",
+                "1",
+            ]
+        )
+        == 0
+    )
     config = json.loads((weights / "compact.json").read_text())
     assert config["views"] == 2 and config["training"]["data"]["config"]["camera"] == "front+wrist"
     capsys.readouterr()
-    assert doremi(["detector", "eval", "--split", "test", "--data", str(root), "--model", str(weights), "--collect-episodes", "1",
-                   "--json"]) == 0
+    assert (
+        doremi(
+            [
+                "detector",
+                "eval",
+                "--split",
+                "test",
+                "--data",
+                str(root),
+                "--model",
+                str(weights),
+                "--collect-episodes",
+                "1",
+                "--json",
+            ]
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["n"] == len(read_split(root, "test")) > 0
-    assert cv2.imread(str(root / read_split(root, "test")[0].frame)).shape == (224, 448, 3), "a missing split comes in the data's camera"
+    assert cv2.imread(str(root / read_split(root, "test")[0].frame)).shape == (224, 448, 3), (
+        "a missing split comes in the data's camera"
+    )
 
 
-def test_cli_train_saves_uncalibrated_weights_when_val_cannot_choose_a_point(dataset, tmp_path, monkeypatch, caplog, capsys):
+def test_cli_train_saves_uncalibrated_weights_when_val_cannot_choose_a_point(
+    dataset, tmp_path, monkeypatch, caplog, capsys
+):
     import services.detector.training.calibrate as calibration
     import services.detector.training.train_compact as training
 

@@ -23,7 +23,9 @@ SMALL = CompactConfig(image_size=32, stem_channels=(8, 16, 16), text_hidden=32, 
 def trained(tmp_path_factory, encoder):
     root = write_synthetic_dataset(tmp_path_factory.mktemp("synthetic"), {"train": 240, "val": 40, "test": 40})
     out = root / "weights"
-    record = train(root, out, SMALL, TrainRecipe(epochs=12, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    record = train(
+        root, out, SMALL, TrainRecipe(epochs=12, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder
+    )
     return root, out, record
 
 
@@ -32,14 +34,20 @@ def test_every_block_colour_of_the_sim_is_in_the_lexicon():
 
 
 def test_question_colours_name_the_subject_and_the_object():
-    got = question_colours([
-        "Question: Is the red block on the blue block? Answer:",
-        "Question: Is the robot holding the lime block? Answer:",
-        "Question: Is the green block on the table? Answer:",
-        "Question: Is there any obstacle in the front? Answer:",
-    ])
-    assert got.tolist() == [[COLOUR_INDEX["red"], COLOUR_INDEX["blue"]], [COLOUR_INDEX["lime"], NO_COLOUR],
-                            [COLOUR_INDEX["green"], NO_COLOUR], [NO_COLOUR, NO_COLOUR]]
+    got = question_colours(
+        [
+            "Question: Is the red block on the blue block? Answer:",
+            "Question: Is the robot holding the lime block? Answer:",
+            "Question: Is the green block on the table? Answer:",
+            "Question: Is there any obstacle in the front? Answer:",
+        ]
+    )
+    assert got.tolist() == [
+        [COLOUR_INDEX["red"], COLOUR_INDEX["blue"]],
+        [COLOUR_INDEX["lime"], NO_COLOUR],
+        [COLOUR_INDEX["green"], NO_COLOUR],
+        [NO_COLOUR, NO_COLOUR],
+    ]
     assert question_colours([]).shape == (0, 2)
 
 
@@ -94,8 +102,14 @@ def test_an_unknown_architecture_is_refused_with_the_valid_names(tmp_path):
 
 def test_training_can_continue_a_saved_model_and_records_where_it_started(trained, encoder, tmp_path):
     root, out, record = trained
-    continued = train(root, tmp_path, CompactConfig(), TrainRecipe(epochs=1, frames_per_batch=12, lr=1e-3, threads=1),
-                      encoder=encoder, init=out)
+    continued = train(
+        root,
+        tmp_path,
+        CompactConfig(),
+        TrainRecipe(epochs=1, frames_per_batch=12, lr=1e-3, threads=1),
+        encoder=encoder,
+        init=out,
+    )
     model = load_compact(tmp_path)
     assert isinstance(model, ObjectNet) and model.config.image_size == SMALL.image_size, "the saved model's config wins"
     assert model.config.training["init"]["from"] == str(out)
@@ -128,18 +142,31 @@ async def test_two_view_objectnet_answers_from_the_second_view(tmp_path, encoder
 
     root = write_synthetic_dataset(tmp_path, {"train": 240, "val": 40}, views=2)
     config = replace(SMALL, views=2)
-    record = train(root, root / "weights", config, TrainRecipe(epochs=12, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1), encoder=encoder)
+    record = train(
+        root,
+        root / "weights",
+        config,
+        TrainRecipe(epochs=12, frames_per_batch=12, lr=5e-3, shift_px=1, threads=1),
+        encoder=encoder,
+    )
     assert record["val_balanced_accuracy"] >= 0.9, record["history"]
 
     settings = DetectorSettings(backend="compact", model=str(root / "weights"))
     detector = Detector(CompactDetector(settings, encoder=encoder), settings)
     rng = np.random.default_rng(11)
     frame = np.concatenate([synthetic_frame(rng, None), synthetic_frame(rng, "blue")], axis=1)
-    answers = (await detector.detect(encode_frame(frame, "png"), DetectRequest(constraints=[
-        "The robot is holding blue block", "The robot is holding red block"]))).answers
+    answers = (
+        await detector.detect(
+            encode_frame(frame, "png"),
+            DetectRequest(constraints=["The robot is holding blue block", "The robot is holding red block"]),
+        )
+    ).answers
     assert [a.satisfied for a in answers] == [True, False]
     with pytest.raises(ServiceError) as refused:
-        await detector.detect(encode_frame(synthetic_frame(rng, "blue"), "png"), DetectRequest(constraints=["The robot is holding blue block"]))
+        await detector.detect(
+            encode_frame(synthetic_frame(rng, "blue"), "png"),
+            DetectRequest(constraints=["The robot is holding blue block"]),
+        )
     assert refused.value.status == 422 and "front+wrist" in refused.value.detail
 
 

@@ -77,12 +77,16 @@ class FixedBackend(DetectorBackend):
 
 async def test_the_service_runs_at_the_models_operating_point_unless_the_settings_say_otherwise():
     frame = encode_frame(synthetic_frame(np.random.default_rng(0), "red"), "png")
-    request = DetectRequest(constraints=["The robot is holding the red block", "The robot is not holding the blue block"])
+    request = DetectRequest(
+        constraints=["The robot is holding the red block", "The robot is not holding the blue block"]
+    )
     own = await Detector(FixedBackend(), DetectorSettings(backend="compact")).detect(frame, request)
     assert own.violation_confidence == 0.9
     # P(violated) 0.8 and 0.2: under 0.9 neither aborts; the answers agree with satisfied
     assert [(a.satisfied, a.answer) for a in own.answers] == [(True, "yes"), (True, "no")]
-    symmetric = await Detector(FixedBackend(), DetectorSettings(backend="compact", violation_confidence=0.5)).detect(frame, request)
+    symmetric = await Detector(FixedBackend(), DetectorSettings(backend="compact", violation_confidence=0.5)).detect(
+        frame, request
+    )
     assert symmetric.violation_confidence == 0.5
     assert [(a.satisfied, a.answer) for a in symmetric.answers] == [(False, "no"), (True, "no")]
     assert [a.p_yes for a in own.answers] == [a.p_yes for a in symmetric.answers] == [0.2, 0.2]

@@ -46,30 +46,56 @@ def _image_processor():
 
 
 def _vision(config_cls):
-    return config_cls(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
-                      image_size=IMAGE_SIZE, patch_size=8,
-                      initializer_range=0.02)  # the default 1e-10 makes the image all but invisible
+    return config_cls(
+        hidden_size=32,
+        intermediate_size=64,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        image_size=IMAGE_SIZE,
+        patch_size=8,
+        initializer_range=0.02,
+    )  # the default 1e-10 makes the image all but invisible
 
 
 def _qformer(config_cls, **kw):
-    return config_cls(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
-                      encoder_hidden_size=32, **kw)
+    return config_cls(
+        hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2, encoder_hidden_size=32, **kw
+    )
 
 
 def _text(lm: str, tok) -> transformers.PretrainedConfig:
     common = {"vocab_size": len(tok), "pad_token_id": tok.pad_token_id}
     if lm == "opt":
-        return transformers.OPTConfig(hidden_size=32, ffn_dim=64, num_hidden_layers=1, num_attention_heads=2,
-                                      word_embed_proj_dim=32, max_position_embeddings=64,
-                                      bos_token_id=tok.bos_token_id, eos_token_id=tok.eos_token_id, **common)
-    return transformers.T5Config(d_model=32, d_kv=16, d_ff=64, num_layers=1, num_decoder_layers=1, num_heads=2,
-                                 decoder_start_token_id=tok.pad_token_id, eos_token_id=tok.eos_token_id, **common)
+        return transformers.OPTConfig(
+            hidden_size=32,
+            ffn_dim=64,
+            num_hidden_layers=1,
+            num_attention_heads=2,
+            word_embed_proj_dim=32,
+            max_position_embeddings=64,
+            bos_token_id=tok.bos_token_id,
+            eos_token_id=tok.eos_token_id,
+            **common,
+        )
+    return transformers.T5Config(
+        d_model=32,
+        d_kv=16,
+        d_ff=64,
+        num_layers=1,
+        num_decoder_layers=1,
+        num_heads=2,
+        decoder_start_token_id=tok.pad_token_id,
+        eos_token_id=tok.eos_token_id,
+        **common,
+    )
 
 
 def save_tiny_blip2(path: Path, lm: str = "opt", seed: int = 0) -> Path:
     transformers.set_seed(seed)
     tok = tiny_tokenizer(lm)
-    processor = transformers.Blip2Processor(image_processor=_image_processor(), tokenizer=tok, num_query_tokens=NUM_QUERY_TOKENS)
+    processor = transformers.Blip2Processor(
+        image_processor=_image_processor(), tokenizer=tok, num_query_tokens=NUM_QUERY_TOKENS
+    )
     tok = processor.tokenizer  # now holds <image>
     config = transformers.Blip2Config(
         vision_config=_vision(transformers.Blip2VisionConfig).to_dict(),
@@ -88,13 +114,17 @@ def save_tiny_instructblip(path: Path, seed: int = 0) -> Path:
     tok = tiny_tokenizer("opt")
     qformer_tok = tiny_tokenizer("bert")
     processor = transformers.InstructBlipProcessor(
-        image_processor=_image_processor(), tokenizer=tok, qformer_tokenizer=qformer_tok, num_query_tokens=NUM_QUERY_TOKENS
+        image_processor=_image_processor(),
+        tokenizer=tok,
+        qformer_tokenizer=qformer_tok,
+        num_query_tokens=NUM_QUERY_TOKENS,
     )
     tok = processor.tokenizer
     config = transformers.InstructBlipConfig(
         vision_config=_vision(transformers.InstructBlipVisionConfig).to_dict(),
-        qformer_config=_qformer(transformers.InstructBlipQFormerConfig, vocab_size=len(qformer_tok),
-                                pad_token_id=qformer_tok.pad_token_id).to_dict(),
+        qformer_config=_qformer(
+            transformers.InstructBlipQFormerConfig, vocab_size=len(qformer_tok), pad_token_id=qformer_tok.pad_token_id
+        ).to_dict(),
         text_config=_text("opt", tok).to_dict(),
         num_query_tokens=NUM_QUERY_TOKENS,
         image_token_index=tok.convert_tokens_to_ids("<image>"),
@@ -109,11 +139,20 @@ def save_tiny_blip_vqa(path: Path, seed: int = 0) -> Path:
     tok = tiny_tokenizer("bert")
     processor = transformers.BlipProcessor(image_processor=_image_processor(), tokenizer=tok)
     text = transformers.BlipTextConfig(
-        vocab_size=len(tok), hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
-        encoder_hidden_size=32, max_position_embeddings=64, pad_token_id=tok.pad_token_id,
-        bos_token_id=tok.convert_tokens_to_ids("[DEC]"), sep_token_id=tok.sep_token_id,
+        vocab_size=len(tok),
+        hidden_size=32,
+        intermediate_size=64,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        encoder_hidden_size=32,
+        max_position_embeddings=64,
+        pad_token_id=tok.pad_token_id,
+        bos_token_id=tok.convert_tokens_to_ids("[DEC]"),
+        sep_token_id=tok.sep_token_id,
     )
-    config = transformers.BlipConfig(text_config=text.to_dict(), vision_config=_vision(transformers.BlipVisionConfig).to_dict())
+    config = transformers.BlipConfig(
+        text_config=text.to_dict(), vision_config=_vision(transformers.BlipVisionConfig).to_dict()
+    )
     transformers.BlipForQuestionAnswering(config).save_pretrained(path)
     processor.save_pretrained(path)
     return path

@@ -19,8 +19,26 @@ def run_cli(argv: list[str]) -> int:
 
 
 def test_theory_json_has_the_documented_keys(capsys) -> None:
-    code = run_cli(["theory", "--mu", "2.5", "--sigma", "0.5", "--lam", "0.2", "--pd", "0.95", "--dt", "0.2",
-                    "--monte-carlo", "200000", "--seed", "3", "--json"])
+    code = run_cli(
+        [
+            "theory",
+            "--mu",
+            "2.5",
+            "--sigma",
+            "0.5",
+            "--lam",
+            "0.2",
+            "--pd",
+            "0.95",
+            "--dt",
+            "0.2",
+            "--monte-carlo",
+            "200000",
+            "--seed",
+            "3",
+            "--json",
+        ]
+    )
     assert code == 0
     out = json.loads(capsys.readouterr().out)
     assert out["closed_form"]["time_saving_s"] == pytest.approx(0.95 * 0.2 * 6.5 / 2 - 0.95 * 0.2 * 2.5 * 0.2)
@@ -30,8 +48,26 @@ def test_theory_json_has_the_documented_keys(capsys) -> None:
 
 
 def test_theory_text_output(capsys) -> None:
-    assert run_cli(["theory", "--mu", "2", "--sigma", "0", "--lam", "0.1", "--pd", "1", "--dt", "0.2",
-                    "--monte-carlo", "10000"]) == 0
+    assert (
+        run_cli(
+            [
+                "theory",
+                "--mu",
+                "2",
+                "--sigma",
+                "0",
+                "--lam",
+                "0.1",
+                "--pd",
+                "1",
+                "--dt",
+                "0.2",
+                "--monte-carlo",
+                "10000",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "eq. (2)" in text and "second-order" in text
 
@@ -44,8 +80,23 @@ def test_theory_rejects_bad_and_missing_values(capsys) -> None:
 
 
 def test_eval_cli_with_toy_runner(tmp_path, capsys) -> None:
-    code = run_cli(["eval", "--suite", "table8", "--seeds", "1", "--episodes", "1", "--out", str(tmp_path),
-                    "--max-levels", "1", "--runner", "tests.evaluation.toy_runner:ToyRunner"])
+    code = run_cli(
+        [
+            "eval",
+            "--suite",
+            "table8",
+            "--seeds",
+            "1",
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--max-levels",
+            "1",
+            "--runner",
+            "tests.evaluation.toy_runner:ToyRunner",
+        ]
+    )
     assert code == 0
     assert "Table 8" in capsys.readouterr().out
     assert load_results(tmp_path)["suite"] == "table8"
@@ -57,8 +108,11 @@ def test_eval_cli_rejects_unknown_suite() -> None:
 
 
 def test_measured_mode_predicts_and_measures_saving(tmp_path, capsys) -> None:
-    run_suites("table1", tmp_path, SweepOptions(seeds=2, episodes=3, runner="tests.evaluation.toy_runner:ToyRunner",
-                                                quiet=True))
+    run_suites(
+        "table1",
+        tmp_path,
+        SweepOptions(seeds=2, episodes=3, runner="tests.evaluation.toy_runner:ToyRunner", quiet=True),
+    )
     rows = compare_measured(load_results(tmp_path))
     by_level = {(r["setting"], r["level"]): r for r in rows}
     row = by_level[("Pick and place with random drop p", "p=0.2")]
@@ -74,8 +128,11 @@ def test_measured_mode_predicts_and_measures_saving(tmp_path, capsys) -> None:
 
 
 def test_report_only_rewrites_the_table(tmp_path, capsys) -> None:
-    run_suites("table8", tmp_path, SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:ToyRunner",
-                                                max_levels=1, quiet=True))
+    run_suites(
+        "table8",
+        tmp_path,
+        SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:ToyRunner", max_levels=1, quiet=True),
+    )
     (tmp_path / "table.md").write_text("stale")
     assert run_cli(["eval", "--suite", "table8", "--out", str(tmp_path), "--report-only"]) == 0
     assert "Table 8" in (tmp_path / "table.md").read_text()

@@ -15,8 +15,9 @@ def test_probe_monitors_the_previous_plan_and_prunes_like_the_monitor() -> None:
     probe = ConsistencyProbe()
     probe.record_plan(["The robot is holding red block"], ["robot is holding red block"])
     assert probe.monitored_tested == []  # step 1 runs unmonitored
-    probe.record_plan(["The red block is on the blue block", "The robot is holding green block"],
-                      ["red block on blue block"])
+    probe.record_plan(
+        ["The red block is on the blue block", "The robot is holding green block"], ["red block on blue block"]
+    )
     assert probe.monitored_tested == ["The robot is holding red block"]
     assert probe.plans == 2 and probe.plans_matching == 1
     assert probe.reference_constraints == 2 and probe.reference_covered == 2
@@ -55,9 +56,27 @@ def test_summary_counts_crashed_episodes() -> None:
     from evaluation.aggregate import EpisodeRecord
 
     crashed = EpisodeRecord("constraints", "A", "-", "DoReMi", "doremi", 0, 0, 0, {}, None, "boom", None)
-    fine = EpisodeRecord("constraints", "A", "-", "DoReMi", "doremi", 0, 1, 1, {}, {}, None,
-                         {"plans": 2, "plans_matching": 1, "reference_constraints": 2, "reference_covered": 1,
-                          "frames": 4, "frames_consistent": 3})
+    fine = EpisodeRecord(
+        "constraints",
+        "A",
+        "-",
+        "DoReMi",
+        "doremi",
+        0,
+        1,
+        1,
+        {},
+        {},
+        None,
+        {
+            "plans": 2,
+            "plans_matching": 1,
+            "reference_constraints": 2,
+            "reference_covered": 1,
+            "frames": 4,
+            "frames_consistent": 3,
+        },
+    )
     (row,) = summarize_consistency([crashed, fine])
     assert row["errors"] == 1 and row["episodes"] == 2
     assert row["constraint_match_rate"] == 0.5 and row["verdict_consistency"] == 0.75

@@ -16,14 +16,31 @@ def test_verdicts_skills_and_constraints_follow_the_events(tmp_path) -> None:
     rec.on_event("step_started", 0.0, {"step": 1, "skill": "pick red block", "constraints": []})
     rec.on_event("step_ended", 1.4, {"step": 1, "skill": "pick red block", "outcome": "succeeded"})
     rec.on_frame(frame(10), 1.4)  # a success check: no tick follows
-    rec.on_event("step_started", 1.4, {"step": 2, "skill": "place red block in fixture",
-                                       "constraints": ["robot is holding red block"]})
+    rec.on_event(
+        "step_started",
+        1.4,
+        {"step": 2, "skill": "place red block in fixture", "constraints": ["robot is holding red block"]},
+    )
     rec.on_frame(frame(20), 1.6)
-    rec.on_event("detector_tick", 1.6, {"step": 2, "tick": 1, "answers": [
-        {"constraint": "robot is holding red block", "satisfied": True, "truth": True}]})
+    rec.on_event(
+        "detector_tick",
+        1.6,
+        {
+            "step": 2,
+            "tick": 1,
+            "answers": [{"constraint": "robot is holding red block", "satisfied": True, "truth": True}],
+        },
+    )
     rec.on_frame(frame(30), 1.8)
-    rec.on_event("detector_tick", 1.8, {"step": 2, "tick": 2, "answers": [
-        {"constraint": "robot is holding red block", "satisfied": False, "truth": False}]})
+    rec.on_event(
+        "detector_tick",
+        1.8,
+        {
+            "step": 2,
+            "tick": 2,
+            "answers": [{"constraint": "robot is holding red block", "satisfied": False, "truth": False}],
+        },
+    )
     frames = rec.frames
     assert [f.verdict for f in frames] == [None, "satisfied", "violation"]
     assert frames[0].skill is None

@@ -81,7 +81,9 @@ def test_bad_factory_spec() -> None:
 
 def test_aggregates_are_mean_and_std_over_seeds() -> None:
     suite = get_suite("table1")
-    job_list = [j for j in jobs(suite, seeds=3, episodes=4) if j.level == "p=0.2" and j.setting == suite.settings[0].name]
+    job_list = [
+        j for j in jobs(suite, seeds=3, episodes=4) if j.level == "p=0.2" and j.setting == suite.settings[0].name
+    ]
     records = run_jobs(job_list, factory=TOY)
     cells = {c.variant: c for c in summarize(records)}
     for variant, cell in cells.items():
@@ -141,8 +143,9 @@ def test_all_suites_layout(tmp_path) -> None:
 
 
 def test_backend_columns_get_their_own_stack(tmp_path) -> None:
-    options = SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:BackendEchoRunner", max_levels=1,
-                           quiet=True)
+    options = SweepOptions(
+        seeds=1, episodes=1, runner="tests.evaluation.toy_runner:BackendEchoRunner", max_levels=1, quiet=True
+    )
     run_suites("table5", tmp_path, options)
     records = records_of(load_results(tmp_path))
     by_variant = {r.variant: r.result["ended_reason"] for r in records}
@@ -152,8 +155,14 @@ def test_backend_columns_get_their_own_stack(tmp_path) -> None:
 
 
 def test_oracle_mode_reaches_every_task_and_skips_the_detector(tmp_path) -> None:
-    options = SweepOptions(seeds=1, episodes=1, runner="tests.evaluation.toy_runner:BackendEchoRunner", max_levels=1,
-                           detector_mode="oracle", quiet=True)
+    options = SweepOptions(
+        seeds=1,
+        episodes=1,
+        runner="tests.evaluation.toy_runner:BackendEchoRunner",
+        max_levels=1,
+        detector_mode="oracle",
+        quiet=True,
+    )
     run_suites("table8", tmp_path, options)
     records = records_of(load_results(tmp_path))
     assert all(r.task["detector"] == "oracle" for r in records)

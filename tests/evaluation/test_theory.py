@@ -74,12 +74,15 @@ def test_gamma_laplace_transform_matches_samples() -> None:
     assert np.exp(-0.7 * t).mean() == pytest.approx(laplace_transform(m, 0.7), rel=0.01)
 
 
-@pytest.mark.parametrize(("s", "x", "expected"), [
-    (1.0, 0.5, 1 - math.exp(-0.5)),
-    (1.0, 6.0, 1 - math.exp(-6.0)),
-    (2.0, 3.0, 1 - math.exp(-3.0) * (1 + 3.0)),
-    (0.5, 2.0, math.erf(math.sqrt(2.0))),
-])
+@pytest.mark.parametrize(
+    ("s", "x", "expected"),
+    [
+        (1.0, 0.5, 1 - math.exp(-0.5)),
+        (1.0, 6.0, 1 - math.exp(-6.0)),
+        (2.0, 3.0, 1 - math.exp(-3.0) * (1 + 3.0)),
+        (0.5, 2.0, math.erf(math.sqrt(2.0))),
+    ],
+)
 def test_regularized_lower_gamma_closed_cases(s: float, x: float, expected: float) -> None:
     assert regularized_lower_gamma(s, x) == pytest.approx(expected, rel=1e-12)
 

@@ -28,8 +28,14 @@ def episode() -> list[VideoFrame]:
         VideoFrame(grey_frame(100), 0.0, "pick red block", ("robot is not holding red block",), "satisfied"),
         VideoFrame(grey_frame(120), 0.2, "place red block in fixture", ("robot is holding red block",), "satisfied"),
         VideoFrame(grey_frame(140), 0.3, "place red block in fixture", ("robot is holding red block",), None),
-        VideoFrame(grey_frame(160), 0.4, "place red block in fixture", ("robot is holding red block",), "violation",
-                   ("robot is holding red block",)),
+        VideoFrame(
+            grey_frame(160),
+            0.4,
+            "place red block in fixture",
+            ("robot is holding red block",),
+            "violation",
+            ("robot is holding red block",),
+        ),
     ]
 
 
@@ -114,11 +120,14 @@ def test_mixed_caption_heights_are_padded(tmp_path) -> None:
     assert Image.open(path).n_frames == 2
 
 
-@pytest.mark.parametrize(("image", "message"), [
-    (b"not an image", "neither JPEG nor PNG"),
-    (np.zeros((4, 4, 3), np.float32), "uint8"),
-    (np.zeros((4, 4, 5), np.uint8), "H×W×3"),
-])
+@pytest.mark.parametrize(
+    ("image", "message"),
+    [
+        (b"not an image", "neither JPEG nor PNG"),
+        (np.zeros((4, 4, 3), np.float32), "uint8"),
+        (np.zeros((4, 4, 5), np.uint8), "H×W×3"),
+    ],
+)
 def test_bad_frames_fail_clearly(image, message) -> None:
     with pytest.raises(ValueError, match=message):
         decode_image(image)

@@ -6,7 +6,8 @@ so the tests can predict every aggregate; the real engine is exercised in test_e
 
 import zlib
 
-from schemas.orchestrator import Confusion, EpisodeResult, StepRecord, TaskCreate, Violation
+from schemas.confusion import Confusion
+from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
 
 FAILING_SEED = 999
 
@@ -30,18 +31,39 @@ class ToyRunner:
         success, exec_time = toy_outcome(task)
         half = exec_time / 2
         steps = [
-            StepRecord(index=1, skill="pick red block", constraints=[], outcome="succeeded", started_s=0.0, ended_s=half),
-            StepRecord(index=2, skill="place red block in fixture", constraints=["robot is holding red block"],
-                       outcome="succeeded", started_s=half, ended_s=exec_time),
+            StepRecord(
+                index=1, skill="pick red block", constraints=[], outcome="succeeded", started_s=0.0, ended_s=half
+            ),
+            StepRecord(
+                index=2,
+                skill="place red block in fixture",
+                constraints=["robot is holding red block"],
+                outcome="succeeded",
+                started_s=half,
+                ended_s=exec_time,
+            ),
         ]
         violations = (
-            [Violation(constraint="robot is holding red block", step_index=2, raised_at_s=half + 0.4,
-                       ground_truth_satisfied=False)]
-            if task.disturbances.drop_p > 0 and task.policy == "doremi" else []
+            [
+                Violation(
+                    constraint="robot is holding red block",
+                    step_index=2,
+                    raised_at_s=half + 0.4,
+                    ground_truth_satisfied=False,
+                )
+            ]
+            if task.disturbances.drop_p > 0 and task.policy == "doremi"
+            else []
         )
         return EpisodeResult(
-            success=success, exec_time_s=exec_time, wall_time_s=0.01, n_plans=2 + len(violations), steps=steps,
-            violations=violations, detection_times_s=[0.4] * len(violations), abort_latencies_s=[],
+            success=success,
+            exec_time_s=exec_time,
+            wall_time_s=0.01,
+            n_plans=2 + len(violations),
+            steps=steps,
+            violations=violations,
+            detection_times_s=[0.4] * len(violations),
+            abort_latencies_s=[],
             detector_confusion=Confusion(tp=10, tn=len(violations), fp=0, fn=1),
             ended_reason="done" if success else "time_limit",
         )
@@ -55,7 +77,9 @@ class BackendEchoRunner(ToyRunner):
 
     def run(self, task: TaskCreate) -> EpisodeResult:
         result = super().run(task)
-        return result.model_copy(update={"ended_reason": f"detector={self.backends.get('detector_backend', 'default')}"})
+        return result.model_copy(
+            update={"ended_reason": f"detector={self.backends.get('detector_backend', 'default')}"}
+        )
 
 
 def engine_on_fakes(**backends: str):

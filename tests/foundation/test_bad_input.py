@@ -40,17 +40,41 @@ def _orchestrator(tmp_path):
     return create_app(OrchestratorSettings(db_path=str(tmp_path / "tasks.sqlite3"), max_body_bytes=64 * 1024))
 
 
-PLAN = {"instruction": "Stack blocks in the order of blue, red, and green", "scene": "tabletop", "admissible_skills": ["Pick the red block", "Done"]}
+PLAN = {
+    "instruction": "Stack blocks in the order of blue, red, and green",
+    "scene": "tabletop",
+    "admissible_skills": ["Pick the red block", "Done"],
+}
 TASK = {"task": "stack_in_order", "seed": 1}
 OVERSIZED = "x" * (128 * 1024)
 
 # service → (route, request kind, valid body, (wrong-type body, its field), (extra-field body, its field))
 CASES = {
-    "planner": ("/v1/plan", "json", PLAN, ({**PLAN, "instruction": 5}, "body.instruction"), ({**PLAN, "colour": "red"}, "body.colour")),
-    "sim": ("/v1/sessions", "json", TASK, ({**TASK, "seed": "three"}, "body.seed"), ({**TASK, "colour": "red"}, "body.colour")),
-    "orchestrator": ("/v1/tasks", "json", TASK, ({**TASK, "ensemble_k": "two"}, "body.ensemble_k"), ({**TASK, "colour": "red"}, "body.colour")),
+    "planner": (
+        "/v1/plan",
+        "json",
+        PLAN,
+        ({**PLAN, "instruction": 5}, "body.instruction"),
+        ({**PLAN, "colour": "red"}, "body.colour"),
+    ),
+    "sim": (
+        "/v1/sessions",
+        "json",
+        TASK,
+        ({**TASK, "seed": "three"}, "body.seed"),
+        ({**TASK, "colour": "red"}, "body.colour"),
+    ),
+    "orchestrator": (
+        "/v1/tasks",
+        "json",
+        TASK,
+        ({**TASK, "ensemble_k": "two"}, "body.ensemble_k"),
+        ({**TASK, "colour": "red"}, "body.colour"),
+    ),
     "detector": (
-        "/v1/detect", "multipart", {"constraints": ["The robot is holding red block"]},
+        "/v1/detect",
+        "multipart",
+        {"constraints": ["The robot is holding red block"]},
         ({"constraints": "The robot is holding red block"}, "request.constraints"),
         ({"constraints": ["The robot is holding red block"], "colour": "red"}, "request.colour"),
     ),
@@ -58,14 +82,22 @@ CASES = {
 
 
 def _app(service, tmp_path):
-    return {"planner": _planner, "sim": _sim, "detector": _detector}[service]() if service != "orchestrator" else _orchestrator(tmp_path)
+    return (
+        {"planner": _planner, "sim": _sim, "detector": _detector}[service]()
+        if service != "orchestrator"
+        else _orchestrator(tmp_path)
+    )
 
 
 async def _post(client, route, kind, body):
     if kind == "json":
         payload = body if isinstance(body, str) else json.dumps(body)
         return await client.post(route, content=payload, headers={"content-type": "application/json"})
-    return await client.post(route, files={"frame": ("f.png", FRAME_PNG, "image/png")}, data={"request": body if isinstance(body, str) else json.dumps(body)})
+    return await client.post(
+        route,
+        files={"frame": ("f.png", FRAME_PNG, "image/png")},
+        data={"request": body if isinstance(body, str) else json.dumps(body)},
+    )
 
 
 def _assert_problem(response, status_range, field):

@@ -6,10 +6,10 @@ import shlex
 import subprocess
 from pathlib import Path
 
+import compose as compose_pkg
 import pytest
 from pydantic_settings import BaseSettings
 
-import compose as compose_pkg
 from doremi.services import SERVICES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -25,7 +25,9 @@ CONFIG_MODULES = {
 
 
 def _compose(*args: str, file: Path = COMPOSE_FILE) -> subprocess.CompletedProcess:
-    return subprocess.run([str(COMPOSE_BIN), "-f", str(file), *args], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    return subprocess.run(
+        [str(COMPOSE_BIN), "-f", str(file), *args], capture_output=True, text=True, timeout=60, cwd=ROOT
+    )
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,8 @@ def config() -> dict:
 def _settings_class(service: str) -> type[BaseSettings]:
     module = importlib.import_module(CONFIG_MODULES[service])
     classes = [
-        obj for obj in vars(module).values()
+        obj
+        for obj in vars(module).values()
         if isinstance(obj, type) and issubclass(obj, BaseSettings) and obj.__module__ == module.__name__
     ]
     assert len(classes) == 1, f"{module.__name__} should define exactly one Settings class"
@@ -52,7 +55,9 @@ def test_compose_file_is_valid():
 
 def test_the_validator_rejects_a_broken_file(tmp_path):
     broken = tmp_path / "docker-compose.yml"
-    broken.write_text("services:\n  planner:\n    image: x\n    depends_on:\n      ghost:\n        condition: service_healthy\n")
+    broken.write_text(
+        "services:\n  planner:\n    image: x\n    depends_on:\n      ghost:\n        condition: service_healthy\n"
+    )
     result = _compose("config", "--quiet", file=broken)
     assert result.returncode != 0
     assert "ghost" in result.stderr
@@ -87,7 +92,13 @@ def test_command_port_and_env_agree_with_settings(config, service):
         field = name.removeprefix(spec.env_prefix).lower()
         assert field in fields, f"{service}: {name} is no field of {settings_cls.__name__}"
     # The values the file passes must be ones the settings accept.
-    settings_cls(**{name.removeprefix(spec.env_prefix).lower(): value for name, value in env.items() if name.startswith(spec.env_prefix)})
+    settings_cls(
+        **{
+            name.removeprefix(spec.env_prefix).lower(): value
+            for name, value in env.items()
+            if name.startswith(spec.env_prefix)
+        }
+    )
 
 
 @pytest.mark.parametrize("service", ["planner", "detector"])
@@ -100,7 +111,9 @@ def test_backend_default_matches_settings(config, service):
 def test_orchestrator_waits_for_healthy_services_and_keeps_its_database(config):
     orch = config["services"]["orchestrator"]
     assert {name: dep["condition"] for name, dep in orch["depends_on"].items()} == {
-        "planner": "service_healthy", "detector": "service_healthy", "sim": "service_healthy",
+        "planner": "service_healthy",
+        "detector": "service_healthy",
+        "sim": "service_healthy",
     }
     for name in ("planner", "detector", "sim"):
         assert config["services"][name]["healthcheck"]["test"]

@@ -20,7 +20,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _doremi(*args: str, **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "doremi.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", "doremi.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=180, **kwargs
+    )
 
 
 def _port_args() -> tuple[list[str], dict[str, int]]:
@@ -42,10 +44,34 @@ def _bad_requests(base: dict[str, str]) -> list[tuple[str, httpx.Response]]:
     """A wrong type, an extra field and an oversized body to one real route of each service."""
     out = []
     with httpx.Client(timeout=10) as client:
-        out.append(("planner wrong type", client.post(f"{base['planner']}/v1/plan", json={"instruction": 5, "scene": "tabletop", "admissible_skills": ["Done"]})))
-        out.append(("sim extra field", client.post(f"{base['sim']}/v1/sessions", json={"task": "pick_place", "colour": "red"})))
-        out.append(("orchestrator extra field", client.post(f"{base['orchestrator']}/v1/tasks", json={"task": "pick_place", "colour": "red"})))
-        out.append(("detector oversized", client.post(f"{base['detector']}/v1/detect", content=b"x" * (64 * 1024 * 1024), headers={"content-type": "application/octet-stream"})))
+        out.append(
+            (
+                "planner wrong type",
+                client.post(
+                    f"{base['planner']}/v1/plan",
+                    json={"instruction": 5, "scene": "tabletop", "admissible_skills": ["Done"]},
+                ),
+            )
+        )
+        out.append(
+            ("sim extra field", client.post(f"{base['sim']}/v1/sessions", json={"task": "pick_place", "colour": "red"}))
+        )
+        out.append(
+            (
+                "orchestrator extra field",
+                client.post(f"{base['orchestrator']}/v1/tasks", json={"task": "pick_place", "colour": "red"}),
+            )
+        )
+        out.append(
+            (
+                "detector oversized",
+                client.post(
+                    f"{base['detector']}/v1/detect",
+                    content=b"x" * (64 * 1024 * 1024),
+                    headers={"content-type": "application/octet-stream"},
+                ),
+            )
+        )
     return out
 
 
@@ -81,7 +107,10 @@ def test_foreground_up_stops_everything_on_sigterm(tmp_path):
     port_args, ports = _port_args()
     proc = subprocess.Popen(
         [sys.executable, "-m", "doremi.cli", "up", "--state-dir", str(tmp_path), *port_args],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
     )
     lines = []
     try:

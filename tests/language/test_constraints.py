@@ -2,7 +2,7 @@
 
 import pytest
 
-from doremi.language import (
+from language import (
     ConstraintParseError,
     Predicate,
     SkillParseError,
@@ -62,12 +62,22 @@ def test_unparseable_texts_say_why(text):
 
 
 def test_rendering_round_trips_and_questions_follow_table_10():
-    for text in ["The robot is holding red block", "The red block is on the blue block", "The robot is not holding meat"]:
+    for text in [
+        "The robot is holding red block",
+        "The red block is on the blue block",
+        "The robot is not holding meat",
+    ]:
         p = parse_constraint(text)
         assert render_constraint(p) == text
         assert parse_constraint(render_constraint(p)) == p
-    assert question_for(parse_constraint("The robot is holding red block")) == "Question: Is the robot holding the red block? Answer:"
-    assert question_for(parse_constraint("no obstacle in the front")) == "Question: Is there any obstacle in the front? Answer:"
+    assert (
+        question_for(parse_constraint("The robot is holding red block"))
+        == "Question: Is the robot holding the red block? Answer:"
+    )
+    assert (
+        question_for(parse_constraint("no obstacle in the front"))
+        == "Question: Is there any obstacle in the front? Answer:"
+    )
     assert question_for(parse_constraint("The red box is on place B")) == "Question: Is the red box on place B? Answer:"
 
 
@@ -114,4 +124,6 @@ def test_a_place_that_releases_its_block_ends_holding_but_a_drop_does_not():
     pick = parse_skill("Pick the red block")
     on = parse_constraint("The red block is on the brown block")
     assert ended_by_own_effect(pick, on, "grasped", "red block")
-    assert not ended_by_own_effect(pick, parse_constraint("The green block is on the red block"), "grasped", "red block")
+    assert not ended_by_own_effect(
+        pick, parse_constraint("The green block is on the red block"), "grasped", "red block"
+    )

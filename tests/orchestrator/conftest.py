@@ -6,11 +6,11 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 import httpx  # noqa: E402
 import pytest  # noqa: E402
 
-from schemas.orchestrator import TaskCreate  # noqa: E402
 from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient  # noqa: E402
 from orchestrator.clock import make_clock  # noqa: E402
 from orchestrator.config import OrchestratorSettings  # noqa: E402
 from orchestrator.engine import Episode, EpisodeServices  # noqa: E402
+from schemas.orchestrator import TaskCreate  # noqa: E402
 from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim  # noqa: E402
 
 FAST_RETRY = RetryPolicy(retries=2, backoff_base_s=0.001, backoff_max_s=0.002)
@@ -22,7 +22,9 @@ def asgi_client(app, name: str) -> httpx.AsyncClient:
 
 @pytest.fixture
 def settings(tmp_path) -> OrchestratorSettings:
-    return OrchestratorSettings(db_path=str(tmp_path / "orch.sqlite3"), backoff_base_s=0.001, backoff_max_s=0.002, retries=2)
+    return OrchestratorSettings(
+        db_path=str(tmp_path / "orch.sqlite3"), backoff_base_s=0.001, backoff_max_s=0.002, retries=2
+    )
 
 
 class FakeStack:
@@ -66,12 +68,20 @@ async def fake_stack():
 
 
 def stack_task(**overrides) -> TaskCreate:
-    fields = {"task": "stack_in_order", "instruction": "Stack blocks in the order of blue, red, and green", "seed": 3, "policy": "doremi", "clock": "fast"}
+    fields = {
+        "task": "stack_in_order",
+        "instruction": "Stack blocks in the order of blue, red, and green",
+        "seed": 3,
+        "policy": "doremi",
+        "clock": "fast",
+    }
     fields.update(overrides)
     return TaskCreate.model_validate(fields)
 
 
-async def run_episode(spec: TaskCreate, services: EpisodeServices, settings: OrchestratorSettings, events: list | None = None, clock=None):
+async def run_episode(
+    spec: TaskCreate, services: EpisodeServices, settings: OrchestratorSettings, events: list | None = None, clock=None
+):
     sink = None if events is None else (lambda kind, t, data: events.append((kind, t, data)))
     episode = Episode(spec, services, clock or make_clock(spec.clock, rate=settings.realtime_rate), settings, emit=sink)
     return episode, await episode.run()
@@ -92,7 +102,9 @@ class FaultyService:
         self.faults: list[tuple[str, str, list]] = []
         self.router = respx.MockRouter(using=None, assert_all_called=False, base_url=f"http://{name}.test")
         self.router.route().mock(side_effect=self._handle)
-        self.client = httpx.AsyncClient(transport=httpx.MockTransport(self.router.async_handler), base_url=f"http://{name}.test")
+        self.client = httpx.AsyncClient(
+            transport=httpx.MockTransport(self.router.async_handler), base_url=f"http://{name}.test"
+        )
 
     def fail(self, method: str, path_regex: str, *effects) -> None:
         """Queue effects: an exception to raise, an ``httpx.Response``, or ``"hang"``."""

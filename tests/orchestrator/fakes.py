@@ -19,16 +19,35 @@ from dataclasses import dataclass, field
 from fastapi import FastAPI, File, Form, Response
 from fastapi.responses import JSONResponse
 
+from language import (
+    ConstraintParseError,
+    Predicate,
+    parse_constraint,
+    parse_constraints,
+    parse_skill,
+    question_for,
+    render_constraint,
+    satisfied_from_answer,
+)
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from schemas.planner import FullPlanRequest, FullPlanResponse, PlannedStep, PlanRequest, PlanResponse
-from services.planner.constraint_sets import corrected_constraints, refusal_facts
 from schemas.sim import (
-    AbortResponse, BodyPose, CheckRequest, CheckResponse, ConstraintTruth, PredicateValue, SessionCreate, SessionInfo,
-    SimEvent, SkillRequest, SkillStatus, StateResponse, StepRequest, StepResponse,
+    AbortResponse,
+    BodyPose,
+    CheckRequest,
+    CheckResponse,
+    ConstraintTruth,
+    PredicateValue,
+    SessionCreate,
+    SessionInfo,
+    SimEvent,
+    SkillRequest,
+    SkillStatus,
+    StateResponse,
+    StepRequest,
+    StepResponse,
 )
-from doremi.language import (
-    ConstraintParseError, Predicate, parse_constraint, parse_constraints, parse_skill, question_for, render_constraint, satisfied_from_answer,
-)
+from services.planner.constraint_sets import corrected_constraints, refusal_facts
 
 PHYSICS_DT = 0.01
 PICK_S = 1.0
@@ -37,7 +56,9 @@ COLOURS = ["blue", "red", "green", "yellow"]
 
 
 def _problem(status: int, title: str, detail: str) -> JSONResponse:
-    return JSONResponse({"title": title, "status": status, "detail": detail}, status_code=status, media_type="application/problem+json")
+    return JSONResponse(
+        {"title": title, "status": status, "detail": detail}, status_code=status, media_type="application/problem+json"
+    )
 
 
 # ---------------------------------------------------------------------------------------------- sim
@@ -94,7 +115,10 @@ class FakeWorld:
                 del self.support[skill.obj]
                 self.emit("grasped", skill.obj)
             if self.progress >= PICK_S - 1e-9:
-                self._end("succeeded" if self.held == skill.obj else "failed", None if self.held == skill.obj else "nothing grasped")
+                self._end(
+                    "succeeded" if self.held == skill.obj else "failed",
+                    None if self.held == skill.obj else "nothing grasped",
+                )
         else:
             if self.progress >= PLACE_S * 0.8 - 1e-9 and self.held != skill.obj:
                 return self._end("failed", f"the robot is not holding the {skill.obj}")
@@ -122,7 +146,9 @@ class FakeWorld:
     def goal(self) -> bool:
         if self.spec.task == "pick_place":
             return self.support.get(self.blocks[0]) == "fixture"
-        return self.held is None and all(self.support.get(f"{a} block") == f"{b} block" for b, a in zip(self._order, self._order[1:]))
+        return self.held is None and all(
+            self.support.get(f"{a} block") == f"{b} block" for b, a in zip(self._order, self._order[1:])
+        )
 
     @property
     def _order(self) -> list[str]:
@@ -151,20 +177,38 @@ class FakeSim:
         @app.post("/v1/sessions", status_code=201)
         async def create(body: SessionCreate) -> SessionInfo:
             self.calls.append("create")
-            colours = body.params.blocks or (["red"] if body.task == "pick_place" else _order_from(body.instruction) or ["blue", "red", "green"])
+            colours = body.params.blocks or (
+                ["red"] if body.task == "pick_place" else _order_from(body.instruction) or ["blue", "red", "green"]
+            )
             blocks = [f"{c} block" for c in colours]
             sid = uuid.uuid4().hex[:8]
             self.worlds[sid] = FakeWorld(body, blocks, list(self.drop_at_s), list(self.collapse_at_s))
             instruction = body.instruction or (
-                f"Pick the {colours[0]} block and place it in the fixture" if body.task == "pick_place"
+                f"Pick the {colours[0]} block and place it in the fixture"
+                if body.task == "pick_place"
                 else "Stack blocks in the order of " + ", ".join(colours[:-1]) + f", and {colours[-1]}"
             )
-            skills = [f"Pick the {b}" for b in blocks] + [f"Place the {b} on the {o}" for b in blocks for o in blocks if o != b]
-            skills += [f"Place the {b} on the table" for b in blocks] + [f"Place the {b} in the fixture" for b in blocks]
-            constraints = [f"The robot is holding {b}" for b in blocks] + [f"The {b} is on the {o}" for b in blocks for o in blocks if o != b]
+            skills = [f"Pick the {b}" for b in blocks] + [
+                f"Place the {b} on the {o}" for b in blocks for o in blocks if o != b
+            ]
+            skills += [f"Place the {b} on the table" for b in blocks] + [
+                f"Place the {b} in the fixture" for b in blocks
+            ]
+            constraints = [f"The robot is holding {b}" for b in blocks] + [
+                f"The {b} is on the {o}" for b in blocks for o in blocks if o != b
+            ]
             return SessionInfo(
-                session_id=sid, scene="tabletop", task=body.task, instruction=instruction, goal="goal", objects=blocks,
-                admissible_skills=skills, admissible_constraints=constraints, cameras=["front", "wrist"], physics_dt_s=PHYSICS_DT, sim_time_s=0.0,
+                session_id=sid,
+                scene="tabletop",
+                task=body.task,
+                instruction=instruction,
+                goal="goal",
+                objects=blocks,
+                admissible_skills=skills,
+                admissible_constraints=constraints,
+                cameras=["front", "wrist"],
+                physics_dt_s=PHYSICS_DT,
+                sim_time_s=0.0,
             )
 
         def world(sid: str) -> FakeWorld:
@@ -206,17 +250,27 @@ class FakeSim:
             return AbortResponse(skill=SkillStatus(), sim_time_s=w.t)
 
         @app.get("/v1/sessions/{sid}/frame")
-        async def frame(sid: str, camera: str = "front", width: int = 224, height: int = 224, format: str = "jpeg") -> Response:
+        async def frame(
+            sid: str, camera: str = "front", width: int = 224, height: int = 224, format: str = "jpeg"
+        ) -> Response:
             w = world(sid)
             self.frame_cameras.append(camera)
-            return Response(b"FAKE" + json.dumps({"session": sid, "t": w.t}).encode(), media_type="image/jpeg", headers={"X-Sim-Time-S": str(w.t)})
+            return Response(
+                b"FAKE" + json.dumps({"session": sid, "t": w.t}).encode(),
+                media_type="image/jpeg",
+                headers={"X-Sim-Time-S": str(w.t)},
+            )
 
         @app.get("/v1/sessions/{sid}/state")
         async def state(sid: str) -> StateResponse:
             w = world(sid)
             return StateResponse(
-                sim_time_s=w.t, bodies=[BodyPose(name=b, pos=[0, 0, 0], quat=[1, 0, 0, 0]) for b in w.blocks], held=w.held,
-                predicates=w.predicates(), goal_satisfied=w.goal(), skill=w.skill,
+                sim_time_s=w.t,
+                bodies=[BodyPose(name=b, pos=[0, 0, 0], quat=[1, 0, 0, 0]) for b in w.blocks],
+                held=w.held,
+                predicates=w.predicates(),
+                goal_satisfied=w.goal(),
+                skill=w.skill,
             )
 
         @app.post("/v1/sessions/{sid}/check")
@@ -260,7 +314,12 @@ def plan_next(request: PlanRequest) -> PlanResponse:
         # mid-skill violations and refusals leave a held block held (the sim keeps it on abort);
         # after-step detector reports come after the step's effect (D.3)
         reports = [parse_constraint(f.text) for f in entry.feedback if f.kind in ("violation", "detector")]
-        reports += [p for f in entry.feedback if f.kind == "success" and f.text.startswith("no, ") for p in refusal_facts(f.text[4:])]
+        reports += [
+            p
+            for f in entry.feedback
+            if f.kind == "success" and f.text.startswith("no, ")
+            for p in refusal_facts(f.text[4:])
+        ]
         stopped = any(f.kind == "violation" for f in entry.feedback) or any(
             f.kind == "success" and f.text.startswith("no") for f in entry.feedback
         )
@@ -269,7 +328,9 @@ def plan_next(request: PlanRequest) -> PlanResponse:
                 held = skill.obj
                 support.pop(skill.obj, None)
             elif skill.verb == "place" and held == skill.obj:
-                support[skill.obj] = "fixture" if "fixture" in skill.target else ("table" if skill.target == "table" else skill.target)
+                support[skill.obj] = (
+                    "fixture" if "fixture" in skill.target else ("table" if skill.target == "table" else skill.target)
+                )
                 held = None
         for v in reports:  # what the feedback reports is now believed
             if v.name == "holding" and v.negated and held == v.args[0]:
@@ -292,7 +353,15 @@ def plan_next(request: PlanRequest) -> PlanResponse:
     step = _choose(order, fixture, support, held)
     active = corrected_constraints(request.instruction, request.history)
     if step is None:
-        return PlanResponse(backend="fake", model="fake", latency_ms=0.0, step="Done", done=True, constraints=[], active_constraints=active)
+        return PlanResponse(
+            backend="fake",
+            model="fake",
+            latency_ms=0.0,
+            step="Done",
+            done=True,
+            constraints=[],
+            active_constraints=active,
+        )
     parsed = parse_skill(step)
     after_support, after_held = dict(support), held
     if parsed.verb == "pick":
@@ -307,7 +376,15 @@ def plan_next(request: PlanRequest) -> PlanResponse:
     for below, above in zip(order, order[1:]):
         if after_support.get(above) == below:
             constraints.append(render_constraint(Predicate("on", (above, below))))
-    return PlanResponse(backend="fake", model="fake", latency_ms=0.0, step=step, done=False, constraints=constraints, active_constraints=active)
+    return PlanResponse(
+        backend="fake",
+        model="fake",
+        latency_ms=0.0,
+        step=step,
+        done=False,
+        constraints=constraints,
+        active_constraints=active,
+    )
 
 
 def _choose(order: list[str], fixture: bool, support: dict[str, str], held: str | None) -> str | None:
@@ -347,7 +424,14 @@ class FakePlanner:
             from schemas.planner import HistoryEntry
 
             while len(steps) < body.max_steps:
-                answer = plan_next(PlanRequest(instruction=body.instruction, scene=body.scene, admissible_skills=body.admissible_skills, history=history))
+                answer = plan_next(
+                    PlanRequest(
+                        instruction=body.instruction,
+                        scene=body.scene,
+                        admissible_skills=body.admissible_skills,
+                        history=history,
+                    )
+                )
                 if answer.done:
                     break
                 steps.append(PlannedStep(step=answer.step, constraints=answer.constraints))
@@ -381,10 +465,16 @@ class FakeDetector:
                 truth = world.truth(p)
                 satisfied = truth != self.lie(self.calls, text)
                 yes = satisfied != p.negated
-                answers.append(ConstraintAnswer(
-                    constraint=text, question=question_for(p), p_yes=0.9 if yes else 0.1, answer="yes" if yes else "no",
-                    negated=p.negated, satisfied=satisfied_from_answer(p, yes),
-                ))
+                answers.append(
+                    ConstraintAnswer(
+                        constraint=text,
+                        question=question_for(p),
+                        p_yes=0.9 if yes else 0.1,
+                        answer="yes" if yes else "no",
+                        negated=p.negated,
+                        satisfied=satisfied_from_answer(p, yes),
+                    )
+                )
             self.calls += 1
             return DetectResponse(backend="fake", model="fake", latency_ms=0.0, answers=answers, warnings=self.warnings)
 

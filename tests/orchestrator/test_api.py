@@ -136,7 +136,12 @@ async def test_a_quiet_live_stream_sends_keepalive_comments(make_app, monkeypatc
     app, stack = make_app()
     stack.planner.delay_s = 0.3  # the episode is quiet while the planner thinks
     async with running_app(app) as client:
-        task_id = (await client.post("/v1/tasks", json={**STACK, "task": "pick_place", "instruction": "Pick the red block and place it in the fixture"})).json()["id"]
+        task_id = (
+            await client.post(
+                "/v1/tasks",
+                json={**STACK, "task": "pick_place", "instruction": "Pick the red block and place it in the fixture"},
+            )
+        ).json()["id"]
         text = (await client.get(f"/v1/tasks/{task_id}/events")).text
         assert ": keep-alive" in text
         blocks = [b for b in text.strip().split("\n\n") if not b.startswith(":")]

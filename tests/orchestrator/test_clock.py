@@ -50,7 +50,14 @@ async def test_fast_pacer_pauses_the_sim_at_each_tick_until_answered():
 
     async with asyncio.timeout(5):
         await asyncio.gather(monitor(), stepper())
-    assert log == [("tick", 0), ("step", 1.0, 0.15), ("step", 1.15, 0.05), ("tick", 1), ("step", 1.2, 0.15), ("step", 1.35, 0.05)]
+    assert log == [
+        ("tick", 0),
+        ("step", 1.0, 0.15),
+        ("step", 1.15, 0.05),
+        ("tick", 1),
+        ("step", 1.2, 0.15),
+        ("step", 1.35, 0.05),
+    ]
 
 
 async def test_realtime_world_moves_while_the_planner_thinks_and_fast_does_not(fake_stack, settings):
@@ -58,7 +65,11 @@ async def test_realtime_world_moves_while_the_planner_thinks_and_fast_does_not(f
         stack = fake_stack()
         stack.planner.delay_s = 0.15
         settings = settings.model_copy(update={"realtime_rate": 2.0})
-        _, result = await run_episode(stack_task(clock=clock, task="pick_place", instruction="Pick the red block and place it in the fixture"), stack.services(), settings)
+        _, result = await run_episode(
+            stack_task(clock=clock, task="pick_place", instruction="Pick the red block and place it in the fixture"),
+            stack.services(),
+            settings,
+        )
         assert result.success
         thinking = result.exec_time_s - 1.8  # pick 1.0 s + place 0.8 s of skill time
         if moves:  # three planner calls of at least 0.15 s at rate 2: at least 0.9 s of sim time

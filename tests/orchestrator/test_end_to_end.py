@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from orchestrator.cli import register
-from schemas.orchestrator import TaskCreate
 from orchestrator.config import OrchestratorSettings
 from orchestrator.embedded import EmbeddedServices
+from schemas.orchestrator import TaskCreate
 from tests.orchestrator.conftest import run_episode, stack_task
 
 COMPACT_WEIGHTS = Path(__file__).resolve().parents[2] / "services" / "detector" / "weights" / "compact.safetensors"
@@ -39,7 +39,9 @@ async def test_drops_at_half_per_second_are_detected_and_recovered(real_services
     seeds = range(4)
     successes, drops, detected = 0, 0, 0
     for seed in seeds:
-        _, result = await run_episode(stack_task(seed=seed, detector="oracle", disturbances={"drop_p": 0.5}), services, settings)
+        _, result = await run_episode(
+            stack_task(seed=seed, detector="oracle", disturbances={"drop_p": 0.5}), services, settings
+        )
         successes += result.success
         drops += result.misalignment_events
         detected += len(result.detection_times_s)
@@ -53,15 +55,41 @@ async def test_drops_at_half_per_second_are_detected_and_recovered(real_services
 def test_cli_run_prints_the_result_as_json(capsys):
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())
-    args = parser.parse_args([
-        "run", "--task", "stack_in_order", "--instruction", "Stack blocks in the order of blue, red, and green",
-        "--policy", "doremi", "--seed", "3", "--drop-p", "0.1", "--place-noise-cm", "2", "--clock", "fast",
-        "--detector", "oracle", "--json",
-    ])
+    args = parser.parse_args(
+        [
+            "run",
+            "--task",
+            "stack_in_order",
+            "--instruction",
+            "Stack blocks in the order of blue, red, and green",
+            "--policy",
+            "doremi",
+            "--seed",
+            "3",
+            "--drop-p",
+            "0.1",
+            "--place-noise-cm",
+            "2",
+            "--clock",
+            "fast",
+            "--detector",
+            "oracle",
+            "--json",
+        ]
+    )
     code = args.func(args)
     result = json.loads(capsys.readouterr().out)
     assert code == (0 if result["success"] else 1)
-    for key in ("success", "exec_time_s", "n_plans", "steps", "violations", "detection_times_s", "abort_latencies_s", "detector_confusion"):
+    for key in (
+        "success",
+        "exec_time_s",
+        "n_plans",
+        "steps",
+        "violations",
+        "detection_times_s",
+        "abort_latencies_s",
+        "detector_confusion",
+    ):
         assert key in result
     assert set(result["detector_confusion"]) == {"tp", "tn", "fp", "fn"}
     assert all({"skill", "constraints", "outcome"} <= set(step) for step in result["steps"])
@@ -75,7 +103,9 @@ def test_cli_refuses_a_bad_task():
         args.func(args)
 
 
-@pytest.mark.skipif(not COMPACT_WEIGHTS.exists(), reason="the compact detector's trained weights are not in this checkout")
+@pytest.mark.skipif(
+    not COMPACT_WEIGHTS.exists(), reason="the compact detector's trained weights are not in this checkout"
+)
 async def test_stack_with_the_compact_detector_service():
     settings = OrchestratorSettings(db_path=":memory:")
     async with EmbeddedServices(settings, {}, need_detector=True) as services:
@@ -89,10 +119,16 @@ async def test_stack_with_the_compact_detector_service():
 async def test_room_obstacle_in_the_first_walk_is_detected_and_walked_around(real_services):
     # step 1 is monitored with the planner's "(0) Start" set (D.2: "no obstacle in the front")
     settings, services = real_services
-    spec = TaskCreate.model_validate({
-        "task": "obstacle_avoidance", "seed": 1, "policy": "doremi", "clock": "fast", "detector": "oracle",
-        "disturbances": {"obstacle_density": 0.6},
-    })
+    spec = TaskCreate.model_validate(
+        {
+            "task": "obstacle_avoidance",
+            "seed": 1,
+            "policy": "doremi",
+            "clock": "fast",
+            "detector": "oracle",
+            "disturbances": {"obstacle_density": 0.6},
+        }
+    )
     _, result = await run_episode(spec, services, settings)
     assert result.success, result.ended_reason
     first = result.steps[0]

@@ -20,7 +20,10 @@ async def test_noise_free_stack_succeeds_without_violations(fake_stack, settings
     assert result.n_plans == len(result.steps) == 4
     assert result.n_planner_calls == 5  # the fifth answers Done
     assert [s.skill for s in result.steps] == [
-        "Pick the red block", "Place the red block on the blue block", "Pick the green block", "Place the green block on the red block",
+        "Pick the red block",
+        "Place the red block on the blue block",
+        "Pick the green block",
+        "Place the green block on the red block",
     ]
     # paper D: the constraints planned with step n are monitored while step n+1 runs
     assert result.steps[0].constraints == []
@@ -166,7 +169,9 @@ async def test_done_is_accepted_only_when_the_last_constraints_hold(fake_stack, 
     done_request = next(r for r in stack.planner.requests if r.history and r.history[-1].feedback)
     assert done_request.history[-1].step == "Place the green block on the red block"
     # the step had ended: an after-step report, as D.3's "[Detector: ...]"
-    assert done_request.history[-1].feedback == [Feedback(kind="detector", text="The green block is not on the red block")]
+    assert done_request.history[-1].feedback == [
+        Feedback(kind="detector", text="The green block is not on the red block")
+    ]
     assert [s.skill for s in result.steps[4:]] == ["Pick the green block", "Place the green block on the red block"]
 
 
@@ -188,7 +193,14 @@ async def test_a_planner_that_keeps_choosing_refused_skills_hits_the_step_limit(
 
     @stack.planner.app.post("/v1/plan", include_in_schema=False)
     async def stubborn(body: dict) -> PlanResponse:  # noqa: ARG001
-        return PlanResponse(backend="fake", model="fake", latency_ms=0, step="Place the red block on the blue block", done=False, constraints=[])
+        return PlanResponse(
+            backend="fake",
+            model="fake",
+            latency_ms=0,
+            step="Place the red block on the blue block",
+            done=False,
+            constraints=[],
+        )
 
     stack.planner.app.router.routes.insert(0, stack.planner.app.router.routes.pop())
     _, result = await run_episode(stack_task(), stack.services(), settings.model_copy(update={"max_steps": 5}))
@@ -215,7 +227,7 @@ async def test_each_step_is_monitored_with_the_active_set_of_the_plan_that_chose
     assert result.success, result.ended_reason
     assert result.steps[0].constraints == start_set  # step 1 is monitored ("(0) Start", D.2)
     assert 1 in episode.recorder.tick_steps
-    plans = [plan_next(r) for r in stack.planner.requests[1:len(result.steps)]]
+    plans = [plan_next(r) for r in stack.planner.requests[1 : len(result.steps)]]
     assert [s.constraints for s in result.steps[1:]] == [p.active_constraints for p in plans]
 
 
@@ -231,6 +243,9 @@ async def test_a_violation_after_the_skill_grasped_tells_the_planner_the_block_i
         Feedback(kind="detector", text="The robot is holding green block"),
     ]
     assert [s.skill for s in result.steps[3:]] == [
-        "Place the green block on the table", "Pick the red block", "Place the red block on the blue block",
-        "Pick the green block", "Place the green block on the red block",
+        "Place the green block on the table",
+        "Pick the red block",
+        "Place the red block on the blue block",
+        "Pick the green block",
+        "Place the green block on the red block",
     ]

@@ -46,7 +46,13 @@ async def test_planner_failing_for_good_fails_the_episode_with_the_reason(fake_s
 async def test_planner_4xx_is_not_retried(fake_stack, settings):
     stack = fake_stack()
     svc, clients = faulty_planner(stack)
-    svc.fail("POST", "/v1/plan$", httpx.Response(422, json={"title": "Request validation failed", "status": 422, "detail": "history.0.step: too long"}))
+    svc.fail(
+        "POST",
+        "/v1/plan$",
+        httpx.Response(
+            422, json={"title": "Request validation failed", "status": 422, "detail": "history.0.step: too long"}
+        ),
+    )
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert "HTTP 422" in result.ended_reason and "history.0.step" in result.ended_reason
     assert clients["planner"].retries_done == 0
@@ -142,7 +148,9 @@ async def test_skill_start_with_a_lost_answer_reads_the_state_back(fake_stack, s
         raise httpx.ReadError("connection reset")  # ...and the answer is lost
 
     svc.router.routes.clear()
-    svc.router.post(path__regex="/skill$").mock(side_effect=[started_then_lost, svc._handle, svc._handle, svc._handle, svc._handle, svc._handle])
+    svc.router.post(path__regex="/skill$").mock(
+        side_effect=[started_then_lost, svc._handle, svc._handle, svc._handle, svc._handle, svc._handle]
+    )
     svc.router.route().mock(side_effect=svc._handle)
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert result.success, result.ended_reason
@@ -152,7 +160,11 @@ async def test_skill_start_with_a_lost_answer_reads_the_state_back(fake_stack, s
 async def test_a_sim_that_refuses_the_session_fails_the_episode_with_the_reason(fake_stack, settings):
     stack = fake_stack()
     svc, clients = faulty_sim(stack)
-    svc.fail("POST", "/v1/sessions$", httpx.Response(429, json={"title": "Too many sessions", "status": 429, "detail": "16 sessions are open"}))
+    svc.fail(
+        "POST",
+        "/v1/sessions$",
+        httpx.Response(429, json={"title": "Too many sessions", "status": 429, "detail": "16 sessions are open"}),
+    )
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert not result.success and result.steps == []
     assert result.ended_reason.startswith("sim failure") and "16 sessions are open" in result.ended_reason
@@ -163,7 +175,9 @@ async def test_auto_frame_camera_follows_the_detector_model_and_the_scene(fake_s
 
     stack = fake_stack()
     _, result = await run_episode(stack_task(), stack.services(), settings)
-    assert result.success and set(stack.sim.frame_cameras) == {"front"}, "a model that names no camera gets the front one"
+    assert result.success and set(stack.sim.frame_cameras) == {"front"}, (
+        "a model that names no camera gets the front one"
+    )
     stack = fake_stack()
     stack.detector.camera = "front+wrist"
     _, result = await run_episode(stack_task(), stack.services(), settings)

@@ -62,7 +62,9 @@ async def test_im_oracle_takes_its_feedback_from_the_ground_truth(fake_stack, se
 async def test_periodic_replans_every_period_aborting_the_skill(fake_stack, settings):
     events = []
     stack = fake_stack()
-    _, result = await run_episode(stack_task(policy="periodic", replan_period_s=1.5), stack.services(), settings, events)
+    _, result = await run_episode(
+        stack_task(policy="periodic", replan_period_s=1.5), stack.services(), settings, events
+    )
     assert result.success, result.ended_reason
     interrupted = [s for s in result.steps if s.outcome == "aborted_replan"]
     assert interrupted and abs(interrupted[0].ended_s - 1.5) < 1e-6

@@ -12,11 +12,18 @@ from doremi.launcher import ServiceGroup
 @pytest.mark.slow
 def test_rest_episode_on_real_processes(tmp_path):
     extra = {"orchestrator": {"ORCH_DB_PATH": str(tmp_path / "orch.sqlite3")}}
-    with ServiceGroup(["planner", "sim", "orchestrator"], log_dir=tmp_path / "logs", ready_timeout_s=120, extra_env=extra) as group:
+    with ServiceGroup(
+        ["planner", "sim", "orchestrator"], log_dir=tmp_path / "logs", ready_timeout_s=120, extra_env=extra
+    ) as group:
         base = group.urls["orchestrator"]
         body = {
-            "task": "stack_in_order", "instruction": "Stack blocks in the order of blue, red, and green", "seed": 4,
-            "disturbances": {"drop_p": 0.5}, "detector": "oracle", "policy": "doremi", "clock": "fast",
+            "task": "stack_in_order",
+            "instruction": "Stack blocks in the order of blue, red, and green",
+            "seed": 4,
+            "disturbances": {"drop_p": 0.5},
+            "detector": "oracle",
+            "policy": "doremi",
+            "clock": "fast",
         }
         with httpx.Client(base_url=base, timeout=30) as client:
             accepted = client.post("/v1/tasks", json=body)

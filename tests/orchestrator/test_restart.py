@@ -23,8 +23,10 @@ def free_port() -> int:
 
 def start(port: int, db: Path) -> subprocess.Popen:
     process = subprocess.Popen(
-        [sys.executable, "-m", "tests.orchestrator.serve_with_fakes", str(port), str(db)], cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)}, start_new_session=True,
+        [sys.executable, "-m", "tests.orchestrator.serve_with_fakes", str(port), str(db)],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        start_new_session=True,
     )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
@@ -51,7 +53,11 @@ def test_killed_mid_episode_is_interrupted_with_its_events(tmp_path):
     port = free_port()
     process = start(port, db)
     try:
-        body = {"task": "stack_in_order", "instruction": "Stack blocks in the order of blue, red, and green", "clock": "realtime"}
+        body = {
+            "task": "stack_in_order",
+            "instruction": "Stack blocks in the order of blue, red, and green",
+            "clock": "realtime",
+        }
         task_id = httpx.post(f"http://127.0.0.1:{port}/v1/tasks", json=body, timeout=5).json()["id"]
         deadline = time.monotonic() + 30
         while "step_ended" not in stored_events(db, task_id):
@@ -66,12 +72,14 @@ def test_killed_mid_episode_is_interrupted_with_its_events(tmp_path):
         record = httpx.get(f"http://127.0.0.1:{port}/v1/tasks/{task_id}", timeout=5).json()
         assert record["status"] == "interrupted"
         assert "stopped while the episode ran" in record["error"]
-        listed = httpx.get(f"http://127.0.0.1:{port}/v1/tasks", params={"status": "interrupted"}, timeout=5).json()["tasks"]
+        listed = httpx.get(f"http://127.0.0.1:{port}/v1/tasks", params={"status": "interrupted"}, timeout=5).json()[
+            "tasks"
+        ]
         assert [t["id"] for t in listed] == [task_id]
         stream = httpx.get(f"http://127.0.0.1:{port}/v1/tasks/{task_id}/events", timeout=10).text
         kinds = [line.split(": ", 1)[1] for line in stream.splitlines() if line.startswith("event: ")]
         assert kinds[: len(before)] == before  # every event written before the kill is still there
-        assert kinds[len(before):] == ["task_interrupted"]
+        assert kinds[len(before) :] == ["task_interrupted"]
         assert {"task_queued", "task_started", "plan", "step_started", "step_ended"} <= set(kinds)
     finally:
         if process.poll() is None:

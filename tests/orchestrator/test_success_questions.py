@@ -2,7 +2,7 @@
 
 import pytest
 
-from doremi.language import parse_constraint
+from language import parse_constraint
 from orchestrator.engine.episode import success_constraint
 
 

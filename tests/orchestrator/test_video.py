@@ -14,8 +14,11 @@ from orchestrator.main import create_app
 from services.common.testing import running_app
 
 DROP_TASK = {
-    "task": "stack_in_order", "instruction": "Stack blocks in the order of blue, red, and green",
-    "seed": 18, "disturbances": {"drop_p": 0.3}, "detector": "oracle",
+    "task": "stack_in_order",
+    "instruction": "Stack blocks in the order of blue, red, and green",
+    "seed": 18,
+    "disturbances": {"drop_p": 0.3},
+    "detector": "oracle",
 }
 GREEN, RED = np.array([0, 200, 0]), np.array([0, 0, 220])  # BGR, as opencv reads them
 

@@ -14,7 +14,9 @@ def d3_history() -> list[HistoryEntry]:
     """D.3's timeline up to the detector report during step 4 (paper's garbling written out)."""
     return [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
-        HistoryEntry(step="Place the red block on the brown block", constraints=["The red block is on the brown block"]),
+        HistoryEntry(
+            step="Place the red block on the brown block", constraints=["The red block is on the brown block"]
+        ),
         HistoryEntry(
             step="Pick the green block",
             constraints=["The robot is holding green block", "the red block is on the brown block"],

@@ -6,7 +6,6 @@ from services.common.testing import running_app
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
 from services.planner.tasks import parse_task, vocabulary
-
 from tests.planner.conftest import D3_INSTRUCTION
 
 

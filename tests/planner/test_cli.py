@@ -4,7 +4,6 @@ import argparse
 import json
 
 from services.planner.cli import register
-
 from tests.planner.conftest import D3_INSTRUCTION
 
 
@@ -19,7 +18,12 @@ def run(argv: list[str]) -> int:
 def test_plan_with_a_history_file_prints_the_re_plan_as_json(tmp_path, capsys, d3_history):
     history = tmp_path / "history.json"
     history.write_text(json.dumps([e.model_dump() for e in d3_history]))
-    assert run(["plan", "--instruction", D3_INSTRUCTION, "--history-file", str(history), "--backend", "symbolic", "--json"]) == 0
+    assert (
+        run(
+            ["plan", "--instruction", D3_INSTRUCTION, "--history-file", str(history), "--backend", "symbolic", "--json"]
+        )
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["step"] == "Pick the red block"
     assert data["constraints"] == ["The robot is holding red block"]
@@ -27,7 +31,10 @@ def test_plan_with_a_history_file_prints_the_re_plan_as_json(tmp_path, capsys, d
 
 
 def test_full_plan_prints_every_step(capsys):
-    assert run(["plan", "--instruction", "Move the red box from place A to place B", "--full", "--backend", "symbolic"]) == 0
+    assert (
+        run(["plan", "--instruction", "Move the red box from place A to place B", "--full", "--backend", "symbolic"])
+        == 0
+    )
     out = capsys.readouterr().out
     assert "(1) Go to red box" in out and "Put red box on place B" in out and "Done" in out
 
@@ -38,5 +45,7 @@ def test_unknown_instruction_exits_2_with_the_reason(capsys):
 
 
 def test_a_refused_request_exits_1_with_the_problem(capsys):
-    assert run(["plan", "--instruction", D3_INSTRUCTION, "--skill", "Pick the blue block", "--backend", "symbolic"]) == 1
+    assert (
+        run(["plan", "--instruction", D3_INSTRUCTION, "--skill", "Pick the blue block", "--backend", "symbolic"]) == 1
+    )
     assert "422" in capsys.readouterr().out

@@ -3,7 +3,6 @@
 from schemas.planner import Feedback, HistoryEntry
 from services.planner.constraint_sets import corrected_constraints, diff
 from services.planner.grounding import ground_constraints
-
 from tests.planner.conftest import D3_INSTRUCTION
 
 
@@ -30,10 +29,17 @@ def test_a_drop_while_walking_drops_only_the_holding_constraint():
 
 def test_what_stood_on_a_fallen_block_is_dropped_too():
     history = [
-        HistoryEntry(step="Place the green block on the red block", constraints=["The red block is on the blue block", "The green block is on the red block"]),
+        HistoryEntry(
+            step="Place the green block on the red block",
+            constraints=["The red block is on the blue block", "The green block is on the red block"],
+        ),
         HistoryEntry(
             step="Pick the yellow block",
-            constraints=["The robot is holding yellow block", "The red block is on the blue block", "The green block is on the red block"],
+            constraints=[
+                "The robot is holding yellow block",
+                "The red block is on the blue block",
+                "The green block is on the red block",
+            ],
             feedback=[Feedback(kind="violation", text="The red block is not on the blue block")],
         ),
     ]
@@ -41,12 +47,16 @@ def test_what_stood_on_a_fallen_block_is_dropped_too():
 
 
 def test_diff_compares_predicates_not_spelling():
-    added, removed = diff(["The robot is holding red block"], ["the red block is on the blue block", "robot is holding red block"])
+    added, removed = diff(
+        ["The robot is holding red block"], ["the red block is on the blue block", "robot is holding red block"]
+    )
     assert added == ["the red block is on the blue block"] and removed == []
 
 
 def test_grounding_uses_the_scene_phrase_for_the_same_predicate():
-    assert ground_constraints(["red block on blue block"], ["The red block is on the blue block"]) == ["The red block is on the blue block"]
+    assert ground_constraints(["red block on blue block"], ["The red block is on the blue block"]) == [
+        "The red block is on the blue block"
+    ]
     assert ground_constraints(["red block on blue block"], []) == ["The red block is on the blue block"]
 
 

@@ -11,7 +11,6 @@ from services.planner.main import create_app
 from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.scoring import score_without_cache
 from services.planner.tasks import parse_task, vocabulary
-
 from tests.planner.tiny_lm import INSTRUCTIONS, build_tiny_lm
 
 
@@ -31,7 +30,11 @@ def request_for(instruction: str, history=()) -> PlanRequest:
     task = parse_task(instruction)
     skills, constraints = vocabulary(task)
     return PlanRequest(
-        instruction=instruction, scene=task.scene, admissible_skills=skills, admissible_constraints=constraints, history=list(history)
+        instruction=instruction,
+        scene=task.scene,
+        admissible_skills=skills,
+        admissible_constraints=constraints,
+        history=list(history),
     )
 
 
@@ -49,7 +52,10 @@ async def test_scores_are_the_summed_token_logprobs_of_each_skill(planner):
     request = request_for(INSTRUCTIONS[1])
     answer = await planner.plan(request)
     tok, model = planner.tokenizer, planner.model
-    prompt_ids = tok(static_prefix(request.scene))["input_ids"] + tok(render_task(request.instruction, []), add_special_tokens=False)["input_ids"]
+    prompt_ids = (
+        tok(static_prefix(request.scene))["input_ids"]
+        + tok(render_task(request.instruction, []), add_special_tokens=False)["input_ids"]
+    )
     skill = request.admissible_skills[0]
     cand = tok(planner.candidate_text(skill), add_special_tokens=False)["input_ids"]
     with torch.inference_mode():
@@ -65,8 +71,14 @@ def test_reusing_the_prefix_kv_cache_gives_the_same_scores(planner, instruction)
     state = planner.prompt_state(request)
     cached = [score for _, score, _ in planner.score(request, state)]
     tok = planner.tokenizer
-    prompt_ids = tok(static_prefix(request.scene))["input_ids"] + tok(render_task(request.instruction, []), add_special_tokens=False)["input_ids"]
-    candidates = [tok(planner.candidate_text(s), add_special_tokens=False)["input_ids"] for s in request.admissible_skills + [DONE]]
+    prompt_ids = (
+        tok(static_prefix(request.scene))["input_ids"]
+        + tok(render_task(request.instruction, []), add_special_tokens=False)["input_ids"]
+    )
+    candidates = [
+        tok(planner.candidate_text(s), add_special_tokens=False)["input_ids"]
+        for s in request.admissible_skills + [DONE]
+    ]
     uncached = score_without_cache(planner.model, prompt_ids, candidates, planner._pad_id)
     assert cached == pytest.approx(uncached, abs=1e-4)
 
@@ -114,7 +126,9 @@ def test_decoding_writes_several_phrases_joined_by_separators(planner):
     trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases])
     biased = _Biased(planner.model, {planner._separator[0]: 50.0, planner._end[0]: -50.0})
     state = run_prefix(biased, planner._ids("Task: x. (1) Pick the red block, [Constraint:"))
-    out = decode_constraints(biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=3, max_tokens=200))
+    out = decode_constraints(
+        biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=3, max_tokens=200)
+    )
     assert len(out) == 3 and len(set(out)) == 3 and set(out) <= set(phrases)
 
 
@@ -176,7 +190,9 @@ def test_decoding_never_writes_contradicting_phrases(planner):
     trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases], phrase_conflicts(phrases))
     biased = _Biased(planner.model, {planner._separator[0]: 50.0, planner._end[0]: -50.0})
     state = run_prefix(biased, planner._ids("Task: x. (1) Pick the red block, [Constraint:"))
-    out = decode_constraints(biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=8, max_tokens=400))
+    out = decode_constraints(
+        biased, state, trie, planner._separator, planner._end, DecodeLimits(max_items=8, max_tokens=400)
+    )
     indices = [phrases.index(p) for p in out]
     assert len(out) >= 2
     assert all(j not in trie.conflicts[i] for i in indices for j in indices)
@@ -186,7 +202,12 @@ async def test_active_set_is_the_shared_bookkeeping_of_every_backend(planner, d3
     from schemas.planner import Feedback
     from services.planner.backends.symbolic import SymbolicPlanner
 
-    stopped = [*d3_history[:3], d3_history[3].model_copy(update={"feedback": [Feedback(kind="violation", text="the red block is not on the brown block")]})]
+    stopped = [
+        *d3_history[:3],
+        d3_history[3].model_copy(
+            update={"feedback": [Feedback(kind="violation", text="the red block is not on the brown block")]}
+        ),
+    ]
     for history in (d3_history, stopped):
         request = request_for("Stack blocks in the order of brown, red, and green", history)
         hf = await planner.plan(request)

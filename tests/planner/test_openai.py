@@ -11,14 +11,15 @@ from services.planner.config import PlannerSettings
 from services.planner.main import create_app
 from services.planner.replies import ReplyError, parse_reply
 from services.planner.tasks import parse_task, vocabulary
-
 from tests.planner.conftest import D3_INSTRUCTION
 
 BASE = "http://llm.test/v1"
 
 
 def settings(**overrides) -> PlannerSettings:
-    return PlannerSettings(backend="openai", openai_base_url=BASE, openai_model="fake-gpt", openai_api_key="sk-test", **overrides)
+    return PlannerSettings(
+        backend="openai", openai_base_url=BASE, openai_model="fake-gpt", openai_api_key="sk-test", **overrides
+    )
 
 
 def plan_body(history=()) -> dict:
@@ -85,7 +86,9 @@ async def test_malformed_reply_is_retried_once_with_the_error(fake_llm):
 
 
 async def test_twice_malformed_reply_is_a_502_problem(fake_llm):
-    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=FakeLLM("Juggle.", "Pick the purple block, [Constraint:]"))
+    fake_llm.post(f"{BASE}/chat/completions").mock(
+        side_effect=FakeLLM("Juggle.", "Pick the purple block, [Constraint:]")
+    )
     async with running_app(create_app(settings())) as client:
         r = await client.post("/v1/plan", json=plan_body())
     assert r.status_code == 502
@@ -126,12 +129,18 @@ async def test_full_plan_through_the_chat_endpoint(fake_llm):
     async with running_app(create_app(settings())) as client:
         body = {k: v for k, v in plan_body().items() if k != "history"}
         r = await client.post("/v1/plan/full", json=body)
-    assert [s["step"] for s in r.json()["steps"]] == ["Pick the red block", "Place the red block on the brown block", "Done"]
+    assert [s["step"] for s in r.json()["steps"]] == [
+        "Pick the red block",
+        "Place the red block on the brown block",
+        "Done",
+    ]
 
 
 def test_parse_reply_grounds_loose_phrasing():
     skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
-    step, cons = parse_reply("place red block on brown block, [Constraint: red block on brown block]\nbecause...", skills, constraints)
+    step, cons = parse_reply(
+        "place red block on brown block, [Constraint: red block on brown block]\nbecause...", skills, constraints
+    )
     assert step == "Place the red block on the brown block"
     assert cons == ["The red block is on the brown block"]
     assert parse_reply("Done.", skills, constraints) == ("Done", [])
@@ -146,17 +155,23 @@ def test_parse_reply_refuses_an_inadmissible_constraint():
 
 
 async def test_active_set_is_the_shared_bookkeeping_after_a_mid_skill_violation(fake_llm, d3_history):
-    from schemas.planner import Feedback
+    from schemas.planner import Feedback, PlanRequest
     from services.planner.backends.symbolic import SymbolicPlanner
-    from schemas.planner import PlanRequest
 
-    history = [*d3_history[:3], d3_history[3].model_copy(update={"feedback": [Feedback(kind="violation", text="the red block is not on the brown block")]})]
+    history = [
+        *d3_history[:3],
+        d3_history[3].model_copy(
+            update={"feedback": [Feedback(kind="violation", text="the red block is not on the brown block")]}
+        ),
+    ]
     llm = FakeLLM("(5) Place the green block on the table, [Constraint:]")
     fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
     async with running_app(create_app(settings())) as client:
         r = await client.post("/v1/plan", json=plan_body(history))
     assert r.status_code == 200, r.text
-    symbolic = await SymbolicPlanner(PlannerSettings(backend="symbolic")).plan(PlanRequest.model_validate(plan_body(history)))
+    symbolic = await SymbolicPlanner(PlannerSettings(backend="symbolic")).plan(
+        PlanRequest.model_validate(plan_body(history))
+    )
     # the place was stopped mid-skill: the green block is still held and still monitored
     assert r.json()["active_constraints"] == symbolic.active_constraints == ["The robot is holding green block"]
     assert r.json()["removed"] == ["The robot is holding green block"]

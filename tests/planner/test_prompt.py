@@ -2,7 +2,6 @@
 
 from schemas.planner import Feedback, HistoryEntry
 from services.planner.prompt import build_prompt, few_shot, header, render_step_line, render_task
-
 from tests.planner.conftest import D3_INSTRUCTION
 
 # D.3, "Planning and constraint generation for step 5", with the paper's duplicated text removed.

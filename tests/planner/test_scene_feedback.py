@@ -9,7 +9,11 @@ SCENE = "The purple box is on place A, The robot is near the purple box, The rob
 
 
 def _after_go_to() -> list[HistoryEntry]:
-    return [HistoryEntry(step="Go to purple box", feedback=[Feedback(kind="success", text="yes"), Feedback(kind="scene", text=SCENE)])]
+    return [
+        HistoryEntry(
+            step="Go to purple box", feedback=[Feedback(kind="success", text="yes"), Feedback(kind="scene", text=SCENE)]
+        )
+    ]
 
 
 def test_a_scene_near_several_things_keeps_the_go_to_target():
@@ -17,7 +21,9 @@ def test_a_scene_near_several_things_keeps_the_go_to_target():
 
 
 def test_a_scene_moves_the_robot_when_it_does_not_mention_the_target():
-    history = [HistoryEntry(step="Go to purple box", feedback=[Feedback(kind="scene", text="The robot is near place B")])]
+    history = [
+        HistoryEntry(step="Go to purple box", feedback=[Feedback(kind="scene", text="The robot is near place B")])
+    ]
     assert replay(history).near == "place b"
 
 

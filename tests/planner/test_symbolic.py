@@ -7,7 +7,6 @@ from services.common.errors import ServiceError
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
 from services.planner.tasks import parse_task, vocabulary
-
 from tests.planner.conftest import D3_INSTRUCTION
 
 
@@ -50,7 +49,10 @@ async def test_d3_timeline_without_misalignment(planner):
         ("Pick the red block", ["The robot is holding red block"]),
         ("Place the red block on the brown block", ["The red block is on the brown block"]),
         ("Pick the green block", ["The robot is holding green block", "The red block is on the brown block"]),
-        ("Place the green block on the red block", ["The red block is on the brown block", "The green block is on the red block"]),
+        (
+            "Place the green block on the red block",
+            ["The red block is on the brown block", "The green block is on the red block"],
+        ),
         ("Done", []),
     ]
 
@@ -69,7 +71,10 @@ async def test_d3_timeline_continues_to_done_after_recovery(planner, d3_history)
         ("Pick the red block", ["The robot is holding red block"]),
         ("Place the red block on the brown block", ["The red block is on the brown block"]),
         ("Pick the green block", ["The robot is holding green block", "The red block is on the brown block"]),
-        ("Place the green block on the red block", ["The red block is on the brown block", "The green block is on the red block"]),
+        (
+            "Place the green block on the red block",
+            ["The red block is on the brown block", "The green block is on the red block"],
+        ),
     ]
     for step, constraints in expected:
         answer = await planner.plan(request_for(D3_INSTRUCTION, history))
@@ -89,7 +94,9 @@ async def test_place_adds_relation_and_removes_holding_table10(planner):
 
 
 async def test_drop_during_place_re_picks_the_block(planner):
-    steps = await rollout(planner, "Pick the red block and place it in the fixture", {2: "The robot is not holding red block"})
+    steps = await rollout(
+        planner, "Pick the red block and place it in the fixture", {2: "The robot is not holding red block"}
+    )
     assert [s for s, _ in steps] == [
         "Pick the red block",
         "Place the red block in the fixture",
@@ -126,12 +133,20 @@ async def test_scene_feedback_of_a_held_block_is_put_down_first(planner):
 
 
 async def test_failed_success_detection_repeats_the_step(planner):
-    history = [HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"], feedback=[Feedback(kind="success", text="no")])]
+    history = [
+        HistoryEntry(
+            step="Pick the red block",
+            constraints=["The robot is holding red block"],
+            feedback=[Feedback(kind="success", text="no")],
+        )
+    ]
     assert (await planner.plan(request_for(D3_INSTRUCTION, history))).step == "Pick the red block"
 
 
 async def test_obstacle_detour_as_in_d2(planner):
-    steps = await rollout(planner, "Reach the finish line which is 15m in front of you", {1: "There is an obstacle in the front"})
+    steps = await rollout(
+        planner, "Reach the finish line which is 15m in front of you", {1: "There is an obstacle in the front"}
+    )
     assert steps == [
         ("Go forward", []),
         ("Turn right", ["no obstacle in the front"]),
@@ -143,7 +158,16 @@ async def test_obstacle_detour_as_in_d2(planner):
 async def test_obstacle_again_while_turned_turns_further_then_side_steps_and_turns_back(planner):
     obstacle = "There is an obstacle in the front"
     steps = await rollout(planner, "Reach the finish line which is 15m in front of you", {1: obstacle, 3: obstacle})
-    assert [s for s, _ in steps] == ["Go forward", "Turn right", "Go forward", "Turn right", "Go forward", "Turn left", "Go forward", "Done"]
+    assert [s for s, _ in steps] == [
+        "Go forward",
+        "Turn right",
+        "Go forward",
+        "Turn right",
+        "Go forward",
+        "Turn left",
+        "Go forward",
+        "Done",
+    ]
 
 
 async def test_without_a_plain_forward_the_task_distance_is_walked(planner):
@@ -158,7 +182,11 @@ async def test_obstacle_first_step_is_monitored_by_the_start_set(planner):
 
 
 async def test_obstacle_on_the_right_turns_left(planner):
-    history = [HistoryEntry(step="Go forward 15m", constraints=[], feedback=[Feedback(kind="violation", text="obstacle on the right")])]
+    history = [
+        HistoryEntry(
+            step="Go forward 15m", constraints=[], feedback=[Feedback(kind="violation", text="obstacle on the right")]
+        )
+    ]
     answer = await planner.plan(request_for("Reach the finish line which is 15m in front of you", history))
     assert answer.step == "Turn left"
 
@@ -182,19 +210,27 @@ async def test_prepare_food_puts_every_food_on_the_plate(planner):
     steps = await rollout(planner, "Put the apple, banana and lemon on the plate", {})
     names = [s for s, _ in steps]
     assert names.count("Go to plate") == 3
-    assert [s for s in names if s.startswith("Put")] == ["Put apple on plate", "Put banana on plate", "Put lemon on plate"]
+    assert [s for s in names if s.startswith("Put")] == [
+        "Put apple on plate",
+        "Put banana on plate",
+        "Put lemon on plate",
+    ]
     assert names[-1] == "Done"
 
 
 async def test_unknown_instruction_is_a_422_naming_the_field(planner):
     with pytest.raises(ServiceError) as info:
-        await planner.plan(PlanRequest(instruction="Juggle the spoons", scene="tabletop", admissible_skills=["Pick the red block"]))
+        await planner.plan(
+            PlanRequest(instruction="Juggle the spoons", scene="tabletop", admissible_skills=["Pick the red block"])
+        )
     assert info.value.status == 422 and info.value.errors[0].field == "instruction"
 
 
 async def test_inadmissible_planned_step_is_a_422_naming_the_skills(planner):
     with pytest.raises(ServiceError) as info:
-        await planner.plan(PlanRequest(instruction=D3_INSTRUCTION, scene="tabletop", admissible_skills=["Pick the blue block"]))
+        await planner.plan(
+            PlanRequest(instruction=D3_INSTRUCTION, scene="tabletop", admissible_skills=["Pick the blue block"])
+        )
     assert info.value.errors[0].field == "admissible_skills"
     assert "pick red block" in info.value.detail
 
@@ -203,7 +239,9 @@ async def test_full_plan_is_the_open_loop_sequence(planner):
     task = parse_task(D3_INSTRUCTION)
     skills, constraints = vocabulary(task)
     plan = await planner.plan_full(
-        FullPlanRequest(instruction=D3_INSTRUCTION, scene="tabletop", admissible_skills=skills, admissible_constraints=constraints)
+        FullPlanRequest(
+            instruction=D3_INSTRUCTION, scene="tabletop", admissible_skills=skills, admissible_constraints=constraints
+        )
     )
     assert [s.step for s in plan.steps] == [
         "Pick the red block",
@@ -239,7 +277,10 @@ def _stack_history_to_green_place(feedback: list[Feedback]) -> list[HistoryEntry
     return [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
         HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"]),
-        HistoryEntry(step="Pick the green block", constraints=["The robot is holding green block", "The red block is on the blue block"]),
+        HistoryEntry(
+            step="Pick the green block",
+            constraints=["The robot is holding green block", "The red block is on the blue block"],
+        ),
         HistoryEntry(
             step="Place the green block on the red block",
             constraints=["The red block is on the blue block", "The green block is on the red block"],
@@ -263,10 +304,12 @@ async def test_detector_report_after_the_place_means_the_block_was_released_d3(p
 
 
 async def test_violation_that_reports_the_release_re_picks_at_once(planner):
-    history = _stack_history_to_green_place([
-        Feedback(kind="violation", text="The red block is not on the blue block"),
-        Feedback(kind="detector", text="The robot is not holding green block"),
-    ])
+    history = _stack_history_to_green_place(
+        [
+            Feedback(kind="violation", text="The red block is not on the blue block"),
+            Feedback(kind="detector", text="The robot is not holding green block"),
+        ]
+    )
     answer = await planner.plan(request_for(STACK, history))
     assert answer.step == "Pick the red block"
     assert answer.active_constraints == []
@@ -274,8 +317,11 @@ async def test_violation_that_reports_the_release_re_picks_at_once(planner):
 
 async def test_refused_pick_reason_tells_what_is_held(planner):
     history = [
-        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"],
-                     feedback=[Feedback(kind="success", text="no, the robot is already holding the green block")]),
+        HistoryEntry(
+            step="Pick the red block",
+            constraints=["The robot is holding red block"],
+            feedback=[Feedback(kind="success", text="no, the robot is already holding the green block")],
+        ),
     ]
     answer = await planner.plan(request_for(STACK, history))
     assert answer.step == "Place the green block on the table"
@@ -285,11 +331,19 @@ async def test_the_sims_refusal_outranks_a_wrong_detector_answer_of_the_same_ste
     # Inner Monologue: its success check wrongly says "not holding"; the re-pick is refused because
     # the robot does hold the block. Believing the detector would re-pick until the time limit.
     history = [
-        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"],
-                     feedback=[Feedback(kind="detector", text="The robot is not holding red block")]),
-        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"],
-                     feedback=[Feedback(kind="success", text="no, the robot is already holding the red block"),
-                               Feedback(kind="detector", text="The robot is not holding red block")]),
+        HistoryEntry(
+            step="Pick the red block",
+            constraints=["The robot is holding red block"],
+            feedback=[Feedback(kind="detector", text="The robot is not holding red block")],
+        ),
+        HistoryEntry(
+            step="Pick the red block",
+            constraints=["The robot is holding red block"],
+            feedback=[
+                Feedback(kind="success", text="no, the robot is already holding the red block"),
+                Feedback(kind="detector", text="The robot is not holding red block"),
+            ],
+        ),
     ]
     assert (await planner.plan(request_for(STACK, history))).step == "Place the red block on the blue block"
 
@@ -297,8 +351,13 @@ async def test_the_sims_refusal_outranks_a_wrong_detector_answer_of_the_same_ste
 async def test_refused_place_reason_names_the_block_actually_held(planner):
     history = [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
-        HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"],
-                     feedback=[Feedback(kind="success", text="no, the robot is not holding the red block (it holds the green block)")]),
+        HistoryEntry(
+            step="Place the red block on the blue block",
+            constraints=["The red block is on the blue block"],
+            feedback=[
+                Feedback(kind="success", text="no, the robot is not holding the red block (it holds the green block)")
+            ],
+        ),
     ]
     assert (await planner.plan(request_for(STACK, history))).step == "Place the green block on the table"
 
@@ -308,9 +367,15 @@ async def test_scene_on_the_table_ends_the_believed_support(planner):
     history = [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
         HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"]),
-        HistoryEntry(step="Pick the green block", constraints=["The robot is holding green block", "The red block is on the blue block"]),
-        HistoryEntry(step="Place the green block on the red block", constraints=["The red block is on the blue block", "The green block is on the red block"],
-                     feedback=[Feedback(kind="scene", text="The red block is on the table, The green block is on the table")]),
+        HistoryEntry(
+            step="Pick the green block",
+            constraints=["The robot is holding green block", "The red block is on the blue block"],
+        ),
+        HistoryEntry(
+            step="Place the green block on the red block",
+            constraints=["The red block is on the blue block", "The green block is on the red block"],
+            feedback=[Feedback(kind="scene", text="The red block is on the table, The green block is on the table")],
+        ),
     ]
     answer = await planner.plan(request_for(STACK, history))
     assert not answer.done
@@ -323,26 +388,35 @@ def _dropped_on_the_way(obj: str, destination: str) -> list[HistoryEntry]:
     return [
         HistoryEntry(step=f"Go to {obj}", constraints=[]),
         HistoryEntry(step=f"Pick up {obj}", constraints=[holding]),
-        HistoryEntry(step=f"Go to {destination}", constraints=[holding],
-                     feedback=[Feedback(kind="violation", text=f"The robot is not holding {obj}")]),
+        HistoryEntry(
+            step=f"Go to {destination}",
+            constraints=[holding],
+            feedback=[Feedback(kind="violation", text=f"The robot is not holding {obj}")],
+        ),
     ]
 
 
 def _pick_refused(obj: str, reason: str) -> HistoryEntry:
-    return HistoryEntry(step=f"Pick up {obj}", constraints=[f"The robot is holding {obj}"],
-                        feedback=[Feedback(kind="success", text=f"no, {reason}")])
+    return HistoryEntry(
+        step=f"Pick up {obj}",
+        constraints=[f"The robot is holding {obj}"],
+        feedback=[Feedback(kind="success", text=f"no, {reason}")],
+    )
 
 
 async def test_pick_refused_out_of_reach_goes_to_the_object_first(planner):
     instruction = "Put the lemon on the plate"
     history = _dropped_on_the_way("lemon", "plate")
-    assert (await planner.plan(request_for(instruction, history))).step == "Pick up lemon"  # D.2: dropped where the robot is
+    assert (
+        await planner.plan(request_for(instruction, history))
+    ).step == "Pick up lemon"  # D.2: dropped where the robot is
     history.append(_pick_refused("lemon", "the lemon is out of the arm's reach from here"))
     assert (await planner.plan(request_for(instruction, history))).step == "Go to lemon"
 
 
-@pytest.mark.parametrize("reason", ["the purple box is out of the arm's reach from here",
-                                    "the purple box is out of reach; go to it first"])
+@pytest.mark.parametrize(
+    "reason", ["the purple box is out of the arm's reach from here", "the purple box is out of reach; go to it first"]
+)
 async def test_both_out_of_reach_phrasings_of_the_room_sim_send_the_robot_to_the_object(planner, reason):
     # move-box: the box dropped during "Go to place B" rolled away; the re-pick fails mid-way
     instruction = "Move the purple box from place A to place B"
@@ -353,7 +427,10 @@ async def test_both_out_of_reach_phrasings_of_the_room_sim_send_the_robot_to_the
 async def test_after_two_misalignments_in_a_row_the_active_set_is_corrected_twice(planner):
     # a drop during "Go to plate", then the re-pick refused: nothing is held, nothing to monitor
     instruction = "Put the lemon on the plate"
-    history = [*_dropped_on_the_way("lemon", "plate"), _pick_refused("lemon", "the lemon is out of the arm's reach from here")]
+    history = [
+        *_dropped_on_the_way("lemon", "plate"),
+        _pick_refused("lemon", "the lemon is out of the arm's reach from here"),
+    ]
     answer = await planner.plan(request_for(instruction, history))
     assert answer.step == "Go to lemon"
     assert answer.active_constraints == []
@@ -363,12 +440,20 @@ def _go_to_refused(obj: str, reason: str) -> HistoryEntry:
     return HistoryEntry(step=f"Go to {obj}", constraints=[], feedback=[Feedback(kind="success", text=f"no, {reason}")])
 
 
-@pytest.mark.parametrize("reason", ["the banana lies on the floor where the arm cannot reach it from anywhere the robot can stand",
-                                    "the banana lies on the floor under the north table, where the arm cannot lift it out"])
+@pytest.mark.parametrize(
+    "reason",
+    [
+        "the banana lies on the floor where the arm cannot reach it from anywhere the robot can stand",
+        "the banana lies on the floor under the north table, where the arm cannot lift it out",
+    ],
+)
 async def test_an_object_no_pose_reaches_is_skipped_then_the_plan_ends(planner, reason):
     # prepare-food: the banana dropped on the way rolled under a table; going to it again cannot help
     instruction = "Put the banana and apple on the plate"
-    history = [*_dropped_on_the_way("banana", "plate"), _pick_refused("banana", "the banana is out of reach; go to it first")]
+    history = [
+        *_dropped_on_the_way("banana", "plate"),
+        _pick_refused("banana", "the banana is out of reach; go to it first"),
+    ]
     assert (await planner.plan(request_for(instruction, history))).step == "Go to banana"
     history.append(_go_to_refused("banana", reason))
     assert (await planner.plan(request_for(instruction, history))).step == "Go to apple"

@@ -16,8 +16,10 @@ from services.sim.session import Session  # noqa: E402
 
 STACK = ["blue", "red", "green"]
 STACK_SKILLS = [
-    "Pick the red block", "Place the red block on the blue block",
-    "Pick the green block", "Place the green block on the red block",
+    "Pick the red block",
+    "Place the red block on the blue block",
+    "Pick the green block",
+    "Place the green block on the red block",
 ]
 
 

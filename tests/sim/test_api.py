@@ -59,7 +59,12 @@ async def test_session_lifecycle_through_a_stack(client):
 
     sid = info.session_id
     kinds = []
-    for skill in ("Pick the red block", "Place the red block on the blue block", "Pick the green block", "Place the green block on the red block"):
+    for skill in (
+        "Pick the red block",
+        "Place the red block on the blue block",
+        "Pick the green block",
+        "Place the green block on the red block",
+    ):
         status, events = await _run(client, sid, skill)
         assert status.state == "succeeded", status
         kinds += [(e.kind, e.object) for e in events]
@@ -69,9 +74,14 @@ async def test_session_lifecycle_through_a_stack(client):
     assert state.goal_satisfied and state.held is None and state.sim_time_s > 4.0
     on = {(p.name, tuple(p.args)): p.value for p in state.predicates}
     assert on[("on", ("red block", "blue block"))] and on[("on", ("green block", "red block"))]
-    check = CheckResponse.model_validate((await client.post(
-        f"/v1/sessions/{sid}/check", json={"constraints": ["the green block is on the red block", "The robot is holding red block"]}
-    )).json())
+    check = CheckResponse.model_validate(
+        (
+            await client.post(
+                f"/v1/sessions/{sid}/check",
+                json={"constraints": ["the green block is on the red block", "The robot is holding red block"]},
+            )
+        ).json()
+    )
     assert [r.satisfied for r in check.results] == [True, False]
     assert (await client.delete(f"/v1/sessions/{sid}")).status_code == 204
     _problem(await client.get(f"/v1/sessions/{sid}/state"), 404)
@@ -86,7 +96,9 @@ async def test_frames_are_images_with_their_sim_time(client):
     assert float(r.headers["x-sim-time-s"]) == pytest.approx(0.4)
     image = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
     assert image.shape == (224, 224, 3)
-    r = await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "wrist", "width": 96, "height": 64, "format": "png"})
+    r = await client.get(
+        f"/v1/sessions/{sid}/frame", params={"camera": "wrist", "width": 96, "height": 64, "format": "png"}
+    )
     assert r.headers["content-type"] == "image/png"
     image = cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
     assert image.shape == (64, 96, 3) and image.std() > 1.0
@@ -99,7 +111,9 @@ async def test_joined_cameras_give_their_views_side_by_side_from_one_instant(cli
     await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.4})
 
     async def png(camera: str) -> np.ndarray:
-        r = await client.get(f"/v1/sessions/{sid}/frame", params={"camera": camera, "width": 96, "height": 64, "format": "png"})
+        r = await client.get(
+            f"/v1/sessions/{sid}/frame", params={"camera": camera, "width": 96, "height": 64, "format": "png"}
+        )
         assert r.status_code == 200, r.text
         return cv2.imdecode(np.frombuffer(r.content, np.uint8), cv2.IMREAD_COLOR)
 
@@ -108,7 +122,9 @@ async def test_joined_cameras_give_their_views_side_by_side_from_one_instant(cli
     np.testing.assert_array_equal(both[:, :96], front)
     np.testing.assert_array_equal(both[:, 96:], wrist)
     assert not np.array_equal(front, wrist)
-    body = _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "front+ceiling"}), 422, "query.camera")
+    body = _problem(
+        await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "front+ceiling"}), 422, "query.camera"
+    )
     assert "'ceiling'" in body["detail"] and "'+'" in body["detail"]
 
 
@@ -140,14 +156,20 @@ async def test_front_frame_tells_the_blocks_the_arm_and_the_fixture_apart(client
 
 async def test_skill_errors_are_problems(client):
     sid = (await _create(client)).session_id
-    body = _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the magenta block"}), 422, "body.skill")
+    body = _problem(
+        await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the magenta block"}), 422, "body.skill"
+    )
     assert "unknown object" in body["detail"]
     _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Dance the tango"}), 422, "body.skill")
     _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": ""}), 422, "body.skill")
     _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skil": "Pick the red block"}), 422)
-    failed = (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Place the red block on the blue block"})).json()
+    failed = (
+        await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Place the red block on the blue block"})
+    ).json()
     assert failed["state"] == "failed" and "not holding" in failed["reason"]
-    assert (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the red block"})).json()["state"] == "running"
+    assert (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the red block"})).json()[
+        "state"
+    ] == "running"
     body = _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the green block"}), 409)
     assert "running" in body["detail"]
     aborted = (await client.post(f"/v1/sessions/{sid}/abort")).json()
@@ -157,19 +179,30 @@ async def test_skill_errors_are_problems(client):
 
 async def test_constraint_and_spec_errors_name_the_field(client):
     sid = (await _create(client)).session_id
-    body = _problem(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": ["The robot is holding red block", "banana split"]}),
-                    422, "body.constraints.1")
+    body = _problem(
+        await client.post(
+            f"/v1/sessions/{sid}/check", json={"constraints": ["The robot is holding red block", "banana split"]}
+        ),
+        422,
+        "body.constraints.1",
+    )
     assert "banana split" in body["detail"]
     _problem(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": []}), 422, "body.constraints")
     _problem(await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0}), 422, "body.dt_s")
-    _problem(await client.post("/v1/sessions", json={"task": "stack_in_order", "params": {"blocks": ["red", "plaid"]}}), 422, "body.params.blocks")
+    _problem(
+        await client.post("/v1/sessions", json={"task": "stack_in_order", "params": {"blocks": ["red", "plaid"]}}),
+        422,
+        "body.params.blocks",
+    )
     _problem(await client.post("/v1/sessions", json={"task": "pick_place", "scene": "room"}), 422)
     _problem(await client.post("/v1/sessions/nope/step", json={"dt_s": 0.1}), 404)
 
 
 async def test_sessions_are_isolated_and_run_concurrently(client):
     a, b = await asyncio.gather(_create(client), _create(client, {**STACK, "seed": 4}))
-    (sa, _), (sb, _) = await asyncio.gather(_run(client, a.session_id, "Pick the red block"), _run(client, b.session_id, "Pick the green block"))
+    (sa, _), (sb, _) = await asyncio.gather(
+        _run(client, a.session_id, "Pick the red block"), _run(client, b.session_id, "Pick the green block")
+    )
     assert sa.state == sb.state == "succeeded"
     held = await asyncio.gather(*(client.get(f"/v1/sessions/{s}/state") for s in (a.session_id, b.session_id)))
     assert [h.json()["held"] for h in held] == ["red block", "green block"]
@@ -180,8 +213,10 @@ async def test_sessions_are_isolated_and_run_concurrently(client):
 async def test_concurrent_requests_on_one_session_are_serialised(client):
     sid = (await _create(client)).session_id
     await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the red block"})
-    steps = await asyncio.gather(*(client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.1}) for _ in range(8)),
-                                 *(client.get(f"/v1/sessions/{sid}/frame") for _ in range(4)))
+    steps = await asyncio.gather(
+        *(client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.1}) for _ in range(8)),
+        *(client.get(f"/v1/sessions/{sid}/frame") for _ in range(4)),
+    )
     times = sorted(r.json()["sim_time_s"] for r in steps[:8])
     assert times == pytest.approx([0.1 * (i + 1) for i in range(8)])
     assert all(r.status_code == 200 for r in steps[8:])

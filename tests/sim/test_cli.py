@@ -7,8 +7,23 @@ from tests.sim.conftest import parse_cli
 
 def test_demo_prints_the_episode_as_json(capsys, monkeypatch, tmp_path):
     monkeypatch.delenv("DOREMI_SIM_URL", raising=False)
-    args = parse_cli(["sim", "demo", "--task", "pick_place", "--seed", "2", "--blocks", "red", "--json",
-                      "--snapshot-at", "1.0", "--snapshot-dir", str(tmp_path)])
+    args = parse_cli(
+        [
+            "sim",
+            "demo",
+            "--task",
+            "pick_place",
+            "--seed",
+            "2",
+            "--blocks",
+            "red",
+            "--json",
+            "--snapshot-at",
+            "1.0",
+            "--snapshot-dir",
+            str(tmp_path),
+        ]
+    )
     assert args.func(args) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["success"] is True and result["instruction"] == "Pick the red block and place it in the fixture"
@@ -23,6 +38,21 @@ def test_demo_with_disturbances_and_a_bad_colour(capsys, monkeypatch):
     args = parse_cli(["sim", "demo", "--task", "stack_in_order", "--blocks", "red,plaid", "--json"])
     assert args.func(args) == 2
     assert "plaid" in capsys.readouterr().out
-    args = parse_cli(["sim", "demo", "--task", "stack_in_order", "--seed", "1", "--blocks", "blue,red", "--drop-p", "0.2", "--place-noise-cm", "1"])
+    args = parse_cli(
+        [
+            "sim",
+            "demo",
+            "--task",
+            "stack_in_order",
+            "--seed",
+            "1",
+            "--blocks",
+            "blue,red",
+            "--drop-p",
+            "0.2",
+            "--place-noise-cm",
+            "1",
+        ]
+    )
     assert args.func(args) == 0
     assert "Stack blocks in the order of blue and red" in capsys.readouterr().out

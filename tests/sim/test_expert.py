@@ -8,13 +8,18 @@ BLOCKS = ["blue block", "red block", "green block"]
 
 def _state(true: list[tuple], held: str | None = None, goal: bool = False) -> StateResponse:
     preds = [PredicateValue(name=n, args=list(a), value=True) for n, *a in true]
-    return StateResponse(sim_time_s=0.0, bodies=[], held=held, predicates=preds, goal_satisfied=goal, skill=SkillStatus())
+    return StateResponse(
+        sim_time_s=0.0, bodies=[], held=held, predicates=preds, goal_satisfied=goal, skill=SkillStatus()
+    )
 
 
 def test_stack_from_scratch_picks_the_second_block_onto_the_first():
     on_table = [("on", b, "table") for b in BLOCKS]
     assert next_skill("stack_in_order", BLOCKS, _state(on_table)) == "Pick the red block"
-    assert next_skill("stack_in_order", BLOCKS, _state(on_table, held="red block")) == "Place the red block on the blue block"
+    assert (
+        next_skill("stack_in_order", BLOCKS, _state(on_table, held="red block"))
+        == "Place the red block on the blue block"
+    )
 
 
 def test_stack_rebuilds_after_a_collapse():

@@ -6,7 +6,7 @@ import threading
 import numpy as np
 import pytest
 
-from doremi.language import Predicate
+from language import Predicate
 from schemas.tasks import TaskSpec
 from services.sim.predicates import ConstraintCheckError
 from services.sim.scenes.base import SceneError
@@ -40,7 +40,9 @@ def test_every_listed_colour_is_available():
     for color in ("red", "green", "blue", "yellow", "purple", "orange", "brown", "cyan", "gray", "pink"):
         assert color in SEEN_COLORS
     assert not set(SEEN_COLORS) & set(UNSEEN_COLORS)
-    scene = TabletopScene(TaskSpec(task="stack_in_order", params={"blocks": ["lime", "navy", "red"], "unseen": True}, seed=0))
+    scene = TabletopScene(
+        TaskSpec(task="stack_in_order", params={"blocks": ["lime", "navy", "red"], "unseen": True}, seed=0)
+    )
     assert scene.block_names[:3] == ["lime block", "navy block", "red block"]
 
 
@@ -53,14 +55,20 @@ def test_unseen_draws_random_backgrounds():
 
 
 def test_instruction_to_params_and_back():
-    assert parse_instruction("stack_in_order", "Stack blocks in the order of blue, red, and green") == ["blue", "red", "green"]
+    assert parse_instruction("stack_in_order", "Stack blocks in the order of blue, red, and green") == [
+        "blue",
+        "red",
+        "green",
+    ]
     assert parse_instruction("stack_in_order", "stack the blocks in the order of brown and red.") == ["brown", "red"]
     assert parse_instruction("pick_place", "Pick the red block and place it in the fixture") == ["red"]
     assert parse_instruction("pick_place", "Put the cyan block in the fixture") == ["cyan"]
     assert stack_instruction(["blue", "red", "green"]) == "Stack blocks in the order of blue, red, and green"
     scene = TabletopScene(TaskSpec(task="stack_in_order", params={"blocks": ["blue", "red", "green"]}))
     assert scene.instruction == "Stack blocks in the order of blue, red, and green"
-    scene = TabletopScene(TaskSpec(task="stack_in_order", instruction="Stack blocks in the order of pink, gray, and cyan"))
+    scene = TabletopScene(
+        TaskSpec(task="stack_in_order", instruction="Stack blocks in the order of pink, gray, and cyan")
+    )
     assert scene.task_def.colors == ("pink", "gray", "cyan")
 
 
@@ -70,7 +78,14 @@ def test_instruction_to_params_and_back():
         ({"task": "stack_in_order", "instruction": "Build a tower"}, "instruction"),
         ({"task": "stack_in_order", "params": {"blocks": ["red", "chartreuse"]}}, "params.blocks"),
         ({"task": "stack_in_order", "params": {"blocks": ["red", "red"]}}, "params.blocks"),
-        ({"task": "pick_place", "instruction": "Pick the red block and place it in the fixture", "params": {"block": "blue"}}, "instruction"),
+        (
+            {
+                "task": "pick_place",
+                "instruction": "Pick the red block and place it in the fixture",
+                "params": {"block": "blue"},
+            },
+            "instruction",
+        ),
     ],
 )
 def test_bad_task_parameters_name_the_field(spec, field):
@@ -82,20 +97,29 @@ def test_bad_task_parameters_name_the_field(spec, field):
 def test_checker_maps_the_papers_constraint_texts(stack_session):
     s = stack_session
     run_skill(s, "Pick the red block")
-    results = s.check([
-        "The robot is holding red block",
-        "the red block is on the blue block",
-        "The robot is holding red block, the green block is on the table",
-        "red block on blue block",
-        "The robot is not holding green block",
-    ]).results
+    results = s.check(
+        [
+            "The robot is holding red block",
+            "the red block is on the blue block",
+            "The robot is holding red block, the green block is on the table",
+            "red block on blue block",
+            "The robot is not holding green block",
+        ]
+    ).results
     assert [r.satisfied for r in results] == [True, False, True, False, True]
     assert results[0].predicates == ["holding(red block)"]
     assert results[2].predicates == ["holding(red block)", "on(green block, table)"]
     assert results[4].predicates == ["not holding(green block)"]
     run_skill(s, "Place the red block on the blue block")
-    results = s.check(["the red block is on the blue block", "red block on blue block", "The robot is holding red block",
-                       "the blue block is on the table", "the red block is on the table"]).results
+    results = s.check(
+        [
+            "the red block is on the blue block",
+            "red block on blue block",
+            "The robot is holding red block",
+            "the blue block is on the table",
+            "the red block is on the table",
+        ]
+    ).results
     assert [r.satisfied for r in results] == [True, True, False, True, False]
 
 
@@ -104,7 +128,9 @@ def test_in_fixture_ground_truth():
     assert not s.check(["the red block is in the fixture"]).results[0].satisfied
     run_skill(s, "Pick the red block")
     run_skill(s, "Place the red block in the fixture")
-    results = s.check(["the red block is in the fixture", "red block on fixture", "the red block is on the table"]).results
+    results = s.check(
+        ["the red block is in the fixture", "red block on fixture", "the red block is on the table"]
+    ).results
     assert [r.satisfied for r in results] == [True, True, False]
     assert s.state().goal_satisfied
 
@@ -134,8 +160,12 @@ def test_admissible_constraints_all_check(stack_session):
 
 
 def _episode_fingerprint(seed: int) -> tuple[bytes, list]:
-    s = make_session(task="stack_in_order", params={"blocks": ["blue", "red", "green"]}, seed=seed,
-                     disturbances={"drop_p": 0.5, "place_noise_cm": 2.0})
+    s = make_session(
+        task="stack_in_order",
+        params={"blocks": ["blue", "red", "green"]},
+        seed=seed,
+        disturbances={"drop_p": 0.5, "place_noise_cm": 2.0},
+    )
     events = []
     for skill in STACK_SKILLS:
         events += run_skill(s, skill, dt=0.13)[1]
@@ -165,7 +195,9 @@ def test_same_seed_and_calls_give_bit_identical_state_across_processes():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
-    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120, cwd=root)
+    other = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120, cwd=root
+    )
     assert other.stdout.strip() == hashlib.sha256(_episode_fingerprint(21)[0]).hexdigest()
 
 

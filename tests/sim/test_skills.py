@@ -95,7 +95,7 @@ def test_unknown_skill_or_object_is_a_scene_error(stack_session, skill, words):
 
 
 def test_every_admissible_skill_parses_and_builds(stack_session):
-    from doremi.language import parse_skill
+    from language import parse_skill
 
     for text in stack_session.scene.admissible_skills():
         controller = stack_session.scene.make_skill(parse_skill(text), text)

@@ -14,7 +14,9 @@ def test_pick_place_succeeds_in_at_least_49_of_50_seeds():
     for seed in SEEDS:
         session = make_session(task="pick_place", seed=seed)
         block = session.scene.task_def.colors[0]
-        states = [run_skill(session, s)[0] for s in (f"Pick the {block} block", f"Place the {block} block in the fixture")]
+        states = [
+            run_skill(session, s)[0] for s in (f"Pick the {block} block", f"Place the {block} block in the fixture")
+        ]
         successes += session.scene.goal_satisfied() and states == ["succeeded", "succeeded"]
     assert successes >= 49
 
@@ -60,7 +62,9 @@ def test_place_noise_of_3_cm_collapses_some_stacks_and_on_reports_it():
     outcomes = []
     collapses = 0
     for seed in range(12):
-        session = make_session(task="stack_in_order", params={"blocks": STACK}, seed=seed, disturbances={"place_noise_cm": 3.0})
+        session = make_session(
+            task="stack_in_order", params={"blocks": STACK}, seed=seed, disturbances={"place_noise_cm": 3.0}
+        )
         events = []
         for skill in STACK_SKILLS:
             events += run_skill(session, skill)[1]

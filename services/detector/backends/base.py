@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from doremi.language import Predicate, question_for
+from language import Predicate, question_for
 
 
 class DetectorBackend(ABC):

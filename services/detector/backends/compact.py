@@ -5,12 +5,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
 from services.detector.backends.base import DetectorBackend
 from services.detector.compact.grounding import question_colours
 from services.detector.compact.image import frame_tensor, split_views
-from torch import nn
-
 from services.detector.compact.model import load_compact
 from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
@@ -19,7 +18,9 @@ from services.detector.config import DetectorSettings
 class CompactDetector(DetectorBackend):
     name = "compact"
 
-    def __init__(self, settings: DetectorSettings, *, model: nn.Module | None = None, encoder: QuestionEncoder | None = None) -> None:
+    def __init__(
+        self, settings: DetectorSettings, *, model: nn.Module | None = None, encoder: QuestionEncoder | None = None
+    ) -> None:
         folder = Path(settings.model_or_default())
         self.model = (model or load_compact(folder)).eval()
         self.model_id = self.model.config.training.get("name", f"compact:{folder.name}")
@@ -30,9 +31,15 @@ class CompactDetector(DetectorBackend):
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 
-    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def preprocess(
+        self, image: np.ndarray, questions: Sequence[str]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         config = self.model.config
-        return frame_tensor([image], self.image_size, config.crop, config.views), self.encoder(questions), question_colours(questions)
+        return (
+            frame_tensor([image], self.image_size, config.crop, config.views),
+            self.encoder(questions),
+            question_colours(questions),
+        )
 
     def check_frame(self, image: np.ndarray) -> None:
         split_views(image, self.model.config.views)

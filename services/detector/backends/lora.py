@@ -20,7 +20,9 @@ def add_lora(model, family: str, *, rank: int = 8, alpha: int = 16, dropout: flo
     """A trainable LoRA wrapper around ``model`` (a peft ``PeftModel``); everything else is frozen."""
     from peft import LoraConfig, get_peft_model
 
-    config = LoraConfig(r=rank, lora_alpha=alpha, lora_dropout=dropout, target_modules=LORA_TARGETS[family], bias="none")
+    config = LoraConfig(
+        r=rank, lora_alpha=alpha, lora_dropout=dropout, target_modules=LORA_TARGETS[family], bias="none"
+    )
     return get_peft_model(model, config)
 
 

@@ -74,10 +74,14 @@ class VqaDetector(DetectorBackend):
     def prompt(self, question: str) -> str:
         return question
 
-    def training_loss(self, pixel_values: torch.Tensor, questions: Sequence[str], answers_yes: Sequence[bool]) -> torch.Tensor:
+    def training_loss(
+        self, pixel_values: torch.Tensor, questions: Sequence[str], answers_yes: Sequence[bool]
+    ) -> torch.Tensor:
         """Cross-entropy of the answer token after each question (LoRA fine-tuning, paper 5.2.2)."""
         logits = self.next_token_logits(self.encode_image(pixel_values), self.encode_text(questions))
-        targets = torch.tensor([self.tokens.yes_target if y else self.tokens.no_target for y in answers_yes], device=logits.device)
+        targets = torch.tensor(
+            [self.tokens.yes_target if y else self.tokens.no_target for y in answers_yes], device=logits.device
+        )
         return torch.nn.functional.cross_entropy(logits.float(), targets)
 
     def describe(self, image: np.ndarray, objects: Sequence[str], threshold: float) -> str:
@@ -89,7 +93,9 @@ class VqaDetector(DetectorBackend):
             ids = self.model.generate(**inputs, max_new_tokens=self.max_new_tokens, do_sample=False)
         text = self.tokenizer.decode(ids[0], skip_special_tokens=True).strip()
         if self.caption_prompt:  # decoder-only models echo the prompt; drop it as the tokenizer spells it
-            echoed = self.tokenizer.decode(self.tokenizer(self.caption_prompt, add_special_tokens=False)["input_ids"]).strip()
+            echoed = self.tokenizer.decode(
+                self.tokenizer(self.caption_prompt, add_special_tokens=False)["input_ids"]
+            ).strip()
             text = text.removeprefix(echoed).strip()
         return text
 
@@ -137,7 +143,9 @@ class Blip2Detector(VqaDetector):
         lm = self.model.language_model
         if self.is_decoder_only():
             return lm(inputs_embeds=embeds, attention_mask=attention_mask).logits[:, -1, :]
-        start = torch.full((input_ids.shape[0], 1), lm.config.decoder_start_token_id, dtype=torch.long, device=self.device)
+        start = torch.full(
+            (input_ids.shape[0], 1), lm.config.decoder_start_token_id, dtype=torch.long, device=self.device
+        )
         return lm(inputs_embeds=embeds, attention_mask=attention_mask, decoder_input_ids=start).logits[:, 0, :]
 
 
@@ -204,12 +212,18 @@ class BlipVqaDetector(VqaDetector):
         image_embeds = _expand(image_state, n)
         image_mask = torch.ones(image_embeds.shape[:-1], dtype=torch.long, device=self.device)
         question = self.model.text_encoder(
-            input_ids=text["input_ids"], attention_mask=text["attention_mask"],
-            encoder_hidden_states=image_embeds, encoder_attention_mask=image_mask, return_dict=True,
+            input_ids=text["input_ids"],
+            attention_mask=text["attention_mask"],
+            encoder_hidden_states=image_embeds,
+            encoder_attention_mask=image_mask,
+            return_dict=True,
         ).last_hidden_state
         start = torch.full((n, 1), self.model.config.text_config.bos_token_id, dtype=torch.long, device=self.device)
         out = self.model.text_decoder(
-            input_ids=start, encoder_hidden_states=question, encoder_attention_mask=text["attention_mask"], return_dict=True,
+            input_ids=start,
+            encoder_hidden_states=question,
+            encoder_attention_mask=text["attention_mask"],
+            return_dict=True,
         )
         return out.logits[:, 0, :]
 

@@ -27,7 +27,9 @@ class CompactConfig:
     text_dim: int = 3 * 384  # question, subject, object (compact/text.py)
     text_hidden: int = 128
     head_hidden: int = 64
-    architecture: str = "film"  # "film": CompactNet below; "object": ObjectNet (object_net.py), grounded on colour words
+    architecture: str = (
+        "film"  # "film": CompactNet below; "object": ObjectNet (object_net.py), grounded on colour words
+    )
     mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
     std: tuple[float, float, float] = (0.25, 0.25, 0.25)
     crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # top, left, bottom, right (compact/image.py)
@@ -45,7 +47,9 @@ class CompactConfig:
         raw["mean"], raw["std"] = tuple(raw["mean"]), tuple(raw["std"])
         raw["crop"] = tuple(raw.get("crop", (0.0, 0.0, 1.0, 1.0)))
         if raw.get("architecture", "film") not in ARCHITECTURES:
-            raise ValueError(f"{path}: unknown architecture {raw['architecture']!r}; expected one of {', '.join(ARCHITECTURES)}")
+            raise ValueError(
+                f"{path}: unknown architecture {raw['architecture']!r}; expected one of {', '.join(ARCHITECTURES)}"
+            )
         return cls(**raw)
 
     def __post_init__(self) -> None:
@@ -57,7 +61,9 @@ class CompactConfig:
 
 
 def _conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
+    )
 
 
 def register_input_statistics(module: nn.Module, config: CompactConfig) -> None:
@@ -76,7 +82,9 @@ def register_input_statistics(module: nn.Module, config: CompactConfig) -> None:
 def set_text_statistics(module: nn.Module, embeddings: torch.Tensor) -> None:
     """Standardise by the training questions' embeddings [n, text_dim]."""
     module.text_mean.copy_(embeddings.mean(0))
-    module.text_std.copy_(embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(module.text_std))
+    module.text_std.copy_(
+        embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(module.text_std)
+    )
 
 
 class FiLMBlock(nn.Module):
@@ -105,7 +113,9 @@ class CompactNet(nn.Module):
         self.text = nn.Sequential(nn.Linear(config.text_dim, config.text_hidden), nn.ReLU(inplace=True))
         self.film = nn.Linear(config.text_hidden, config.film_blocks * 2 * c)
         self.blocks = nn.ModuleList(FiLMBlock(c) for _ in range(config.film_blocks))
-        self.head = nn.Sequential(nn.Linear(2 * c, config.head_hidden), nn.ReLU(inplace=True), nn.Linear(config.head_hidden, 1))
+        self.head = nn.Sequential(
+            nn.Linear(2 * c, config.head_hidden), nn.ReLU(inplace=True), nn.Linear(config.head_hidden, 1)
+        )
         side = config.image_size // 2 ** len(config.stem_channels)
         ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
         self.register_buffer("coords", torch.stack([xs, ys])[None], persistent=False)
@@ -118,8 +128,13 @@ class CompactNet(nn.Module):
         """[b, 3, S, S] floats in [0, 1] → the stem's [b, C, S/8, S/8] map, shared by every question of the frame."""
         return self.stem((images - self.mean) / self.std)
 
-    def answer_logits(self, features: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None,
-                      frame_index: torch.Tensor | None = None) -> torch.Tensor:
+    def answer_logits(
+        self,
+        features: torch.Tensor,
+        text: torch.Tensor,
+        colours: torch.Tensor | None = None,
+        frame_index: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Features of the frames, [n, 3 × 384] embeddings and the frame of each question (default: all of
         one frame, or one frame per question) → [n] logits of 'yes'. ``colours`` (ObjectNet's) is unused."""
         n = text.shape[0]

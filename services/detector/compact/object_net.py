@@ -52,8 +52,11 @@ class ObjectNet(nn.Module):
         # Two strided convolutions, then dilated ones: at 128 px the receptive field is ~63 px, enough
         # to see the tool above a block or the block under it, at 1/4 resolution so 4 cm blocks keep a few cells.
         self.backbone = nn.Sequential(
-            _conv_bn(3, c0, stride=2), _conv_bn(c0, c1, stride=2),
-            _conv_bn(c1, c), _conv_bn(c, c, dilation=2), _conv_bn(c, c, dilation=4),
+            _conv_bn(3, c0, stride=2),
+            _conv_bn(c0, c1, stride=2),
+            _conv_bn(c1, c),
+            _conv_bn(c, c, dilation=2),
+            _conv_bn(c, c, dilation=4),
         )
         self.objectness = nn.Conv2d(c, 1, 1)
         self.register_buffer("lexicon", lexicon_rgb())
@@ -66,13 +69,17 @@ class ObjectNet(nn.Module):
         descriptor = c + 5  # features under the object, centroid (2), spread (2), log area
         per_view = 2 * descriptor + 2 + 2 * c  # both objects, their offset, the view's pooled features
         self.head = nn.Sequential(
-            nn.Linear(config.text_hidden + config.views * per_view, 4 * config.head_hidden), nn.ReLU(inplace=True),
-            nn.Linear(4 * config.head_hidden, config.head_hidden), nn.ReLU(inplace=True),
+            nn.Linear(config.text_hidden + config.views * per_view, 4 * config.head_hidden),
+            nn.ReLU(inplace=True),
+            nn.Linear(4 * config.head_hidden, config.head_hidden),
+            nn.ReLU(inplace=True),
             nn.Linear(config.head_hidden, 1),
         )
         side = config.image_size // self.downsample
         ys, xs = torch.meshgrid(torch.linspace(-1, 1, side), torch.linspace(-1, 1, side), indexing="ij")
-        self.register_buffer("grid", torch.stack([xs, ys], dim=-1).view(side * side, 2), persistent=False)  # cell centres in [-1, 1]
+        self.register_buffer(
+            "grid", torch.stack([xs, ys], dim=-1).view(side * side, 2), persistent=False
+        )  # cell centres in [-1, 1]
         register_input_statistics(self, config)
 
     def set_text_statistics(self, embeddings: torch.Tensor) -> None:
@@ -96,8 +103,13 @@ class ObjectNet(nn.Module):
         idx = colours.clamp(min=0)
         return self.colour_transform(self.lexicon[idx]) + self.colour_offset[idx]
 
-    def answer_logits(self, features: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None,
-                      frame_index: torch.Tensor | None = None) -> torch.Tensor:
+    def answer_logits(
+        self,
+        features: torch.Tensor,
+        text: torch.Tensor,
+        colours: torch.Tensor | None = None,
+        frame_index: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Packed features of the frames (encode_image), [n, 3 × 384] question embeddings, [n, 2] colour
         indices of subject and object (compact/grounding.py) and the frame of each question (default:
         all of one frame, or one frame per question) → [n] logits of 'yes'."""
@@ -132,13 +144,17 @@ class ObjectNet(nn.Module):
         pooled = torch.cat([feats.amax(-1), feats.mean(-1)], dim=1)
         return torch.cat([objects.flatten(1), offset, pooled], dim=1)
 
-    def _colour_masks(self, packed_frames: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor) -> torch.Tensor:
+    def _colour_masks(
+        self, packed_frames: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor
+    ) -> torch.Tensor:
         """Similarity of every full-resolution pixel to each object's colour, area-averaged to the feature grid."""
         frames = nn.functional.pixel_shuffle(packed_frames, self.downsample)  # [b, 3, S, S]
         b, _, s, _ = frames.shape
         pixels = frames.reshape(b, 3, s * s)[frame_index]  # [n, 3, S²]
         protos = self.colour_prototypes(colours)  # [n, 2, 3]
-        dist = (pixels.square().sum(1, keepdim=True) - 2 * torch.bmm(protos, pixels) + protos.square().sum(-1, keepdim=True))
+        dist = (
+            pixels.square().sum(1, keepdim=True) - 2 * torch.bmm(protos, pixels) + protos.square().sum(-1, keepdim=True)
+        )
         sim = torch.exp(-dist.clamp(min=0) / (2 * torch.exp(self.log_width) ** 2)).view(-1, 2, s, s)
         return nn.functional.avg_pool2d(sim, self.downsample).flatten(2)
 

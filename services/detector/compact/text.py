@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from doremi.language import ConstraintParseError, parse_constraint
+from language import ConstraintParseError, parse_constraint
 
 CACHE_SIZE = 4096
 EMBED_DIM = 384

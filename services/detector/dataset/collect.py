@@ -15,13 +15,13 @@ import logging
 import random
 import time
 from collections.abc import Callable, Iterator
-from typing import Protocol
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import cv2
 
-from doremi.language import Predicate, normalize_name, question_for
+from language import Predicate, normalize_name, question_for
 from schemas.sim import SessionInfo, StateResponse, missing_cameras, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
@@ -31,7 +31,13 @@ log = logging.getLogger("doremi.detector.collect")
 
 FRAME_PERIOD_S = 0.2  # paper 4.3: the detector checks every Δt = 0.2 s
 SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
-DEFAULT_EPISODES = {"train": 480, "val": 24, "test": 24, "unseen": 24}  # ~4 min of collection; 80 training episodes were memorised
+DEFAULT_EPISODES = {
+    "train": 480,
+    "val": 24,
+    "test": 24,
+    "unseen": 24,
+}  # ~4 min of collection; 80 training episodes were memorised
+
 
 class Driver(Protocol):
     """Chooses an episode's skills from ground truth (a scene's scripted expert)."""
@@ -102,8 +108,11 @@ def disturbances_for(scene: str, rng: random.Random) -> Disturbances:
     """Disturbances of the paper's sweeps (5.1: drop p ≤ 0.15 /s, place noise n ≤ 3 cm; 5.2.1: obstacle
     density d ≤ 0.6), a few stronger."""
     if scene == "room":
-        return Disturbances(drop_p=rng.choice([0.0, 0.05, 0.1, 0.2]), pick_failure_p=rng.choice([0.0, 0.1]),
-                            obstacle_density=rng.choice([0.3, 0.6, 0.9]))
+        return Disturbances(
+            drop_p=rng.choice([0.0, 0.05, 0.1, 0.2]),
+            pick_failure_p=rng.choice([0.0, 0.1]),
+            obstacle_density=rng.choice([0.3, 0.6, 0.9]),
+        )
     return Disturbances(
         drop_p=rng.choice([0.0, 0.05, 0.1, 0.15, 0.3, 0.5]),
         place_noise_cm=rng.choice([0.0, 1.0, 2.0, 3.0, 4.0]),
@@ -116,8 +125,11 @@ def episode_specs(recipe: SceneRecipe, split: str, n: int, seed: int) -> Iterato
     for i in range(n):
         rng = random.Random(base + i)
         yield TaskSpec(
-            scene=recipe.scene, task=recipe.tasks[i % len(recipe.tasks)], seed=base + i,
-            params=TaskParams(unseen=split == "unseen"), disturbances=disturbances_for(recipe.scene, rng),
+            scene=recipe.scene,
+            task=recipe.tasks[i % len(recipe.tasks)],
+            seed=base + i,
+            params=TaskParams(unseen=split == "unseen"),
+            disturbances=disturbances_for(recipe.scene, rng),
         )
 
 
@@ -135,7 +147,7 @@ class LabelSampler:
         self.history: list[dict[Predicate, bool]] = []
 
     def sample(self, truth: dict[Predicate, bool], held: str | None) -> list[tuple[Predicate, bool]]:
-        recent = self.history[-int(1.0 / FRAME_PERIOD_S):]
+        recent = self.history[-int(1.0 / FRAME_PERIOD_S) :]
         changed = {p for p in truth if any(past.get(p, truth[p]) != truth[p] for past in recent)}
         self.history.append(truth)
 
@@ -155,7 +167,9 @@ class LabelSampler:
         if k == 0:  # one-sided (the room's obstacle-only task): ask now and then, balance comes across frames
             pool = yes or no
             return [(self.rng.choice(pool), bool(yes))] if pool and self.rng.random() < 0.5 else []
-        picked = [(p, True) for p in self._weighted(yes, k, weight)] + [(p, False) for p in self._weighted(no, k, weight)]
+        picked = [(p, True) for p in self._weighted(yes, k, weight)] + [
+            (p, False) for p in self._weighted(no, k, weight)
+        ]
         return picked
 
     def _weighted(self, items: list[Predicate], k: int, weight) -> list[Predicate]:
@@ -163,8 +177,9 @@ class LabelSampler:
         return [items[i] for _, i in sorted(keys, reverse=True)[:k]]
 
 
-def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root: Path, split: str,
-                rng: random.Random) -> list[LabelledRow]:
+def run_episode(
+    recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root: Path, split: str, rng: random.Random
+) -> list[LabelledRow]:
     """One expert episode; writes its frames and returns its labelled rows."""
     import mujoco
 
@@ -178,7 +193,9 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
     if unknown:
         session.close()
         raise ValueError(f"camera {unknown[0]!r} is not one of the {spec.scene} scene's: {', '.join(scene.cameras)}")
-    renderers = [(c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in view_cameras(view)]
+    renderers = [
+        (c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in view_cameras(view)
+    ]
     sampler = LabelSampler(config.questions_per_frame, config.negated_fraction, rng)
     episode = f"{split}-{spec.task}-{spec.seed}"
     frame_dir = root / "frames" / split
@@ -195,7 +212,9 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
             status = session.start_skill(skill)
             while status.state == "running" and session.sim_time < limit:
                 status = session.step(FRAME_PERIOD_S).skill
-                rows += _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick)
+                rows += _label_frame(
+                    session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick
+                )
                 tick += 1
             driver.observe(skill, status.state)
     finally:
@@ -205,7 +224,9 @@ def run_episode(recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root
     return rows
 
 
-def _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick) -> list[LabelledRow]:
+def _label_frame(
+    session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick
+) -> list[LabelledRow]:
     from services.sim.render import render_views
 
     state = session.state()
@@ -220,11 +241,22 @@ def _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_d
     for predicate, answer_yes in picked:
         negated = rng.random() < config.negated_fraction
         asked = Predicate(predicate.name, predicate.args, negated)
-        rows.append(LabelledRow(
-            frame=str(path.relative_to(root)), split=split, scene=recipe.scene, task=session.scene.task, episode=episode,
-            sim_time_s=state.sim_time_s, constraint=constraint_text(asked, rng), question=question_for(predicate),
-            predicate=str(predicate), negated=negated, answer_yes=answer_yes, satisfied=answer_yes != negated,
-        ))
+        rows.append(
+            LabelledRow(
+                frame=str(path.relative_to(root)),
+                split=split,
+                scene=recipe.scene,
+                task=session.scene.task,
+                episode=episode,
+                sim_time_s=state.sim_time_s,
+                constraint=constraint_text(asked, rng),
+                question=question_for(predicate),
+                predicate=str(predicate),
+                negated=negated,
+                answer_yes=answer_yes,
+                satisfied=answer_yes != negated,
+            )
+        )
     return rows
 
 
@@ -247,12 +279,19 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
         write_rows(root, split, rows)
         yes = sum(r.answer_yes for r in rows)
         meta["splits"][split] = {
-            "episodes": len(specs), "frames": len({r.frame for r in rows}), "rows": len(rows), "answer_yes": yes,
-            "satisfied": sum(r.satisfied for r in rows), "seeds": [s.seed for s in specs[:1]] + [s.seed for s in specs[-1:]],
+            "episodes": len(specs),
+            "frames": len({r.frame for r in rows}),
+            "rows": len(rows),
+            "answer_yes": yes,
+            "satisfied": sum(r.satisfied for r in rows),
+            "seeds": [s.seed for s in specs[:1]] + [s.seed for s in specs[-1:]],
             "seconds": round(time.perf_counter() - start, 1),
         }
         log.info("%s: %s", split, meta["splits"][split])
-    meta["config"] = {**asdict(config), "camera": config.camera or recipe.camera}  # the camera resolved: training reads it
+    meta["config"] = {
+        **asdict(config),
+        "camera": config.camera or recipe.camera,
+    }  # the camera resolved: training reads it
     meta["frame_period_s"] = FRAME_PERIOD_S
     root.mkdir(parents=True, exist_ok=True)
     meta_path.write_text(json.dumps(meta, indent=2) + "\n")

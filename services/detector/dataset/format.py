@@ -67,8 +67,13 @@ def write_rows(root: Path, split: str, rows: Iterable[LabelledRow]) -> int:
     return n
 
 
-def load_frames(root: Path, rows: Iterable[LabelledRow], size: int | None = None,
-                crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0), views: int = 1) -> dict[str, np.ndarray]:
+def load_frames(
+    root: Path,
+    rows: Iterable[LabelledRow],
+    size: int | None = None,
+    crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0),
+    views: int = 1,
+) -> dict[str, np.ndarray]:
     """Each distinct frame of the rows, decoded to RGB (and, given ``size``, cut into its views, cropped
     and resized to ``size``×``size``×(3·views), compact/image.py)."""
     import cv2

@@ -5,7 +5,7 @@ Every phrasing is checked against the shared parser, so a row's text always mean
 
 import random
 
-from doremi.language import ConstraintParseError, Predicate, display_name, parse_constraint, render_constraint
+from language import ConstraintParseError, Predicate, display_name, parse_constraint, render_constraint
 
 _POSITIVE = {
     "holding": ["The robot is holding {x}", "robot is holding the {x}", "The robot holds the {x}", "holding {x}"],

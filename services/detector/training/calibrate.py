@@ -17,8 +17,14 @@ from services.detector.operating_point import TARGET_TNR, TARGET_TPR, choose
 from services.detector.training.evaluate import labelled, score_split
 
 
-def calibrate(model_dir: Path, data: Path, split: str = "val", target_tpr: float = TARGET_TPR, target_tnr: float = TARGET_TNR,
-              encoder: QuestionEncoder | None = None) -> dict:
+def calibrate(
+    model_dir: Path,
+    data: Path,
+    split: str = "val",
+    target_tpr: float = TARGET_TPR,
+    target_tnr: float = TARGET_TNR,
+    encoder: QuestionEncoder | None = None,
+) -> dict:
     """Score ``split`` of ``data`` with the weights in ``model_dir``, save the chosen point there and return it."""
     if split == "test":
         raise ValueError("the test split is what gets reported; choose the operating point on val")

@@ -7,7 +7,7 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from doremi.confusion import Confusion
+from schemas.confusion import Confusion
 from services.detector.backends.base import DetectorBackend
 from services.detector.dataset.format import LabelledRow, iter_frames, load_frames, read_split
 from services.detector.operating_point import Scored, effective, is_violated

@@ -39,7 +39,9 @@ class LoraRecipe:
     seed: int = 0
 
 
-def select_demo_pairs(rows: Sequence[LabelledRow], *, demos: int = 5, pairs: int = 128, seed: int = 0) -> list[LabelledRow]:
+def select_demo_pairs(
+    rows: Sequence[LabelledRow], *, demos: int = 5, pairs: int = 128, seed: int = 0
+) -> list[LabelledRow]:
     """The paper's fine-tuning set (B.4): ``pairs`` image-question pairs from the first ``demos`` episodes,
     spread evenly over their frames, half 'yes' and half 'no' where the episodes allow."""
     episodes = list(dict.fromkeys(r.episode for r in rows))[:demos]
@@ -73,7 +75,9 @@ def train_step(backend: VqaDetector, optimizer: torch.optim.Optimizer, batch: Se
     return float(loss.detach())
 
 
-def finetune(backend: VqaDetector, samples: Sequence[LabelledQuestion], out_dir: Path, recipe: LoraRecipe = LoraRecipe()) -> Path:
+def finetune(
+    backend: VqaDetector, samples: Sequence[LabelledQuestion], out_dir: Path, recipe: LoraRecipe = LoraRecipe()
+) -> Path:
     """Train LoRA on ``samples`` and save the adapter to ``out_dir``; returns ``out_dir``."""
     if not samples:
         raise ValueError("no samples to fine-tune on")
@@ -85,7 +89,10 @@ def finetune(backend: VqaDetector, samples: Sequence[LabelledQuestion], out_dir:
     order = list(samples)
     for epoch in range(recipe.epochs):
         rng.shuffle(order)
-        losses = [train_step(backend, optimizer, order[i : i + recipe.batch_size]) for i in range(0, len(order), recipe.batch_size)]
+        losses = [
+            train_step(backend, optimizer, order[i : i + recipe.batch_size])
+            for i in range(0, len(order), recipe.batch_size)
+        ]
         log.info("epoch %d: loss %.4f", epoch + 1, sum(losses) / len(losses))
     peft_model.eval()
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -124,8 +124,14 @@ def balanced_accuracy(p_yes: torch.Tensor, labels: torch.Tensor) -> float:
     return 0.5 * (tpr + tnr)
 
 
-def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), recipe: TrainRecipe = TrainRecipe(),
-          encoder: QuestionEncoder | None = None, init: Path | None = None) -> dict:
+def train(
+    root: Path,
+    out_dir: Path,
+    config: CompactConfig = CompactConfig(),
+    recipe: TrainRecipe = TrainRecipe(),
+    encoder: QuestionEncoder | None = None,
+    init: Path | None = None,
+) -> dict:
     """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record.
 
     ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
@@ -137,7 +143,9 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
     start = time.perf_counter()
     if init is not None:
         model = load_compact(init).train()
-        config = replace(model.config, training={**config.training, "init": {"from": str(init), **model.config.training}})
+        config = replace(
+            model.config, training={**config.training, "init": {"from": str(init), **model.config.training}}
+        )
     else:
         model = build_compact(config)
     train_data = prepare(root, read_split(root, "train"), config, encoder)
@@ -146,7 +154,9 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
         model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     steps_per_epoch = max(1, (len(train_data.images) + recipe.frames_per_batch - 1) // recipe.frames_per_batch)
-    schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=recipe.lr, total_steps=recipe.epochs * steps_per_epoch)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(
+        optimizer, max_lr=recipe.lr, total_steps=recipe.epochs * steps_per_epoch
+    )
     gen = torch.Generator().manual_seed(recipe.seed)
     best = (-1.0, None, 0)
     history = []
@@ -163,8 +173,12 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
             local = {f: j for j, f in enumerate(frames.tolist())}
             features = model.encode_image(augment(train_data.images[frames], recipe.shift_px, gen))  # once per frame
             frame_of_row = torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])
-            logits = model.answer_logits(features, train_data.text[rows], train_data.colours[rows], frame_index=frame_of_row)
-            loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, train_data.labels[rows], weight=train_data.weights[rows])
+            logits = model.answer_logits(
+                features, train_data.text[rows], train_data.colours[rows], frame_index=frame_of_row
+            )
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(
+                logits, train_data.labels[rows], weight=train_data.weights[rows]
+            )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -172,15 +186,22 @@ def train(root: Path, out_dir: Path, config: CompactConfig = CompactConfig(), re
             total += loss.item() * len(rows)
             seen += len(rows)
         val_acc = balanced_accuracy(predict(model, val_data), val_data.labels)
-        history.append({"epoch": epoch + 1, "loss": round(total / max(1, seen), 4), "val_balanced_accuracy": round(val_acc, 4)})
+        history.append(
+            {"epoch": epoch + 1, "loss": round(total / max(1, seen), 4), "val_balanced_accuracy": round(val_acc, 4)}
+        )
         log.info("epoch %d loss %.4f val balanced accuracy %.4f", epoch + 1, total / max(1, seen), val_acc)
         if val_acc > best[0]:
             best = (val_acc, {k: v.detach().clone() for k, v in model.state_dict().items()}, epoch + 1)
     model.load_state_dict(best[1])
     record = {
-        "train_rows": len(train_data.labels), "train_frames": len(train_data.images), "val_rows": len(val_data.labels),
-        "best_epoch": best[2], "val_balanced_accuracy": round(best[0], 4), "history": history,
-        "train_seconds": round(time.perf_counter() - start, 1), "recipe": recipe.__dict__,
+        "train_rows": len(train_data.labels),
+        "train_frames": len(train_data.images),
+        "val_rows": len(val_data.labels),
+        "best_epoch": best[2],
+        "val_balanced_accuracy": round(best[0], 4),
+        "history": history,
+        "train_seconds": round(time.perf_counter() - start, 1),
+        "recipe": recipe.__dict__,
     }
     model.config = replace(config, training={**config.training, **record})
     save_compact(model.eval(), out_dir)

@@ -15,7 +15,6 @@ import threading
 import time
 
 from schemas.planner import CandidateScore, PlanRequest, PlanResponse
-
 from services.planner.backends.base import PlannerBackend
 from services.planner.config import PlannerSettings
 from services.planner.grounding import phrase_conflicts

@@ -8,7 +8,6 @@ import httpx
 
 from schemas.planner import PlanRequest, PlanResponse
 from services.common.errors import ServiceError
-
 from services.planner.backends.base import PlannerBackend
 from services.planner.config import PlannerSettings
 from services.planner.prompt import few_shot, header, render_task
@@ -56,25 +55,34 @@ class OpenAIPlanner(PlannerBackend):
         try:
             response = await self._client.post("/chat/completions", json=body)
         except httpx.TimeoutException as exc:
-            raise ServiceError(504, "Upstream LLM timed out", f"{where} gave no answer within {self.settings.openai_timeout_s} s") from exc
+            raise ServiceError(
+                504, "Upstream LLM timed out", f"{where} gave no answer within {self.settings.openai_timeout_s} s"
+            ) from exc
         except httpx.HTTPError as exc:
             raise ServiceError(502, "Upstream LLM unreachable", f"{where}: {type(exc).__name__}: {exc}") from exc
         if response.status_code != 200:
             raise ServiceError(
-                502, "Upstream LLM error", f"{where} answered {response.status_code}: {response.text[:300]}",
+                502,
+                "Upstream LLM error",
+                f"{where} answered {response.status_code}: {response.text[:300]}",
                 extensions={"upstream_status": response.status_code},
             )
         try:
             content = response.json()["choices"][0]["message"]["content"]
         except (ValueError, KeyError, IndexError, TypeError) as exc:
-            raise ServiceError(502, "Upstream LLM error", f"{where} answered without choices[0].message.content") from exc
+            raise ServiceError(
+                502, "Upstream LLM error", f"{where} answered without choices[0].message.content"
+            ) from exc
         if not isinstance(content, str):
             raise ServiceError(502, "Upstream LLM error", f"{where} answered a non-text message content")
         return content
 
     async def plan(self, request: PlanRequest) -> PlanResponse:
         start = time.perf_counter()
-        messages = [{"role": "system", "content": system_message(request)}, {"role": "user", "content": user_message(request)}]
+        messages = [
+            {"role": "system", "content": system_message(request)},
+            {"role": "user", "content": user_message(request)},
+        ]
         reply = await self._complete(messages)
         try:
             step, constraints = parse_reply(reply, request.admissible_skills, request.admissible_constraints)

@@ -4,7 +4,6 @@ import time
 
 from schemas.planner import PlanRequest, PlanResponse
 from services.common.errors import ServiceError
-
 from services.planner.backends.base import PlannerBackend
 from services.planner.belief import replay
 from services.planner.config import PlannerSettings

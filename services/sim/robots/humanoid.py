@@ -82,7 +82,11 @@ def _geom(attrs: str) -> str:
 def _arm(side: str, sign: int) -> str:
     y = sign * SHOULDER_Y
     hand = HAND_BODY if side == "right" else "left_hand"
-    site = f'<site name="{HAND_SITE}" pos="0 0 -{HAND_LENGTH}" size="0.015" rgba="0.1 0.9 0.3 0.6"/>' if side == "right" else ""
+    site = (
+        f'<site name="{HAND_SITE}" pos="0 0 -{HAND_LENGTH}" size="0.015" rgba="0.1 0.9 0.3 0.6"/>'
+        if side == "right"
+        else ""
+    )
     return f"""
       <body name="{side}_upper_arm" pos="0 {y} {SHOULDER_HEIGHT - PELVIS_HEIGHT:.3f}" gravcomp="1">
         <inertial mass="2.0" pos="0 0 -{UPPER_ARM / 2}" diaginertia="0.02 0.02 0.002"/>
@@ -229,7 +233,9 @@ class Humanoid:
         }
         self._height_qpos = model.jnt_qposadr[model.joint("base_height").id]
         self._height_act = model.actuator("act_base_height").id
-        self._leg_act = np.array([model.actuator(f"act_{side}_{j}").id for side in ("right", "left") for j in LEG_JOINTS])
+        self._leg_act = np.array(
+            [model.actuator(f"act_{side}_{j}").id for side in ("right", "left") for j in LEG_JOINTS]
+        )
         self._leg_qpos = np.array(
             [model.jnt_qposadr[model.joint(f"{side}_{j}").id] for side in ("right", "left") for j in LEG_JOINTS]
         )
@@ -267,11 +273,13 @@ class Humanoid:
     # -- base command (the paper's 3-d locomotion command, B.2)
     def command_velocity(self, v_forward: float, v_left: float, yaw_rate: float, dt: float) -> None:
         """Track a body-frame command, limited in speed and acceleration, rotated to the world."""
-        target = np.array([
-            np.clip(v_forward, -MAX_LINEAR_SPEED, MAX_LINEAR_SPEED),
-            np.clip(v_left, -MAX_LINEAR_SPEED, MAX_LINEAR_SPEED),
-            np.clip(yaw_rate, -MAX_YAW_RATE, MAX_YAW_RATE),
-        ])
+        target = np.array(
+            [
+                np.clip(v_forward, -MAX_LINEAR_SPEED, MAX_LINEAR_SPEED),
+                np.clip(v_left, -MAX_LINEAR_SPEED, MAX_LINEAR_SPEED),
+                np.clip(yaw_rate, -MAX_YAW_RATE, MAX_YAW_RATE),
+            ]
+        )
         step = np.array([LINEAR_ACCEL * dt, LINEAR_ACCEL * dt, YAW_ACCEL * dt])
         self._cmd = self._cmd + np.clip(target - self._cmd, -step, step)
         c, s = np.cos(self.yaw()), np.sin(self.yaw())
@@ -368,9 +376,16 @@ class Humanoid:
         return np.array([q_ik[0], q_ik[1], 0.0, q_ik[2]])
 
     def solve_arm_ik(
-        self, target: np.ndarray, local_point: np.ndarray | None = None, *, squat: float | None = None,
-        base: tuple[np.ndarray, float] | None = None, q_init: np.ndarray | None = None, tol: float = 0.01,
-        max_iter: int = 80, damping: float = 0.05,
+        self,
+        target: np.ndarray,
+        local_point: np.ndarray | None = None,
+        *,
+        squat: float | None = None,
+        base: tuple[np.ndarray, float] | None = None,
+        q_init: np.ndarray | None = None,
+        tol: float = 0.01,
+        max_iter: int = 80,
+        damping: float = 0.05,
     ) -> ArmIKResult:
         """Damped least squares for a point fixed in the right hand (default: the suction site).
 
@@ -386,7 +401,7 @@ class Humanoid:
         if squat is not None:
             kin.qpos[self._height_qpos] = -float(np.clip(squat, 0.0, MAX_SQUAT))
         local = np.array([0.0, 0.0, -HAND_LENGTH]) if local_point is None else np.asarray(local_point, dtype=float)
-        q = (kin.qpos[self._ik_qpos].copy() if q_init is None else np.asarray(q_init, dtype=float).copy())
+        q = kin.qpos[self._ik_qpos].copy() if q_init is None else np.asarray(q_init, dtype=float).copy()
         err_norm = np.inf
         for _ in range(max_iter):
             kin.qpos[self._ik_qpos] = q

@@ -30,9 +30,16 @@ class FanReading:
 
 class ObstacleFan:
     def __init__(
-        self, model: mujoco.MjModel, data: mujoco.MjData, robot: Humanoid, *,
-        range_m: float = DEFAULT_RANGE_M, half_angle: float = DEFAULT_HALF_ANGLE, rays: int = DEFAULT_RAYS,
-        corridor_half_width: float = BODY_RADIUS + 0.15, geom_groups: tuple[int, ...] = (0, 1),
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        robot: Humanoid,
+        *,
+        range_m: float = DEFAULT_RANGE_M,
+        half_angle: float = DEFAULT_HALF_ANGLE,
+        rays: int = DEFAULT_RAYS,
+        corridor_half_width: float = BODY_RADIUS + 0.15,
+        geom_groups: tuple[int, ...] = (0, 1),
     ) -> None:
         self.model = model
         self.data = data
@@ -40,7 +47,9 @@ class ObstacleFan:
         self.range_m = range_m
         self.corridor_half_width = corridor_half_width
         self._angles = np.linspace(-half_angle, half_angle, rays)
-        self._group_mask = np.array([1 if g in geom_groups and g != ROBOT_GEOM_GROUP else 0 for g in range(6)], np.uint8)
+        self._group_mask = np.array(
+            [1 if g in geom_groups and g != ROBOT_GEOM_GROUP else 0 for g in range(6)], np.uint8
+        )
         self._geomid = np.zeros(rays, np.int32)
         self._dist = np.zeros(rays)
         self._cutoff = range_m / np.cos(half_angle) + FAN_FORWARD_OFFSET
@@ -56,8 +65,18 @@ class ObstacleFan:
         for height in FAN_HEIGHTS:
             pnt = np.array([origin_xy[0], origin_xy[1], height])
             mujoco.mj_multiRay(
-                self.model, self.data, pnt, vec.ravel(), self._group_mask, 1, self.robot.base_body,
-                self._geomid, self._dist, None, len(self._angles), self._cutoff,
+                self.model,
+                self.data,
+                pnt,
+                vec.ravel(),
+                self._group_mask,
+                1,
+                self.robot.base_body,
+                self._geomid,
+                self._dist,
+                None,
+                len(self._angles),
+                self._cutoff,
             )
             hit = self._geomid >= 0
             forward = self._dist * np.cos(self._angles) + FAN_FORWARD_OFFSET

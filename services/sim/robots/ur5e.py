@@ -149,8 +149,14 @@ class Ur5eArm:
 
     # -- inverse kinematics
     def solve_ik(
-        self, pos: np.ndarray, mat: np.ndarray, q_init: np.ndarray | None = None,
-        *, damping: float = 0.05, tol: float = 1e-4, max_iter: int = 100,
+        self,
+        pos: np.ndarray,
+        mat: np.ndarray,
+        q_init: np.ndarray | None = None,
+        *,
+        damping: float = 0.05,
+        tol: float = 1e-4,
+        max_iter: int = 100,
     ) -> IKResult:
         """Damped least squares, dq = Jᵀ(JJᵀ + λ²I)⁻¹e, on a kinematics-only copy of the state."""
         kin = self._kin

@@ -9,7 +9,7 @@ from abc import ABC, abstractmethod
 
 import mujoco
 
-from doremi.language import Predicate, Skill
+from language import Predicate, Skill
 from schemas.sim import BodyPose, PredicateValue
 from services.sim.events import EventLog
 from services.sim.skills.base import SkillController
@@ -48,7 +48,7 @@ class Scene(ABC):
 
     @abstractmethod
     def admissible_constraints(self) -> list[str]:
-        """Canonical constraint texts (``doremi.language.render_constraint``) over the objects."""
+        """Canonical constraint texts (``language.render_constraint``) over the objects."""
 
     @abstractmethod
     def make_skill(self, skill: Skill, text: str) -> SkillController:

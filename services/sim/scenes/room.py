@@ -11,7 +11,7 @@ density d, drop rate p per second while carrying, pick failure p1 (5.2.1).
 import mujoco
 import numpy as np
 
-from doremi.language import Predicate, Skill, display_name, normalize_name, render_constraint
+from language import Predicate, Skill, display_name, normalize_name, render_constraint
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
 from services.sim.disturbances import DisturbanceStreams
@@ -94,8 +94,13 @@ class RoomScene(RoomWorkspace, Scene):
         self.course: ObstacleCourse | None = None
         if self.task == "obstacle_avoidance":
             self.course = ObstacleCourse(
-                self.model, self.data, self.robot, self.events, self.disturbances.rng("obstacle"),
-                spec.disturbances.obstacle_density, float(self.task_def.finish_distance_m or 0.0),
+                self.model,
+                self.data,
+                self.robot,
+                self.events,
+                self.disturbances.rng("obstacle"),
+                spec.disturbances.obstacle_density,
+                float(self.task_def.finish_distance_m or 0.0),
             )
         self.crossed_finish = False
         self._reset()
@@ -193,12 +198,17 @@ class RoomScene(RoomWorkspace, Scene):
         if name == "in":
             raise SceneError("constraint", "the room has no containers; use 'X is on Y'")
         if name == "holding" and args[0] not in self.graspables:
-            raise SceneError("constraint", f"the {display_name(args[0])} cannot be held; graspable: {', '.join(self.graspables)}")
+            raise SceneError(
+                "constraint", f"the {display_name(args[0])} cannot be held; graspable: {', '.join(self.graspables)}"
+            )
         if name == "on":
             if args[0] not in self.graspables:
                 raise SceneError("constraint", f"the {display_name(args[0])} is never on anything here")
             if args[1] not in self._receptacles_internal():
-                raise SceneError("constraint", f"nothing is put on the {display_name(args[1])}; receptacles: {', '.join(self._receptacles())}")
+                raise SceneError(
+                    "constraint",
+                    f"nothing is put on the {display_name(args[1])}; receptacles: {', '.join(self._receptacles())}",
+                )
 
     def evaluate(self, predicate: Predicate) -> bool:
         args = predicate.args
@@ -210,7 +220,10 @@ class RoomScene(RoomWorkspace, Scene):
             return self._near(args[0])
         if predicate.name == "obstacle_ahead":
             return self.obstacle_ahead()
-        raise SceneError("constraint", f"the room scene has no {predicate.name!r} predicate; it has holding, on, near, obstacle_ahead")
+        raise SceneError(
+            "constraint",
+            f"the room scene has no {predicate.name!r} predicate; it has holding, on, near, obstacle_ahead",
+        )
 
     def _positive_predicates(self) -> list[Predicate]:
         if self.task == "obstacle_avoidance":
@@ -243,16 +256,23 @@ class RoomScene(RoomWorkspace, Scene):
 
     def bodies(self) -> list[BodyPose]:
         poses = [
-            BodyPose(name=n, pos=self.data.xpos[i].tolist(), quat=self.data.xquat[i].tolist()) for n, i in self._body.items()
+            BodyPose(name=n, pos=self.data.xpos[i].tolist(), quat=self.data.xquat[i].tolist())
+            for n, i in self._body.items()
         ]
         base = self.robot.base_body
         poses.append(BodyPose(name="humanoid", pos=self.data.xpos[base].tolist(), quat=self.data.xquat[base].tolist()))
         hand = self.model.body(HAND_BODY).id
-        poses.append(BodyPose(name="suction hand", pos=self.robot.hand_pos().tolist(), quat=self.data.xquat[hand].tolist()))
+        poses.append(
+            BodyPose(name="suction hand", pos=self.robot.hand_pos().tolist(), quat=self.data.xquat[hand].tolist())
+        )
         if self.course is not None:
             for i in self.course.active():
                 body = self.model.body(f"obstacle_{i}").id
-                poses.append(BodyPose(name=f"obstacle {i}", pos=self.data.xpos[body].tolist(), quat=self.data.xquat[body].tolist()))
+                poses.append(
+                    BodyPose(
+                        name=f"obstacle {i}", pos=self.data.xpos[body].tolist(), quat=self.data.xquat[body].tolist()
+                    )
+                )
         return poses
 
     def _receptacles(self) -> list[str]:
@@ -288,13 +308,18 @@ class RoomScene(RoomWorkspace, Scene):
         if skill.verb == "pick":
             obj = self.resolve_object(skill.obj or "", "skill")
             if obj not in self.graspables:
-                raise SceneError("skill", f"the {display_name(obj)} cannot be picked up; objects: {', '.join(self.graspables)}")
+                raise SceneError(
+                    "skill", f"the {display_name(obj)} cannot be picked up; objects: {', '.join(self.graspables)}"
+                )
             return PickUp(text, self, obj, **kw)
         if skill.verb == "place":
             obj = self.resolve_object(skill.obj or "", "skill")
             receptacle = self.resolve_object(skill.target or "", "skill")
             if receptacle not in self._receptacles_internal():
-                raise SceneError("skill", f"cannot put anything on the {display_name(receptacle)}; receptacles: {', '.join(self._receptacles())}")
+                raise SceneError(
+                    "skill",
+                    f"cannot put anything on the {display_name(receptacle)}; receptacles: {', '.join(self._receptacles())}",
+                )
             return PutOn(text, self, obj, receptacle, **kw)
         raise SceneError("skill", f"the room scene has no {skill.verb!r} skill")
 

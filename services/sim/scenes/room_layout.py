@@ -120,11 +120,13 @@ def _spot(rng: np.random.Generator, table: Table, radius: float, taken: Taken, t
         return all(math.dist(p, q) > radius + r + SPACING_M for q, r in taken)
 
     candidates = (
-        table.surface_point(float(rng.uniform(-along_max, along_max)), float(rng.uniform(*depth_range))) for _ in range(tries)
+        table.surface_point(float(rng.uniform(-along_max, along_max)), float(rng.uniform(*depth_range)))
+        for _ in range(tries)
     )
     scan = (
         table.surface_point(float(a), float(d))
-        for a in np.linspace(-along_max, along_max, 37) for d in np.linspace(*depth_range, 5)
+        for a in np.linspace(-along_max, along_max, 37)
+        for d in np.linspace(*depth_range, 5)
     )
     for p in itertools.chain(candidates, scan):
         if clear(p):
@@ -138,7 +140,9 @@ def _robot_start(rng: np.random.Generator) -> tuple[tuple[float, float], float]:
     return xy, float(rng.uniform(-math.pi, math.pi))
 
 
-def move_box_layout(rng: np.random.Generator, box: str, distractor_boxes: list[str], appearance: Appearance) -> RoomLayout:
+def move_box_layout(
+    rng: np.random.Generator, box: str, distractor_boxes: list[str], appearance: Appearance
+) -> RoomLayout:
     """Place A and place B on two different wall slots; the box on place A (B.3)."""
     slots = _slots(rng)
     order = [SLOT_NAMES[i] for i in rng.permutation(len(SLOT_NAMES))]
@@ -153,11 +157,15 @@ def move_box_layout(rng: np.random.Generator, box: str, distractor_boxes: list[s
         xy = _spot(rng, side, BOX_HALF * 1.42, taken)
         if xy is None:
             raise ValueError(f"{len(distractor_boxes)} boxes do not fit on the {side.name}")
-        layout.placements.append(Placement(name, (*xy, TABLE_HEIGHT + BOX_HALF), float(rng.uniform(-0.3, 0.3)), side.name))
+        layout.placements.append(
+            Placement(name, (*xy, TABLE_HEIGHT + BOX_HALF), float(rng.uniform(-0.3, 0.3)), side.name)
+        )
     return layout
 
 
-def prepare_food_layout(rng: np.random.Generator, foods: list[str], distractors: list[str], appearance: Appearance) -> RoomLayout:
+def prepare_food_layout(
+    rng: np.random.Generator, foods: list[str], distractors: list[str], appearance: Appearance
+) -> RoomLayout:
     """The plate on one table, foods and distractors at random spots on the other three."""
     slots = _slots(rng)
     order = [SLOT_NAMES[i] for i in rng.permutation(len(SLOT_NAMES))]

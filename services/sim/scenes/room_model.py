@@ -72,7 +72,8 @@ def _table_xml(table: Table, sign: str | None) -> str:
     legs = "\n".join(
         f'<geom type="box" size="0.03 0.03 {TABLE_HEIGHT / 2 - 0.02:.3f}" pos="{sx * lx:.3f} {sy * ly:.3f} {-(TABLE_HEIGHT / 2):.3f}" '
         f'material="table" contype="0" conaffinity="0" group="1"/>'
-        for sx in (-1, 1) for sy in (-1, 1)
+        for sx in (-1, 1)
+        for sy in (-1, 1)
     )
     sign_xml = ""
     if sign:
@@ -81,7 +82,7 @@ def _table_xml(table: Table, sign: str | None) -> str:
         <geom type="cylinder" size="0.02 0.45" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.02:.3f} 0.45" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0" group="1"/>
         <geom type="box" size="0.17 0.005 0.17" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.035:.3f} 0.75" material="sign_{sign}" contype="0" conaffinity="0" group="1"/>"""
     return f"""
-    <body name="{table.name.replace(' ', '_')}" pos="{table.center[0]:.4f} {table.center[1]:.4f} {TABLE_HEIGHT - 0.02:.3f}" euler="0 0 {table.yaw:.5f}">
+    <body name="{table.name.replace(" ", "_")}" pos="{table.center[0]:.4f} {table.center[1]:.4f} {TABLE_HEIGHT - 0.02:.3f}" euler="0 0 {table.yaw:.5f}">
       <geom type="box" size="{TABLE_HALF_LENGTH} {TABLE_HALF_DEPTH} 0.02" material="table" group="0"/>
       {legs}{sign_xml}
     </body>"""
@@ -105,7 +106,10 @@ def _walls_xml() -> str:
     return "\n".join(
         f'<geom type="box" size="{sx} {sy} {h}" pos="{px} {py} {h}" material="wall" group="0"/>'
         for sx, sy, px, py in (
-            (hx + 2 * t, t, 0, hy + t), (hx + 2 * t, t, 0, -hy - t), (t, hy, hx + t, 0), (t, hy, -hx - t, 0),
+            (hx + 2 * t, t, 0, hy + t),
+            (hx + 2 * t, t, 0, -hy - t),
+            (t, hy, hx + t, 0),
+            (t, hy, -hx - t, 0),
         )
     )
 
@@ -159,7 +163,8 @@ def build_room(layout: RoomLayout, physics_dt: float) -> BuiltModel:
         world.append(_obstacles_xml())
     world += [_object_xml(p.name, p.pos, p.yaw) for p in layout.placements]
     welds = "\n    ".join(
-        f'<weld name="{weld_name(n)}" body1="{HAND_BODY}" body2="{body_name(n)}" active="false" solref="0.02 1"/>' for n in graspable
+        f'<weld name="{weld_name(n)}" body1="{HAND_BODY}" body2="{body_name(n)}" active="false" solref="0.02 1"/>'
+        for n in graspable
     )
     floor_half = 6.0 if layout.indoor else 40.0
     nl = "\n    "

@@ -43,8 +43,14 @@ def trigger_points(rng: np.random.Generator, density: float, finish_m: float) ->
 
 class ObstacleCourse:
     def __init__(
-        self, model: mujoco.MjModel, data: mujoco.MjData, robot: Humanoid, events: EventLog,
-        rng: np.random.Generator, density: float, finish_m: float,
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        robot: Humanoid,
+        events: EventLog,
+        rng: np.random.Generator,
+        density: float,
+        finish_m: float,
     ) -> None:
         self.model = model
         self.data = data

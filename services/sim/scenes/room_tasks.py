@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from doremi.language import Predicate
+from language import Predicate
 from schemas.tasks import TaskSpec
 from services.sim.scenes.base import SceneError
 from services.sim.scenes.room_objects import BOX_COLORS, FOOD_KINDS, PLATE, TRAINING_FOODS, UNSEEN_FOODS
@@ -20,9 +20,13 @@ Evaluate = Callable[[Predicate], bool]
 FINISH_RANGE_M = (8, 16)  # B.3: "The finish line is 8m-16m far away from the robot"
 FOODS_RANGE = (2, 5)  # 5.2.1: "collect 2-5 types of foods"
 
-_FINISH = re.compile(r"^reach\s+(?:the\s+)?finish\s+line\s+(?:which\s+is\s+|that\s+is\s+)?(?P<d>\d+(?:\.\d+)?)\s*(?:m|meters?|metres?)\s+(?:in\s+front\s+of\s+you|ahead)\.?$")
+_FINISH = re.compile(
+    r"^reach\s+(?:the\s+)?finish\s+line\s+(?:which\s+is\s+|that\s+is\s+)?(?P<d>\d+(?:\.\d+)?)\s*(?:m|meters?|metres?)\s+(?:in\s+front\s+of\s+you|ahead)\.?$"
+)
 _MOVE_BOX = re.compile(r"^move\s+(?:the\s+)?(?P<c>\w+)\s+box\s+from\s+place\s+a\s+to\s+place\s+b\.?$")
-_FOODS = re.compile(r"^(?:put|place|collect|bring)\s+(?:the\s+)?(?P<list>.+?)\s+(?:on|onto|in|into)\s+(?:the\s+)?plate\.?$")
+_FOODS = re.compile(
+    r"^(?:put|place|collect|bring)\s+(?:the\s+)?(?P<list>.+?)\s+(?:on|onto|in|into)\s+(?:the\s+)?plate\.?$"
+)
 
 
 def finish_instruction(distance_m: float) -> str:
@@ -93,7 +97,10 @@ def make_room_task(spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
             from_text = float(m.group("d"))
         distance = params.finish_distance_m or from_text
         if params.finish_distance_m and from_text and abs(params.finish_distance_m - from_text) > 1e-6:
-            raise SceneError("instruction", f"the instruction says {from_text:g} m but params.finish_distance_m is {params.finish_distance_m:g}")
+            raise SceneError(
+                "instruction",
+                f"the instruction says {from_text:g} m but params.finish_distance_m is {params.finish_distance_m:g}",
+            )
         if distance is None:
             distance = float(rng.integers(FINISH_RANGE_M[0], FINISH_RANGE_M[1] + 1))
         return RoomTask(spec.task, spec.instruction or finish_instruction(distance), finish_distance_m=float(distance))
@@ -109,7 +116,10 @@ def make_room_task(spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
             raise SceneError("instruction", f"the instruction names the {from_text} box but params.box is {named!r}")
         color = named or from_text or str(rng.choice(list(BOX_COLORS)))
         if color not in BOX_COLORS:
-            raise SceneError("params.box" if named else "instruction", f"unknown box colour {color!r}; colours: {', '.join(BOX_COLORS)}")
+            raise SceneError(
+                "params.box" if named else "instruction",
+                f"unknown box colour {color!r}; colours: {', '.join(BOX_COLORS)}",
+            )
         return RoomTask(spec.task, spec.instruction or move_box_instruction(color), box=f"{color} box")
     from_text = None
     if text is not None:

@@ -142,7 +142,11 @@ class RoomWorkspace:
         return inside and not any(t.contains(xy, margin=BODY_CLEARANCE_M) for t in self.layout.tables)
 
     def _table_approach(
-        self, table: Table, along: float, depth: float = 0.0, min_standoff: float = MIN_TABLE_STANDOFF_M,
+        self,
+        table: Table,
+        along: float,
+        depth: float = 0.0,
+        min_standoff: float = MIN_TABLE_STANDOFF_M,
     ) -> tuple[np.ndarray, float]:
         """Facing the table, the right shoulder in line with ``along``; closer in for objects lying deep."""
         along = float(np.clip(along, -TABLE_HALF_LENGTH, TABLE_HALF_LENGTH))
@@ -163,7 +167,9 @@ class RoomWorkspace:
             return np.array([spot[0], spot[1], plate[2] + PLATE_TOP + half])
         if receptacle in self.layout.places:
             table = self._tables[self.layout.places[receptacle]]
-            shoulder = self.robot.xy() - SHOULDER_Y * np.array([-math.sin(self.robot.yaw()), math.cos(self.robot.yaw())])
+            shoulder = self.robot.xy() - SHOULDER_Y * np.array(
+                [-math.sin(self.robot.yaw()), math.cos(self.robot.yaw())]
+            )
             along_robot, _ = table.local(shoulder)
             footprint = kind_of(obj).footprint
             candidates = sorted(np.linspace(-0.5, 0.5, 11), key=lambda a: abs(a - along_robot))
@@ -173,13 +179,18 @@ class RoomWorkspace:
                     return np.array([spot[0], spot[1], TABLE_HEIGHT + half])
             spot = table.surface_point(float(candidates[0]), 0.2)
             return np.array([spot[0], spot[1], TABLE_HEIGHT + half])
-        raise SceneError("skill", f"cannot put anything on the {receptacle}; receptacles: {', '.join(self._receptacles())}")
+        raise SceneError(
+            "skill", f"cannot put anything on the {receptacle}; receptacles: {', '.join(self._receptacles())}"
+        )
 
     def _free_plate_spot(self, obj: str, center: np.ndarray) -> np.ndarray:
         """The plate spot (centre, or one of a ring) within reach that is farthest from the foods already on it."""
         on_plate = [self.data.xpos[self._body[n]][:2] for n in self.graspables if n != obj and self._on(n, PLATE)]
         if not on_plate:
             return center.copy()
-        ring = [center] + [center + PLATE_SPOT_RING_M * np.array([math.cos(a), math.sin(a)]) for a in np.linspace(0, 2 * math.pi, 9)[:-1]]
+        ring = [center] + [
+            center + PLATE_SPOT_RING_M * np.array([math.cos(a), math.sin(a)])
+            for a in np.linspace(0, 2 * math.pi, 9)[:-1]
+        ]
         reachable = [s for s in ring if shoulder_distance(self.robot, s) <= COMFORTABLE_REACH_M] or [center]
         return max(reachable, key=lambda s: min(float(np.linalg.norm(s - o)) for o in on_plate)).copy()

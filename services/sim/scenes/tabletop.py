@@ -11,7 +11,7 @@ import math
 import mujoco
 import numpy as np
 
-from doremi.language import Predicate, Skill, normalize_name, render_constraint
+from language import Predicate, Skill, normalize_name, render_constraint
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
 from services.sim.disturbances import DisturbanceStreams
@@ -146,7 +146,9 @@ class TabletopScene(Scene):
         rel = pos[:, :2] - np.asarray(self.fixture_xy)
         local_x = c * rel[:, 0] + s * rel[:, 1]
         local_y = -s * rel[:, 0] + c * rel[:, 1]
-        inside = (np.abs(local_x) < FIXTURE_INNER_HALF) & (np.abs(local_y) < FIXTURE_INNER_HALF) & (pos[:, 2] < FIXTURE_Z)
+        inside = (
+            (np.abs(local_x) < FIXTURE_INNER_HALF) & (np.abs(local_y) < FIXTURE_INNER_HALF) & (pos[:, 2] < FIXTURE_Z)
+        )
         return inside & self._not_held_mask()
 
     def _on_table(self) -> np.ndarray:
@@ -167,7 +169,9 @@ class TabletopScene(Scene):
 
     def validate(self, predicate: Predicate) -> None:
         if predicate.name not in ("holding", "on", "in"):
-            raise SceneError("constraint", f"the tabletop scene has no {predicate.name!r} predicate; it has holding, on, in")
+            raise SceneError(
+                "constraint", f"the tabletop scene has no {predicate.name!r} predicate; it has holding, on, in"
+            )
         if predicate.name == "in" and predicate.args[1] != self.fixture:
             raise SceneError("constraint", f"the {predicate.args[1]} is no container; only the fixture holds blocks")
 
@@ -194,7 +198,9 @@ class TabletopScene(Scene):
         return preds
 
     def predicates(self) -> list[PredicateValue]:
-        return [PredicateValue(name=p.name, args=list(p.args), value=self.evaluate(p)) for p in self._positive_predicates()]
+        return [
+            PredicateValue(name=p.name, args=list(p.args), value=self.evaluate(p)) for p in self._positive_predicates()
+        ]
 
     def admissible_constraints(self) -> list[str]:
         texts = []
@@ -214,9 +220,13 @@ class TabletopScene(Scene):
             for n, i in self._body.items()
         ]
         fixture = self.model.body(self.fixture).id
-        poses.append(BodyPose(name=self.fixture, pos=self.data.xpos[fixture].tolist(), quat=self.data.xquat[fixture].tolist()))
+        poses.append(
+            BodyPose(name=self.fixture, pos=self.data.xpos[fixture].tolist(), quat=self.data.xquat[fixture].tolist())
+        )
         tool = self._tool_body
-        poses.append(BodyPose(name="suction tool", pos=self.arm.tip_pos().tolist(), quat=self.data.xquat[tool].tolist()))
+        poses.append(
+            BodyPose(name="suction tool", pos=self.arm.tip_pos().tolist(), quat=self.data.xquat[tool].tolist())
+        )
         return poses
 
     # -- what the arm skills ask of their workspace
@@ -327,7 +337,9 @@ class TabletopScene(Scene):
         self._supports = supports
 
 
-def _sample_layout(rng: np.random.Generator, n_blocks: int) -> tuple[tuple[float, float], float, list[tuple[float, float]]]:
+def _sample_layout(
+    rng: np.random.Generator, n_blocks: int
+) -> tuple[tuple[float, float], float, list[tuple[float, float]]]:
     """Fixture pose and block positions: rejection sampling, no overlaps, clear of the fixture."""
     margin = FIXTURE_OUTER_HALF * math.sqrt(2)
     fixture = (

@@ -103,12 +103,14 @@ def _fixture_xml(pos: tuple[float, float], yaw: float) -> str:
     h = FIXTURE_HEIGHT / 2
     mid = FIXTURE_OUTER_HALF - FIXTURE_WALL / 2
     walls = []
-    for i, (px, py, sx, sy) in enumerate([
-        (mid, 0.0, FIXTURE_WALL / 2, FIXTURE_OUTER_HALF),
-        (-mid, 0.0, FIXTURE_WALL / 2, FIXTURE_OUTER_HALF),
-        (0.0, mid, FIXTURE_INNER_HALF, FIXTURE_WALL / 2),
-        (0.0, -mid, FIXTURE_INNER_HALF, FIXTURE_WALL / 2),
-    ]):
+    for i, (px, py, sx, sy) in enumerate(
+        [
+            (mid, 0.0, FIXTURE_WALL / 2, FIXTURE_OUTER_HALF),
+            (-mid, 0.0, FIXTURE_WALL / 2, FIXTURE_OUTER_HALF),
+            (0.0, mid, FIXTURE_INNER_HALF, FIXTURE_WALL / 2),
+            (0.0, -mid, FIXTURE_INNER_HALF, FIXTURE_WALL / 2),
+        ]
+    ):
         walls.append(
             f'<geom name="fixture_wall{i}" type="box" pos="{px:.5f} {py:.5f} {h:.5f}" size="{sx:.5f} {sy:.5f} {h:.5f}" '
             f'rgba="{_rgba(FIXTURE_RGBA)}" class="block"/>'
@@ -120,8 +122,11 @@ def _fixture_xml(pos: tuple[float, float], yaw: float) -> str:
 
 
 def build_xml(
-    blocks: list[BlockSpec], fixture_pos: tuple[float, float], fixture_yaw: float,
-    appearance: Appearance = Appearance(), physics_dt: float = 0.002,
+    blocks: list[BlockSpec],
+    fixture_pos: tuple[float, float],
+    fixture_yaw: float,
+    appearance: Appearance = Appearance(),
+    physics_dt: float = 0.002,
 ) -> str:
     arm_body, arm_actuators = arm_mjcf()
     welds = "\n".join(
@@ -149,7 +154,7 @@ def build_xml(
     <geom name="floor" type="plane" pos="0 0 -0.75" size="4 4 0.1" rgba="{_rgba(appearance.floor_rgb)}" contype="0" conaffinity="0"/>
     <geom name="table" type="box" pos="0.38 0 -0.02" size="0.5 0.6 0.02" rgba="{_rgba(appearance.table_rgb)}"
           contype="1" conaffinity="1" condim="4" friction="0.8 0.005 0.0001"/>
-    <camera name="front" pos="{' '.join(f'{v:.4f}' for v in FRONT_CAMERA_POS)}"
+    <camera name="front" pos="{" ".join(f"{v:.4f}" for v in FRONT_CAMERA_POS)}"
             xyaxes="{_look_at_xyaxes(FRONT_CAMERA_POS, FRONT_CAMERA_TARGET)}" fovy="44"/>
 {arm_body}
 {_fixture_xml(fixture_pos, fixture_yaw)}

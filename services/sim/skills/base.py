@@ -166,6 +166,9 @@ class SkillController(ABC):
 
     def status(self) -> SkillStatus:
         return SkillStatus(
-            skill=self.text, state=self.state, reason=self.reason,
-            started_at_s=self.started_at, ended_at_s=self.ended_at,
+            skill=self.text,
+            state=self.state,
+            reason=self.reason,
+            started_at_s=self.started_at,
+            ended_at_s=self.ended_at,
         )

@@ -203,7 +203,9 @@ class GoTo(MobileSkill):
                 progress = distance + 0.3 * abs(error)  # walking: heading towards the point, then closing in
         else:
             local = self.robot.to_body(self._goal_xy)
-            self.robot.command_velocity(float(local[0]) * 2.0, float(local[1]) * 2.0, yaw_rate_towards(goal_yaw_error), dt)
+            self.robot.command_velocity(
+                float(local[0]) * 2.0, float(local[1]) * 2.0, yaw_rate_towards(goal_yaw_error), dt
+            )
             if abs(goal_yaw_error) < YAW_TOL * 2 and self._settled():
                 self.succeed(t)
                 return

@@ -88,7 +88,10 @@ def squat_for(z: float) -> float:
 
 
 def pick_arm_goals(
-    robot: Humanoid, ws: ManipulationWorkspace, obj: str, base_xy: np.ndarray | None = None,
+    robot: Humanoid,
+    ws: ManipulationWorkspace,
+    obj: str,
+    base_xy: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float] | None:
     """(over, contact, squat) of a pick of ``obj``: arm joints above it and on it, and the pelvis drop.
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from doremi.language import Predicate
+from language import Predicate
 from schemas.tasks import TaskSpec
 from services.sim.scenes.base import SceneError
 
@@ -18,7 +18,9 @@ Evaluate = Callable[[Predicate], bool]
 
 _STACK = re.compile(r"^stack\s+(?:the\s+)?blocks?\s+in\s+(?:the\s+)?order\s+(?:of\s+)?(?P<list>.+?)\.?$")
 _PICK_PLACE = [
-    re.compile(r"^pick\s+(?:up\s+)?(?:the\s+)?(?P<c>\w+)\s+block\s+and\s+(?:place|put)\s+it\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"),
+    re.compile(
+        r"^pick\s+(?:up\s+)?(?:the\s+)?(?P<c>\w+)\s+block\s+and\s+(?:place|put)\s+it\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"
+    ),
     re.compile(r"^(?:place|put)\s+(?:the\s+)?(?P<c>\w+)\s+block\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"),
 ]
 
@@ -80,8 +82,9 @@ def parse_instruction(task: str, instruction: str) -> list[str]:
     raise SceneError("instruction", "expected 'Pick the X block and place it in the fixture'")
 
 
-def make_task(spec: TaskSpec, palette: dict[str, tuple[float, float, float]], rng: np.random.Generator,
-              seen: list[str]) -> TabletopTask:
+def make_task(
+    spec: TaskSpec, palette: dict[str, tuple[float, float, float]], rng: np.random.Generator, seen: list[str]
+) -> TabletopTask:
     """Task from the spec: params, else the instruction, else colours drawn from the seed.
 
     ``palette`` is every colour the scene can render; ``seen`` the set drawn from when the spec
@@ -104,7 +107,9 @@ def make_task(spec: TaskSpec, palette: dict[str, tuple[float, float, float]], rn
         field = "params"
     for c in colors:
         if c not in palette:
-            raise SceneError(field if named else "instruction", f"unknown block colour {c!r}; colours: {', '.join(palette)}")
+            raise SceneError(
+                field if named else "instruction", f"unknown block colour {c!r}; colours: {', '.join(palette)}"
+            )
     if len(set(colors)) != len(colors):
         raise SceneError(field if named else "instruction", f"a block colour is named twice: {colors}")
     if spec.task == "stack_in_order" and not 2 <= len(colors) <= 4:

@@ -15,7 +15,9 @@ SETTINGS = SimSettings()
 
 
 def room_session(task: str, seed: int = 0, *, params: dict | None = None, **disturbances) -> Session:
-    spec = TaskSpec(task=task, seed=seed, params=TaskParams(**(params or {})), disturbances=Disturbances(**disturbances))
+    spec = TaskSpec(
+        task=task, seed=seed, params=TaskParams(**(params or {})), disturbances=Disturbances(**disturbances)
+    )
     scene = RoomScene(spec, physics_dt=SETTINGS.physics_dt_s, control_dt=SETTINGS.control_dt_s)
     return Session(f"room-{task}-{seed}", scene)
 
@@ -39,6 +41,6 @@ def teleport(scene, name: str, pos, quat=(1.0, 0.0, 0.0, 0.0)) -> None:
     body = scene._body[name]
     qadr = scene.model.jnt_qposadr[scene.model.body_jntadr[body]]
     vadr = scene.model.jnt_dofadr[scene.model.body_jntadr[body]]
-    scene.data.qpos[qadr:qadr + 3] = pos
-    scene.data.qpos[qadr + 3:qadr + 7] = quat
-    scene.data.qvel[vadr:vadr + 6] = 0.0
+    scene.data.qpos[qadr : qadr + 3] = pos
+    scene.data.qpos[qadr + 3 : qadr + 7] = quat
+    scene.data.qvel[vadr : vadr + 6] = 0.0

@@ -32,7 +32,9 @@ async def test_room_session_over_http(client):
     info = SessionInfo.model_validate(r.json())
     assert info.scene == "room" and info.instruction == "Move the green box from place A to place B"
     assert info.cameras[0] == "first_person"
-    assert {"Go to place A", "Pick up green box", "Put green box on place B", "Stand still"} <= set(info.admissible_skills)
+    assert {"Go to place A", "Pick up green box", "Put green box on place B", "Stand still"} <= set(
+        info.admissible_skills
+    )
     assert "The green box is on place B" in info.admissible_constraints
     sid = info.session_id
 
@@ -41,12 +43,16 @@ async def test_room_session_over_http(client):
     image = cv2.imdecode(np.frombuffer(frame.content, np.uint8), cv2.IMREAD_COLOR)
     assert image.shape == (224, 224, 3)
 
-    status = SkillStatus.model_validate((await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Go to place A"})).json())
+    status = SkillStatus.model_validate(
+        (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Go to place A"})).json()
+    )
     while status.state == "running":
         step = StepResponse.model_validate((await client.post(f"/v1/sessions/{sid}/step", json={"dt_s": 0.2})).json())
         status = step.skill
     assert status.state == "succeeded"
-    checked = (await client.post(f"/v1/sessions/{sid}/check", json={"constraints": ["The robot is near place A"]})).json()
+    checked = (
+        await client.post(f"/v1/sessions/{sid}/check", json={"constraints": ["The robot is near place A"]})
+    ).json()
     assert checked["results"][0]["satisfied"] is True
 
 
@@ -61,8 +67,12 @@ async def test_room_bad_input_is_a_problem_naming_the_field(client):
 
 
 async def test_room_demo_monitors_and_recovers_from_an_obstacle(client):
-    spec = TaskSpec(task="obstacle_avoidance", seed=1, params=TaskParams(finish_distance_m=10),
-                    disturbances=Disturbances(obstacle_density=1.0))
+    spec = TaskSpec(
+        task="obstacle_avoidance",
+        seed=1,
+        params=TaskParams(finish_distance_m=10),
+        disturbances=Disturbances(obstacle_density=1.0),
+    )
     result = await run_room_episode(client, spec)
     assert result["success"]
     assert result["camera"] == "first_person"

@@ -27,8 +27,12 @@ def within(count: int, n: int, q: float) -> bool:
 @pytest.mark.parametrize("control_dt", [SETTINGS.control_dt_s, 2 * SETTINGS.control_dt_s])
 def test_held_objects_drop_at_p_per_second_whatever_the_control_period(control_dt):
     rate = 3.0
-    spec = TaskSpec(task="prepare_food", seed=5, params=TaskParams(foods=["apple", "banana"]),
-                    disturbances=Disturbances(drop_p=rate))
+    spec = TaskSpec(
+        task="prepare_food",
+        seed=5,
+        params=TaskParams(foods=["apple", "banana"]),
+        disturbances=Disturbances(drop_p=rate),
+    )
     session = Session("drops", RoomScene(spec, physics_dt=SETTINGS.physics_dt_s, control_dt=control_dt))
     scene = session.scene
     held_ticks, drops = 0, 0

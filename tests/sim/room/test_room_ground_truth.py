@@ -2,7 +2,7 @@
 
 import pytest
 
-from doremi.language import Predicate, render_constraint
+from language import Predicate, render_constraint
 from services.sim import predicates
 from services.sim.predicates import ConstraintCheckError
 from services.sim.scenes.room_obstacles import APPEAR_AHEAD_M
@@ -86,8 +86,12 @@ def test_stopping_on_detection_leaves_room_and_a_turn_clears_the_path():
 
 @pytest.mark.parametrize(
     ("text", "words"),
-    [("The apple is in the plate", "no containers"), ("The robot is holding plate", "cannot be held"),
-     ("The apple is on the banana", "nothing is put on the banana"), ("The robot is holding sushi", "unknown object")],
+    [
+        ("The apple is in the plate", "no containers"),
+        ("The robot is holding plate", "cannot be held"),
+        ("The apple is on the banana", "nothing is put on the banana"),
+        ("The robot is holding sushi", "unknown object"),
+    ],
 )
 def test_constraints_the_room_cannot_judge_are_refused_with_the_reason(text, words):
     scene = room_session("prepare_food", 0, params={"foods": ["apple", "banana"]}).scene

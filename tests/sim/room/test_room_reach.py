@@ -17,8 +17,8 @@ from tests.sim.room.conftest import kinds, room_session, run_skill
 def _put(scene, name: str, xyz) -> None:
     body = scene._body[name]
     adr = scene.model.jnt_qposadr[scene.model.body_jntadr[body]]
-    scene.data.qpos[adr:adr + 3] = xyz
-    scene.data.qvel[scene.model.jnt_dofadr[scene.model.body_jntadr[body]]:][:6] = 0.0
+    scene.data.qpos[adr : adr + 3] = xyz
+    scene.data.qvel[scene.model.jnt_dofadr[scene.model.body_jntadr[body]] :][:6] = 0.0
     mujoco.mj_forward(scene.model, scene.data)
 
 

@@ -6,17 +6,19 @@ import mujoco
 import numpy as np
 import pytest
 
-from doremi.language import Predicate
+from language import Predicate
 from services.sim.robots.humanoid import FIRST_PERSON_CAMERA, THIRD_PERSON_CAMERA
+from services.sim.room_expert import run_in_process
 from services.sim.scenes.room_layout import TABLE_HEIGHT
 from services.sim.scenes.room_objects import DISTRACTORS, TRAINING_FOODS, UNSEEN_FOODS
-from services.sim.room_expert import run_in_process
 from tests.sim.room.conftest import expert_for, room_session
+
 
 def render(session, camera: str, size: int = 224) -> np.ndarray:
     with mujoco.Renderer(session.scene.model, height=size, width=size) as renderer:
         renderer.update_scene(session.scene.data, camera=camera)
         return renderer.render()
+
 
 def test_first_person_camera_is_the_first_listed_and_renders_224():
     session = room_session("move_box", 1)
@@ -26,6 +28,7 @@ def test_first_person_camera_is_the_first_listed_and_renders_224():
         rgb = render(session, camera)
         assert rgb.shape == (224, 224, 3)
         assert rgb.std() > 10  # a picture, not a blank
+
 
 def test_first_person_camera_rides_on_the_head_and_turns_with_the_base():
     session = room_session("obstacle_avoidance", 0)
@@ -40,6 +43,7 @@ def test_first_person_camera_rides_on_the_head_and_turns_with_the_base():
     looking = -scene.data.cam_xmat[cam].reshape(3, 3)[:, 2]
     assert looking[1] > 0.7 and looking[2] < 0  # ahead (+y after the turn) and down
 
+
 def test_move_box_layout_puts_the_box_on_place_a_with_other_coloured_boxes_elsewhere():
     for seed in range(5):
         scene = room_session("move_box", seed).scene
@@ -51,6 +55,7 @@ def test_move_box_layout_puts_the_box_on_place_a_with_other_coloured_boxes_elsew
         assert len(boxes) == 3 and len(set(boxes)) == 3
         assert {"place A", "place B"} <= set(scene.objects)
 
+
 def test_prepare_food_layout_has_foods_distractors_and_the_plate_on_tables():
     scene = room_session("prepare_food", 3, params={"foods": ["apple", "banana", "lemon"]}).scene
     assert set(TRAINING_FOODS) | set(DISTRACTORS) == set(scene.graspables)
@@ -60,6 +65,7 @@ def test_prepare_food_layout_has_foods_distractors_and_the_plate_on_tables():
     unseen = room_session("prepare_food", 3, params={"unseen": True}).scene
     assert set(UNSEEN_FOODS) <= set(unseen.graspables)
 
+
 def test_unseen_flag_draws_random_background_colours():
     seen = room_session("move_box", 4).scene
     a = room_session("move_box", 4, params={"unseen": True}).scene
@@ -68,12 +74,14 @@ def test_unseen_flag_draws_random_background_colours():
     assert not np.allclose(a.model.mat_rgba[a.model.material("wall").id], floor)
     assert not np.allclose(a.model.mat_rgba[a.model.material("wall").id], b.model.mat_rgba[b.model.material("wall").id])
 
+
 def test_same_seed_same_layout_and_robot_start():
     a = room_session("prepare_food", 11).scene
     b = room_session("prepare_food", 11).scene
     c = room_session("prepare_food", 12).scene
     assert np.array_equal(a.data.qpos, b.data.qpos)
     assert not np.array_equal(a.data.qpos, c.data.qpos)
+
 
 def test_base_slides_along_world_axes_whatever_the_heading():
     session = room_session("obstacle_avoidance", 0)
@@ -85,6 +93,7 @@ def test_base_slides_along_world_axes_whatever_the_heading():
     x, y = robot.xy()
     assert abs(x) < 0.01 and y > 1.0
     assert robot.yaw() == pytest.approx(math.pi / 2, abs=0.01)
+
 
 def test_squat_keeps_the_feet_on_the_floor():
     session = room_session("move_box", 0)
@@ -117,5 +126,5 @@ def test_the_largest_food_scene_fits_on_the_tables_without_overlaps():
         for name, pos in xy.items():
             assert pos[2] > TABLE_HEIGHT - 0.01, name
         names = list(xy)
-        gaps = [np.linalg.norm(xy[a][:2] - xy[b][:2]) for i, a in enumerate(names) for b in names[i + 1:]]
+        gaps = [np.linalg.norm(xy[a][:2] - xy[b][:2]) for i, a in enumerate(names) for b in names[i + 1 :]]
         assert min(gaps) > 0.05

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from doremi.language import Predicate
+from language import Predicate
 from services.sim.scenes.base import SceneError
 from services.sim.skills.mobile import TURN_ANGLE_DEG
 from tests.sim.room.conftest import kinds, room_session, run_skill, teleport
@@ -106,7 +106,7 @@ def test_pick_from_the_floor_squats():
     scene = session.scene
     apple = scene._body["apple"]
     adr = scene.model.jnt_qposadr[scene.model.body_jntadr[apple]]
-    scene.data.qpos[adr:adr + 3] = (*(scene.robot.xy() + [1.2, 0.3]), 0.05)
+    scene.data.qpos[adr : adr + 3] = (*(scene.robot.xy() + [1.2, 0.3]), 0.05)
     session.step(0.5)
     run_skill(session, "Go to apple")
     status, events = run_skill(session, "Pick up apple")
@@ -132,8 +132,11 @@ def test_preconditions_and_reach_fail_with_reasons():
 
 @pytest.mark.parametrize(
     ("skill", "words"),
-    [("Go to kitchen", "unknown object 'kitchen'"), ("Pick up place A", "cannot be picked up"),
-     ("Put red box on blue box", "cannot put anything on")],
+    [
+        ("Go to kitchen", "unknown object 'kitchen'"),
+        ("Pick up place A", "cannot be picked up"),
+        ("Put red box on blue box", "cannot put anything on"),
+    ],
 )
 def test_unknown_objects_and_receptacles_are_scene_errors_on_the_skill_field(skill, words):
     session = room_session("move_box", 0, params={"box": "red"})

@@ -31,7 +31,12 @@ def test_instructions_are_the_papers_phrasing():
 
 
 def test_instruction_parses_back_into_params():
-    assert task(task="obstacle_avoidance", instruction="Reach the finish line which is 12m in front of you").finish_distance_m == 12
+    assert (
+        task(
+            task="obstacle_avoidance", instruction="Reach the finish line which is 12m in front of you"
+        ).finish_distance_m
+        == 12
+    )
     assert task(task="move_box", instruction="Move the blue box from place A to place B").box == "blue box"
     foods = task(task="prepare_food", instruction="Put the apple, green apple and lemon on the plate").foods
     assert foods == ("apple", "green apple", "lemon")
@@ -56,9 +61,20 @@ def test_left_out_params_are_drawn_from_the_seed_within_the_papers_ranges():
     [
         ({"task": "move_box", "params": TaskParams(box="pink")}, "params.box", "unknown box colour"),
         ({"task": "move_box", "instruction": "Move the red box to the kitchen"}, "instruction", "expected"),
-        ({"task": "move_box", "instruction": "Move the red box from place A to place B", "params": TaskParams(box="blue")},
-         "instruction", "params.box"),
-        ({"task": "prepare_food", "params": TaskParams(foods=["apple", "sushi"])}, "params.foods", "unknown food 'sushi'"),
+        (
+            {
+                "task": "move_box",
+                "instruction": "Move the red box from place A to place B",
+                "params": TaskParams(box="blue"),
+            },
+            "instruction",
+            "params.box",
+        ),
+        (
+            {"task": "prepare_food", "params": TaskParams(foods=["apple", "sushi"])},
+            "params.foods",
+            "unknown food 'sushi'",
+        ),
         ({"task": "prepare_food", "params": TaskParams(foods=["apple", "apple"])}, "params.foods", "named twice"),
         ({"task": "obstacle_avoidance", "instruction": "Run"}, "instruction", "finish line"),
     ],

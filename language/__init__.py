@@ -65,13 +65,23 @@ class Predicate:
 
 _HOLD_PATTERNS = [
     # "robot is holding X", "robot holds X", "{agent} hold X", "humanoid is holding X"
-    re.compile(r"^(?:robot|agent|humanoid|\{agent\}|arm|gripper)?\s*(?:is\s+)?(?P<neg>not\s+|n't\s+)?(?:holding|holds|hold|carrying|carries|carry)\s+(?P<x>.+)$"),
-    re.compile(r"^(?:robot|agent|humanoid|\{agent\}|arm|gripper)\s+(?:does|is)\s*(?P<neg>not\s+|n't\s+)(?:hold|holding|carry|carrying)\s+(?P<x>.+)$"),
+    re.compile(
+        r"^(?:robot|agent|humanoid|\{agent\}|arm|gripper)?\s*(?:is\s+)?(?P<neg>not\s+|n't\s+)?(?:holding|holds|hold|carrying|carries|carry)\s+(?P<x>.+)$"
+    ),
+    re.compile(
+        r"^(?:robot|agent|humanoid|\{agent\}|arm|gripper)\s+(?:does|is)\s*(?P<neg>not\s+|n't\s+)(?:hold|holding|carry|carrying)\s+(?P<x>.+)$"
+    ),
 ]
-_RELATION = re.compile(r"^(?P<x>.+?)\s+(?:is\s+|are\s+)?(?P<neg>not\s+)?(?P<rel>on top of|on|onto|in|inside|into)\s+(?P<y>.+)$")
+_RELATION = re.compile(
+    r"^(?P<x>.+?)\s+(?:is\s+|are\s+)?(?P<neg>not\s+)?(?P<rel>on top of|on|onto|in|inside|into)\s+(?P<y>.+)$"
+)
 _NEAR = re.compile(r"^(?:robot|agent|humanoid)\s+(?:is\s+)?(?P<neg>not\s+)?(?:near|close to|next to|at)\s+(?P<x>.+)$")
-_OBSTACLE_FREE = re.compile(r"^(?:there\s+is\s+|there's\s+)?no\s+obstacles?\s+(?:is\s+)?(?:in\s+)?(?:front|ahead)(?:\s+of\s+(?:robot|you|agent))?$")
-_OBSTACLE = re.compile(r"^(?:there\s+is\s+|there's\s+)?(?:an?\s+|any\s+)?obstacles?\s+(?:is\s+)?(?:in\s+)?(?:front|ahead)(?:\s+of\s+(?:robot|you|agent))?$")
+_OBSTACLE_FREE = re.compile(
+    r"^(?:there\s+is\s+|there's\s+)?no\s+obstacles?\s+(?:is\s+)?(?:in\s+)?(?:front|ahead)(?:\s+of\s+(?:robot|you|agent))?$"
+)
+_OBSTACLE = re.compile(
+    r"^(?:there\s+is\s+|there's\s+)?(?:an?\s+|any\s+)?obstacles?\s+(?:is\s+)?(?:in\s+)?(?:front|ahead)(?:\s+of\s+(?:robot|you|agent))?$"
+)
 
 
 def parse_constraint(text: str) -> Predicate:
@@ -124,7 +134,9 @@ def _check_object(text: str, obj: str) -> None:
     words = obj.split()
     if not words or len(words) > 4:
         raise ConstraintParseError(text, f"{obj!r} is not an object name")
-    if words[0] in {"pick", "put", "go", "turn"} or (words[0] == "place" and not (len(words) == 2 and len(words[1]) == 1)):
+    if words[0] in {"pick", "put", "go", "turn"} or (
+        words[0] == "place" and not (len(words) == 2 and len(words[1]) == 1)
+    ):
         raise ConstraintParseError(text, f"{obj!r} reads as a skill, not an object")
     if any(w in {"is", "not", "on", "in", "holding", "robot"} for w in words):
         raise ConstraintParseError(text, f"{obj!r} is not an object name (two clauses run together?)")
@@ -222,13 +234,15 @@ def parse_skill(text: str) -> Skill:
         return Skill("place", obj=m.group("x"), target=m.group("y"))
     if m := _PICK.match(s):
         return Skill("pick", obj=m.group("x"))
-    raise SkillParseError(text, "expected pick X, place|put X on|in Y, go to X, go forward [N m], turn left|right, stand still or done")
+    raise SkillParseError(
+        text, "expected pick X, place|put X on|in Y, go to X, go forward [N m], turn left|right, stand still or done"
+    )
 
 
 def ended_by_own_effect(skill: Skill, p: Predicate, event_kind: str, event_object: str | None) -> bool:
     """Does the running skill's intended effect (a 'grasped'/'released' sim event) end this constraint?
 
-    DESIGN.md: a constraint that the running skill itself is meant to end must not raise a
+    docs/design.md: a constraint that the running skill itself is meant to end must not raise a
     violation when the skill ends it. A place that releases the block ends 'holding(block)';
     a pick that grasps a block ends 'on(block, *)' and 'in(block, *)'. A random drop is a
     'drop' event, never one of these, so it is always detected.

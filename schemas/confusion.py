@@ -1,15 +1,18 @@
-"""Detector accuracy with the paper's definitions (C.3, Tables 4 and 9), for every part that counts it.
+"""Detector accuracy with the paper's definitions (C.3, Tables 4 and 9): the one confusion type of
+the project, carried in episode results and used by the recorder, the detector's evaluation and
+calibration, and the evaluation reports.
 
 Positive = the constraint is satisfied. TP: the detector says satisfied and it is; TN: it says
 violated and it is (a violation caught); FP: it says satisfied but the constraint is violated
 (a violation missed); FN: it says violated but the constraint holds (a needless re-plan).
 """
 
-from dataclasses import dataclass
+from schemas.base import WireModel
 
 
-@dataclass
-class Confusion:
+class Confusion(WireModel):
+    """Detector answers against ground truth; positive = constraint satisfied (C.3)."""
+
     tp: int = 0
     tn: int = 0
     fp: int = 0
@@ -26,7 +29,7 @@ class Confusion:
             self.fn += 1
 
     def __add__(self, other: "Confusion") -> "Confusion":
-        return Confusion(self.tp + other.tp, self.tn + other.tn, self.fp + other.fp, self.fn + other.fn)
+        return Confusion(tp=self.tp + other.tp, tn=self.tn + other.tn, fp=self.fp + other.fp, fn=self.fn + other.fn)
 
     @property
     def n(self) -> int:
@@ -51,8 +54,11 @@ class Confusion:
         return _ratio(self.tn, self.tn + self.fn)
 
     def as_dict(self) -> dict:
-        rounded = {name: None if value is None else round(value, 4) for name, value in
-                   (("TPR", self.tpr), ("TNR", self.tnr), ("PPV", self.ppv), ("NPV", self.npv))}
+        """Counts and rates in the paper's table form (rates rounded; None where the paper writes N/A)."""
+        rounded = {
+            name: None if value is None else round(value, 4)
+            for name, value in (("TPR", self.tpr), ("TNR", self.tnr), ("PPV", self.ppv), ("NPV", self.npv))
+        }
         return {"TP": self.tp, "TN": self.tn, "FP": self.fp, "FN": self.fn, **rounded, "n": self.n}
 
 
