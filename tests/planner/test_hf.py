@@ -5,11 +5,11 @@ import torch
 
 from schemas.planner import PlanRequest
 from services.common.testing import running_app
+from services.planner.backends.hf.loading import packaged_smollm2, resolve_source
+from services.planner.backends.hf.scoring import score_without_cache
 from services.planner.config import PlannerSettings
-from services.planner.hf_loading import packaged_smollm2, resolve_source
 from services.planner.main import create_app
 from services.planner.prompt import DONE, render_task, static_prefix
-from services.planner.scoring import score_without_cache
 from services.planner.tasks import parse_task, vocabulary
 from tests.planner.tiny_lm import INSTRUCTIONS, build_tiny_lm
 
@@ -118,8 +118,8 @@ class _Biased(torch.nn.Module):
 
 
 def test_decoding_writes_several_phrases_joined_by_separators(planner):
-    from services.planner.constrained import DecodeLimits, PhraseTrie, decode_constraints
-    from services.planner.scoring import run_prefix
+    from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints
+    from services.planner.backends.hf.scoring import run_prefix
 
     request = request_for(INSTRUCTIONS[0])
     phrases = request.admissible_constraints
@@ -133,8 +133,8 @@ def test_decoding_writes_several_phrases_joined_by_separators(planner):
 
 
 def test_decoding_an_end_first_gives_no_constraints(planner):
-    from services.planner.constrained import DecodeLimits, PhraseTrie, decode_constraints
-    from services.planner.scoring import run_prefix
+    from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints
+    from services.planner.backends.hf.scoring import run_prefix
 
     phrases = ["The robot is holding red block"]
     trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases])
@@ -182,9 +182,9 @@ def test_scoring_leaves_the_prompt_cache_as_it_was(planner):
 
 
 def test_decoding_never_writes_contradicting_phrases(planner):
-    from services.planner.constrained import DecodeLimits, PhraseTrie, decode_constraints
+    from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints
+    from services.planner.backends.hf.scoring import run_prefix
     from services.planner.grounding import phrase_conflicts
-    from services.planner.scoring import run_prefix
 
     phrases = request_for(INSTRUCTIONS[0]).admissible_constraints
     trie = PhraseTrie(phrases, [planner._ids(f" {p}") for p in phrases], phrase_conflicts(phrases))

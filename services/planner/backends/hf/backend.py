@@ -26,7 +26,7 @@ class HFPlanner(PlannerBackend):
     name = "hf"
 
     def __init__(self, settings: PlannerSettings) -> None:
-        from services.planner.hf_loading import load_model
+        from services.planner.backends.hf.loading import load_model
 
         self.settings = settings
         self.model, self.tokenizer, self.model_id = load_model(settings)
@@ -42,7 +42,7 @@ class HFPlanner(PlannerBackend):
         return self.tokenizer(text, add_special_tokens=False)["input_ids"]
 
     def _static_state(self, scene: str):
-        from services.planner.scoring import run_prefix
+        from services.planner.backends.hf.scoring import run_prefix
 
         if scene not in self._static:
             ids = self.tokenizer(static_prefix(scene))["input_ids"]
@@ -55,13 +55,13 @@ class HFPlanner(PlannerBackend):
         return f" {DONE}." if skill == DONE else f" {skill},"
 
     def prompt_state(self, request: PlanRequest):
-        from services.planner.scoring import run_prefix
+        from services.planner.backends.hf.scoring import run_prefix
 
         task_ids = self._ids(render_task(request.instruction, request.history))
         return run_prefix(self.model, task_ids, self._static_state(request.scene))
 
     def score(self, request: PlanRequest, prompt_state) -> list[tuple[str, float, list[int]]]:
-        from services.planner.scoring import score_with_cache
+        from services.planner.backends.hf.scoring import score_with_cache
 
         skills = [s for s in request.admissible_skills if s != DONE] + [DONE]
         ids = [self._ids(self.candidate_text(s)) for s in skills]
@@ -69,8 +69,8 @@ class HFPlanner(PlannerBackend):
         return list(zip(skills, scores, ids))
 
     def constraints(self, request: PlanRequest, prompt_state, step_ids: list[int]) -> list[str]:
-        from services.planner.constrained import DecodeLimits, PhraseTrie, decode_constraints
-        from services.planner.scoring import run_prefix
+        from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints
+        from services.planner.backends.hf.scoring import run_prefix
 
         phrases = list(dict.fromkeys(request.admissible_constraints))
         if not phrases or self.settings.hf_max_constraints == 0:

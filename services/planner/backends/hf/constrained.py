@@ -4,15 +4,16 @@
 The grammar is ``"]"`` or ``item ("," item)* "]"`` where each item is one admissible phrase
 (tokenised with its leading space), tracked by a trie over token ids. Every token the model may
 choose keeps the output inside the grammar, so the result always parses and is grounded; a
-phrase is written at most once, and never beside one it contradicts. Tokens the grammar forces (one viable continuation) are not
-asked of the model: they are fed together with the next choice's forward pass.
+phrase is written at most once, and never beside one it contradicts. Tokens the grammar forces
+(one viable continuation) are not asked of the model: they are fed together with the next
+choice's forward pass.
 """
 
 from dataclasses import dataclass, field
 
 import torch
 
-from services.planner.scoring import PrefixState
+from services.planner.backends.hf.scoring import PrefixState
 
 
 @dataclass
