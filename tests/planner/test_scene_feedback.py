@@ -1,7 +1,7 @@
 """Inner Monologue's scene descriptions update the symbolic planner's belief without undoing a go-to."""
 
 from schemas.planner import Feedback, HistoryEntry
-from services.planner.belief import replay
+from services.planner.backends.symbolic.belief import replay
 from tests.planner.test_symbolic import planner, request_for  # noqa: F401  (pytest fixture)
 
 MOVE_BOX = "Move the purple box from place A to place B"

@@ -11,7 +11,7 @@ every goal relation already achieved.
 from dataclasses import dataclass
 
 from language import Predicate, Skill, render_constraint
-from services.planner.belief import Belief
+from services.planner.backends.symbolic.belief import Belief
 from services.planner.prompt import DONE
 from services.planner.skills import find_admissible, forward_skills
 from services.planner.tasks import Task

@@ -5,11 +5,11 @@ import time
 from schemas.planner import PlanRequest, PlanResponse
 from services.common.errors import ServiceError
 from services.planner.backends.base import PlannerBackend
-from services.planner.belief import replay
+from services.planner.backends.symbolic.belief import replay
+from services.planner.backends.symbolic.decide import NoAdmissibleSkill, decide
 from services.planner.config import PlannerSettings
 from services.planner.grounding import ground_constraints
 from services.planner.responses import plan_response
-from services.planner.symbolic import NoAdmissibleSkill, decide
 from services.planner.tasks import UnknownTaskError, parse_task
 
 
