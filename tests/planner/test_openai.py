@@ -7,9 +7,9 @@ import pytest
 import respx
 
 from services.common.testing import running_app
+from services.planner.backends.openai.replies import ReplyError, parse_reply
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
-from services.planner.replies import ReplyError, parse_reply
 from services.planner.tasks import parse_task, vocabulary
 from tests.planner.conftest import D3_INSTRUCTION
 

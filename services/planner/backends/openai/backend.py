@@ -9,9 +9,9 @@ import httpx
 from schemas.planner import PlanRequest, PlanResponse
 from services.common.errors import ServiceError
 from services.planner.backends.base import PlannerBackend
+from services.planner.backends.openai.replies import ReplyError, parse_reply
 from services.planner.config import PlannerSettings
 from services.planner.prompt import few_shot, header, render_task
-from services.planner.replies import ReplyError, parse_reply
 from services.planner.responses import plan_response
 
 ANSWER_FORMAT = (
