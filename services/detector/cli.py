@@ -191,7 +191,7 @@ def _collect(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from schemas.sim import view_cameras
-    from services.detector.compact.model import CompactConfig
+    from services.detector.compact.config import CompactConfig
     from services.detector.training.calibrate import calibrate
     from services.detector.training.train_compact import TrainRecipe, train
 

@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from services.detector.backends.compact import CompactDetector
-from services.detector.compact.model import CompactConfig, CompactNet, load_compact, save_compact
+from services.detector.compact.config import CompactConfig
+from services.detector.compact.model import CompactNet, load_compact, save_compact
 from services.detector.config import DetectorSettings
 from services.detector.training.calibrate import calibrate
 from services.detector.training.evaluate import evaluate

@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from services.detector.backends.compact import CompactDetector
+from services.detector.compact.config import CompactConfig
 from services.detector.compact.grounding import COLOUR_INDEX, NO_COLOUR, colour_of, question_colours
-from services.detector.compact.model import CompactConfig, build_compact, load_compact, save_compact
+from services.detector.compact.model import build_compact, load_compact, save_compact
 from services.detector.compact.object_net import ObjectNet
 from services.detector.config import DetectorSettings
 from services.detector.training.evaluate import evaluate

@@ -5,85 +5,24 @@ produces per-channel scales and shifts (FiLM: Perez et al., 2018) for a few resi
 the stem's feature map with coordinate channels, so "red block on blue block" can attend to where
 each colour is. Every question of a frame shares the stem: the same "image encoded once, questions
 batched" shape as the BLIP-2 backend (paper 4.3).
+
+``build_compact`` makes the network a config names (CompactNet or ObjectNet, object_net.py);
+``save_compact``/``load_compact`` write and read a weights folder (config.py).
 """
 
-import json
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import torch
 from torch import nn
 
-WEIGHTS_FILE = "compact.safetensors"
-CONFIG_FILE = "compact.json"
-ARCHITECTURES = ("film", "object")
-
-
-@dataclass(frozen=True)
-class CompactConfig:
-    image_size: int = 128
-    stem_channels: tuple[int, ...] = (16, 32, 48)
-    film_blocks: int = 2
-    text_dim: int = 3 * 384  # question, subject, object (compact/text.py)
-    text_hidden: int = 128
-    head_hidden: int = 64
-    architecture: str = (
-        "film"  # "film": CompactNet below; "object": ObjectNet (object_net.py), grounded on colour words
-    )
-    mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
-    std: tuple[float, float, float] = (0.25, 0.25, 0.25)
-    crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # top, left, bottom, right (compact/image.py)
-    views: int = 1  # camera views side by side in each frame (sim camera 'front+wrist': 2); the crop is the first's
-    text_model: str = "sentence-transformers/all-MiniLM-L6-v2"
-    training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
-    # When an answer counts as a violation, chosen on the validation split (operating_point.py):
-    # {"violation_confidence": c, "rule": ..., "split": "val", "at_choice": {...}, ...}; empty: 0.5.
-    operating_point: dict = field(default_factory=dict)
-
-    @classmethod
-    def load(cls, path: Path) -> "CompactConfig":
-        raw = json.loads(path.read_text())
-        raw["stem_channels"] = tuple(raw["stem_channels"])
-        raw["mean"], raw["std"] = tuple(raw["mean"]), tuple(raw["std"])
-        raw["crop"] = tuple(raw.get("crop", (0.0, 0.0, 1.0, 1.0)))
-        if raw.get("architecture", "film") not in ARCHITECTURES:
-            raise ValueError(
-                f"{path}: unknown architecture {raw['architecture']!r}; expected one of {', '.join(ARCHITECTURES)}"
-            )
-        return cls(**raw)
-
-    def __post_init__(self) -> None:
-        if self.views < 1 or (self.views > 1 and self.architecture != "object"):
-            raise ValueError(f"views={self.views}: one view, or several with the 'object' architecture")
-
-    def save(self, path: Path) -> None:
-        path.write_text(json.dumps(asdict(self), indent=2) + "\n")
+from services.detector.compact.config import CONFIG_FILE, WEIGHTS_FILE, CompactConfig
+from services.detector.compact.normalisation import register_input_statistics, set_text_statistics
+from services.detector.compact.object_net import ObjectNet
 
 
 def _conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
     return nn.Sequential(
         nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)
-    )
-
-
-def register_input_statistics(module: nn.Module, config: CompactConfig) -> None:
-    """The frame's normalisation (from the config) and the question embeddings' standardisation.
-
-    Questions differ by a word or two, so their MiniLM vectors are close; standardising each
-    dimension over the training questions (set by the trainer, saved with the weights) lets the
-    small projection see the differences.
-    """
-    module.register_buffer("text_mean", torch.zeros(config.text_dim))
-    module.register_buffer("text_std", torch.ones(config.text_dim))
-    module.register_buffer("mean", torch.tensor(config.mean).view(1, 3, 1, 1), persistent=False)
-    module.register_buffer("std", torch.tensor(config.std).view(1, 3, 1, 1), persistent=False)
-
-
-def set_text_statistics(module: nn.Module, embeddings: torch.Tensor) -> None:
-    """Standardise by the training questions' embeddings [n, text_dim]."""
-    module.text_mean.copy_(embeddings.mean(0))
-    module.text_std.copy_(
-        embeddings.std(0).clamp(min=1e-3) if len(embeddings) > 1 else torch.ones_like(module.text_std)
     )
 
 
@@ -156,8 +95,6 @@ class CompactNet(nn.Module):
 def build_compact(config: CompactConfig) -> nn.Module:
     """The network a config names: CompactNet ("film") or ObjectNet ("object")."""
     if config.architecture == "object":
-        from services.detector.compact.object_net import ObjectNet
-
         return ObjectNet(config)
     return CompactNet(config)
 

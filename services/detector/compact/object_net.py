@@ -28,8 +28,9 @@ import math
 import torch
 from torch import nn
 
+from services.detector.compact.config import CompactConfig
 from services.detector.compact.grounding import COLOUR_NAMES, lexicon_rgb
-from services.detector.compact.model import CompactConfig, register_input_statistics, set_text_statistics
+from services.detector.compact.normalisation import register_input_statistics, set_text_statistics
 
 _EPS = 1e-4
 

@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from services.detector.backends.compact import CompactDetector
-from services.detector.compact.model import CONFIG_FILE, CompactConfig
+from services.detector.compact.config import CONFIG_FILE, CompactConfig
 from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
 from services.detector.operating_point import TARGET_TNR, TARGET_TPR, choose

@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from services.detector.compact.config import CompactConfig
 from services.detector.compact.grounding import question_colours
-from services.detector.compact.model import CompactConfig, build_compact, load_compact, save_compact
+from services.detector.compact.model import build_compact, load_compact, save_compact
 from services.detector.compact.text import QuestionEncoder
 from services.detector.dataset.format import LabelledRow, load_frames, read_split
 
