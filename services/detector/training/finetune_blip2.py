@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from services.detector.backends.lora import add_lora
 from services.detector.backends.vqa import VqaDetector
+from services.detector.backends.vqa.lora import add_lora
 from services.detector.dataset.format import LabelledRow
 
 log = logging.getLogger("doremi.detector.finetune")

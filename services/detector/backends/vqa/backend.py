@@ -14,9 +14,9 @@ import transformers
 from PIL import Image
 
 from services.detector.backends.base import DetectorBackend
-from services.detector.backends.lora import load_lora
-from services.detector.backends.torch_device import check_device, resolve_dtype
-from services.detector.backends.yes_no import answer_tokens, p_yes
+from services.detector.backends.vqa.lora import load_lora
+from services.detector.backends.vqa.torch_device import check_device, resolve_dtype
+from services.detector.backends.vqa.yes_no import answer_tokens, p_yes
 from services.detector.config import DetectorSettings
 
 
