@@ -27,14 +27,14 @@ def percentile(values: list[float], q: float) -> float:
 async def main(args: argparse.Namespace) -> None:
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
-    from orchestrator.embedded import EmbeddedServices
     from orchestrator.engine import Episode
+    from orchestrator.stack import needed_services, open_stack
     from schemas.orchestrator import TaskCreate
 
     settings = OrchestratorSettings(db_path=":memory:")
     lateness, intervals, aborts, wall, sim = [], [], [], 0.0, 0.0
     violations = successes = missed = 0
-    async with EmbeddedServices(settings, {}, need_detector=args.detector == "service") as services:
+    async with open_stack(settings, include=needed_services(args.detector)) as services:
         for seed in range(args.episodes):
             task = TaskCreate(
                 task="stack_in_order",

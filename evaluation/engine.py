@@ -1,7 +1,7 @@
 """The episode runner of a sweep: the planner, detector and sim apps in this process behind ASGI
-transports, and the orchestrator's episode engine over them (no sockets, no REST hops between
-processes). Each worker process of a sweep builds one stack and runs its episodes one by one on
-its own event loop.
+transports (the orchestrator's one stack builder, ``orchestrator/stack.py``), and the
+orchestrator's episode engine over them (no sockets, no REST hops between processes). Each worker
+process of a sweep builds one stack and runs its episodes one by one on its own event loop.
 
 ``apps`` replaces the three services by prebuilt ASGI apps (``planner``, ``sim``, optionally
 ``detector``), e.g. test doubles; ``wait_ready=False`` for apps without the service kit's
@@ -47,51 +47,22 @@ class InProcessStack:
             self.close()
             raise
 
-    def _service_apps(self) -> dict[str, FastAPI]:
-        from services.planner.config import PlannerSettings
-        from services.planner.main import create_app as planner_app
-        from services.sim.config import SimSettings
-        from services.sim.main import create_app as sim_app
-
-        apps = {
-            "planner": planner_app(
-                PlannerSettings(**({"backend": self.planner_backend} if self.planner_backend else {}))
-            ),
-            "sim": sim_app(SimSettings()),
-        }
-        if self.detector_backend != NO_DETECTOR:
-            from services.detector.config import DetectorSettings
-            from services.detector.main import create_app as detector_app
-
-            apps["detector"] = detector_app(
-                DetectorSettings(**({"backend": self.detector_backend} if self.detector_backend else {}))
-            )
-        return apps
-
     async def _open(self) -> None:
-        from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient
-        from orchestrator.engine import EpisodeServices
-        from services.common.testing import running_app
+        from orchestrator.stack import SERVICES, open_stack
 
-        s = self.settings
-        retry = RetryPolicy(s.retries, s.backoff_base_s, s.backoff_max_s)
-        apps = dict(self.apps) if self.apps is not None else self._service_apps()
+        # prebuilt apps: exactly those services; else all three, the detector unless told "none"
+        names = [name for name in SERVICES if self.apps is None or name in self.apps]
         if self.detector_backend == NO_DETECTOR:
-            apps.pop("detector", None)
-        http = {
-            name: await self._exit.enter_async_context(
-                running_app(app, base_url=f"http://{name}", wait_ready=self.wait_ready)
+            names = [name for name in names if name != "detector"]
+        self.services = await self._exit.enter_async_context(
+            open_stack(
+                self.settings,
+                apps=self.apps,
+                include=names,
+                planner_backend=self.planner_backend,
+                detector_backend=self.detector_backend,
+                wait_ready=self.wait_ready,
             )
-            for name, app in apps.items()
-        }
-        planner_http, sim_http = http["planner"], http.get("sim")
-        detector = None
-        if "detector" in http:
-            detector = DetectorClient(http["detector"], timeout_s=s.detector_timeout_s, retry=retry)
-        self.services = EpisodeServices(
-            planner=PlannerClient(planner_http, timeout_s=s.planner_timeout_s, retry=retry),
-            detector=detector,
-            sim=None if sim_http is None else SimClient(sim_http, timeout_s=s.sim_timeout_s, retry=retry),
         )
 
     def run(self, task: TaskCreate, emit=None, services=None) -> EpisodeResult:

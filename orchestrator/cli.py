@@ -116,17 +116,16 @@ def run_command(args: argparse.Namespace) -> int:
 async def _run(task, args):
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
-    from orchestrator.embedded import EmbeddedServices
     from orchestrator.engine import Episode
+    from orchestrator.stack import needed_services, open_stack
     from orchestrator.transcript import Transcript
 
     settings = OrchestratorSettings(db_path=":memory:")
     urls = {"planner": args.planner_url, "detector": args.detector_url, "sim": args.sim_url}
-    need_detector = task.detector == "service"
-    async with EmbeddedServices(
+    async with open_stack(
         settings,
-        urls,
-        need_detector=need_detector,
+        urls=urls,
+        include=needed_services(task.detector),
         planner_backend=args.planner_backend,
         detector_backend=args.detector_backend,
     ) as services:

@@ -1,17 +1,17 @@
 """Orchestrator app factory and lifespan; its "backend" is the store, the event writer and the
-service clients."""
+service clients (``orchestrator/stack.py``, on the configured URLs, shared by every episode)."""
 
 from collections.abc import Callable
+from contextlib import AsyncExitStack
 
-import httpx
 from fastapi import FastAPI
 
 from orchestrator.api import router
-from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient
 from orchestrator.config import OrchestratorSettings, get_settings
 from orchestrator.engine import EpisodeServices
 from orchestrator.events import EventBus
 from orchestrator.manager import EpisodeMetrics, TaskManager
+from orchestrator.stack import configured_urls, open_stack
 from orchestrator.store import TaskStore
 from schemas.orchestrator import TaskCreate
 from services.common.app import build_app
@@ -19,35 +19,9 @@ from services.common.app import build_app
 ServicesFactory = Callable[[TaskCreate], EpisodeServices]
 
 
-class HttpServices:
-    """One pooled httpx client per service URL, shared by every episode."""
-
-    def __init__(self, settings: OrchestratorSettings) -> None:
-        self.retry = RetryPolicy(settings.retries, settings.backoff_base_s, settings.backoff_max_s)
-        limits = httpx.Limits(max_connections=64, max_keepalive_connections=32)
-        self.http = {
-            name: httpx.AsyncClient(base_url=url, limits=limits)
-            for name, url in (
-                ("planner", settings.planner_url),
-                ("detector", settings.detector_url),
-                ("sim", settings.sim_url),
-            )
-        }
-        self.services = EpisodeServices(
-            planner=PlannerClient(self.http["planner"], timeout_s=settings.planner_timeout_s, retry=self.retry),
-            detector=DetectorClient(self.http["detector"], timeout_s=settings.detector_timeout_s, retry=self.retry),
-            sim=SimClient(self.http["sim"], timeout_s=settings.sim_timeout_s, retry=self.retry),
-        )
-
-    def __call__(self, request: TaskCreate) -> EpisodeServices:
-        return self.services
-
-    async def aclose(self) -> None:
-        for client in self.http.values():
-            await client.aclose()
-
-
 def create_app(settings: OrchestratorSettings | None = None, services: ServicesFactory | None = None) -> FastAPI:
+    """``services`` gives each task its clients (tests); by default one stack on the configured
+    URLs (``ORCH_PLANNER_URL`` ...) serves every task, opened on start-up and closed on shutdown."""
     settings = settings or get_settings()
 
     async def load(app: FastAPI) -> dict:
@@ -56,10 +30,15 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         app.state.store = store
         bus = EventBus(store)
         bus.writer.start()
-        app.state.http_services = None if services is not None else HttpServices(settings)
-        manager = TaskManager(
-            settings, store, bus, services or app.state.http_services, EpisodeMetrics(app.state.metrics)
-        )
+        factory = services
+        app.state.service_stack = None
+        if factory is None:
+            app.state.service_stack = AsyncExitStack()
+            shared = await app.state.service_stack.enter_async_context(
+                open_stack(settings, urls=configured_urls(settings))
+            )
+            factory = lambda request: shared  # noqa: E731
+        manager = TaskManager(settings, store, bus, factory, EpisodeMetrics(app.state.metrics))
         app.state.manager = manager
         interrupted = await manager.recover()
         return {"backend": "sqlite", "db_path": settings.db_path, "interrupted_on_start": len(interrupted)}
@@ -69,8 +48,8 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         if manager is not None:
             await manager.shutdown()
             await manager.bus.writer.stop()
-        if getattr(app.state, "http_services", None) is not None:
-            await app.state.http_services.aclose()
+        if getattr(app.state, "service_stack", None) is not None:
+            await app.state.service_stack.aclose()
         if getattr(app.state, "store", None) is not None:
             await app.state.store.close()
 

@@ -1,8 +1,24 @@
-"""One httpx client per service, each with the retry policy its calls can bear."""
+"""The episode's service clients: what the engine needs of each service (``protocols``: the
+names ``PlannerClient``, ``DetectorClient``, ``SimClient``, ``SimSession`` the engine is typed
+with) and the httpx clients that provide it, each call with the retry policy it can bear
+(``base``). ``orchestrator/stack.py`` builds them."""
 
 from orchestrator.clients.base import RetryPolicy, ServiceCallError
-from orchestrator.clients.detector import DetectorClient
-from orchestrator.clients.planner import PlannerClient
-from orchestrator.clients.sim import SimClient, SimSession
+from orchestrator.clients.detector import HttpDetectorClient
+from orchestrator.clients.planner import HttpPlannerClient
+from orchestrator.clients.protocols import DetectorClient, Frame, PlannerClient, SimClient, SimSession
+from orchestrator.clients.sim import HttpSimClient, HttpSimSession
 
-__all__ = ["DetectorClient", "PlannerClient", "RetryPolicy", "ServiceCallError", "SimClient", "SimSession"]
+__all__ = [
+    "DetectorClient",
+    "Frame",
+    "HttpDetectorClient",
+    "HttpPlannerClient",
+    "HttpSimClient",
+    "HttpSimSession",
+    "PlannerClient",
+    "RetryPolicy",
+    "ServiceCallError",
+    "SimClient",
+    "SimSession",
+]

@@ -24,9 +24,13 @@ RETRYABLE_STATUS = frozenset({500, 502, 503, 504})
 
 @dataclass(frozen=True)
 class RetryPolicy:
-    retries: int = 3
-    backoff_base_s: float = 0.05
-    backoff_max_s: float = 1.0
+    """How often and how patiently a safe call is retried. Its values have one home, the
+    ``retries`` / ``backoff_*`` settings of ``OrchestratorSettings``; ``orchestrator.stack.CallPolicy``
+    makes it from them."""
+
+    retries: int
+    backoff_base_s: float
+    backoff_max_s: float
 
     def delay(self, attempt: int) -> float:
         return min(self.backoff_max_s, self.backoff_base_s * (2**attempt))

@@ -1,10 +1,11 @@
-"""Detector client: multipart frame + JSON request; detection has no side effect, so it is safe to retry."""
+"""Detector client over HTTP (``protocols.DetectorClient``): multipart frame + JSON request;
+detection has no side effect, so it is safe to retry."""
 
 from orchestrator.clients.base import ServiceCallError, ServiceClient
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 
 
-class DetectorClient(ServiceClient):
+class HttpDetectorClient(ServiceClient):
     service = "detector"
 
     async def camera(self) -> str | None:

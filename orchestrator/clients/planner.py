@@ -1,10 +1,11 @@
-"""Planner client: planning is a pure function of its request, so every call is safe to retry."""
+"""Planner client over HTTP (``protocols.PlannerClient``): planning is a pure function of its
+request, so every call is safe to retry."""
 
 from orchestrator.clients.base import ServiceClient
 from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
 
 
-class PlannerClient(ServiceClient):
+class HttpPlannerClient(ServiceClient):
     service = "planner"
 
     async def plan(self, request: PlanRequest) -> PlanResponse:

@@ -1,10 +1,11 @@
-"""Sim client. Reads, checks, abort and close are safe to retry; creating a session, starting a
-skill and stepping change the world, so they are retried only when the request never left —
-except a skill start, whose fate after a lost answer is read back from the session state."""
+"""Sim client over HTTP (it and its sessions satisfy ``protocols.SimClient`` / ``SimSession``).
 
-from dataclasses import dataclass
+Reads, checks, abort and close are safe to retry; creating a session, starting a skill and
+stepping change the world, so they are retried only when the request never left — except a skill
+start, whose fate after a lost answer is read back from the session state."""
 
 from orchestrator.clients.base import ServiceCallError, ServiceClient
+from orchestrator.clients.protocols import Frame
 from schemas.sim import (
     AbortResponse,
     CheckRequest,
@@ -19,27 +20,20 @@ from schemas.sim import (
 )
 
 
-@dataclass(frozen=True)
-class Frame:
-    image: bytes
-    media_type: str
-    sim_time_s: float | None
-
-
-class SimClient(ServiceClient):
+class HttpSimClient(ServiceClient):
     service = "sim"
 
-    async def create_session(self, spec: SessionCreate) -> "SimSession":
+    async def create_session(self, spec: SessionCreate) -> "HttpSimSession":
         response = await self.request(
             "POST", "/v1/sessions", operation="create_session", safe=False, json=spec.model_dump(mode="json")
         )
-        return SimSession(self, SessionInfo.model_validate(response.json()))
+        return HttpSimSession(self, SessionInfo.model_validate(response.json()))
 
 
-class SimSession:
-    """One sim session: the verbs the episode engine uses."""
+class HttpSimSession:
+    """One sim session: the verbs the episode engine uses (``protocols.SimSession``)."""
 
-    def __init__(self, client: SimClient, info: SessionInfo) -> None:
+    def __init__(self, client: HttpSimClient, info: SessionInfo) -> None:
         self.client = client
         self.info = info
         self.id = info.session_id

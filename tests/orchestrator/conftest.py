@@ -1,3 +1,4 @@
+import dataclasses
 import os
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -6,14 +7,16 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 import httpx  # noqa: E402
 import pytest  # noqa: E402
 
-from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, SimClient  # noqa: E402
+from orchestrator.clients import RetryPolicy  # noqa: E402
 from orchestrator.clock import make_clock  # noqa: E402
 from orchestrator.config import OrchestratorSettings  # noqa: E402
 from orchestrator.engine import Episode, EpisodeServices  # noqa: E402
+from orchestrator.stack import CallPolicy, clients_over  # noqa: E402
 from schemas.orchestrator import TaskCreate  # noqa: E402
 from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim  # noqa: E402
 
 FAST_RETRY = RetryPolicy(retries=2, backoff_base_s=0.001, backoff_max_s=0.002)
+FAST_POLICY = CallPolicy.uniform(5, FAST_RETRY)
 
 
 def asgi_client(app, name: str) -> httpx.AsyncClient:
@@ -41,13 +44,8 @@ class FakeStack:
         }
 
     def services(self, **override) -> EpisodeServices:
-        clients = {
-            "planner": PlannerClient(self.http["planner"], timeout_s=5, retry=FAST_RETRY),
-            "detector": DetectorClient(self.http["detector"], timeout_s=5, retry=FAST_RETRY),
-            "sim": SimClient(self.http["sim"], timeout_s=5, retry=FAST_RETRY),
-        }
-        clients.update(override)
-        return EpisodeServices(**clients)
+        """Fresh clients on the fakes (the stack's own client builder); ``override`` replaces some."""
+        return dataclasses.replace(clients_over(self.http, FAST_POLICY), **override)
 
     async def aclose(self) -> None:
         for client in self.http.values():

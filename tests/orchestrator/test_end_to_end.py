@@ -8,7 +8,7 @@ import pytest
 
 from orchestrator.cli import register
 from orchestrator.config import OrchestratorSettings
-from orchestrator.embedded import EmbeddedServices
+from orchestrator.stack import needed_services, open_stack
 from schemas.orchestrator import TaskCreate
 from tests.orchestrator.conftest import run_episode, stack_task
 
@@ -18,7 +18,7 @@ COMPACT_WEIGHTS = Path(__file__).resolve().parents[2] / "services" / "detector" 
 @pytest.fixture
 async def real_services():
     settings = OrchestratorSettings(db_path=":memory:")
-    async with EmbeddedServices(settings, {}, need_detector=False) as services:
+    async with open_stack(settings, include=needed_services("oracle")) as services:
         yield settings, services
 
 
@@ -108,7 +108,7 @@ def test_cli_refuses_a_bad_task():
 )
 async def test_stack_with_the_compact_detector_service():
     settings = OrchestratorSettings(db_path=":memory:")
-    async with EmbeddedServices(settings, {}, need_detector=True) as services:
+    async with open_stack(settings) as services:
         _, result = await run_episode(stack_task(seed=3), services, settings)
     c = result.detector_confusion
     assert result.detector_ticks > 0 and result.missed_ticks == 0

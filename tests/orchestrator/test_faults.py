@@ -2,26 +2,27 @@
 
 import httpx
 
-from orchestrator.clients import DetectorClient, PlannerClient, SimClient
+from orchestrator.stack import CallPolicy, clients_over
 from tests.orchestrator.conftest import FAST_RETRY, FaultyService, run_episode, stack_task
 from tests.orchestrator.fakes import FakeSim
 
+FAULT_POLICY = CallPolicy.uniform(0.2, FAST_RETRY)
 ERROR_500 = httpx.Response(500, json={"title": "Internal server error", "status": 500, "detail": "boom"})
 
 
 def faulty_planner(stack):
     svc = FaultyService(stack.planner.app, "planner")
-    return svc, {"planner": PlannerClient(svc.client, timeout_s=0.2, retry=FAST_RETRY)}
+    return svc, {"planner": clients_over({"planner": svc.client}, FAULT_POLICY).planner}
 
 
 def faulty_detector(stack):
     svc = FaultyService(stack.detector.app, "detector")
-    return svc, {"detector": DetectorClient(svc.client, timeout_s=0.2, retry=FAST_RETRY)}
+    return svc, {"detector": clients_over({"detector": svc.client}, FAULT_POLICY).detector}
 
 
 def faulty_sim(stack):
     svc = FaultyService(stack.sim.app, "sim")
-    return svc, {"sim": SimClient(svc.client, timeout_s=0.2, retry=FAST_RETRY)}
+    return svc, {"sim": clients_over({"sim": svc.client}, FAULT_POLICY).sim}
 
 
 async def test_planner_500_and_timeout_are_retried(fake_stack, settings):

@@ -9,8 +9,8 @@ import pytest
 
 from orchestrator.cli import register
 from orchestrator.config import OrchestratorSettings
-from orchestrator.embedded import EmbeddedServices
 from orchestrator.main import create_app
+from orchestrator.stack import needed_services, open_stack
 from services.common.testing import running_app
 
 DROP_TASK = {
@@ -40,7 +40,7 @@ def _border(frame: np.ndarray) -> np.ndarray:
 @pytest.mark.slow
 async def test_a_task_with_record_video_serves_its_film(tmp_path):
     settings = OrchestratorSettings(db_path=str(tmp_path / "tasks.sqlite3"), video_dir=str(tmp_path / "videos"))
-    async with EmbeddedServices(settings, {}, need_detector=False) as services:
+    async with open_stack(settings, include=needed_services("oracle")) as services:
         app = create_app(settings, services=lambda request: services)
         async with running_app(app) as client:
             filmed = (await client.post("/v1/tasks", json={**DROP_TASK, "record_video": True})).json()["id"]

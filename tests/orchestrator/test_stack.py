@@ -1,0 +1,90 @@
+"""The one service stack builder (orchestrator/stack.py) and the client protocols the engine is typed with."""
+
+import httpx
+import pytest
+
+from orchestrator.clients import (
+    DetectorClient,
+    HttpDetectorClient,
+    HttpPlannerClient,
+    HttpSimClient,
+    HttpSimSession,
+    PlannerClient,
+    RetryPolicy,
+    SimClient,
+    SimSession,
+)
+from orchestrator.config import OrchestratorSettings
+from orchestrator.stack import (
+    POOL_LIMITS,
+    SERVICES,
+    CallPolicy,
+    clients_over,
+    configured_urls,
+    needed_services,
+    open_stack,
+)
+from schemas.sim import SessionCreate
+from tests.orchestrator.conftest import run_episode, stack_task
+from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim
+
+
+def _fake_apps() -> dict:
+    sim = FakeSim()
+    return {"planner": FakePlanner().app, "detector": FakeDetector(sim).app, "sim": sim.app}
+
+
+def test_the_call_policy_is_the_settings_timeouts_and_retries():
+    settings = OrchestratorSettings(
+        db_path=":memory:",
+        planner_timeout_s=7,
+        detector_timeout_s=3,
+        sim_timeout_s=4,
+        retries=5,
+        backoff_base_s=0.01,
+        backoff_max_s=0.5,
+    )
+    policy = CallPolicy.from_settings(settings)
+    assert policy.timeouts_s == {"planner": 7, "detector": 3, "sim": 4}
+    assert policy.retry == RetryPolicy(5, 0.01, 0.5)
+    services = clients_over({name: httpx.AsyncClient() for name in SERVICES}, policy)
+    assert (services.planner.timeout_s, services.detector.timeout_s, services.sim.timeout_s) == (7, 3, 4)
+    assert services.planner.retry is services.detector.retry is services.sim.retry is policy.retry
+
+
+def test_needed_services_and_configured_urls():
+    assert needed_services("service") == SERVICES
+    assert "detector" not in needed_services("oracle")
+    settings = OrchestratorSettings(db_path=":memory:", sim_url="http://sim.example:9")
+    assert configured_urls(settings)["sim"] == "http://sim.example:9"
+
+
+async def test_open_stack_on_prebuilt_apps_runs_an_episode(settings):
+    async with open_stack(settings, apps=_fake_apps(), wait_ready=False) as services:
+        assert isinstance(services.planner, HttpPlannerClient)
+        assert isinstance(services.detector, HttpDetectorClient)
+        assert isinstance(services.sim, HttpSimClient)
+        _, result = await run_episode(stack_task(), services, settings)
+    assert result.success, result.ended_reason
+
+
+async def test_open_stack_leaves_out_what_is_not_included(settings):
+    async with open_stack(settings, apps=_fake_apps(), include=needed_services("oracle"), wait_ready=False) as services:
+        assert services.detector is None
+        _, result = await run_episode(stack_task(detector="oracle"), services, settings)
+    assert result.success, result.ended_reason
+
+
+async def test_a_service_given_by_url_gets_a_pooled_client(settings):
+    async with open_stack(settings, urls={"planner": "http://planner.example:1"}, include=("planner",)) as services:
+        http = services.planner.http
+        assert str(http.base_url) == "http://planner.example:1"
+        assert http._transport._pool._max_connections == POOL_LIMITS.max_connections
+        assert services.sim is None and services.detector is None
+    assert http.is_closed
+
+
+async def test_open_stack_refuses_an_unknown_service(settings):
+    with pytest.raises(ValueError, match="unknown service"):
+        async with open_stack(settings, include=("planner", "llm")):
+            pass
