@@ -3,8 +3,8 @@
 from pathlib import Path
 
 from evaluation.engine import NO_DETECTOR, InProcessStack
-from evaluation.episode_video import EpisodeVideoRecorder, recording_services
-from evaluation.video import video_format
+from orchestrator.films.recorder import EpisodeVideoRecorder, recording_services
+from orchestrator.films.render import video_format
 from schemas.orchestrator import EpisodeResult, TaskCreate
 
 

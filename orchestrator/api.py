@@ -6,8 +6,8 @@ from fastapi import APIRouter, Depends, Header, Query, Request, Response
 from fastapi.responses import FileResponse, StreamingResponse
 
 from orchestrator.events import sse_format
+from orchestrator.films import task_video_path
 from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound
-from orchestrator.video import task_video_path
 from schemas.orchestrator import TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
 from services.common.app import require_ready
 from services.common.errors import ServiceError

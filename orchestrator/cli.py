@@ -93,7 +93,7 @@ def run_command(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     task = build_task(args)
     if args.video:
-        from evaluation.video import video_format
+        from orchestrator.films.render import video_format
 
         try:
             video_format(args.video)  # a bad suffix fails before the episode runs
@@ -132,7 +132,7 @@ async def _run(task, args):
         emit = None if args.json else Transcript(sys.stdout)
         film = None
         if args.video:
-            from orchestrator.video import EpisodeFilm
+            from orchestrator.films import EpisodeFilm
 
             film = EpisodeFilm(services, task, settings)
             services, emit = film.services, film.chain(emit)

@@ -14,8 +14,8 @@ from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
+from orchestrator.films import EpisodeFilm, task_video_path
 from orchestrator.store import TaskStore, utcnow
-from orchestrator.video import EpisodeFilm, task_video_path
 from schemas.orchestrator import TaskCreate, TaskRecord
 
 log = logging.getLogger("doremi.orchestrator.tasks")

@@ -3,7 +3,7 @@
 import numpy as np
 from PIL import Image
 
-from evaluation.episode_video import EpisodeVideoRecorder
+from orchestrator.films.recorder import EpisodeVideoRecorder
 
 
 def frame(value: int) -> np.ndarray:

@@ -39,7 +39,7 @@ def test_video_of_a_monitored_episode(tmp_path) -> None:
     from PIL import Image
 
     from evaluation.record import record_episode
-    from evaluation.video import GREEN
+    from orchestrator.films.render import GREEN
     from schemas.orchestrator import TaskCreate
 
     task = TaskCreate(task="pick_place", seed=0, policy="doremi", detector="oracle", clock="fast")

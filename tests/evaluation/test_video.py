@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from evaluation.video import (
+from orchestrator.films.render import (
     BORDER_PX,
     GREEN,
     MIN_WIDTH,

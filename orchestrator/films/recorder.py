@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.video import VideoFormat, VideoFrame, encode_video, write_video
 from orchestrator.engine.observe import choose_camera
+from orchestrator.films.render import VideoFormat, VideoFrame, encode_video, write_video
 
 _SAME_INSTANT_S = 1e-6
 

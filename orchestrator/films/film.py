@@ -17,7 +17,7 @@ from schemas.orchestrator import TaskCreate
 
 class EpisodeFilm:
     def __init__(self, services: EpisodeServices, task: TaskCreate, settings: OrchestratorSettings) -> None:
-        from evaluation.episode_video import EpisodeVideoRecorder, recording_services
+        from orchestrator.films.recorder import EpisodeVideoRecorder, recording_services
 
         self.recorder = EpisodeVideoRecorder()
         self.services = recording_services(
