@@ -27,8 +27,20 @@ from typing import Any
 from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
 from language import ConstraintParseError, parse_constraint
-from schemas.detector import DetectRequest
+from orchestrator.clients import DetectorClient, Frame, PlannerClient, SimClient, SimSession
+from orchestrator.engine.episode import EpisodeServices
+from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from schemas.orchestrator import EpisodeResult, TaskCreate
+from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
+from schemas.sim import (
+    AbortResponse,
+    CheckResponse,
+    SessionCreate,
+    SessionInfo,
+    SkillStatus,
+    StateResponse,
+    StepResponse,
+)
 from schemas.tasks import Disturbances
 
 REFERENCE_PLANNER = "symbolic"
@@ -90,25 +102,29 @@ class ConsistencyProbe:
 
 
 class _ComparingPlanner:
-    def __init__(self, tested, reference, probe: ConsistencyProbe) -> None:
+    """The planner under test (a ``PlannerClient``), each of its plans also asked of the reference."""
+
+    def __init__(self, tested: PlannerClient, reference: PlannerClient, probe: ConsistencyProbe) -> None:
         self.tested, self.reference, self.probe = tested, reference, probe
 
-    async def plan(self, request):
+    async def plan(self, request: PlanRequest) -> PlanResponse:
         answer = await self.tested.plan(request)
         if not answer.done:
             reference = await self.reference.plan(request)
             self.probe.record_plan(answer.constraints, reference.constraints)
         return answer
 
-    async def plan_full(self, request):
+    async def plan_full(self, request: FullPlanRequest) -> FullPlanResponse:
         return await self.tested.plan_full(request)
 
 
 class _ComparingDetector:
-    def __init__(self, inner, probe: ConsistencyProbe) -> None:
+    """The episode's detector (a ``DetectorClient``); a monitor frame is also judged with the reference set."""
+
+    def __init__(self, inner: DetectorClient, probe: ConsistencyProbe) -> None:
         self.inner, self.probe = inner, probe
 
-    async def detect(self, frame: bytes, request: DetectRequest, *, media_type: str = "image/jpeg"):
+    async def detect(self, frame: bytes, request: DetectRequest, *, media_type: str = "image/jpeg") -> DetectResponse:
         answer = await self.inner.detect(frame, request, media_type=media_type)
         if self.probe.is_monitor_request(request.constraints):
             tested_ok = all(a.satisfied for a in answer.answers)
@@ -122,23 +138,52 @@ class _ComparingDetector:
             self.probe.record_frame(tested_ok, reference_ok)
         return answer
 
-    async def describe(self, frame: bytes, request, *, media_type: str = "image/jpeg"):
+    async def describe(
+        self, frame: bytes, request: DescribeRequest, *, media_type: str = "image/jpeg"
+    ) -> DescribeResponse:
         return await self.inner.describe(frame, request, media_type=media_type)
 
-    async def camera(self):
+    async def camera(self) -> str | None:
         return await self.inner.camera()
 
 
 class _ComparingSession:
-    """Ground-truth judging (oracle mode): the sim's check of both constraint sets, same instant."""
+    """Ground-truth judging (oracle mode): the sim's check of both constraint sets, same instant.
+    Everything else goes to the session it wraps (a ``SimSession`` itself)."""
 
-    def __init__(self, inner, probe: ConsistencyProbe) -> None:
+    def __init__(self, inner: SimSession, probe: ConsistencyProbe) -> None:
         self._inner, self._probe = inner, probe
 
     def __getattr__(self, name: str):
         return getattr(self._inner, name)
 
-    async def check(self, constraints: list[str]):
+    @property
+    def info(self) -> SessionInfo:
+        return self._inner.info
+
+    @property
+    def id(self) -> str:
+        return self._inner.id
+
+    async def start_skill(self, skill: str) -> SkillStatus:
+        return await self._inner.start_skill(skill)
+
+    async def step(self, dt_s: float) -> StepResponse:
+        return await self._inner.step(dt_s)
+
+    async def abort(self) -> AbortResponse:
+        return await self._inner.abort()
+
+    async def frame(self, *, camera: str, size: int) -> Frame:
+        return await self._inner.frame(camera=camera, size=size)
+
+    async def state(self) -> StateResponse:
+        return await self._inner.state()
+
+    async def close(self) -> None:
+        await self._inner.close()
+
+    async def check(self, constraints: list[str]) -> CheckResponse:
         truth = await self._inner.check(constraints)
         if self._probe.is_monitor_request(constraints):
             reference = self._probe.reference_for(constraints)
@@ -150,10 +195,12 @@ class _ComparingSession:
 
 
 class _ComparingSim:
-    def __init__(self, inner, probe: ConsistencyProbe) -> None:
+    """A sim (a ``SimClient``) whose sessions judge with both constraint sets."""
+
+    def __init__(self, inner: SimClient, probe: ConsistencyProbe) -> None:
         self.inner, self.probe = inner, probe
 
-    async def create_session(self, spec):
+    async def create_session(self, spec: SessionCreate) -> SimSession:
         return _ComparingSession(await self.inner.create_session(spec), self.probe)
 
 
@@ -175,8 +222,6 @@ class ConsistencyStack(InProcessStack):
         return {"planner": planner_app(PlannerSettings(backend=REFERENCE_PLANNER))}
 
     def run(self, task: TaskCreate, emit=None) -> tuple[EpisodeResult, dict[str, Any]]:
-        from orchestrator.engine import EpisodeServices
-
         probe = ConsistencyProbe()
         plain = self.services
         services = EpisodeServices(

@@ -14,8 +14,19 @@ from typing import Any
 
 import numpy as np
 
+from orchestrator.clients import Frame, SimClient, SimSession
+from orchestrator.engine.episode import EpisodeServices
 from orchestrator.engine.observe import choose_camera
 from orchestrator.films.render import VideoFormat, VideoFrame, encode_video, write_video
+from schemas.sim import (
+    AbortResponse,
+    CheckResponse,
+    SessionCreate,
+    SessionInfo,
+    SkillStatus,
+    StateResponse,
+    StepResponse,
+)
 
 _SAME_INSTANT_S = 1e-6
 
@@ -76,9 +87,12 @@ class EpisodeVideoRecorder:
 
 class _RecordingSession:
     """A sim session that hands every frame it fetches to the recorder and, between detector
-    frames, fetches one itself every ``period_s`` of sim time, so unmonitored steps are filmed too."""
+    frames, fetches one itself every ``period_s`` of sim time, so unmonitored steps are filmed too.
+    Everything else goes to the session it wraps (a ``SimSession`` itself)."""
 
-    def __init__(self, inner, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float) -> None:
+    def __init__(
+        self, inner: SimSession, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float
+    ) -> None:
         self._inner, self._recorder = inner, recorder
         self._camera, self._size, self._period_s = camera, size, period_s
         self._last_frame_s: float | None = None
@@ -86,19 +100,39 @@ class _RecordingSession:
     def __getattr__(self, name: str):
         return getattr(self._inner, name)
 
-    async def frame(self, *, camera: str, size: int):
+    @property
+    def info(self) -> SessionInfo:
+        return self._inner.info
+
+    @property
+    def id(self) -> str:
+        return self._inner.id
+
+    async def start_skill(self, skill: str) -> SkillStatus:
+        return await self._inner.start_skill(skill)
+
+    async def abort(self) -> AbortResponse:
+        return await self._inner.abort()
+
+    async def state(self) -> StateResponse:
+        return await self._inner.state()
+
+    async def close(self) -> None:
+        await self._inner.close()
+
+    async def frame(self, *, camera: str, size: int) -> Frame:
         frame = await self._inner.frame(camera=camera, size=size)
         self._recorder.on_frame(frame.image, frame.sim_time_s)
         self._last_frame_s = frame.sim_time_s
         return frame
 
-    async def check(self, constraints: list[str]):
+    async def check(self, constraints: list[str]) -> CheckResponse:
         truth = await self._inner.check(constraints)
         if self._last_frame_s is None or abs(self._last_frame_s - truth.sim_time_s) > _SAME_INSTANT_S:
             await self.frame(camera=self._camera, size=self._size)  # ground-truth answers: film what they judged
         return truth
 
-    async def step(self, dt_s: float):
+    async def step(self, dt_s: float) -> StepResponse:
         response = await self._inner.step(dt_s)
         if self._last_frame_s is None or response.sim_time_s - self._last_frame_s >= self._period_s - 1e-6:
             await self.frame(camera=self._camera, size=self._size)
@@ -106,10 +140,14 @@ class _RecordingSession:
 
 
 class _RecordingSim:
-    def __init__(self, inner, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float) -> None:
+    """A sim whose sessions are filmed (a ``SimClient``)."""
+
+    def __init__(
+        self, inner: SimClient, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float
+    ) -> None:
         self.inner, self.args = inner, (recorder, camera, size, period_s)
 
-    async def create_session(self, spec):
+    async def create_session(self, spec: SessionCreate) -> SimSession:
         session = await self.inner.create_session(spec)
         recorder, camera, size, period_s = self.args
         cameras = getattr(getattr(session, "info", None), "cameras", None) or []
@@ -118,12 +156,15 @@ class _RecordingSim:
 
 
 def recording_services(
-    services, recorder: EpisodeVideoRecorder, *, camera: str = "auto", size: int = 224, period_s: float = 0.2
-):
+    services: EpisodeServices,
+    recorder: EpisodeVideoRecorder,
+    *,
+    camera: str = "auto",
+    size: int = 224,
+    period_s: float = 0.2,
+) -> EpisodeServices:
     """The episode's services with the sim filmed for ``recorder``; chain ``recorder.on_event`` into
     the episode's event sink. This is how ``doremi video`` (and a task's video endpoint) record."""
-    from orchestrator.engine import EpisodeServices
-
     return EpisodeServices(
         planner=services.planner,
         detector=services.detector,

@@ -88,3 +88,29 @@ async def test_open_stack_refuses_an_unknown_service(settings):
     with pytest.raises(ValueError, match="unknown service"):
         async with open_stack(settings, include=("planner", "llm")):
             pass
+
+
+async def test_the_http_clients_and_the_wrappers_satisfy_the_protocols(settings):
+    from evaluation.consistency import ConsistencyProbe, _ComparingDetector, _ComparingPlanner, _ComparingSim
+    from orchestrator.films.recorder import EpisodeVideoRecorder, recording_services
+
+    spec = SessionCreate.model_validate(stack_task().model_dump(include=set(SessionCreate.model_fields)))
+    async with open_stack(settings, apps=_fake_apps(), wait_ready=False) as services:
+        assert isinstance(services.planner, PlannerClient)
+        assert isinstance(services.detector, DetectorClient)
+        assert isinstance(services.sim, SimClient)
+        session = await services.sim.create_session(spec)
+        assert isinstance(session, HttpSimSession) and isinstance(session, SimSession)
+        await session.close()
+
+        probe = ConsistencyProbe()
+        assert isinstance(_ComparingPlanner(services.planner, services.planner, probe), PlannerClient)
+        assert isinstance(_ComparingDetector(services.detector, probe), DetectorClient)
+        compared = _ComparingSim(services.sim, probe)
+        assert isinstance(compared, SimClient)
+        filmed = recording_services(services, EpisodeVideoRecorder()).sim
+        assert isinstance(filmed, SimClient)
+        for wrapper in (compared, filmed):
+            session = await wrapper.create_session(spec)
+            assert isinstance(session, SimSession)
+            await session.close()
