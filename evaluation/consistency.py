@@ -26,6 +26,7 @@ from typing import Any
 
 from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
+from evaluation.options import SweepOptions, machine_description
 from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, Frame, PlannerClient, SimClient, SimSession
 from orchestrator.engine.episode import EpisodeServices
@@ -314,9 +315,8 @@ def consistency_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_consistency(out: Path, options) -> dict[str, Any]:
+def run_consistency(out: Path, options: SweepOptions) -> dict[str, Any]:
     from evaluation.runner import run_jobs
-    from evaluation.sweep import machine_description
 
     started = time.monotonic()
     job_list = list(

@@ -1,48 +1,20 @@
-"""``doremi eval``: one suite or all of them, from jobs to results.json, table.md and plots."""
+"""``doremi eval``: one suite or all of them, from jobs to results.json, table.md and plots.
+
+The ``constraints`` suite (D.1) has its own runner, ``evaluation/consistency.py``; both read the
+options of ``evaluation/options.py``."""
 
 import datetime
-import os
-import platform
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from evaluation.aggregate import EpisodeRecord
-from evaluation.engine import NO_DETECTOR
+from evaluation.consistency import run_consistency
+from evaluation.options import SweepOptions, machine_description
 from evaluation.report import TABLE_FILE, write_outputs
 from evaluation.runner import DEFAULT_FACTORY, run_jobs
 from evaluation.suites import ALL_SUITES, EpisodeJob, get_suite, jobs
-
-
-@dataclass(frozen=True)
-class SweepOptions:
-    seeds: int = 1
-    episodes: int = 1
-    workers: int = 1
-    ray_address: str | None = None
-    base_seed: int = 0
-    max_levels: int | None = None
-    runner: str | None = None
-    planner_backend: str | None = None
-    detector_backend: str | None = None
-    detector_mode: str | None = None
-    command: str = ""
-    quiet: bool = False
-
-    def factory_kwargs(self) -> dict[str, Any]:
-        detector = self.detector_backend
-        if detector is None and self.detector_mode == "oracle":
-            detector = NO_DETECTOR
-        return {
-            k: v
-            for k, v in (("planner_backend", self.planner_backend), ("detector_backend", detector))
-            if v is not None
-        }
-
-    def task_options(self) -> dict[str, Any]:
-        return {"detector": self.detector_mode} if self.detector_mode else {}
 
 
 def _kwargs_for(job: EpisodeJob, base: dict[str, Any]) -> dict[str, Any]:
@@ -56,7 +28,7 @@ def _kwargs_for(job: EpisodeJob, base: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def run_grouped(job_list: list[EpisodeJob], options: "SweepOptions", progress) -> list[EpisodeRecord]:
+def run_grouped(job_list: list[EpisodeJob], options: SweepOptions, progress) -> list[EpisodeRecord]:
     """Jobs grouped by the stack they need, each group on its own pool; records in job order."""
     groups: dict[tuple, list[int]] = {}
     for i, job in enumerate(job_list):
@@ -76,14 +48,8 @@ def run_grouped(job_list: list[EpisodeJob], options: "SweepOptions", progress) -
     return [r for r in records if r is not None]
 
 
-def machine_description() -> str:
-    return f"{platform.system()} {platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}"
-
-
 def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
     if name == "constraints":
-        from evaluation.consistency import run_consistency
-
         return run_consistency(out, options)
     suite = get_suite(name)
     if options.detector_mode == "oracle" and any("backends" in v.options for v in suite.variants):
@@ -131,3 +97,6 @@ def run_suites(name: str, out: str | Path, options: SweepOptions) -> int:
         if not options.quiet:
             print((folder / TABLE_FILE).read_text())
     return 0
+
+
+__all__ = ["SweepOptions", "run_grouped", "run_suite", "run_suites"]
