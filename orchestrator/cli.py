@@ -93,7 +93,7 @@ def run_command(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     task = build_task(args)
     if args.video:
-        from evaluation.video import video_format
+        from orchestrator.films.render import video_format
 
         try:
             video_format(args.video)  # a bad suffix fails before the episode runs
@@ -116,24 +116,23 @@ def run_command(args: argparse.Namespace) -> int:
 async def _run(task, args):
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
-    from orchestrator.embedded import EmbeddedServices
     from orchestrator.engine import Episode
+    from orchestrator.stack import needed_services, open_stack
     from orchestrator.transcript import Transcript
 
     settings = OrchestratorSettings(db_path=":memory:")
     urls = {"planner": args.planner_url, "detector": args.detector_url, "sim": args.sim_url}
-    need_detector = task.detector == "service"
-    async with EmbeddedServices(
+    async with open_stack(
         settings,
-        urls,
-        need_detector=need_detector,
+        urls=urls,
+        include=needed_services(task.detector),
         planner_backend=args.planner_backend,
         detector_backend=args.detector_backend,
     ) as services:
         emit = None if args.json else Transcript(sys.stdout)
         film = None
         if args.video:
-            from orchestrator.video import EpisodeFilm
+            from orchestrator.films import EpisodeFilm
 
             film = EpisodeFilm(services, task, settings)
             services, emit = film.services, film.chain(emit)
