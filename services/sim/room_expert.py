@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from language import Predicate, render_constraint
 from schemas.sim import SimEvent, StateResponse
-from services.sim.scenes.room_tasks import parse_food_list, parse_move_box
+from services.sim.tasks.room import parse_food_list, parse_move_box
 from services.sim.session import Session
 
 PLATE = "plate"

@@ -1,16 +1,20 @@
 """The interface every scene implements; the session, API and checker know only this.
 
 A scene owns one MuJoCo model and its data, its robot, its objects, its task (goal and success
-from ground truth) and its disturbances. The session steps the physics and calls
-:meth:`Scene.control_tick` and the running skill's ``tick`` at the control rate.
+from ground truth, episode time limit) and its disturbances. The session steps the physics and
+calls :meth:`Scene.control_tick` and the running skill's ``tick`` at the control rate.
 """
 
 from abc import ABC, abstractmethod
+from typing import ClassVar, Protocol
 
 import mujoco
+import numpy as np
 
 from language import Predicate, Skill
 from schemas.sim import BodyPose, PredicateValue
+from schemas.tasks import TaskSpec
+from services.sim.disturbances import DisturbanceStreams
 from services.sim.events import EventLog
 from services.sim.skills.base import SkillController
 
@@ -24,18 +28,57 @@ class SceneError(ValueError):
         self.reason = reason
 
 
+class Task(Protocol):
+    """What a scene needs of its task (``services/sim/tasks/<scene>.py``)."""
+
+    @property
+    def instruction(self) -> str: ...
+
+    @property
+    def goal(self) -> str: ...
+
+    @property
+    def time_limit_s(self) -> float: ...
+
+
 class Scene(ABC):
     """One simulated world: model building, objects, skills, ground-truth predicates, task goal."""
 
     name: str
+    layout_salt: ClassVar[int]  # mixed with the seed into the layout generator; differs per scene
     model: mujoco.MjModel
     data: mujoco.MjData
     events: EventLog
     cameras: list[str]
     control_dt: float
     task: str
+    task_def: Task
     instruction: str
     goal: str
+    time_limit_s: float
+    disturbances: DisturbanceStreams
+
+    def __init__(self, spec: TaskSpec, *, control_dt: float) -> None:
+        """What every scene sets up first, before it builds its model from ``self.layout_rng``.
+
+        The layout generator is seeded by the task's seed and the scene's salt; the task is made
+        from the spec with it first (a task the spec leaves open is drawn from the seed), then the
+        subclass draws its layout from the same generator. Disturbances have streams of their own
+        (``DisturbanceStreams``), so a layout never shifts a disturbance's draws.
+        """
+        self.layout_rng = np.random.default_rng(np.random.SeedSequence([spec.seed, self.layout_salt]))
+        self.task_def = self.make_task(spec, self.layout_rng)
+        self.task = spec.task
+        self.instruction = self.task_def.instruction
+        self.goal = self.task_def.goal
+        self.time_limit_s = self.task_def.time_limit_s
+        self.control_dt = control_dt
+        self.events = EventLog()
+        self.disturbances = DisturbanceStreams(spec.disturbances, spec.seed)
+
+    @abstractmethod
+    def make_task(self, spec: TaskSpec, rng: np.random.Generator) -> Task:
+        """The task instance of ``spec`` (params, else instruction, else drawn from ``rng``)."""
 
     @property
     @abstractmethod

@@ -14,8 +14,6 @@ import numpy as np
 from language import Predicate, Skill, display_name, normalize_name, render_constraint
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
-from services.sim.disturbances import DisturbanceStreams
-from services.sim.events import EventLog
 from services.sim.robots.humanoid import (
     FIRST_PERSON_CAMERA,
     HAND_BODY,
@@ -48,11 +46,11 @@ from services.sim.scenes.room_objects import (
     kind_of,
 )
 from services.sim.scenes.room_obstacles import ObstacleCourse
-from services.sim.scenes.room_tasks import make_room_task
 from services.sim.scenes.room_workspace import RoomWorkspace
 from services.sim.skills.base import SkillController
 from services.sim.skills.mobile import GoForward, GoTo, StandStill, Turn
 from services.sim.skills.mobile_manipulation import PickUp, PutOn
+from services.sim.tasks.room import RoomTask, make_room_task
 
 PLACES = ("place a", "place b")
 NEAR_M = 1.0  # near(X): the base within this of X (of a place: of its front edge)
@@ -67,15 +65,12 @@ class RoomScene(RoomWorkspace, Scene):
     name = "room"
     cameras = [FIRST_PERSON_CAMERA, THIRD_PERSON_CAMERA]
 
+    layout_salt = 0x2007
+    task_def: RoomTask
+
     def __init__(self, spec: TaskSpec, *, physics_dt: float = 0.002, control_dt: float = 0.01) -> None:
-        layout_rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x2007]))
-        self.task_def = make_room_task(spec, layout_rng)
-        self.task = spec.task
-        self.instruction = self.task_def.instruction
-        self.goal = self.task_def.goal
-        self.control_dt = control_dt
-        self.events = EventLog()
-        self.disturbances = DisturbanceStreams(spec.disturbances, spec.seed)
+        super().__init__(spec, control_dt=control_dt)
+        layout_rng = self.layout_rng
         appearance = Appearance.random(layout_rng) if spec.params.unseen else Appearance()
         try:
             self.layout = self._layout(spec, layout_rng, appearance)
@@ -104,6 +99,9 @@ class RoomScene(RoomWorkspace, Scene):
             )
         self.crossed_finish = False
         self._reset()
+
+    def make_task(self, spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
+        return make_room_task(spec, rng)
 
     def _layout(self, spec: TaskSpec, rng: np.random.Generator, appearance: Appearance) -> RoomLayout:
         task = self.task_def

@@ -14,8 +14,6 @@ import numpy as np
 from language import Predicate, Skill, normalize_name, render_constraint
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
-from services.sim.disturbances import DisturbanceStreams
-from services.sim.events import EventLog
 from services.sim.robots.ur5e import SEED_Q, TOOL_BODY, SuctionGripper, Ur5eArm, tool_down_matrix
 from services.sim.scenes.base import Scene, SceneError
 from services.sim.scenes.tabletop_model import (
@@ -30,7 +28,7 @@ from services.sim.scenes.tabletop_model import (
 )
 from services.sim.skills.arm import PickSkill, PlaceSkill
 from services.sim.skills.base import SkillController
-from services.sim.tasks.tabletop import make_task
+from services.sim.tasks.tabletop import TabletopTask, make_task
 
 WORKSPACE_X = (0.32, 0.62)
 WORKSPACE_Y = (-0.22, 0.22)
@@ -54,17 +52,13 @@ class TabletopScene(Scene):
     table = "table"
     fixture = "fixture"
 
-    def __init__(self, spec: TaskSpec, *, physics_dt: float = 0.002, control_dt: float = 0.01) -> None:
-        layout_rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0x7AB1E]))
-        palette = COLORS if spec.params.unseen else SEEN_COLORS
-        self.task_def = make_task(spec, COLORS, layout_rng, list(palette))
-        self.task = spec.task
-        self.instruction = self.task_def.instruction
-        self.goal = self.task_def.goal
-        self.control_dt = control_dt
-        self.events = EventLog()
-        self.disturbances = DisturbanceStreams(spec.disturbances, spec.seed)
+    layout_salt = 0x7AB1E
+    task_def: TabletopTask
 
+    def __init__(self, spec: TaskSpec, *, physics_dt: float = 0.002, control_dt: float = 0.01) -> None:
+        super().__init__(spec, control_dt=control_dt)
+        layout_rng = self.layout_rng
+        palette = _palette(spec)
         others = [c for c in palette if c not in self.task_def.colors]
         n_extra = DISTRACTORS[spec.task]
         distractors = [str(c) for c in layout_rng.choice(others, size=n_extra, replace=False)]
@@ -92,6 +86,9 @@ class TabletopScene(Scene):
         self._tool_body = self.model.body(TOOL_BODY).id
         self._reset()
         self._supports = self._support_map()
+
+    def make_task(self, spec: TaskSpec, rng: np.random.Generator) -> TabletopTask:
+        return make_task(spec, COLORS, rng, list(_palette(spec)))
 
     def _reset(self) -> None:
         mujoco.mj_forward(self.model, self.data)
@@ -335,6 +332,11 @@ class TabletopScene(Scene):
             if below is not None and supports[name] != below and self.suction.held != name:
                 self.events.emit("collapse", t, obj=name, detail={"was_on": below})
         self._supports = supports
+
+
+def _palette(spec: TaskSpec) -> dict[str, tuple[float, float, float]]:
+    """The colours a seed draws blocks from: the seen ones, or every colour for unseen (B.4)."""
+    return COLORS if spec.params.unseen else SEEN_COLORS
 
 
 def _sample_layout(

@@ -1,7 +1,8 @@
 """Tabletop tasks (paper 5.1): pick-and-place into the fixture, and stacking blocks in order.
 
 Each task turns an instruction into parameters and parameters into an instruction (both ways),
-names the blocks the scene must contain, and judges its goal from ground-truth predicates.
+names the blocks the scene must contain, judges its goal from ground-truth predicates, and sets
+the episode's time limit (published as ``SessionInfo.time_limit_s``).
 """
 
 import re
@@ -15,6 +16,11 @@ from schemas.tasks import TaskSpec
 from services.sim.scenes.base import SceneError
 
 Evaluate = Callable[[Predicate], bool]
+
+# The one definition of the tabletop tasks' episode limit (paper 5.1): sim seconds an episode may
+# run before it ends as failed. The sim publishes it on every session; the orchestrator, the demos,
+# data collection and evaluation read it from there.
+TIME_LIMIT_S = 20.0
 
 _STACK = re.compile(r"^stack\s+(?:the\s+)?blocks?\s+in\s+(?:the\s+)?order\s+(?:of\s+)?(?P<list>.+?)\.?$")
 _PICK_PLACE = [
@@ -50,6 +56,10 @@ class TabletopTask:
     name: str
     colors: tuple[str, ...]
     instruction: str
+
+    @property
+    def time_limit_s(self) -> float:
+        return TIME_LIMIT_S
 
     @property
     def goal(self) -> str:

@@ -6,7 +6,7 @@ import pytest
 from schemas.tasks import TaskParams, TaskSpec
 from services.sim.scenes.base import SceneError
 from services.sim.scenes.room_objects import BOX_COLORS, TRAINING_FOODS, UNSEEN_FOODS
-from services.sim.scenes.room_tasks import (
+from services.sim.tasks.room import (
     FINISH_RANGE_M,
     food_instruction,
     make_room_task,

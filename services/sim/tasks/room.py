@@ -1,7 +1,8 @@
 """Room tasks (paper 5.2.1, B.3): obstacle avoidance, move box, prepare food.
 
 Each task turns parameters into an instruction and an instruction into parameters (both ways),
-draws what is left out from the seed, and judges its goal from ground-truth predicates.
+draws what is left out from the seed, judges its goal from ground-truth predicates, and sets the
+episode's time limit (published as ``SessionInfo.time_limit_s``).
 """
 
 import re
@@ -19,6 +20,9 @@ Evaluate = Callable[[Predicate], bool]
 
 FINISH_RANGE_M = (8, 16)  # B.3: "The finish line is 8m-16m far away from the robot"
 FOODS_RANGE = (2, 5)  # 5.2.1: "collect 2-5 types of foods"
+# The one definition of the room tasks' episode limit (5.2: the humanoid walks between tables, so
+# far longer than the tabletop's): published on every session as SessionInfo.time_limit_s.
+TIME_LIMIT_S = 90.0
 
 _FINISH = re.compile(
     r"^reach\s+(?:the\s+)?finish\s+line\s+(?:which\s+is\s+|that\s+is\s+)?(?P<d>\d+(?:\.\d+)?)\s*(?:m|meters?|metres?)\s+(?:in\s+front\s+of\s+you|ahead)\.?$"
@@ -67,6 +71,10 @@ class RoomTask:
     box: str | None = None  # "red box"
     foods: tuple[str, ...] = ()
     finish_distance_m: float | None = None
+
+    @property
+    def time_limit_s(self) -> float:
+        return TIME_LIMIT_S
 
     @property
     def goal(self) -> str:
