@@ -24,8 +24,13 @@ class OrchestratorSettings(ServiceSettings):
     )
     max_queued_tasks: int = Field(default=1000, ge=1, description="Submissions beyond this get a 429 problem.")
 
-    time_limit_tabletop_s: float = Field(default=20.0, gt=0, description="Episode limit of the tabletop tasks (5.1).")
-    time_limit_room_s: float = Field(default=90.0, gt=0, description="Episode limit of the room tasks.")
+    # Each scene's episode limit is the sim's (SessionInfo.time_limit_s); these only override it.
+    time_limit_tabletop_s: float | None = Field(
+        default=None, gt=0, description="Overrides the sim's episode limit of the tabletop tasks (none: the sim's)."
+    )
+    time_limit_room_s: float | None = Field(
+        default=None, gt=0, description="Overrides the sim's episode limit of the room tasks (none: the sim's)."
+    )
     max_steps: int = Field(
         default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit)."
     )
@@ -64,7 +69,8 @@ class OrchestratorSettings(ServiceSettings):
             raise ValueError("backoff_max_s must be >= backoff_base_s")
         return self
 
-    def time_limit_for(self, scene: str) -> float:
+    def time_limit_for(self, scene: str) -> float | None:
+        """The override of ``scene``'s episode limit, or None to take the sim's (SessionInfo.time_limit_s)."""
         return self.time_limit_room_s if scene == "room" else self.time_limit_tabletop_s
 
 

@@ -35,7 +35,10 @@ class TaskCreate(TaskSpec):
         default=3.0, gt=0.0, le=60.0, description="Periodic re-plan baseline interval (5.2.3)."
     )
     time_limit_s: float | None = Field(
-        default=None, gt=0.0, le=600.0, description="20 s tabletop, 90 s room by default."
+        default=None,
+        gt=0.0,
+        le=600.0,
+        description="Default: the sim's limit for the scene (its session info's time_limit_s).",
     )
     backends: BackendHints = Field(default_factory=BackendHints)
     record_video: bool = Field(

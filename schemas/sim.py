@@ -46,6 +46,11 @@ class SessionInfo(WireModel):
     cameras: list[str]
     physics_dt_s: float = Field(gt=0, description="MuJoCo timestep.")
     sim_time_s: float = Field(ge=0)
+    time_limit_s: float = Field(
+        gt=0,
+        description="The scene's episode limit in sim seconds (its task's, paper 5.1 and 5.2): an episode not done "
+        "by then ends as failed. A task spec's own time_limit_s overrides it.",
+    )
 
 
 class SkillRequest(WireModel):

@@ -108,7 +108,7 @@ class Episode:
         self.n_planner_calls = 0
         self.sim_time_s = 0.0
         self.start_sim_s = 0.0
-        self.time_limit_s = spec.time_limit_s or settings.time_limit_for(spec.scene or "tabletop")
+        self.time_limit_s: float | None = None  # set by run() from the spec, the settings, else the session info
         self.session: SimSession | None = None
         self.observer: Observer | None = None
         self.ended_reason = "not started"
@@ -154,6 +154,7 @@ class Episode:
             return self.result()
         info = self.session.info
         self.sim_time_s = self.start_sim_s = info.sim_time_s
+        self.time_limit_s = self.spec.time_limit_s or self.settings.time_limit_for(info.scene) or info.time_limit_s
         wanted = None
         if (
             self.services.detector is not None

@@ -83,6 +83,7 @@ class Session:
                 cameras=list(s.cameras),
                 physics_dt_s=self.physics_dt,
                 sim_time_s=self.sim_time,
+                time_limit_s=s.time_limit_s,
             )
 
     def start_skill(self, text: str) -> SkillStatus:

@@ -48,6 +48,7 @@ from schemas.sim import (
     StepResponse,
 )
 from services.planner.constraint_sets import corrected_constraints, refusal_facts
+from services.sim.tasks.tabletop import TIME_LIMIT_S as TABLETOP_TIME_LIMIT_S
 
 PHYSICS_DT = 0.01
 PICK_S = 1.0
@@ -209,6 +210,7 @@ class FakeSim:
                 cameras=["front", "wrist"],
                 physics_dt_s=PHYSICS_DT,
                 sim_time_s=0.0,
+                time_limit_s=TABLETOP_TIME_LIMIT_S,
             )
 
         def world(sid: str) -> FakeWorld:
