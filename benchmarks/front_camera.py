@@ -31,7 +31,7 @@ import mujoco  # noqa: E402
 
 from schemas.tasks import TaskSpec  # noqa: E402
 from services.detector.cli import TABLETOP_CROP  # noqa: E402
-from services.sim.expert import next_skill, task_blocks  # noqa: E402
+from services.sim.experts.tabletop import next_skill, task_blocks  # noqa: E402
 from services.sim.scenes import SCENES  # noqa: E402
 from services.sim.scenes.tabletop import _sample_layout  # noqa: E402
 from services.sim.scenes.tabletop_model import BLOCK_HALF, FRONT_CAMERA_POS, FRONT_CAMERA_TARGET, _look_at_xyaxes  # noqa: E402

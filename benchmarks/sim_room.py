@@ -29,8 +29,8 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 from benchmarks.sim_server import process_cpu_s, sim_server, summary  # noqa: E402
 from schemas.tasks import Disturbances, TaskParams, TaskSpec  # noqa: E402
 from services.sim.config import SimSettings  # noqa: E402
-from services.sim.room_demo import run_room_episode  # noqa: E402
-from services.sim.room_expert import RoomExpert, run_in_process, task_objects  # noqa: E402
+from services.sim.demo import run_expert_episode  # noqa: E402
+from services.sim.runner import run_episode  # noqa: E402
 from services.sim.scenes.room import RoomScene  # noqa: E402
 from services.sim.session import Session  # noqa: E402
 
@@ -55,7 +55,7 @@ async def over_http(url: str, server_pid: int, tasks: list[str], episodes: int, 
             for seed in range(episodes):
                 snapshot = SNAPSHOT_AT_S[task] if frames is not None and seed == 0 else None
                 results.append(
-                    await run_room_episode(client, spec_for(task, seed), snapshot_at_s=snapshot, snapshot_dir=frames)
+                    await run_expert_episode(client, spec_for(task, seed), snapshot_at_s=snapshot, snapshot_dir=frames)
                 )
             server_cpu = process_cpu_s(server_pid) - server0
             client_cpu = time.process_time() - client0
@@ -89,10 +89,7 @@ def in_process(tasks: list[str], episodes: int) -> None:
             session = Session(
                 "bench", RoomScene(spec, physics_dt=settings.physics_dt_s, control_dt=settings.control_dt_s)
             )
-            info = session.info()
-            sim += run_in_process(
-                session, RoomExpert(info.task, **task_objects(info.task, info.instruction))
-            ).sim_time_s
+            sim += run_episode(session).sim_time_s
         cpu = time.process_time() - cpu0
         print(f"  {task}: {sim:.1f} s of sim time in {cpu:.2f} CPU s -> {sim / cpu:.1f}x real time on one core")
 

@@ -6,8 +6,8 @@ import json
 import os
 from pathlib import Path
 
-from schemas.tasks import SCENE_OF_TASK, Disturbances, TaskParams, TaskSpec
-from services.sim.room_cli import ROOM_TASKS, add_room_arguments, room_params, run_room_demo_command
+from schemas.tasks import Disturbances, TaskParams, TaskSpec
+from services.sim.room_cli import ROOM_TASKS, add_room_arguments, room_params
 
 SIM_URL_ENV = "DOREMI_SIM_URL"
 
@@ -31,7 +31,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"sim service URL (env {SIM_URL_ENV}); in process when unset",
     )
     demo.add_argument("--frame-size", type=int, default=224)
-    demo.add_argument("--time-limit-s", type=float, help="episode limit (default 20 s tabletop, 90 s room)")
+    demo.add_argument(
+        "--time-limit-s", type=float, help="episode limit (default: the scene's, as the sim publishes it)"
+    )
     demo.add_argument("--snapshot-at", type=float, help="save every camera's frame (PNG) at this sim time")
     demo.add_argument("--snapshot-dir", type=Path, default=Path("."))
     demo.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -69,20 +71,17 @@ def demo_command(args: argparse.Namespace) -> int:
     from services.sim.demo import run_demo
 
     try:
-        spec = spec_from_args(args)
-        if SCENE_OF_TASK[spec.task] == "room":
-            result = run_room_demo_command(args, spec)
-        else:
-            result = asyncio.run(
-                run_demo(
-                    spec,
-                    args.sim_url,
-                    frame_size=args.frame_size,
-                    time_limit_s=args.time_limit_s if args.time_limit_s is not None else 20.0,
-                    snapshot_at_s=args.snapshot_at,
-                    snapshot_dir=args.snapshot_dir,
-                )
+        result = asyncio.run(
+            run_demo(
+                spec_from_args(args),
+                args.sim_url,
+                frame_size=args.frame_size,
+                time_limit_s=args.time_limit_s,
+                monitor=not args.no_monitor,
+                snapshot_at_s=args.snapshot_at,
+                snapshot_dir=args.snapshot_dir,
             )
+        )
     except (ValueError, RuntimeError) as exc:
         print(f"doremi sim demo: {exc}")
         return 2

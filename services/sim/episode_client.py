@@ -1,7 +1,7 @@
-"""What both HTTP demos share: one session's calls, the per-tick step + frame, snapshots, timing.
+"""The HTTP demo's transport: one session's calls, the per-tick step + frame, snapshots, timing.
 
-The tabletop demo (``demo.py``) and the room demo (``room_demo.py``) differ only in their expert
-and in what they do between ticks; this module is the rest of an episode over the sim API.
+``demo.py`` runs the scripted expert's loop (the one ``runner.py`` runs in process) through
+these calls; this module is the rest of an episode over the sim API.
 """
 
 import time
@@ -12,7 +12,7 @@ from typing import Any
 
 import httpx
 
-from schemas.sim import SessionInfo, StateResponse, StepResponse
+from schemas.sim import AbortResponse, CheckResponse, SessionInfo, SkillStatus, StateResponse, StepResponse
 from schemas.tasks import TaskSpec
 
 
@@ -34,8 +34,19 @@ async def get_state(client: httpx.AsyncClient, sid: str) -> StateResponse:
     return StateResponse.model_validate((await ok(await client.get(f"/v1/sessions/{sid}/state"))).json())
 
 
-async def start_skill(client: httpx.AsyncClient, sid: str, skill: str) -> dict[str, Any]:
-    return (await ok(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": skill}))).json()
+async def start_skill(client: httpx.AsyncClient, sid: str, skill: str) -> SkillStatus:
+    return SkillStatus.model_validate(
+        (await ok(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": skill}))).json()
+    )
+
+
+async def check(client: httpx.AsyncClient, sid: str, constraints: list[str]) -> CheckResponse:
+    response = await ok(await client.post(f"/v1/sessions/{sid}/check", json={"constraints": constraints}))
+    return CheckResponse.model_validate(response.json())
+
+
+async def abort(client: httpx.AsyncClient, sid: str) -> AbortResponse:
+    return AbortResponse.model_validate((await ok(await client.post(f"/v1/sessions/{sid}/abort"))).json())
 
 
 @dataclass
@@ -78,15 +89,6 @@ class Ticks:
 
 def frame_params(camera: str, size: int, frame_format: str) -> dict[str, Any]:
     return {"camera": camera, "width": size, "height": size, "format": frame_format}
-
-
-def skill_record(skill: str, status: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "skill": skill,
-        "state": status["state"],
-        "reason": status.get("reason"),
-        "ended_at_s": status.get("ended_at_s"),
-    }
 
 
 def timing(info: SessionInfo, spec: TaskSpec, success: bool, sim_time_s: float, wall_start: float) -> dict[str, Any]:

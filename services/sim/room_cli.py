@@ -1,18 +1,14 @@
-"""The room tasks' part of ``doremi sim demo``: their arguments, params and runner.
+"""The room tasks' part of ``doremi sim demo``: their arguments and params.
 
-``services.sim.cli`` adds these arguments to its ``demo`` command and hands room tasks here, so
+``services.sim.cli`` adds these arguments to its ``demo`` command, so
 ``doremi sim demo --task {obstacle_avoidance,move_box,prepare_food} --seed S [...] --json`` runs
 the room expert (with ground-truth monitoring) through the sim's HTTP API.
 """
 
 import argparse
-import asyncio
 from typing import Any
 
-from schemas.tasks import TaskSpec
-
 ROOM_TASKS = ("obstacle_avoidance", "move_box", "prepare_food")
-ROOM_TIME_LIMIT_S = 90.0
 
 
 def add_room_arguments(demo: argparse.ArgumentParser) -> None:
@@ -42,19 +38,3 @@ def room_params(args: argparse.Namespace) -> dict[str, Any]:
     if args.finish_distance_m is not None:
         params["finish_distance_m"] = args.finish_distance_m
     return params
-
-
-def run_room_demo_command(args: argparse.Namespace, spec: TaskSpec) -> dict[str, Any]:
-    from services.sim.room_demo import run_room_demo
-
-    return asyncio.run(
-        run_room_demo(
-            spec,
-            args.sim_url,
-            frame_size=args.frame_size,
-            time_limit_s=args.time_limit_s if args.time_limit_s is not None else ROOM_TIME_LIMIT_S,
-            monitor=not args.no_monitor,
-            snapshot_at_s=args.snapshot_at,
-            snapshot_dir=args.snapshot_dir,
-        )
-    )

@@ -12,7 +12,7 @@ from services.common.testing import running_app
 from services.detector.config import DEFAULT_COMPACT_WEIGHTS, DetectorSettings
 from services.detector.frames import encode_frame
 from services.detector.main import create_app
-from services.sim.expert import next_skill, task_blocks
+from services.sim.experts.tabletop import next_skill, task_blocks
 from services.sim.scenes import SCENES
 from services.sim.session import Session
 

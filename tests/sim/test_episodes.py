@@ -1,8 +1,8 @@
 """In-process scripted episodes with a per-tick hook: frames labelled by the checker, as data collection does."""
 
 from schemas.tasks import TaskSpec
-from services.sim.episodes import open_session, run_expert
 from services.sim.render import FrameRenderer
+from services.sim.runner import open_session, run_expert
 
 
 def test_expert_episode_with_labelled_frames_every_tick():

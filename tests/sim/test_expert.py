@@ -1,7 +1,7 @@
 """The scripted expert's decisions, from ground-truth states (no physics)."""
 
 from schemas.sim import PredicateValue, SkillStatus, StateResponse
-from services.sim.expert import next_skill, task_blocks
+from services.sim.experts.tabletop import next_skill, task_blocks
 
 BLOCKS = ["blue block", "red block", "green block"]
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from services.sim.episodes import run_expert
+from services.sim.runner import run_expert
 from tests.sim.conftest import STACK, STACK_SKILLS, make_session, run_skill
 
 SEEDS = range(50)

@@ -1,35 +1,39 @@
-"""``doremi dataset collect``: labelled frames from scripted sim episodes with disturbances (B.4).
+"""``doremi dataset collect``: labelled detector frames from scripted sim episodes with disturbances (B.4).
 
-Episodes run in process on the sim's own session class: the scripted expert chooses each skill
-from ground truth, a frame of the front camera is taken every 0.2 s of sim time (the detector's
-period, 4.3), and each frame gets the scene's constraint questions labelled by the sim's checker,
-balanced yes/no, phrasing varied. Drops, place noise and pick failures make the negatives real:
-a block that was held a moment ago and lies on the table now. Splits differ by seed; the unseen
-split draws from unseen colours and random backgrounds (B.4).
+Episodes run in process on the sim's own session class (``services.sim.runner``): the scene's
+scripted expert chooses each skill from ground truth, open loop (no monitor: a violated constraint
+is what the frames should show, not something to recover from), a frame of the scene's camera is
+taken every 0.2 s of sim time (the detector's period, 4.3), and each frame gets the scene's
+constraint questions labelled by the sim's checker, balanced yes/no, phrasing varied. Drops,
+place noise and pick failures make the negatives real: a block that was held a moment ago and
+lies on the table now. Splits differ by seed; the unseen split draws from unseen colours and
+random backgrounds (B.4). An episode runs to the scene's time limit (``SessionInfo.time_limit_s``)
+unless the config sets one.
 
-Scene-agnostic: a scene joins by a :class:`SceneRecipe` (its tasks, how the expert drives it).
+Scene-agnostic: a scene joins by a :class:`SceneRecipe` (its tasks and camera) and its expert
+in ``services.sim.experts``.
 """
 
 import json
 import logging
 import random
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Protocol
 
 import cv2
 
 from language import Predicate, normalize_name, question_for
-from schemas.sim import SessionInfo, StateResponse, missing_cameras, view_cameras
+from schemas.sim import StepResponse, missing_cameras, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
 from services.detector.dataset.phrasing import constraint_text
+from services.sim.runner import FRAME_PERIOD_S, open_session, run_episode
+from services.sim.session import Session
 
 log = logging.getLogger("doremi.detector.collect")
 
-FRAME_PERIOD_S = 0.2  # paper 4.3: the detector checks every Δt = 0.2 s
 SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
 DEFAULT_EPISODES = {
     "train": 480,
@@ -39,55 +43,17 @@ DEFAULT_EPISODES = {
 }  # ~4 min of collection; 80 training episodes were memorised
 
 
-class Driver(Protocol):
-    """Chooses an episode's skills from ground truth (a scene's scripted expert)."""
-
-    def next_skill(self, state: StateResponse) -> str | None: ...
-
-    def observe(self, skill: str, end_state: str) -> None: ...
-
-
 @dataclass(frozen=True)
 class SceneRecipe:
     scene: str
     tasks: tuple[str, ...]
-    driver: Callable[[SessionInfo], Driver]
-    time_limit_s: float
     camera: str
-
-
-class _TabletopDriver:
-    def __init__(self, info: SessionInfo) -> None:
-        from services.sim.expert import next_skill, task_blocks
-
-        self._next = next_skill
-        self.task, self.blocks = info.task, task_blocks(info.task, info.instruction)
-
-    def next_skill(self, state: StateResponse) -> str | None:
-        return self._next(self.task, self.blocks, state)
-
-    def observe(self, skill: str, end_state: str) -> None:
-        pass
-
-
-class _RoomDriver:
-    def __init__(self, info: SessionInfo) -> None:
-        from services.sim.room_expert import RoomExpert, task_objects
-
-        self.expert = RoomExpert(info.task, **task_objects(info.task, info.instruction))
-
-    def next_skill(self, state: StateResponse) -> str | None:
-        step = self.expert.next_step(state)
-        return step.skill if step is not None else None
-
-    def observe(self, skill: str, end_state: str) -> None:
-        self.expert.observe(skill, end_state)
 
 
 # Paper 5.1/B.4: the tabletop detector sees a third-person camera, the humanoid's a first-person one.
 RECIPES = {
-    "tabletop": SceneRecipe("tabletop", ("pick_place", "stack_in_order"), _TabletopDriver, 20.0, "front"),
-    "room": SceneRecipe("room", ("obstacle_avoidance", "move_box", "prepare_food"), _RoomDriver, 90.0, "first_person"),
+    "tabletop": SceneRecipe("tabletop", ("pick_place", "stack_in_order"), "front"),
+    "room": SceneRecipe("room", ("obstacle_avoidance", "move_box", "prepare_food"), "first_person"),
 }
 
 
@@ -101,7 +67,7 @@ class CollectConfig:
     questions_per_frame: int = 6  # at most; half yes, half no
     negated_fraction: float = 0.25
     seed: int = 0
-    time_limit_s: float | None = None  # default: the scene's episode limit (20 s tabletop, 90 s room)
+    time_limit_s: float | None = None  # default: the scene's episode limit (SessionInfo.time_limit_s)
 
 
 def disturbances_for(scene: str, rng: random.Random) -> Disturbances:
@@ -177,17 +143,14 @@ class LabelSampler:
         return [items[i] for _, i in sorted(keys, reverse=True)[:k]]
 
 
-def run_episode(
+def collect_episode(
     recipe: SceneRecipe, spec: TaskSpec, config: CollectConfig, root: Path, split: str, rng: random.Random
 ) -> list[LabelledRow]:
     """One expert episode; writes its frames and returns its labelled rows."""
     import mujoco
 
-    from services.sim.scenes import SCENES
-    from services.sim.session import Session
-
-    scene = SCENES.resolve(spec.scene)(spec)
-    session = Session(f"{split}-{spec.seed}", scene)
+    session = open_session(spec, f"{split}-{spec.seed}")
+    scene = session.scene
     view = config.camera or recipe.camera
     unknown = missing_cameras(view, scene.cameras)
     if unknown:
@@ -201,22 +164,15 @@ def run_episode(
     frame_dir = root / "frames" / split
     frame_dir.mkdir(parents=True, exist_ok=True)
     rows: list[LabelledRow] = []
-    tick = 0
-    limit = config.time_limit_s or recipe.time_limit_s
-    try:
-        driver = recipe.driver(session.info())
-        while session.sim_time < limit:
-            skill = driver.next_skill(session.state())
-            if skill is None:
-                break
-            status = session.start_skill(skill)
-            while status.state == "running" and session.sim_time < limit:
-                status = session.step(FRAME_PERIOD_S).skill
-                rows += _label_frame(
-                    session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick
-                )
-                tick += 1
-            driver.observe(skill, status.state)
+    ticks = 0
+
+    def label(session: Session, _: StepResponse) -> None:
+        nonlocal rows, ticks
+        rows += _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, ticks)
+        ticks += 1
+
+    try:  # open loop, and on past a collision: the frames after one are data too
+        run_episode(session, time_limit_s=config.time_limit_s, monitor=False, end_on_collision=False, on_tick=label)
     finally:
         for _, renderer in renderers:
             renderer.close()
@@ -275,7 +231,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
         rows: list[LabelledRow] = []
         specs = list(episode_specs(recipe, split, config.episodes.get(split, 0), config.seed))
         for spec in specs:
-            rows += run_episode(recipe, spec, config, root, split, rng)
+            rows += collect_episode(recipe, spec, config, root, split, rng)
         write_rows(root, split, rows)
         yes = sum(r.answer_yes for r in rows)
         meta["splits"][split] = {

@@ -6,7 +6,7 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 from schemas.tasks import Disturbances, TaskParams, TaskSpec  # noqa: E402
 from services.sim.config import SimSettings  # noqa: E402
-from services.sim.room_expert import RoomExpert, task_objects  # noqa: E402
+from services.sim.experts.room import RoomExpert, task_objects  # noqa: E402
 from services.sim.scenes.room import RoomScene  # noqa: E402
 from services.sim.session import Session  # noqa: E402
 from tests.sim.conftest import run_to_end  # noqa: E402

@@ -8,8 +8,8 @@ from schemas.sim import SessionInfo, SkillStatus, StepResponse
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.common.testing import running_app
 from services.sim.config import SimSettings
+from services.sim.demo import run_expert_episode as run_room_episode
 from services.sim.main import create_app
-from services.sim.room_demo import run_room_episode
 
 MOVE_BOX = {"task": "move_box", "params": {"box": "green"}, "seed": 2}
 

@@ -7,7 +7,7 @@ disturbances); obstacle avoidance with obstacles appearing (d = 0.6) when the ex
 
 import pytest
 
-from services.sim.room_expert import run_in_process
+from services.sim.runner import run_episode
 from tests.sim.room.conftest import expert_for, room_session
 
 SEEDS = range(20)
@@ -15,7 +15,7 @@ SEEDS = range(20)
 
 def _episode(task: str, seed: int, *, monitor: bool = True, **kw):
     session = room_session(task, seed, **kw)
-    return run_in_process(session, expert_for(session), limit_s=90.0, monitor=monitor)
+    return run_episode(session, expert_for(session), monitor=monitor)
 
 
 @pytest.mark.slow

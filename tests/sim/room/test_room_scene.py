@@ -8,7 +8,7 @@ import pytest
 
 from language import Predicate
 from services.sim.robots.humanoid import FIRST_PERSON_CAMERA, THIRD_PERSON_CAMERA
-from services.sim.room_expert import run_in_process
+from services.sim.runner import run_episode
 from services.sim.scenes.room_layout import TABLE_HEIGHT
 from services.sim.scenes.room_objects import DISTRACTORS, TRAINING_FOODS, UNSEEN_FOODS
 from tests.sim.room.conftest import expert_for, room_session
@@ -111,7 +111,7 @@ def test_same_seed_and_skills_give_bit_identical_states():
     finals = []
     for _ in range(2):
         session = room_session("move_box", 6, drop_p=0.2)
-        record = run_in_process(session, expert_for(session), limit_s=30.0)
+        record = run_episode(session, expert_for(session), time_limit_s=30.0)
         finals.append((session.scene.data.qpos.copy(), [(e.kind, e.sim_time_s) for e in record.events]))
     assert np.array_equal(finals[0][0], finals[1][0])
     assert finals[0][1] == finals[1][1]

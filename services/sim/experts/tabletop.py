@@ -1,15 +1,17 @@
-"""The scripted expert: the next skill for a task from the ground-truth state.
+"""The tabletop's scripted expert (paper 5.1): the next skill for a task from the ground-truth state.
 
 Reusable beside the API (the demo, the benchmark, collecting labelled detector frames): it reads
 only a :class:`schemas.sim.StateResponse` and the session's task, so it works the same on a
 :class:`services.sim.session.Session` in process and over HTTP. It recovers from disturbances:
 a dropped block is picked again, a collapsed stack is rebuilt from the first wrong level, a
-block in the way is put on the table.
+block in the way is put on the table. Its steps carry no constraints: it chooses every skill
+afresh from the state, so it needs no monitor to notice a drop.
 """
 
 from collections.abc import Iterable
 
 from schemas.sim import PredicateValue, StateResponse
+from services.sim.experts.base import Step
 
 TABLE = "table"
 FIXTURE = "fixture"
@@ -42,6 +44,23 @@ def task_blocks(task: str, instruction: str) -> list[str]:
     from services.sim.tasks.tabletop import parse_instruction
 
     return block_names(parse_instruction(task, instruction))
+
+
+class TabletopExpert:
+    """:func:`next_skill` behind the :class:`services.sim.experts.base.Expert` interface."""
+
+    constrained = False
+
+    def __init__(self, task: str, blocks: list[str]) -> None:
+        self.task = task
+        self.blocks = blocks
+
+    def next_step(self, state: StateResponse) -> Step | None:
+        skill = next_skill(self.task, self.blocks, state)
+        return Step(skill) if skill is not None else None
+
+    def observe(self, skill: str, end_state: str) -> None:
+        """Nothing to remember: every choice comes from the state."""
 
 
 def next_skill(task: str, blocks: list[str], state: StateResponse) -> str | None:

@@ -1,31 +1,24 @@
-"""The scripted expert of the room tasks, with ground-truth monitoring of its constraints.
+"""The scripted expert of the room tasks (paper 5.2.1), whose steps carry constraints to monitor.
 
 It reads only a :class:`schemas.sim.StateResponse` (and remembers its own last skill), so it runs
 the same on an in-process :class:`services.sim.session.Session` and over HTTP. Each skill comes
 with the constraints the paper's LLM would attach to it (D.2: "no obstacle in the front" while
-going forward, "The robot is holding X" while carrying X); the runner checks them against ground
-truth every 0.2 s and aborts the skill on a violation, so the expert recovers from obstacles and
-drops the way DoReMi does with a perfect detector.
+going forward, "The robot is holding X" while carrying X); the runners (``services.sim.runner``,
+``services.sim.demo``) check them against ground truth every 0.2 s and abort the skill on a
+violation, so the expert recovers from obstacles and drops the way DoReMi does with a perfect
+detector.
 """
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
 
 from language import Predicate, render_constraint
-from schemas.sim import SimEvent, StateResponse
+from schemas.sim import StateResponse
+from services.sim.experts.base import Step
 from services.sim.tasks.room import parse_food_list, parse_move_box
-from services.sim.session import Session
 
 PLATE = "plate"
 PLACE_B = "place B"
 OBSTACLE_FREE = render_constraint(Predicate("obstacle_ahead", (), negated=True))
-
-
-@dataclass
-class Step:
-    skill: str
-    constraints: list[str] = field(default_factory=list)
 
 
 def _holding(obj: str) -> str:
@@ -34,6 +27,8 @@ def _holding(obj: str) -> str:
 
 class RoomExpert:
     """The next skill for ``obstacle_avoidance``, ``move_box`` or ``prepare_food``."""
+
+    constrained = True
 
     def __init__(self, task: str, *, box: str | None = None, foods: list[str] | None = None) -> None:
         self.task = task
@@ -94,58 +89,3 @@ def task_objects(task: str, instruction: str) -> dict:
     if task == "prepare_food" and (foods := parse_food_list(instruction)):
         return {"foods": foods}
     return {}
-
-
-@dataclass
-class EpisodeRecord:
-    success: bool
-    sim_time_s: float
-    skills: list[dict] = field(default_factory=list)
-    events: list[SimEvent] = field(default_factory=list)
-    violations: int = 0
-
-
-def run_in_process(
-    session: Session,
-    expert: RoomExpert,
-    *,
-    limit_s: float = 90.0,
-    tick_s: float = 0.2,
-    monitor: bool = True,
-    on_tick: Callable[[Session], None] | None = None,
-) -> EpisodeRecord:
-    """Run the expert on a session until the goal holds or time runs out.
-
-    With ``monitor`` the step's constraints are checked against ground truth every ``tick_s`` and
-    a violation aborts the skill (DoReMi with a perfect detector); without it skills run to
-    their end (open loop, as SayCan). ``on_tick(session)`` runs after every tick (frames). A
-    collision ends the episode: the task is lost (5.2.1).
-    """
-    record = EpisodeRecord(False, session.sim_time)
-    while session.sim_time < limit_s and not _collided(record):
-        step = expert.next_step(session.state())
-        if step is None:
-            break
-        status = session.start_skill(step.skill)
-        while status.state == "running" and session.sim_time < limit_s:
-            response = session.step(tick_s)
-            status = response.skill
-            record.events += response.events
-            if on_tick is not None:
-                on_tick(session)
-            if monitor and step.constraints and status.state == "running":
-                if not all(c.satisfied for c in session.check(step.constraints).results):
-                    record.violations += 1
-                    status = session.abort().skill
-        expert.observe(step.skill, status.state)
-        record.skills.append(
-            {"skill": step.skill, "state": status.state, "reason": status.reason, "ended_at_s": status.ended_at_s}
-        )
-    final = session.state()
-    record.success = final.goal_satisfied and not _collided(record)
-    record.sim_time_s = final.sim_time_s
-    return record
-
-
-def _collided(record: EpisodeRecord) -> bool:
-    return any(e.kind == "collision" for e in record.events)
