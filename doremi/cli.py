@@ -12,6 +12,7 @@ COMMAND_MODULES = (
     "doremi.launcher",
     "services.sim.cli",
     "services.planner.cli",
+    "collection.cli",  # doremi dataset: needs the sim and the detector's format, so outside services/
     "services.detector.cli",
     "orchestrator.cli",
     "evaluation.cli",

@@ -1,14 +1,16 @@
-"""``doremi dataset collect`` and ``doremi detector {train,calibrate,finetune-blip2,eval}``.
+"""``doremi detector {train,calibrate,finetune-blip2,eval}``.
 
-Heavy imports (torch, transformers, mujoco) happen inside the handlers, so ``doremi --help``
-stays fast.
+Heavy imports (torch, transformers) happen inside the handlers, so ``doremi --help`` stays fast.
+Datasets come from ``doremi dataset collect`` (``collection/cli.py``): collecting needs the sim,
+which the detector does not import, so ``eval`` collects a missing split through the collector
+that package registers (:func:`set_split_collector`).
 """
 
 import argparse
 import json
 import logging
 import sys
-from dataclasses import replace
+from collections.abc import Callable
 from pathlib import Path
 
 from services.detector.dataset.format import SPLITS
@@ -21,34 +23,18 @@ COMPACT_RECIPE = (
     "doremi detector train --data data/detector --out services/detector/weights"
 )
 
+# (dataset root, its meta.json config, the missing splits, episodes per split or None) → collected on disk
+SplitCollector = Callable[[Path, dict, tuple[str, ...], int | None], None]
+_split_collector: SplitCollector | None = None
+
+
+def set_split_collector(collector: SplitCollector) -> None:
+    """How ``eval`` collects a split that is not on disk yet (registered by ``collection.cli``)."""
+    global _split_collector
+    _split_collector = collector
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    dataset = subparsers.add_parser("dataset", help="labelled detector datasets from the sim")
-    dataset_sub = dataset.add_subparsers(dest="dataset_command", metavar="COMMAND", required=True)
-    collect = dataset_sub.add_parser(
-        "collect", help="labelled frames from scripted sim episodes with disturbances (B.4)"
-    )
-    collect.add_argument("--out", type=Path, default=DEFAULT_DATA, help="dataset folder (default: %(default)s)")
-    collect.add_argument("--scene", default="tabletop", help="scene to collect in (default: %(default)s)")
-    collect.add_argument("--splits", default=",".join(SPLITS), help="comma-separated splits (default: %(default)s)")
-    collect.add_argument(
-        "--episodes",
-        default="",
-        metavar="SPLIT=N,...",
-        help="episodes per split, e.g. train=80,test=24 (default: train=480,val=24,test=24,unseen=24)",
-    )
-    collect.add_argument("--questions-per-frame", type=int, default=6)
-    collect.add_argument(
-        "--time-limit", type=float, default=None, help="seconds of sim time per episode (default: the scene's)"
-    )
-    collect.add_argument("--seed", type=int, default=0, help="offsets every split's seeds")
-    collect.add_argument(
-        "--camera",
-        default=None,
-        help="camera of the frames, or several joined by '+' side by side, e.g. front+wrist (default: the scene's)",
-    )
-    collect.set_defaults(func=_collect)
-
     detector = subparsers.add_parser("detector", help="train, fine-tune and evaluate the constraint detector")
     det_sub = detector.add_subparsers(dest="detector_command", metavar="COMMAND", required=True)
 
@@ -159,36 +145,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ev.set_defaults(func=_eval)
 
 
-def _episodes(text: str) -> dict[str, int]:
-    from services.detector.dataset.collect import DEFAULT_EPISODES
-
-    episodes = dict(DEFAULT_EPISODES)
-    for part in filter(None, (p.strip() for p in text.split(","))):
-        split, _, n = part.partition("=")
-        if split not in SPLITS or not n.isdigit():
-            raise SystemExit(f"--episodes: expected SPLIT=N with SPLIT in {', '.join(SPLITS)}, got {part!r}")
-        episodes[split] = int(n)
-    return episodes
-
-
-def _collect(args: argparse.Namespace) -> int:
-    from services.detector.dataset.collect import CollectConfig, collect
-
-    logging.getLogger("doremi.detector").setLevel(logging.INFO)
-    splits = tuple(s.strip() for s in args.splits.split(",") if s.strip())
-    config = CollectConfig(
-        scene=args.scene,
-        episodes=_episodes(args.episodes),
-        questions_per_frame=args.questions_per_frame,
-        seed=args.seed,
-        time_limit_s=args.time_limit,
-        camera=args.camera,
-    )
-    meta = collect(args.out, config, splits)
-    print(json.dumps(meta["splits"], indent=2))
-    return 0
-
-
 def _train(args: argparse.Namespace) -> int:
     from schemas.sim import view_cameras
     from services.detector.compact.model import CompactConfig
@@ -295,7 +251,6 @@ def _eval(args: argparse.Namespace) -> int:
     from services.common.threads import limit_threads
     from services.detector.backends import REGISTRY
     from services.detector.config import DetectorSettings
-    from services.detector.dataset.collect import CollectConfig, collect
     from services.detector.dataset.format import has_split
     from services.detector.training.evaluate import evaluate
 
@@ -303,12 +258,11 @@ def _eval(args: argparse.Namespace) -> int:
     splits = list(dict.fromkeys(args.splits or ["test"]))
     missing = [s for s in splits if not has_split(args.data, s)]
     if missing:  # a split that is not on disk yet is collected first
+        if _split_collector is None:
+            raise SystemExit(f"split(s) {', '.join(missing)} missing in {args.data}: run doremi dataset collect")
         print(f"collecting missing split(s) {', '.join(missing)} into {args.data}", file=sys.stderr)
         on_disk = _data_meta(args.data).get("config", {})  # the same scene and camera as the splits there
-        config = CollectConfig(**{k: on_disk[k] for k in ("scene", "camera", "frame_size") if k in on_disk})
-        if args.collect_episodes is not None:
-            config = replace(config, episodes={**config.episodes, **{s: args.collect_episodes for s in missing}})
-        collect(args.data, config, tuple(missing))
+        _split_collector(args.data, on_disk, tuple(missing), args.collect_episodes)
     settings = DetectorSettings(
         backend=args.backend,
         model=args.model,

@@ -5,11 +5,11 @@ import json
 import cv2
 import pytest
 
+from collection.detector_frames import CollectConfig, collect
+from collection.phrasing import constraint_text
 from doremi.cli import main as doremi
 from language import Predicate, parse_constraint, question_for
-from services.detector.dataset.collect import CollectConfig, collect
 from services.detector.dataset.format import iter_frames, read_split
-from services.detector.dataset.phrasing import constraint_text
 
 
 @pytest.fixture(scope="module")

@@ -1,1 +1,4 @@
-"""Labelled detector datasets: frames from the sim with ground-truth constraint answers (B.4)."""
+"""Labelled detector datasets on disk (B.4): the format training and evaluation read.
+
+Collecting them needs the sim, so it lives outside the services: ``collection/detector_frames.py``.
+"""

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import cv2
 
+from collection.phrasing import constraint_text
 from language import Predicate, normalize_name, question_for
 from schemas.sim import StepResponse, missing_cameras, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
-from services.detector.dataset.phrasing import constraint_text
 from services.sim.runner import FRAME_PERIOD_S, open_session, run_episode
 from services.sim.session import Session
 
