@@ -29,6 +29,7 @@ async def main(args: argparse.Namespace) -> None:
     from orchestrator.config import OrchestratorSettings
     from orchestrator.embedded import EmbeddedServices
     from orchestrator.engine import Episode
+    from orchestrator.policies import make_policy
     from schemas.orchestrator import TaskCreate
 
     settings = OrchestratorSettings(db_path=":memory:")
@@ -44,7 +45,7 @@ async def main(args: argparse.Namespace) -> None:
                 detector=args.detector,
                 disturbances={"drop_p": args.drop_p},
             )
-            episode = Episode(task, services, make_clock("realtime"), settings)
+            episode = Episode(task, services, make_clock("realtime"), settings, policy=make_policy(task))
             start = time.perf_counter()
             result = await episode.run()
             wall += time.perf_counter() - start

@@ -4,6 +4,8 @@ import argparse
 import json
 import sys
 
+from schemas.orchestrator import PolicyName
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     _register_theory(subparsers)
@@ -24,9 +26,7 @@ def _register_video(subparsers: argparse._SubParsersAction) -> None:
         required=True,
         choices=["pick_place", "stack_in_order", "obstacle_avoidance", "move_box", "prepare_food"],
     )
-    p.add_argument(
-        "--policy", default="doremi", choices=["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"]
-    )
+    p.add_argument("--policy", default="doremi", choices=list(PolicyName.__args__))
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--drop-p", type=float, default=0.0, help="drop rate per second while holding")
     p.add_argument("--noise-cm", type=float, default=0.0, help="place noise radius (cm)")

@@ -105,8 +105,9 @@ class InProcessStack:
     async def _episode(self, task: TaskCreate, emit, services) -> EpisodeResult:
         from orchestrator.clock import make_clock
         from orchestrator.engine import Episode
+        from orchestrator.policies import make_policy
 
-        episode = Episode(task, services, make_clock(task.clock), self.settings, emit=emit)
+        episode = Episode(task, services, make_clock(task.clock), self.settings, policy=make_policy(task), emit=emit)
         return await episode.run()
 
     def close(self) -> None:

@@ -118,6 +118,7 @@ async def _run(task, args):
     from orchestrator.config import OrchestratorSettings
     from orchestrator.embedded import EmbeddedServices
     from orchestrator.engine import Episode
+    from orchestrator.policies import make_policy
     from orchestrator.transcript import Transcript
 
     settings = OrchestratorSettings(db_path=":memory:")
@@ -137,7 +138,14 @@ async def _run(task, args):
 
             film = EpisodeFilm(services, task, settings)
             services, emit = film.services, film.chain(emit)
-        episode = Episode(task, services, make_clock(task.clock, rate=settings.realtime_rate), settings, emit=emit)
+        episode = Episode(
+            task,
+            services,
+            make_clock(task.clock, rate=settings.realtime_rate),
+            settings,
+            policy=make_policy(task),
+            emit=emit,
+        )
         result = await episode.run()
         if film is not None:
             written = await film.write(args.video)

@@ -14,6 +14,7 @@ from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
+from orchestrator.policies import make_policy
 from orchestrator.store import TaskStore, utcnow
 from orchestrator.video import EpisodeFilm, task_video_path
 from schemas.orchestrator import TaskCreate, TaskRecord
@@ -175,6 +176,7 @@ class TaskManager:
                     services,
                     make_clock(request.clock, rate=self.settings.realtime_rate),
                     self.settings,
+                    policy=make_policy(request),
                     emit=emit,
                     task_id=record.id,
                 )

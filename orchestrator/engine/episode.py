@@ -3,20 +3,22 @@ execute steps through the primitives below, and judge success from the sim's gro
 
 import asyncio
 import logging
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from language import ConstraintParseError, Predicate, SkillParseError, parse_constraint, parse_skill, render_constraint
+from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine.errors import DetectorUnavailable, StepLimitReached, TimeLimitReached
+from orchestrator.engine.negation import negation_of
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
 from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
-from schemas.planner import Feedback, FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
+from schemas.planner import FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
 from schemas.sim import SessionCreate, SkillStatus
 
 log = logging.getLogger("doremi.orchestrator.episode")
@@ -31,53 +33,19 @@ class EpisodeServices:
     sim: SimClient
 
 
-def negation_of(constraint: str) -> str:
-    """The violation text for the planner: the violated constraint negated, in canonical phrasing (D.2)."""
-    try:
-        predicate = parse_constraint(constraint)
-    except ConstraintParseError:
-        return f"not: {constraint}"
-    return render_constraint(type(predicate)(predicate.name, predicate.args, not predicate.negated))
+class Policy(ABC):
+    """What an episode runs (docs/design.md "Baselines"): DoReMi or a baseline, written in the
+    episode's primitives below. The caller builds it (``orchestrator.policies.make_policy``)."""
 
+    name: str
+    monitors: bool = False  # whether steps run beside the constraint monitor
 
-def success_constraint(skill: str) -> str | None:
-    """The success question of a step, from its intended effect (the success detector of CLIPort/IM)."""
-    try:
-        parsed = parse_skill(skill)
-    except SkillParseError:
-        return None
-    if parsed.verb == "pick" and parsed.obj:
-        return render_constraint(parse_constraint(f"robot is holding {parsed.obj}"))
-    if parsed.verb == "place" and parsed.obj and parsed.target:
-        relation = "in" if parsed.target == "fixture" else "on"  # the room's plate is a support, as the sim judges it
-        return render_constraint(parse_constraint(f"{parsed.obj} is {relation} {parsed.target}"))
-    if parsed.verb == "go_to" and parsed.target:
-        return render_constraint(parse_constraint(f"robot is near {parsed.target}"))
-    return None
+    @abstractmethod
+    async def run(self, episode: "Episode") -> str:
+        """Plan and execute until the task is over; returns why it ended ('done', 'plan_complete').
 
-
-def step_feedback(result: StepResult) -> list[Feedback]:
-    """What the planner is told about a step it planned (Algorithm 1, line 8; planner README):
-
-    - a violation: ``[Constraint violation: <negated constraint>]``, and what the aborted skill had
-      already done by its own effect (a place that released its block, a pick that grasped), as
-      ``[Detector: The robot is [not] holding X]``: the sim keeps a held block held on abort, so
-      the planner assumes nothing was let go of unless it is told;
-    - a skill the sim refused or failed: ``[Success: no, <the sim's reason>]``, so the planner
-      does not plan it again as if it had run.
-    """
-    out: list[Feedback] = []
-    if result.violation is not None:
-        out.append(Feedback(kind="violation", text=negation_of(result.violation.constraint)))
-        for kind, obj in result.own_effects[-1:]:
-            out.append(
-                Feedback(
-                    kind="detector", text=render_constraint(Predicate("holding", (obj,), negated=kind == "released"))
-                )
-            )
-    elif result.outcome == "failed":
-        out.append(Feedback(kind="success", text=f"no, {result.reason}"[:500] if result.reason else "no"))
-    return out
+        The episode raises TimeLimitReached, service failures and cancellation through this.
+        """
 
 
 class Episode:
@@ -90,18 +58,17 @@ class Episode:
         clock: Clock,
         settings: OrchestratorSettings,
         *,
+        policy: Policy,
         emit: EventSink | None = None,
         task_id: str = "local",
     ) -> None:
-        from orchestrator.policies import make_policy
-
         self.spec = spec
         self.services = services
         self.clock = clock
         self.settings = settings
         self.task_id = task_id
         self._emit = emit
-        self.policy = make_policy(spec.policy, spec)
+        self.policy = policy
         self.recorder = EpisodeRecorder()
         self.history: list[HistoryEntry] = []
         self.n_plans = 0
@@ -464,11 +431,9 @@ class Episode:
             )
         return None
 
-    async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:
-        """The success detector: the step's effect asked of the detector (or of the ground truth)."""
-        constraint = success_constraint(skill)
-        if constraint is None:
-            return None
+    async def check_success(self, skill: str, constraint: str, *, oracle: bool = False) -> bool:
+        """The success detector (5.1): ``constraint``, the intended effect of ``skill``, asked of the
+        detector (or of the ground truth); the answer is labelled like a monitor's."""
         observation = await self.think(self.observer.observe([constraint], mode="oracle" if oracle else None))
         answer = observation.answers[0]
         self.recorder.label(answer.satisfied, answer.truth)

@@ -17,21 +17,16 @@ step's history entry as in D.3, and the LLM re-plans.
 With ``detector="oracle"`` the monitor asks the sim's ground truth: the upper bound.
 """
 
-from typing import TYPE_CHECKING
-
-from orchestrator.engine.episode import negation_of, step_feedback
-from orchestrator.policies.base import Policy
+from orchestrator.engine import Episode, Policy
+from orchestrator.policies.feedback import negation_of, step_feedback
 from schemas.planner import Feedback, HistoryEntry
-
-if TYPE_CHECKING:
-    from orchestrator.engine.episode import Episode
 
 
 class DoReMi(Policy):
     name = "doremi"
     monitors = True
 
-    async def run(self, episode: "Episode") -> str:
+    async def run(self, episode: Episode) -> str:
         while True:
             plan = await episode.plan()
             if plan.done:

@@ -1,14 +1,9 @@
 """Inner Monologue (5.1, 5.2.3): re-plan after every step, with the success detector's answer and
 a scene description in the history. ``oracle=True`` is IM-Oracle: both from the ground truth."""
 
-from typing import TYPE_CHECKING
-
-from orchestrator.engine.episode import step_feedback
-from orchestrator.policies.base import Policy
+from orchestrator.engine import Episode, Policy
+from orchestrator.policies.feedback import ask_success, step_feedback
 from schemas.planner import Feedback, HistoryEntry
-
-if TYPE_CHECKING:
-    from orchestrator.engine.episode import Episode
 
 
 class InnerMonologue(Policy):
@@ -19,7 +14,7 @@ class InnerMonologue(Policy):
         if oracle:
             self.name = "im_oracle"
 
-    async def run(self, episode: "Episode") -> str:
+    async def run(self, episode: Episode) -> str:
         while True:
             plan = await episode.plan()
             if plan.done:
@@ -31,7 +26,7 @@ class InnerMonologue(Policy):
                 # success detector would only guess what the sim already said).
                 feedback += step_feedback(result)
             else:
-                success = await episode.check_success(plan.step, oracle=self.oracle)
+                success = await ask_success(episode, plan.step, oracle=self.oracle)
                 if success is not None:
                     feedback.append(Feedback(kind="success", text="yes" if success else "no"))
             feedback.append(Feedback(kind="scene", text=(await episode.describe_scene(oracle=self.oracle))[:500]))

@@ -2,14 +2,9 @@
 aborted for it — and after every step, with the scene descriptor's feedback in the history. A
 step cut off by the re-plan is marked ``[Success: no]``: the orchestrator knows it did not finish."""
 
-from typing import TYPE_CHECKING
-
-from orchestrator.engine.episode import step_feedback
-from orchestrator.policies.base import Policy
+from orchestrator.engine import Episode, Policy
+from orchestrator.policies.feedback import step_feedback
 from schemas.planner import Feedback, HistoryEntry
-
-if TYPE_CHECKING:
-    from orchestrator.engine.episode import Episode
 
 
 class PeriodicReplan(Policy):
@@ -18,7 +13,7 @@ class PeriodicReplan(Policy):
     def __init__(self, period_s: float = 3.0) -> None:
         self.period_s = period_s
 
-    async def run(self, episode: "Episode") -> str:
+    async def run(self, episode: Episode) -> str:
         next_replan = episode.sim_time_s + self.period_s
         while True:
             plan = await episode.plan()

@@ -6,13 +6,9 @@ the unit is repeated as a whole when the place's effect is not seen. It never re
 misalignment outside the repeated unit (a collapse below it, Figure 5) is never repaired.
 """
 
-from typing import TYPE_CHECKING
-
 from language import SkillParseError, parse_skill
-from orchestrator.policies.base import Policy
-
-if TYPE_CHECKING:
-    from orchestrator.engine.episode import Episode
+from orchestrator.engine import Episode, Policy
+from orchestrator.policies.feedback import ask_success
 
 
 def pick_place_units(steps: list[str]) -> list[list[str]]:
@@ -39,12 +35,12 @@ def pick_place_units(steps: list[str]) -> list[list[str]]:
 class RepeatUntilSuccess(Policy):
     name = "repeat"
 
-    async def run(self, episode: "Episode") -> str:
+    async def run(self, episode: Episode) -> str:
         plan = await episode.plan_full()
         for unit in pick_place_units([s.step for s in plan.steps]):
             while True:
                 for step in unit:
                     await episode.execute(step)
-                if await episode.check_success(unit[-1]) is not False:
+                if await ask_success(episode, unit[-1]) is not False:
                     break
         return "plan_complete"

@@ -10,6 +10,7 @@ from orchestrator.clients import DetectorClient, PlannerClient, RetryPolicy, Sim
 from orchestrator.clock import make_clock  # noqa: E402
 from orchestrator.config import OrchestratorSettings  # noqa: E402
 from orchestrator.engine import Episode, EpisodeServices  # noqa: E402
+from orchestrator.policies import make_policy  # noqa: E402
 from schemas.orchestrator import TaskCreate  # noqa: E402
 from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim  # noqa: E402
 
@@ -83,7 +84,8 @@ async def run_episode(
     spec: TaskCreate, services: EpisodeServices, settings: OrchestratorSettings, events: list | None = None, clock=None
 ):
     sink = None if events is None else (lambda kind, t, data: events.append((kind, t, data)))
-    episode = Episode(spec, services, clock or make_clock(spec.clock, rate=settings.realtime_rate), settings, emit=sink)
+    clock = clock or make_clock(spec.clock, rate=settings.realtime_rate)
+    episode = Episode(spec, services, clock, settings, policy=make_policy(spec), emit=sink)
     return episode, await episode.run()
 
 

@@ -3,7 +3,7 @@
 import pytest
 
 from language import parse_constraint
-from orchestrator.engine.episode import success_constraint
+from orchestrator.policies.feedback import success_constraint
 
 
 @pytest.mark.parametrize(
