@@ -4,7 +4,6 @@ execute steps through the primitives below, and judge success from the sim's gro
 import asyncio
 import logging
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,8 +11,9 @@ from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
-from orchestrator.engine.errors import DetectorUnavailable, StepLimitReached, TimeLimitReached
-from orchestrator.engine.negation import negation_of
+from orchestrator.engine.context import EventSink, OwnEffect, StepContext
+from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable, StepLimitReached, TimeLimitReached
+from orchestrator.engine.monitor import Monitor
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
@@ -23,7 +23,7 @@ from schemas.sim import SessionCreate, SkillStatus
 
 log = logging.getLogger("doremi.orchestrator.episode")
 
-EventSink = Callable[[str, float | None, dict[str, Any]], None]
+__all__ = ["Episode", "EpisodeServices", "EventSink", "Policy"]
 
 
 @dataclass
@@ -78,6 +78,7 @@ class Episode:
         self.time_limit_s = spec.time_limit_s or settings.time_limit_for(spec.scene or "tabletop")
         self.session: SimSession | None = None
         self.observer: Observer | None = None
+        self.step_context: StepContext | None = None  # what each step sees of the episode, once the session is open
         self.ended_reason = "not started"
         self.detector_warnings: list[str] = []
         self.detector_models: list[str] = []
@@ -138,6 +139,7 @@ class Episode:
             on_warnings=self._detector_warned,
             on_detector=self._detector_answered,
         )
+        self.step_context = self._step_context()
         self.emit(
             "session_opened",
             self.sim_time_s,
@@ -168,6 +170,24 @@ class Episode:
             await asyncio.shield(self._close())
             self.emit("episode_ended", self.sim_time_s, {"success": self.success, "ended_reason": self.ended_reason})
         return self.result()
+
+    def _step_context(self) -> StepContext:
+        return StepContext(
+            session=self.session,
+            observer=self.observer,
+            recorder=self.recorder,
+            clock=self.clock,
+            emit=self.emit,
+            sim_time=lambda: self.sim_time_s,
+            advance=self.advance,
+            idle=self.idle,
+            monitors=self.policy.monitors,
+            sim_step_s=self.settings.sim_step_s,
+            detector_period_s=self.spec.detector_period_s,
+            ensemble_k=self.spec.ensemble_k,
+            max_consecutive_missed_ticks=self.settings.max_consecutive_missed_ticks,
+            task_id=self.task_id,
+        )
 
     async def _judge(self) -> None:
         """Success from the sim's ground truth of the goal, never from the detector (docs/design.md)."""
@@ -279,7 +299,7 @@ class Episode:
         )
         return response
 
-    async def advance(self, dt_s: float, on_event: Callable[[str, str | None], None] | None = None) -> SkillStatus:
+    async def advance(self, dt_s: float, on_event: OwnEffect | None = None) -> SkillStatus:
         """Step the sim by ``dt_s``; record its events; return the skill status."""
         response = await self.session.step(dt_s)
         self.sim_time_s = response.sim_time_s
@@ -306,7 +326,7 @@ class Episode:
         deadline, kind = self.deadline_s, "time_limit"
         if replan_at_s is not None and replan_at_s < deadline:
             deadline, kind = replan_at_s, "replan"
-        runner = StepRunner(self, index, skill, list(monitor or []), deadline, kind)
+        runner = StepRunner(self.step_context, index, skill, list(monitor or []), deadline, kind)
         try:
             result = await runner.run()
         except asyncio.CancelledError:
@@ -321,28 +341,6 @@ class Episode:
         if result.outcome == "aborted_time_limit":
             raise TimeLimitReached()
         return result
-
-    def violation_raised(self, step_index: int, violation, *, feedback_kind: str = "violation") -> float | None:
-        """Time the detection and tell the world, before the abort goes out. ``feedback_kind`` is how
-        the planner hears of it: ``violation`` mid-skill, ``detector`` after the step ended."""
-        try:
-            objects = parse_constraint(violation.constraint).args
-        except ConstraintParseError:
-            objects = ()
-        detection = self.recorder.violation_raised(violation.sim_time_s, objects)
-        self.emit(
-            "violation",
-            violation.sim_time_s,
-            {
-                "step": step_index,
-                "constraint": violation.constraint,
-                "feedback": negation_of(violation.constraint),
-                "feedback_kind": feedback_kind,
-                "detection_time_s": detection,
-                "ground_truth_satisfied": violation.truth,
-            },
-        )
-        return detection
 
     def _record_step(self, index: int, skill: str, constraints: list[str], result: StepResult) -> None:
         violation = result.violation
@@ -393,9 +391,6 @@ class Episode:
         """Before 'Done' is accepted, the constraints that should hold now are checked with the robot
         idle (the step 'Done' is monitored like any other: paper D, the n-th constraints are used for
         the (n+1)-th step). Returns the violation, or None when they hold."""
-        from orchestrator.engine.errors import ConstraintViolated
-        from orchestrator.engine.monitor import Monitor
-
         kept = []
         for text in dict.fromkeys(constraints):
             try:
@@ -406,11 +401,11 @@ class Episode:
         if not kept:
             return None
         index = len(self.recorder.steps)
-        monitor = Monitor(self, kept, set(), index)
+        monitor = Monitor(self.step_context, kept, set(), index)
         try:
             await monitor.verify()
         except ConstraintViolated as violation:
-            detection = self.violation_raised(index, violation, feedback_kind="detector")
+            detection = self.step_context.violation_raised(index, violation, feedback_kind="detector")
             self.recorder.violations.append(
                 Violation(
                     constraint=violation.constraint,

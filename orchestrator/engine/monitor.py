@@ -8,21 +8,18 @@ counted, and after ``max_consecutive_missed_ticks`` misses in a row the episode 
 """
 
 import logging
-from typing import TYPE_CHECKING
 
 from orchestrator.clients import ServiceCallError
 from orchestrator.clock import Pacer
+from orchestrator.engine.context import StepContext
 from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable
-
-if TYPE_CHECKING:
-    from orchestrator.engine.episode import Episode
 
 log = logging.getLogger("doremi.orchestrator.monitor")
 
 
 class Monitor:
-    def __init__(self, episode: "Episode", constraints: list[str], suppressed: set[str], step_index: int) -> None:
-        self.episode = episode
+    def __init__(self, ctx: StepContext, constraints: list[str], suppressed: set[str], step_index: int) -> None:
+        self.ctx = ctx
         self.constraints = constraints
         self.suppressed = suppressed  # ended by the running skill's own effect (docs/design.md)
         self.step_index = step_index
@@ -33,11 +30,11 @@ class Monitor:
         return [c for c in self.constraints if c not in self.suppressed]
 
     async def run(self, pacer: Pacer) -> None:
-        ep = self.episode
+        ctx = self.ctx
         while True:
             tick = await pacer.next_tick()
-            ep.recorder.tick_lateness_s.append(tick.lateness_s)
-            ep.recorder.tick_steps.append(self.step_index)
+            ctx.recorder.tick_lateness_s.append(tick.lateness_s)
+            ctx.recorder.tick_steps.append(self.step_index)
             if tick.missed:
                 self._missed(tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=True)
             active = self.active()
@@ -45,17 +42,17 @@ class Monitor:
                 pacer.tick_done()
                 continue
             try:
-                observation = await ep.observer.observe(active)
+                observation = await ctx.observer.observe(active)
             except ServiceCallError as exc:
                 if exc.service != "detector":
                     raise
                 self._missed(1, str(exc), tick.index)
                 pacer.tick_done()
                 continue
-            ep.recorder.consecutive_missed = 0
-            ep.recorder.detector_ticks += 1
+            ctx.recorder.consecutive_missed = 0
+            ctx.recorder.detector_ticks += 1
             violated = self._update(observation.answers)
-            ep.emit(
+            ctx.emit(
                 "detector_tick",
                 observation.sim_time_s,
                 {
@@ -70,33 +67,33 @@ class Monitor:
             if violated is not None:
                 truth = next(a.truth for a in observation.answers if a.constraint == violated)
                 raise ConstraintViolated(
-                    violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth
+                    violated, observation.sim_time_s, ctx.clock.wall.now(), sorted(self.last_unsatisfied), truth
                 )
             pacer.tick_done()
 
     async def verify(self) -> None:
         """Check the constraints with the robot idle, Δt apart, until a tick finds them all satisfied
         (returns) or one of them is answered "no" k times in a row (raises ConstraintViolated)."""
-        ep = self.episode
+        ctx = self.ctx
         tick = 0
         while True:
             if tick:
-                await ep.idle(ep.spec.detector_period_s)
+                await ctx.idle(ctx.detector_period_s)
             active = self.active()
             if not active:
                 return
             try:
-                observation = await ep.observer.observe(active)
+                observation = await ctx.observer.observe(active)
             except ServiceCallError as exc:
                 if exc.service != "detector":
                     raise
                 self._missed(1, str(exc), tick)
                 tick += 1
                 continue
-            ep.recorder.consecutive_missed = 0
-            ep.recorder.detector_ticks += 1
+            ctx.recorder.consecutive_missed = 0
+            ctx.recorder.detector_ticks += 1
             violated = self._update(observation.answers)
-            ep.emit(
+            ctx.emit(
                 "detector_tick",
                 observation.sim_time_s,
                 {
@@ -112,18 +109,18 @@ class Monitor:
             if violated is not None:
                 truth = next(a.truth for a in observation.answers if a.constraint == violated)
                 raise ConstraintViolated(
-                    violated, observation.sim_time_s, ep.clock.wall.now(), sorted(self.last_unsatisfied), truth
+                    violated, observation.sim_time_s, ctx.clock.wall.now(), sorted(self.last_unsatisfied), truth
                 )
             if not self.last_unsatisfied:
                 return
             tick += 1
 
     def _update(self, answers) -> str | None:
-        k = self.episode.spec.ensemble_k
+        k = self.ctx.ensemble_k
         violated = None
         self.last_unsatisfied = set()
         for answer in answers:
-            self.episode.recorder.label(answer.satisfied, answer.truth)
+            self.ctx.recorder.label(answer.satisfied, answer.truth)
             if answer.constraint in self.suppressed:
                 # the skill ended it itself between the frame and now
                 self.streaks[answer.constraint] = 0
@@ -139,17 +136,17 @@ class Monitor:
 
     def _missed(self, n: int, reason: str, tick_index: int, *, answered: bool = False) -> None:
         """Count and log ``n`` missed ticks; ``answered``: the detector answers, only too late for them."""
-        ep = self.episode
-        ep.recorder.missed_ticks += n
+        ctx = self.ctx
+        ctx.recorder.missed_ticks += n
         if not answered:
-            ep.recorder.consecutive_missed += n
-        log.warning("episode %s: detector tick %d missed (%s)", ep.task_id, tick_index, reason)
-        ep.emit(
+            ctx.recorder.consecutive_missed += n
+        log.warning("episode %s: detector tick %d missed (%s)", ctx.task_id, tick_index, reason)
+        ctx.emit(
             "detector_tick_missed",
-            ep.sim_time_s,
+            ctx.sim_time(),
             {"step": self.step_index, "tick": tick_index, "missed": n, "reason": reason},
         )
-        if ep.recorder.consecutive_missed >= ep.settings.max_consecutive_missed_ticks:
+        if ctx.recorder.consecutive_missed >= ctx.max_consecutive_missed_ticks:
             raise DetectorUnavailable(
-                f"{ep.recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}"
+                f"{ctx.recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}"
             )

@@ -7,17 +7,14 @@ in a ``finally`` under ``asyncio.shield``, so a cancelled episode aborts it too.
 
 import asyncio
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from language import ConstraintParseError, SkillParseError, ended_by_own_effect, parse_constraint, parse_skill
 from orchestrator.clock import SIM_TIME_EPS_S, Pacer
+from orchestrator.engine.context import StepContext
 from orchestrator.engine.errors import ConstraintViolated, StepDeadline
 from orchestrator.engine.monitor import Monitor
 from schemas.orchestrator import StepOutcome
 from schemas.sim import SkillStatus
-
-if TYPE_CHECKING:
-    from orchestrator.engine.episode import Episode
 
 
 class _SkillFinished(Exception):
@@ -40,10 +37,13 @@ class StepResult:
 
 
 class StepRunner:
+    """Step ``index`` of an episode: ``skill`` run until it ends, beside the monitor of ``constraints``
+    while the policy monitors, cut off at ``deadline_s`` (``deadline_kind``: 'time_limit' or 'replan')."""
+
     def __init__(
-        self, episode: "Episode", index: int, skill: str, constraints: list[str], deadline_s: float, deadline_kind: str
+        self, ctx: StepContext, index: int, skill: str, constraints: list[str], deadline_s: float, deadline_kind: str
     ) -> None:
-        self.episode = episode
+        self.ctx = ctx
         self.index = index
         self.skill_text = skill
         self.deadline_s = deadline_s
@@ -64,38 +64,38 @@ class StepRunner:
             try:
                 predicates[text] = parse_constraint(text)
             except ConstraintParseError as exc:
-                self.episode.emit(
-                    "constraint_unmonitorable", self.episode.sim_time_s, {"constraint": text, "reason": exc.reason}
+                self.ctx.emit(
+                    "constraint_unmonitorable", self.ctx.sim_time(), {"constraint": text, "reason": exc.reason}
                 )
                 continue
             kept.append(text)
         return kept, predicates
 
     async def run(self) -> StepResult:
-        ep = self.episode
-        started = ep.sim_time_s
-        status = await ep.session.start_skill(self.skill_text)
-        ep.emit(
+        ctx = self.ctx
+        started = ctx.sim_time()
+        status = await ctx.session.start_skill(self.skill_text)
+        ctx.emit(
             "step_started",
             started,
             {"step": self.index, "skill": self.skill_text, "constraints": self.constraints, "state": status.state},
         )
         if status.state in ("failed", "succeeded"):
             # a skill the sim refused at once still costs one control cycle, so no loop of refusals is free
-            await ep.advance(ep.settings.sim_step_s)
+            await ctx.advance(ctx.sim_step_s, None)
             return StepResult(
                 "failed" if status.state == "failed" else "succeeded",
                 status,
                 started,
-                ep.sim_time_s,
+                ctx.sim_time(),
                 reason=status.reason,
             )
 
-        monitored = bool(self.constraints) and ep.policy.monitors
-        pacer = ep.clock.pacer(
-            sim_start_s=started, period_s=ep.spec.detector_period_s, step_s=ep.settings.sim_step_s, monitored=monitored
+        monitored = bool(self.constraints) and ctx.monitors
+        pacer = ctx.clock.pacer(
+            sim_start_s=started, period_s=ctx.detector_period_s, step_s=ctx.sim_step_s, monitored=monitored
         )
-        monitor = Monitor(ep, self.constraints, self.suppressed, self.index) if monitored else None
+        monitor = Monitor(ctx, self.constraints, self.suppressed, self.index) if monitored else None
         violation: ConstraintViolated | None = None
         finished: _SkillFinished | None = None
         deadline: StepDeadline | None = None
@@ -107,7 +107,7 @@ class StepRunner:
                         group.create_task(monitor.run(pacer), name=f"monitor-{self.index}")
             except* ConstraintViolated as eg:
                 violation = eg.exceptions[0]
-                self.detection_time_s = ep.violation_raised(self.index, violation)
+                self.detection_time_s = ctx.violation_raised(self.index, violation, feedback_kind="violation")
             except* _SkillFinished as eg:
                 finished = eg.exceptions[0]
             except* StepDeadline as eg:
@@ -123,7 +123,7 @@ class StepRunner:
                 "aborted_violation",
                 finished.status if finished else None,
                 started,
-                ep.sim_time_s,
+                ctx.sim_time(),
                 violation,
                 f"constraint violated: {violation.constraint}",
                 self.detection_time_s,
@@ -132,20 +132,20 @@ class StepRunner:
         if finished is not None:
             state = finished.status.state
             outcome: StepOutcome = "succeeded" if state == "succeeded" else "failed"
-            return StepResult(outcome, finished.status, started, ep.sim_time_s, reason=finished.status.reason)
+            return StepResult(outcome, finished.status, started, ctx.sim_time(), reason=finished.status.reason)
         assert deadline is not None
         outcome = "aborted_time_limit" if deadline.kind == "time_limit" else "aborted_replan"
-        return StepResult(outcome, None, started, ep.sim_time_s, reason=str(deadline))
+        return StepResult(outcome, None, started, ctx.sim_time(), reason=str(deadline))
 
     async def _skill_task(self, pacer: Pacer) -> None:
-        ep = self.episode
+        ctx = self.ctx
         while True:
-            dt = await pacer.before_step(ep.sim_time_s)
-            remaining = self.deadline_s - ep.sim_time_s
+            dt = await pacer.before_step(ctx.sim_time())
+            remaining = self.deadline_s - ctx.sim_time()
             if remaining <= SIM_TIME_EPS_S:
-                raise StepDeadline(self.deadline_kind, ep.sim_time_s)
+                raise StepDeadline(self.deadline_kind, ctx.sim_time())
             # shielded: a cancelled step call still delivers its events (collected in _stop_skill)
-            self._inflight = asyncio.ensure_future(ep.advance(min(dt, remaining), on_event=self._own_effect))
+            self._inflight = asyncio.ensure_future(ctx.advance(min(dt, remaining), self._own_effect))
             status = await asyncio.shield(self._inflight)
             self._inflight = None
             if status.state in ("succeeded", "failed", "aborted"):
@@ -160,23 +160,23 @@ class StepRunner:
         for text, predicate in self.predicates.items():
             if text not in self.suppressed and ended_by_own_effect(self.skill, predicate, kind, obj):
                 self.suppressed.add(text)
-                self.episode.emit(
+                self.ctx.emit(
                     "constraint_ended_by_skill",
-                    self.episode.sim_time_s,
+                    self.ctx.sim_time(),
                     {"step": self.index, "constraint": text, "event": kind},
                 )
 
     async def _stop_skill(self, violation: ConstraintViolated | None) -> None:
-        ep = self.episode
+        ctx = self.ctx
         inflight = self._inflight
         if inflight is not None:
             await asyncio.gather(inflight, return_exceptions=True)
-        aborted = await ep.session.abort()
+        aborted = await ctx.session.abort()
         latency = None
         if violation is not None:
-            latency = ep.clock.wall.now() - violation.wall_time
-            ep.recorder.abort_latencies_s.append(round(latency, 6))
-        ep.emit(
+            latency = ctx.clock.wall.now() - violation.wall_time
+            ctx.recorder.abort_latencies_s.append(round(latency, 6))
+        ctx.emit(
             "skill_aborted",
             aborted.sim_time_s,
             {
