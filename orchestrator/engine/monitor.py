@@ -5,6 +5,10 @@ Missed ticks (the detector failed after its retries, or a realtime tick overran 
 neither a "yes" nor a "no": the streaks stay as they are, the miss is logged as an event and
 counted, and after ``max_consecutive_missed_ticks`` misses in a row the episode fails with
 :class:`DetectorUnavailable`. A miss never passes as a satisfied constraint.
+
+Monitoring a running step (:meth:`Monitor.run`, paced by the step's clock, docs/design.md
+"Clocks") and checking "Done" with the robot idle (:meth:`Monitor.verify`) share one tick,
+:meth:`Monitor._tick`: observe, count, emit ``detector_tick``, raise on a violation.
 """
 
 import logging
@@ -13,6 +17,7 @@ from orchestrator.clients import ServiceCallError
 from orchestrator.clock import Pacer
 from orchestrator.engine.context import StepContext
 from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable
+from orchestrator.engine.observe import Answer, Observation
 
 log = logging.getLogger("doremi.orchestrator.monitor")
 
@@ -30,92 +35,65 @@ class Monitor:
         return [c for c in self.constraints if c not in self.suppressed]
 
     async def run(self, pacer: Pacer) -> None:
-        ctx = self.ctx
+        """Tick on the pacer's schedule until a violation is raised (the step's TaskGroup ends it otherwise)."""
+        recorder = self.ctx.recorder
         while True:
             tick = await pacer.next_tick()
-            ctx.recorder.tick_lateness_s.append(tick.lateness_s)
-            ctx.recorder.tick_steps.append(self.step_index)
+            recorder.tick_lateness_s.append(tick.lateness_s)
+            recorder.tick_steps.append(self.step_index)
             if tick.missed:
                 self._missed(tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=True)
             active = self.active()
-            if not active:
-                pacer.tick_done()
-                continue
-            try:
-                observation = await ctx.observer.observe(active)
-            except ServiceCallError as exc:
-                if exc.service != "detector":
-                    raise
-                self._missed(1, str(exc), tick.index)
-                pacer.tick_done()
-                continue
-            ctx.recorder.consecutive_missed = 0
-            ctx.recorder.detector_ticks += 1
-            violated = self._update(observation.answers)
-            ctx.emit(
-                "detector_tick",
-                observation.sim_time_s,
-                {
-                    "step": self.step_index,
-                    "tick": tick.index,
-                    "answers": [
-                        {"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes}
-                        for a in observation.answers
-                    ],
-                },
-            )
-            if violated is not None:
-                truth = next(a.truth for a in observation.answers if a.constraint == violated)
-                raise ConstraintViolated(
-                    violated, observation.sim_time_s, ctx.clock.wall.now(), sorted(self.last_unsatisfied), truth
-                )
+            if active:
+                await self._tick(active, tick.index)
             pacer.tick_done()
 
     async def verify(self) -> None:
         """Check the constraints with the robot idle, Δt apart, until a tick finds them all satisfied
         (returns) or one of them is answered "no" k times in a row (raises ConstraintViolated)."""
-        ctx = self.ctx
         tick = 0
         while True:
             if tick:
-                await ctx.idle(ctx.detector_period_s)
+                await self.ctx.idle(self.ctx.detector_period_s)
             active = self.active()
             if not active:
                 return
-            try:
-                observation = await ctx.observer.observe(active)
-            except ServiceCallError as exc:
-                if exc.service != "detector":
-                    raise
-                self._missed(1, str(exc), tick)
-                tick += 1
-                continue
-            ctx.recorder.consecutive_missed = 0
-            ctx.recorder.detector_ticks += 1
-            violated = self._update(observation.answers)
-            ctx.emit(
-                "detector_tick",
-                observation.sim_time_s,
-                {
-                    "step": self.step_index,
-                    "tick": tick,
-                    "verify": True,
-                    "answers": [
-                        {"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes}
-                        for a in observation.answers
-                    ],
-                },
-            )
-            if violated is not None:
-                truth = next(a.truth for a in observation.answers if a.constraint == violated)
-                raise ConstraintViolated(
-                    violated, observation.sim_time_s, ctx.clock.wall.now(), sorted(self.last_unsatisfied), truth
-                )
-            if not self.last_unsatisfied:
+            observation = await self._tick(active, tick, verify=True)
+            if observation is not None and not self.last_unsatisfied:
                 return
             tick += 1
 
-    def _update(self, answers) -> str | None:
+    async def _tick(self, active: list[str], tick_index: int, *, verify: bool = False) -> Observation | None:
+        """One detector tick: observe ``active``, count it, emit ``detector_tick`` and raise
+        :class:`ConstraintViolated` on the k-th consecutive "no". None: the tick was missed (counted)."""
+        ctx = self.ctx
+        try:
+            observation = await ctx.observer.observe(active)
+        except ServiceCallError as exc:
+            if exc.service != "detector":
+                raise
+            self._missed(1, str(exc), tick_index)
+            return None
+        ctx.recorder.consecutive_missed = 0
+        ctx.recorder.detector_ticks += 1
+        violated = self._update(observation.answers)
+        data = {"step": self.step_index, "tick": tick_index}
+        if verify:
+            data["verify"] = True
+        data["answers"] = [
+            {"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes}
+            for a in observation.answers
+        ]
+        ctx.emit("detector_tick", observation.sim_time_s, data)
+        if violated is not None:
+            truth = next(a.truth for a in observation.answers if a.constraint == violated)
+            raise ConstraintViolated(
+                violated, observation.sim_time_s, ctx.clock.wall.now(), sorted(self.last_unsatisfied), truth
+            )
+        return observation
+
+    def _update(self, answers: list[Answer]) -> str | None:
+        """Label each answer and update the streaks; the first constraint to reach k "no" in a row, if any."""
         k = self.ctx.ensemble_k
         violated = None
         self.last_unsatisfied = set()
@@ -137,16 +115,17 @@ class Monitor:
     def _missed(self, n: int, reason: str, tick_index: int, *, answered: bool = False) -> None:
         """Count and log ``n`` missed ticks; ``answered``: the detector answers, only too late for them."""
         ctx = self.ctx
-        ctx.recorder.missed_ticks += n
+        recorder = ctx.recorder
+        recorder.missed_ticks += n
         if not answered:
-            ctx.recorder.consecutive_missed += n
+            recorder.consecutive_missed += n
         log.warning("episode %s: detector tick %d missed (%s)", ctx.task_id, tick_index, reason)
         ctx.emit(
             "detector_tick_missed",
             ctx.sim_time(),
             {"step": self.step_index, "tick": tick_index, "missed": n, "reason": reason},
         )
-        if ctx.recorder.consecutive_missed >= ctx.max_consecutive_missed_ticks:
+        if recorder.consecutive_missed >= ctx.max_consecutive_missed_ticks:
             raise DetectorUnavailable(
-                f"{ctx.recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}"
+                f"{recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}"
             )
