@@ -3,25 +3,27 @@ execute steps through the primitives below, and judge success from the sim's gro
 
 import asyncio
 import logging
-from collections.abc import Callable
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any
 
-from language import ConstraintParseError, Predicate, SkillParseError, parse_constraint, parse_skill, render_constraint
+from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
-from orchestrator.engine.errors import DetectorUnavailable, StepLimitReached, TimeLimitReached
+from orchestrator.engine.context import EventSink, OwnEffect, StepContext
+from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable, StepLimitReached, TimeLimitReached
+from orchestrator.engine.monitor import Monitor
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
 from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
-from schemas.planner import Feedback, FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
+from schemas.planner import FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
 from schemas.sim import SessionCreate, SkillStatus
 
 log = logging.getLogger("doremi.orchestrator.episode")
 
-EventSink = Callable[[str, float | None, dict[str, Any]], None]
+__all__ = ["Episode", "EpisodeServices", "EventSink", "Policy"]
 
 
 @dataclass
@@ -31,53 +33,19 @@ class EpisodeServices:
     sim: SimClient
 
 
-def negation_of(constraint: str) -> str:
-    """The violation text for the planner: the violated constraint negated, in canonical phrasing (D.2)."""
-    try:
-        predicate = parse_constraint(constraint)
-    except ConstraintParseError:
-        return f"not: {constraint}"
-    return render_constraint(type(predicate)(predicate.name, predicate.args, not predicate.negated))
+class Policy(ABC):
+    """What an episode runs (docs/design.md "Baselines"): DoReMi or a baseline, written in the
+    episode's primitives below. The caller builds it (``orchestrator.policies.make_policy``)."""
 
+    name: str
+    monitors: bool = False  # whether steps run beside the constraint monitor
 
-def success_constraint(skill: str) -> str | None:
-    """The success question of a step, from its intended effect (the success detector of CLIPort/IM)."""
-    try:
-        parsed = parse_skill(skill)
-    except SkillParseError:
-        return None
-    if parsed.verb == "pick" and parsed.obj:
-        return render_constraint(parse_constraint(f"robot is holding {parsed.obj}"))
-    if parsed.verb == "place" and parsed.obj and parsed.target:
-        relation = "in" if parsed.target == "fixture" else "on"  # the room's plate is a support, as the sim judges it
-        return render_constraint(parse_constraint(f"{parsed.obj} is {relation} {parsed.target}"))
-    if parsed.verb == "go_to" and parsed.target:
-        return render_constraint(parse_constraint(f"robot is near {parsed.target}"))
-    return None
+    @abstractmethod
+    async def run(self, episode: "Episode") -> str:
+        """Plan and execute until the task is over; returns why it ended ('done', 'plan_complete').
 
-
-def step_feedback(result: StepResult) -> list[Feedback]:
-    """What the planner is told about a step it planned (Algorithm 1, line 8; planner README):
-
-    - a violation: ``[Constraint violation: <negated constraint>]``, and what the aborted skill had
-      already done by its own effect (a place that released its block, a pick that grasped), as
-      ``[Detector: The robot is [not] holding X]``: the sim keeps a held block held on abort, so
-      the planner assumes nothing was let go of unless it is told;
-    - a skill the sim refused or failed: ``[Success: no, <the sim's reason>]``, so the planner
-      does not plan it again as if it had run.
-    """
-    out: list[Feedback] = []
-    if result.violation is not None:
-        out.append(Feedback(kind="violation", text=negation_of(result.violation.constraint)))
-        for kind, obj in result.own_effects[-1:]:
-            out.append(
-                Feedback(
-                    kind="detector", text=render_constraint(Predicate("holding", (obj,), negated=kind == "released"))
-                )
-            )
-    elif result.outcome == "failed":
-        out.append(Feedback(kind="success", text=f"no, {result.reason}"[:500] if result.reason else "no"))
-    return out
+        The episode raises TimeLimitReached, service failures and cancellation through this.
+        """
 
 
 class Episode:
@@ -90,18 +58,17 @@ class Episode:
         clock: Clock,
         settings: OrchestratorSettings,
         *,
+        policy: Policy,
         emit: EventSink | None = None,
         task_id: str = "local",
     ) -> None:
-        from orchestrator.policies import make_policy
-
         self.spec = spec
         self.services = services
         self.clock = clock
         self.settings = settings
         self.task_id = task_id
         self._emit = emit
-        self.policy = make_policy(spec.policy, spec)
+        self.policy = policy
         self.recorder = EpisodeRecorder()
         self.history: list[HistoryEntry] = []
         self.n_plans = 0
@@ -111,6 +78,7 @@ class Episode:
         self.time_limit_s: float | None = None  # set by run() from the spec, the settings, else the session info
         self.session: SimSession | None = None
         self.observer: Observer | None = None
+        self.step_context: StepContext | None = None  # what each step sees of the episode, once the session is open
         self.ended_reason = "not started"
         self.detector_warnings: list[str] = []
         self.detector_models: list[str] = []
@@ -172,6 +140,7 @@ class Episode:
             on_warnings=self._detector_warned,
             on_detector=self._detector_answered,
         )
+        self.step_context = self._step_context()
         self.emit(
             "session_opened",
             self.sim_time_s,
@@ -202,6 +171,24 @@ class Episode:
             await asyncio.shield(self._close())
             self.emit("episode_ended", self.sim_time_s, {"success": self.success, "ended_reason": self.ended_reason})
         return self.result()
+
+    def _step_context(self) -> StepContext:
+        return StepContext(
+            session=self.session,
+            observer=self.observer,
+            recorder=self.recorder,
+            clock=self.clock,
+            emit=self.emit,
+            sim_time=lambda: self.sim_time_s,
+            advance=self.advance,
+            idle=self.idle,
+            monitors=self.policy.monitors,
+            sim_step_s=self.settings.sim_step_s,
+            detector_period_s=self.spec.detector_period_s,
+            ensemble_k=self.spec.ensemble_k,
+            max_consecutive_missed_ticks=self.settings.max_consecutive_missed_ticks,
+            task_id=self.task_id,
+        )
 
     async def _judge(self) -> None:
         """Success from the sim's ground truth of the goal, never from the detector (docs/design.md)."""
@@ -313,7 +300,7 @@ class Episode:
         )
         return response
 
-    async def advance(self, dt_s: float, on_event: Callable[[str, str | None], None] | None = None) -> SkillStatus:
+    async def advance(self, dt_s: float, on_event: OwnEffect | None = None) -> SkillStatus:
         """Step the sim by ``dt_s``; record its events; return the skill status."""
         response = await self.session.step(dt_s)
         self.sim_time_s = response.sim_time_s
@@ -340,7 +327,7 @@ class Episode:
         deadline, kind = self.deadline_s, "time_limit"
         if replan_at_s is not None and replan_at_s < deadline:
             deadline, kind = replan_at_s, "replan"
-        runner = StepRunner(self, index, skill, list(monitor or []), deadline, kind)
+        runner = StepRunner(self.step_context, index, skill, list(monitor or []), deadline, kind)
         try:
             result = await runner.run()
         except asyncio.CancelledError:
@@ -355,28 +342,6 @@ class Episode:
         if result.outcome == "aborted_time_limit":
             raise TimeLimitReached()
         return result
-
-    def violation_raised(self, step_index: int, violation, *, feedback_kind: str = "violation") -> float | None:
-        """Time the detection and tell the world, before the abort goes out. ``feedback_kind`` is how
-        the planner hears of it: ``violation`` mid-skill, ``detector`` after the step ended."""
-        try:
-            objects = parse_constraint(violation.constraint).args
-        except ConstraintParseError:
-            objects = ()
-        detection = self.recorder.violation_raised(violation.sim_time_s, objects)
-        self.emit(
-            "violation",
-            violation.sim_time_s,
-            {
-                "step": step_index,
-                "constraint": violation.constraint,
-                "feedback": negation_of(violation.constraint),
-                "feedback_kind": feedback_kind,
-                "detection_time_s": detection,
-                "ground_truth_satisfied": violation.truth,
-            },
-        )
-        return detection
 
     def _record_step(self, index: int, skill: str, constraints: list[str], result: StepResult) -> None:
         violation = result.violation
@@ -427,9 +392,6 @@ class Episode:
         """Before 'Done' is accepted, the constraints that should hold now are checked with the robot
         idle (the step 'Done' is monitored like any other: paper D, the n-th constraints are used for
         the (n+1)-th step). Returns the violation, or None when they hold."""
-        from orchestrator.engine.errors import ConstraintViolated
-        from orchestrator.engine.monitor import Monitor
-
         kept = []
         for text in dict.fromkeys(constraints):
             try:
@@ -440,11 +402,11 @@ class Episode:
         if not kept:
             return None
         index = len(self.recorder.steps)
-        monitor = Monitor(self, kept, set(), index)
+        monitor = Monitor(self.step_context, kept, set(), index)
         try:
             await monitor.verify()
         except ConstraintViolated as violation:
-            detection = self.violation_raised(index, violation, feedback_kind="detector")
+            detection = self.step_context.violation_raised(index, violation, feedback_kind="detector")
             self.recorder.violations.append(
                 Violation(
                     constraint=violation.constraint,
@@ -465,11 +427,9 @@ class Episode:
             )
         return None
 
-    async def check_success(self, skill: str, *, oracle: bool = False) -> bool | None:
-        """The success detector: the step's effect asked of the detector (or of the ground truth)."""
-        constraint = success_constraint(skill)
-        if constraint is None:
-            return None
+    async def check_success(self, skill: str, constraint: str, *, oracle: bool = False) -> bool:
+        """The success detector (5.1): ``constraint``, the intended effect of ``skill``, asked of the
+        detector (or of the ground truth); the answer is labelled like a monitor's."""
         observation = await self.think(self.observer.observe([constraint], mode="oracle" if oracle else None))
         answer = observation.answers[0]
         self.recorder.label(answer.satisfied, answer.truth)
