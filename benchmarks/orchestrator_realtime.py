@@ -28,8 +28,8 @@ async def main(args: argparse.Namespace) -> None:
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
     from orchestrator.engine import Episode
-    from orchestrator.stack import needed_services, open_stack
     from orchestrator.policies import make_policy
+    from orchestrator.stack import needed_services, open_stack
     from schemas.orchestrator import TaskCreate
 
     settings = OrchestratorSettings(db_path=":memory:")

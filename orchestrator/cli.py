@@ -117,8 +117,8 @@ async def _run(task, args):
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
     from orchestrator.engine import Episode
-    from orchestrator.stack import needed_services, open_stack
     from orchestrator.policies import make_policy
+    from orchestrator.stack import needed_services, open_stack
     from orchestrator.transcript import Transcript
 
     settings = OrchestratorSettings(db_path=":memory:")

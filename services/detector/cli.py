@@ -218,9 +218,9 @@ def _data_meta(root: Path) -> dict:
 
 
 def _finetune(args: argparse.Namespace) -> int:
-    from services.detector.backends import REGISTRY
     from services.detector.config import DetectorSettings
     from services.detector.dataset.format import load_frames, read_split
+    from services.detector.registry import REGISTRY
     from services.detector.training.finetune_blip2 import LabelledQuestion, LoraRecipe, finetune, select_demo_pairs
 
     logging.getLogger("doremi.detector").setLevel(logging.INFO)
@@ -249,9 +249,9 @@ def _finetune(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from services.common.threads import limit_threads
-    from services.detector.backends import REGISTRY
     from services.detector.config import DetectorSettings
     from services.detector.dataset.format import has_split
+    from services.detector.registry import REGISTRY
     from services.detector.training.evaluate import evaluate
 
     limit_threads(args.threads)

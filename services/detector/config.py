@@ -9,7 +9,7 @@ from pydantic_settings import SettingsConfigDict
 
 from schemas.detector import MAX_CONSTRAINTS_PER_FRAME
 from services.common.settings import ServiceSettings
-from services.detector.backends import REGISTRY
+from services.detector.registry import REGISTRY
 
 DEFAULT_COMPACT_WEIGHTS = Path(__file__).resolve().parent / "weights"
 # The paper's detector is BLIP-2 ViT-g Flan-T5-XL (B.4); the others are its VLM ablation (Table 5).

@@ -6,9 +6,9 @@ from fastapi import FastAPI
 
 from services.common.app import build_app
 from services.detector.api import router
-from services.detector.backends import REGISTRY
 from services.detector.config import DetectorSettings, get_settings
 from services.detector.detection import Detector
+from services.detector.registry import REGISTRY
 
 
 def create_app(settings: DetectorSettings | None = None) -> FastAPI:

@@ -6,8 +6,8 @@ from fastapi import FastAPI
 
 from services.common.app import build_app
 from services.planner.api import router
-from services.planner.backends import REGISTRY
 from services.planner.config import PlannerSettings, get_settings
+from services.planner.registry import REGISTRY
 
 
 def create_app(settings: PlannerSettings | None = None) -> FastAPI:

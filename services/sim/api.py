@@ -29,10 +29,10 @@ from schemas.sim import (
 from services.common.app import require_ready
 from services.common.errors import ServiceError
 from services.common.registry import UnknownBackendError
+from services.sim.errors import SceneError
 from services.sim.metrics import SimMetrics
 from services.sim.predicates import ConstraintCheckError
 from services.sim.render import MEDIA_TYPES, FrameRenderer, SessionClosed
-from services.sim.scenes.base import SceneError
 from services.sim.session import Session, SkillBusy
 from services.sim.sessions import SessionManager, SessionNotFound, TooManySessions
 

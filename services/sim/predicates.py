@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 from language import ConstraintParseError, Predicate, parse_constraint, split_constraints
 from schemas.sim import ConstraintTruth
-from services.sim.scenes.base import Scene, SceneError
+from services.sim.errors import SceneError
+from services.sim.scenes.base import Scene
 
 
 class ConstraintCheckError(ValueError):

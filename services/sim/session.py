@@ -22,7 +22,8 @@ from schemas.sim import (
     StepResponse,
 )
 from services.sim import predicates
-from services.sim.scenes.base import Scene, SceneError
+from services.sim.errors import SceneError
+from services.sim.scenes.base import Scene
 from services.sim.skills.base import SkillController
 
 

@@ -14,7 +14,7 @@ from services.detector.compact.object_net import ObjectNet
 from services.detector.config import DetectorSettings
 from services.detector.training.evaluate import evaluate
 from services.detector.training.train_compact import TrainRecipe, train
-from services.sim.scenes.tabletop_model import COLORS
+from services.sim.objects.colors import COLORS
 from tests.detector.synthetic import COLOURS, synthetic_frame, write_synthetic_dataset
 
 SMALL = CompactConfig(image_size=32, stem_channels=(8, 16, 16), text_hidden=32, head_hidden=16, architecture="object")

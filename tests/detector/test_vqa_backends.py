@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from services.detector.backends import REGISTRY
 from services.detector.config import DetectorSettings
+from services.detector.registry import REGISTRY
 from services.detector.training.finetune_blip2 import LabelledQuestion, LoraRecipe, attach_lora, finetune, train_step
 from tests.detector.tiny_vlm import save_tiny_blip2, save_tiny_blip_vqa, save_tiny_instructblip
 

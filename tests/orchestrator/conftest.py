@@ -11,8 +11,8 @@ from orchestrator.clients import RetryPolicy  # noqa: E402
 from orchestrator.clock import make_clock  # noqa: E402
 from orchestrator.config import OrchestratorSettings  # noqa: E402
 from orchestrator.engine import Episode, EpisodeServices  # noqa: E402
-from orchestrator.stack import CallPolicy, clients_over  # noqa: E402
 from orchestrator.policies import make_policy  # noqa: E402
+from orchestrator.stack import CallPolicy, clients_over  # noqa: E402
 from schemas.orchestrator import TaskCreate  # noqa: E402
 from tests.orchestrator.fakes import FakeDetector, FakePlanner, FakeSim  # noqa: E402
 

@@ -139,8 +139,9 @@ def _pixels_near(rgb: np.ndarray, color: tuple[float, float, float], radius: flo
 
 async def test_front_frame_tells_the_blocks_the_arm_and_the_fixture_apart(client):
     """Each block shows as a patch of its own colour in a 224×224 front frame, beside the arm and the fixture."""
+    from services.sim.objects.colors import COLORS
     from services.sim.robots.ur5e import JOINT_RGBA
-    from services.sim.scenes.tabletop_model import COLORS, FIXTURE_RGBA
+    from services.sim.scenes.tabletop_model import FIXTURE_RGBA
 
     info = await _create(client)
     rgb = await _front_rgb(client, info.session_id)

@@ -8,10 +8,10 @@ import pytest
 
 from language import Predicate
 from schemas.tasks import TaskSpec
+from services.sim.errors import SceneError
+from services.sim.objects.colors import COLORS, SEEN_COLORS, UNSEEN_COLORS
 from services.sim.predicates import ConstraintCheckError
-from services.sim.scenes.base import SceneError
 from services.sim.scenes.tabletop import MIN_BLOCK_GAP, MIN_FIXTURE_GAP, TabletopScene
-from services.sim.scenes.tabletop_model import COLORS, SEEN_COLORS, UNSEEN_COLORS
 from services.sim.tasks.tabletop import parse_instruction, stack_instruction
 from tests.sim.conftest import STACK_SKILLS, make_session, run_skill
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from services.sim.scenes.base import SceneError
+from services.sim.errors import SceneError
 from services.sim.session import SkillBusy
 from services.sim.skills.base import StallDetector
 from tests.sim.conftest import make_session, run_skill

@@ -1,13 +1,4 @@
-"""Detector backends by name; each is imported only when chosen (torch/transformers stay unloaded until then)."""
+"""The detector backends, one module or package each.
 
-from services.common.registry import BackendRegistry
-
-REGISTRY = BackendRegistry(
-    "detector",
-    {
-        "compact": "services.detector.backends.compact:CompactDetector",
-        "blip2": "services.detector.backends.vqa:Blip2Detector",
-        "instructblip": "services.detector.backends.vqa:InstructBlipDetector",
-        "blip": "services.detector.backends.vqa:BlipVqaDetector",
-    },
-)
+`services.detector.registry` names them and imports each only when it is chosen.
+"""

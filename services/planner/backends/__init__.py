@@ -1,12 +1,4 @@
-"""Planner backends by name; each is imported only when chosen."""
+"""The planner backends, one module or package each.
 
-from services.common.registry import BackendRegistry
-
-REGISTRY = BackendRegistry(
-    "planner",
-    {
-        "symbolic": "services.planner.backends.symbolic:SymbolicPlanner",
-        "hf": "services.planner.backends.hf:HFPlanner",
-        "openai": "services.planner.backends.openai:OpenAIPlanner",
-    },
-)
+`services.planner.registry` names them and imports each only when it is chosen.
+"""

@@ -19,15 +19,6 @@ from services.sim.events import EventLog
 from services.sim.skills.base import SkillController
 
 
-class SceneError(ValueError):
-    """A request that names something the scene does not have; becomes a 422 problem naming ``field``."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(reason)
-        self.field = field
-        self.reason = reason
-
-
 class Task(Protocol):
     """What a scene needs of its task (``services/sim/tasks/<scene>.py``)."""
 

@@ -14,6 +14,17 @@ import numpy as np
 from language import Predicate, Skill, display_name, normalize_name, render_constraint
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
+from services.sim.errors import SceneError
+from services.sim.objects.room import (
+    BOX_COLORS,
+    DISTRACTORS,
+    PLATE,
+    PLATE_RADIUS,
+    PLATE_TOP,
+    TRAINING_FOODS,
+    UNSEEN_FOODS,
+    kind_of,
+)
 from services.sim.robots.humanoid import (
     FIRST_PERSON_CAMERA,
     HAND_BODY,
@@ -23,7 +34,7 @@ from services.sim.robots.humanoid import (
     Humanoid,
 )
 from services.sim.robots.humanoid_sensing import ObstacleFan
-from services.sim.scenes.base import Scene, SceneError
+from services.sim.scenes.base import Scene
 from services.sim.scenes.room_layout import (
     TABLE_HALF_DEPTH,
     TABLE_HEIGHT,
@@ -35,16 +46,6 @@ from services.sim.scenes.room_layout import (
     prepare_food_layout,
 )
 from services.sim.scenes.room_model import body_name, build_room, weld_name
-from services.sim.scenes.room_objects import (
-    BOX_COLORS,
-    DISTRACTORS,
-    PLATE,
-    PLATE_RADIUS,
-    PLATE_TOP,
-    TRAINING_FOODS,
-    UNSEEN_FOODS,
-    kind_of,
-)
 from services.sim.scenes.room_obstacles import ObstacleCourse
 from services.sim.scenes.room_workspace import RoomWorkspace
 from services.sim.skills.base import SkillController

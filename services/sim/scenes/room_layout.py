@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.sim.scenes.room_objects import BOX_HALF, PLATE, PLATE_RADIUS, kind_of
+from services.sim.objects.room import BOX_HALF, PLATE, PLATE_RADIUS, kind_of
 
 ROOM_HALF = (2.8, 2.4)  # inner half extents of the walls
 WALL_HEIGHT = 1.0

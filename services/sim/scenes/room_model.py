@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from services.sim.objects.room import kind_of
 from services.sim.robots.humanoid import HAND_BODY, humanoid_mjcf
 from services.sim.scenes.room_layout import (
     ROOM_HALF,
@@ -24,7 +25,6 @@ from services.sim.scenes.room_layout import (
     RoomLayout,
     Table,
 )
-from services.sim.scenes.room_objects import kind_of
 
 OBSTACLE_POOL = 4
 OBSTACLE_HALF = (0.25, 0.4, 0.5)  # depth, width, height halves: a 0.8 m wide, 1 m tall barrier

@@ -17,8 +17,9 @@ from collections.abc import Iterator
 import mujoco
 import numpy as np
 
+from services.sim.errors import SceneError
+from services.sim.objects.room import PLATE, PLATE_TOP, kind_of
 from services.sim.robots.humanoid import SHOULDER_Y, AssistantSuction, Humanoid
-from services.sim.scenes.base import SceneError
 from services.sim.scenes.room_layout import (
     FRONT_MARGIN,
     ROOM_HALF,
@@ -28,7 +29,6 @@ from services.sim.scenes.room_layout import (
     RoomLayout,
     Table,
 )
-from services.sim.scenes.room_objects import PLATE, PLATE_TOP, kind_of
 from services.sim.scenes.room_obstacles import ObstacleCourse
 from services.sim.skills.mobile_manipulation import can_pick_from, shoulder_distance
 

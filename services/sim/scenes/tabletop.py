@@ -14,14 +14,14 @@ import numpy as np
 from language import Predicate, Skill, normalize_name, render_constraint
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
+from services.sim.errors import SceneError
+from services.sim.objects.colors import COLORS, SEEN_COLORS
 from services.sim.robots.ur5e import SEED_Q, TOOL_BODY, SuctionGripper, Ur5eArm, tool_down_matrix
-from services.sim.scenes.base import Scene, SceneError
+from services.sim.scenes.base import Scene
 from services.sim.scenes.tabletop_model import (
     BLOCK_HALF,
-    COLORS,
     FIXTURE_INNER_HALF,
     FIXTURE_OUTER_HALF,
-    SEEN_COLORS,
     Appearance,
     BlockSpec,
     build_xml,

@@ -13,8 +13,8 @@ import numpy as np
 
 from language import Predicate
 from schemas.tasks import TaskSpec
-from services.sim.scenes.base import SceneError
-from services.sim.scenes.room_objects import BOX_COLORS, FOOD_KINDS, PLATE, TRAINING_FOODS, UNSEEN_FOODS
+from services.sim.errors import SceneError
+from services.sim.objects.room import BOX_COLORS, FOOD_KINDS, PLATE, TRAINING_FOODS, UNSEEN_FOODS
 
 Evaluate = Callable[[Predicate], bool]
 

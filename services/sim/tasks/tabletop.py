@@ -13,7 +13,7 @@ import numpy as np
 
 from language import Predicate
 from schemas.tasks import TaskSpec
-from services.sim.scenes.base import SceneError
+from services.sim.errors import SceneError
 
 Evaluate = Callable[[Predicate], bool]
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from language import Predicate
-from services.sim.scenes.base import SceneError
+from services.sim.errors import SceneError
 from services.sim.skills.mobile import TURN_ANGLE_DEG
 from tests.sim.room.conftest import kinds, room_session, run_skill, teleport
 

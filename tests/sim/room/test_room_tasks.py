@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from schemas.tasks import TaskParams, TaskSpec
-from services.sim.scenes.base import SceneError
-from services.sim.scenes.room_objects import BOX_COLORS, TRAINING_FOODS, UNSEEN_FOODS
+from services.sim.errors import SceneError
+from services.sim.objects.room import BOX_COLORS, TRAINING_FOODS, UNSEEN_FOODS
 from services.sim.tasks.room import (
     FINISH_RANGE_M,
     food_instruction,

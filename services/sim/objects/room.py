@@ -8,7 +8,7 @@ on; ``grip_offset`` is the distance from the body origin to where the suction cu
 import math
 from dataclasses import dataclass
 
-from services.sim.scenes.tabletop_model import SEEN_COLORS
+from services.sim.objects.colors import SEEN_COLORS
 
 # The tabletop's hues: a colour name looks the same in both scenes.
 BOX_COLORS: dict[str, tuple[float, float, float]] = {

@@ -1,0 +1,13 @@
+"""Detector backends by name; each is imported only when chosen (torch/transformers stay unloaded until then)."""
+
+from services.common.registry import BackendRegistry
+
+REGISTRY = BackendRegistry(
+    "detector",
+    {
+        "compact": "services.detector.backends.compact:CompactDetector",
+        "blip2": "services.detector.backends.vqa:Blip2Detector",
+        "instructblip": "services.detector.backends.vqa:InstructBlipDetector",
+        "blip": "services.detector.backends.vqa:BlipVqaDetector",
+    },
+)
