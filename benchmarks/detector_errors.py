@@ -4,7 +4,8 @@ Labels flip between two frames when a block leaves the suction cup or lands; que
 near such a change are ambiguous by construction. This splits a split's errors into those near
 a change and those far from one, and lists the far ones (the model's real mistakes).
 
-    .venv/bin/python benchmarks/detector_errors.py [--data data/detector] [--split test] [--model services/detector/weights]
+    .venv/bin/python benchmarks/detector_errors.py [--data data/detector] [--split test] \
+        [--model services/detector/weights]
 """
 
 import argparse

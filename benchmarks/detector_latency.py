@@ -155,7 +155,8 @@ def main() -> int:
                     row = {"backend": name, **measure(url, frames, n, args.requests, args.warmup)}
                     results.append(row)
                     print(
-                        f"{name:<11} {n} constraint(s): HTTP p50 {row['http']['p50_ms']:.2f} ms  p99 {row['http']['p99_ms']:.2f} ms"
+                        f"{name:<11} {n} constraint(s): HTTP p50 {row['http']['p50_ms']:.2f} ms  "
+                        f"p99 {row['http']['p99_ms']:.2f} ms"
                         f"  | server p50 {row['server']['p50_ms']:.2f} ms  p99 {row['server']['p99_ms']:.2f} ms"
                     )
             finally:

@@ -4,8 +4,9 @@ A constraint counts as violated when P(violated) >= c (services/detector/operati
 The point the weights run at is chosen on val (``doremi detector calibrate``); this shows what
 the other splits would have given at each c, to report beside it, never to choose by.
 
-    .venv/bin/python benchmarks/detector_operating_points.py [--data data/detector] [--model services/detector/weights] \
-        [--splits val,test,unseen] [--points 0.5,0.6,0.7,0.8,0.87,0.9,0.95]
+    .venv/bin/python benchmarks/detector_operating_points.py [--data data/detector] \
+        [--model services/detector/weights] [--splits val,test,unseen] \
+        [--points 0.5,0.6,0.7,0.8,0.87,0.9,0.95]
 """
 
 import argparse

@@ -60,7 +60,8 @@ async def main(args: argparse.Namespace) -> None:
             successes += result.success
             missed += result.missed_ticks
             print(
-                f"seed {seed}: success={result.success} sim={result.exec_time_s:.2f}s violations={len(result.violations)} "
+                f"seed {seed}: success={result.success} sim={result.exec_time_s:.2f}s "
+                f"violations={len(result.violations)} "
                 f"ticks={len(episode.recorder.tick_lateness_s)} missed={result.missed_ticks}",
                 flush=True,
             )
@@ -68,21 +69,26 @@ async def main(args: argparse.Namespace) -> None:
     ms = lambda xs, q: percentile(xs, q) * 1000  # noqa: E731
     print()
     print(
-        f"machine: {platform.machine()} {os.cpu_count()} CPU(s), load average {os.getloadavg()[0]:.1f}; python {platform.python_version()}"
+        f"machine: {platform.machine()} {os.cpu_count()} CPU(s), load average {os.getloadavg()[0]:.1f}; "
+        f"python {platform.python_version()}"
     )
     print(
-        f"episodes: {args.episodes} (successes {successes}), sim {sim:.1f} s in wall {wall:.1f} s (realtime factor {sim / wall:.2f})"
+        f"episodes: {args.episodes} (successes {successes}), sim {sim:.1f} s in wall {wall:.1f} s "
+        f"(realtime factor {sim / wall:.2f})"
     )
     print(f"monitor ticks: {len(lateness)}, missed {missed}")
     print(
-        f"tick lateness vs absolute deadline (ms): p50 {ms(lateness, 0.5):.2f}  p95 {ms(lateness, 0.95):.2f}  p99 {ms(lateness, 0.99):.2f}  max {max(lateness) * 1000:.2f}"
+        f"tick lateness vs absolute deadline (ms): p50 {ms(lateness, 0.5):.2f}  p95 {ms(lateness, 0.95):.2f}  "
+        f"p99 {ms(lateness, 0.99):.2f}  max {max(lateness) * 1000:.2f}"
     )
     print(
-        f"tick period jitter |Δ lateness| (ms): p50 {ms(intervals, 0.5):.2f}  p95 {ms(intervals, 0.95):.2f}  p99 {ms(intervals, 0.99):.2f}"
+        f"tick period jitter |Δ lateness| (ms): p50 {ms(intervals, 0.5):.2f}  p95 {ms(intervals, 0.95):.2f}  "
+        f"p99 {ms(intervals, 0.99):.2f}"
     )
     if aborts:
         print(
-            f"abort latency (ms, n={len(aborts)}): p50 {ms(aborts, 0.5):.2f}  p95 {ms(aborts, 0.95):.2f}  max {max(aborts) * 1000:.2f}  mean {statistics.mean(aborts) * 1000:.2f}"
+            f"abort latency (ms, n={len(aborts)}): p50 {ms(aborts, 0.5):.2f}  p95 {ms(aborts, 0.95):.2f}  "
+            f"max {max(aborts) * 1000:.2f}  mean {statistics.mean(aborts) * 1000:.2f}"
         )
     print(f"violations: {violations}")
 

@@ -70,7 +70,8 @@ def main() -> int:
     hits, n = totals["all"]
     latencies.sort()
     print(
-        f"\nstep scoring latency: p50 {latencies[len(latencies) // 2] * 1000:.0f} ms, p95 {latencies[int(len(latencies) * 0.95)] * 1000:.0f} ms"
+        f"\nstep scoring latency: p50 {latencies[len(latencies) // 2] * 1000:.0f} ms, "
+        f"p95 {latencies[int(len(latencies) * 0.95)] * 1000:.0f} ms"
     )
     verdict = "hf" if hits / n >= THRESHOLD else "symbolic"
     print(f"agreement {hits}/{n} = {hits / n:.1%} -> embedded default: {verdict} (threshold {THRESHOLD:.0%})")

@@ -133,7 +133,8 @@ def main() -> int:
     rows.append((f"hf ({hf.model_id})", *asyncio.run(time_backend(hf, request, args.hf_runs))))
 
     print(
-        f"state: D.3 step 5 ({len(request.admissible_skills)} admissible skills, {len(request.admissible_constraints)} constraint phrases)"
+        f"state: D.3 step 5 ({len(request.admissible_skills)} admissible skills, "
+        f"{len(request.admissible_constraints)} constraint phrases)"
     )
     print(f"hf load (safetensors cache): {load_s:.1f} s\n")
     print("| backend | runs | p50 ms | p95 ms | answer |\n| --- | ---: | ---: | ---: | --- |")

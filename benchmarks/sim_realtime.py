@@ -94,13 +94,15 @@ async def main() -> None:
     rtf = [r["realtime_factor"] for r in results]
     print("\n3-block stack over loopback HTTP (uvicorn, 1 thread), one 224x224 JPEG front frame every 0.2 s sim:")
     print(
-        f"  success {sum(r['success'] for r in results)}/{len(results)}; sim time mean {statistics.fmean(r['sim_time_s'] for r in results):.2f} s"
+        f"  success {sum(r['success'] for r in results)}/{len(results)}; "
+        f"sim time mean {statistics.fmean(r['sim_time_s'] for r in results):.2f} s"
     )
     print(f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x")
     total_sim = sum(r["sim_time_s"] for r in results)
     print(
         f"  CPU time: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {total_sim:.1f} s of sim time -> "
-        f"{total_sim / server_cpu:.1f}x real time per server core, {total_sim / (server_cpu + client_cpu):.1f}x for server and client on one core"
+        f"{total_sim / server_cpu:.1f}x real time per server core, "
+        f"{total_sim / (server_cpu + client_cpu):.1f}x for server and client on one core"
     )
     print(f"  load average during the run: {os.getloadavg()[0]:.1f}")
     print("  " + summary("frame call during episodes", [m for r in results for m in r["frame_ms"]]))
@@ -112,7 +114,8 @@ async def main() -> None:
     in_process = [await run_demo(stack_spec(seed)) for seed in range(min(3, args.episodes))]
     rtf_ip = [r["realtime_factor"] for r in in_process]
     print(
-        f"\nIn process (ASGI transport, no sockets), same episodes: realtime factor median {statistics.median(rtf_ip):.1f}x"
+        f"\nIn process (ASGI transport, no sockets), same episodes: "
+        f"realtime factor median {statistics.median(rtf_ip):.1f}x"
     )
 
 

@@ -68,11 +68,13 @@ async def over_http(url: str, server_pid: int, tasks: list[str], episodes: int, 
                 f"{sum(r['violations'] for r in results)}"
             )
             print(
-                f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, min {min(rtf):.1f}x, max {max(rtf):.1f}x"
+                f"  realtime factor (wall): median {statistics.median(rtf):.1f}x, "
+                f"min {min(rtf):.1f}x, max {max(rtf):.1f}x"
             )
             print(
                 f"  CPU: server {server_cpu:.2f} s, client {client_cpu:.2f} s for {sim:.1f} s of sim time -> "
-                f"{sim / server_cpu:.1f}x per server core, {sim / (server_cpu + client_cpu):.1f}x server and client on one core"
+                f"{sim / server_cpu:.1f}x per server core, "
+                f"{sim / (server_cpu + client_cpu):.1f}x server and client on one core"
             )
             print("  " + summary("frame call", [m for r in results for m in r["frame_ms"]]))
             print("  " + summary("step call (0.2 s)", [m for r in results for m in r["step_ms"]]))

@@ -30,7 +30,10 @@ def pct(values: list[float], q: float) -> float:
 
 
 def summary(name: str, values: list[float], unit: str = "ms") -> str:
-    return f"{name}: p50 {pct(values, 50):.2f} {unit}, p99 {pct(values, 99):.2f} {unit}, mean {statistics.fmean(values):.2f} {unit} (n={len(values)})"
+    return (
+        f"{name}: p50 {pct(values, 50):.2f} {unit}, p99 {pct(values, 99):.2f} {unit}, "
+        f"mean {statistics.fmean(values):.2f} {unit} (n={len(values)})"
+    )
 
 
 async def wait_ready(url: str, timeout_s: float = 60.0) -> None:

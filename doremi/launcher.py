@@ -326,7 +326,8 @@ def cmd_up(args) -> int:
             for svc in group.running:
                 if svc.process is not None and svc.process.poll() is not None:
                     print(
-                        f"{svc.name} exited with code {svc.process.returncode}; stopping the others:\n{_tail(svc.log_path)}",
+                        f"{svc.name} exited with code {svc.process.returncode}; "
+                        f"stopping the others:\n{_tail(svc.log_path)}",
                         file=sys.stderr,
                     )
                     return 1

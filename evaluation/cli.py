@@ -121,7 +121,8 @@ def theory_command(args: argparse.Namespace) -> int:
         f"(±{mc['time_saving_se']:.5f})   rel. diff {err['time_saving_mc_vs_eq2_rel']:+.2%}"
     )
     print(
-        f"  capped cost   exact   {cf['exact_capped_time_saving_s']:.5f} s   Monte-Carlo {mc['capped_time_saving_s']:.5f} s"
+        f"  capped cost   exact   {cf['exact_capped_time_saving_s']:.5f} s   "
+        f"Monte-Carlo {mc['capped_time_saving_s']:.5f} s"
     )
     print(
         f"  success gain  exact   {cf['exact_success_gain']:.5f}     Monte-Carlo {mc['success_gain']:.5f} "

@@ -155,8 +155,10 @@ async def _run(task, args):
 def _summary(result) -> str:
     c = result.detector_confusion
     lines = [
-        f"success: {result.success}   sim time: {result.exec_time_s:.2f} s   wall: {result.wall_time_s:.2f} s   plans: {result.n_plans}",
-        f"violations: {len(result.violations)}   detection times (s): {', '.join(f'{t:.2f}' for t in result.detection_times_s) or '-'}"
+        f"success: {result.success}   sim time: {result.exec_time_s:.2f} s   wall: {result.wall_time_s:.2f} s   "
+        f"plans: {result.n_plans}",
+        f"violations: {len(result.violations)}   "
+        f"detection times (s): {', '.join(f'{t:.2f}' for t in result.detection_times_s) or '-'}"
         f"   abort latencies (ms): {', '.join(f'{t * 1000:.1f}' for t in result.abort_latencies_s) or '-'}",
         f"detector: tp={c.tp} tn={c.tn} fp={c.fp} fn={c.fn}   missed ticks: {result.missed_ticks}",
     ]

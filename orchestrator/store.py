@@ -127,7 +127,8 @@ class TaskStore:
     async def events(self, task_id: str, after_seq: int = -1) -> list[EpisodeEvent]:
         rows = await self._run(
             self._query,
-            "SELECT task_id, seq, kind, sim_time_s, wall_time, data FROM events WHERE task_id = ? AND seq > ? ORDER BY seq",
+            "SELECT task_id, seq, kind, sim_time_s, wall_time, data FROM events "
+            "WHERE task_id = ? AND seq > ? ORDER BY seq",
             (task_id, after_seq),
         )
         return [

@@ -43,7 +43,10 @@ class TaskCreate(TaskSpec):
     backends: BackendHints = Field(default_factory=BackendHints)
     record_video: bool = Field(
         default=False,
-        description="Film the episode (the detector's frames bordered green/red, Figures 11-12); served by GET /v1/tasks/{id}/video.",
+        description=(
+            "Film the episode (the detector's frames bordered green/red, Figures 11-12); "
+            "served by GET /v1/tasks/{id}/video."
+        ),
     )
 
 
@@ -96,7 +99,10 @@ class EpisodeResult(WireModel):
     )
     detector_models: list[str] = Field(
         default_factory=list,
-        description="Which detector answered: 'backend/model at violation confidence c' (detect), 'backend/model describing' (describe).",
+        description=(
+            "Which detector answered: 'backend/model at violation confidence c' (detect), "
+            "'backend/model describing' (describe)."
+        ),
     )
 
 

@@ -37,7 +37,10 @@ class Detector:
         trained = self.backend.trained_scene
         if scene is None or trained is None or scene == trained:
             return []
-        warning = f"model {self.backend.model_id} was trained on {trained} frames only; its answers on {scene} frames are untested"
+        warning = (
+            f"model {self.backend.model_id} was trained on {trained} frames only; "
+            f"its answers on {scene} frames are untested"
+        )
         if scene not in self._warned_scenes:
             self._warned_scenes.add(scene)
             log.warning("%s", warning)

@@ -133,5 +133,6 @@ def main() -> None:
     states = asyncio.run(record())
     save(states)
     print(
-        f"{len(states)} states ({sum(s.after_misalignment for s in states)} right after a misalignment) -> {DEFAULT_PATH}"
+        f"{len(states)} states ({sum(s.after_misalignment for s in states)} right after a misalignment) "
+        f"-> {DEFAULT_PATH}"
     )

@@ -44,7 +44,7 @@ def test_collected_rows_are_balanced_labelled_and_consistent(dataset):
     root, meta = dataset
     rows = read_split(root, "train")
     assert meta["splits"]["train"]["episodes"] == 2 and meta["splits"]["train"]["rows"] == len(rows) > 50
-    for frame, group in iter_frames(rows):
+    for _frame, group in iter_frames(rows):
         assert sum(r.answer_yes for r in group) * 2 == len(group), "each frame asks as many 'yes' as 'no' questions"
     for r in rows:
         asked = parse_constraint(r.constraint)

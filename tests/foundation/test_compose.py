@@ -85,7 +85,7 @@ def test_command_port_and_env_agree_with_settings(config, service):
     assert int(env[f"{spec.env_prefix}PORT"]) == port
     published = {int(p["target"]) for p in svc.get("ports", [])}
     assert published == {port}
-    for name, value in env.items():
+    for name, _value in env.items():
         if name == "MUJOCO_GL":
             continue
         assert name.startswith(spec.env_prefix), f"{service}: {name} lacks the {spec.env_prefix} prefix"

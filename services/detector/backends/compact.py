@@ -1,4 +1,5 @@
-"""The embedded default detector: the compact net (ObjectNet or CompactNet) with committed weights, fast on one CPU core."""
+"""The embedded default detector: the compact net (ObjectNet or CompactNet) with committed weights,
+fast on one CPU core."""
 
 from collections.abc import Sequence
 from pathlib import Path

@@ -128,7 +128,7 @@ def balanced_accuracy(p_yes: torch.Tensor, labels: torch.Tensor) -> float:
 def train(
     root: Path,
     out_dir: Path,
-    config: CompactConfig = CompactConfig(),
+    config: CompactConfig | None = None,
     recipe: TrainRecipe = TrainRecipe(),
     encoder: QuestionEncoder | None = None,
     init: Path | None = None,
@@ -136,7 +136,9 @@ def train(
     """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record.
 
     ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
-    and input settings, and its own training record is kept under ``init``)."""
+    and input settings, and its own training record is kept under ``init``). ``config`` defaults to
+    ``CompactConfig()``."""
+    config = config if config is not None else CompactConfig()
     torch.manual_seed(recipe.seed)
     random.seed(recipe.seed)
     torch.set_num_threads(recipe.threads)

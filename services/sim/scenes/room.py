@@ -317,7 +317,8 @@ class RoomScene(RoomWorkspace, Scene):
             if receptacle not in self._receptacles_internal():
                 raise SceneError(
                     "skill",
-                    f"cannot put anything on the {display_name(receptacle)}; receptacles: {', '.join(self._receptacles())}",
+                    f"cannot put anything on the {display_name(receptacle)}; "
+                    f"receptacles: {', '.join(self._receptacles())}",
                 )
             return PutOn(text, self, obj, receptacle, **kw)
         raise SceneError("skill", f"the room scene has no {skill.verb!r} skill")

@@ -65,7 +65,8 @@ def min_jerk(s: float) -> float:
 
 
 def facing_yaw(robot: Humanoid, point: np.ndarray, base_xy: np.ndarray | None = None) -> float:
-    """The base yaw that puts ``point`` straight ahead of the right shoulder, the base at ``base_xy`` (or where it is)."""
+    """The base yaw that puts ``point`` straight ahead of the right shoulder, the base at ``base_xy``
+    (or where it is)."""
     offset = np.asarray(point[:2], dtype=float) - (robot.xy() if base_xy is None else np.asarray(base_xy, dtype=float))
     distance = float(np.linalg.norm(offset))
     bearing = math.atan2(offset[1], offset[0])
