@@ -1,6 +1,7 @@
 """The architecture stays as docs/design.md describes it: the layer contracts of pyproject.toml
 (import-linter), the lint and format rules (ruff), and a repository that cites only itself."""
 
+import os
 import re
 import subprocess
 import sys
@@ -13,24 +14,30 @@ SOURCE_DIRS = ("schemas", "language", "services", "orchestrator", "evaluation", 
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's packages, whatever is installed
+    return subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+
+
+def _tool(name: str) -> str:
+    """A console script of the environment the tests run in (ruff, lint-imports)."""
+    return str(Path(sys.executable).with_name(name))
 
 
 def test_layer_contracts_hold():
     """schemas imports nothing of the project; the services never import each other or anything above
     them; the orchestrator never imports evaluation; no import cycle at any depth."""
-    out = _run("importlinter.cli", "--no-cache")
+    out = _run(_tool("lint-imports"), "--no-cache")
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
     assert "0 broken" in out.stdout
 
 
 def test_ruff_lint_is_clean():
-    out = _run("ruff", "check", "--no-cache", ".")
+    out = _run(_tool("ruff"), "check", "--no-cache", ".")
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
 
 
 def test_ruff_format_is_applied():
-    out = _run("ruff", "format", "--check", "--no-cache", ".")
+    out = _run(_tool("ruff"), "format", "--check", "--no-cache", ".")
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
 
 
