@@ -1,4 +1,4 @@
-# The four DoReMi services (docs/design.md). `docker compose up` starts them; the orchestrator waits
+# The four DoReMi services (docs/design.md "Backends"). `docker compose up` starts them; the orchestrator waits
 # until the planner, detector and sim report ready. Choose backends with env variables, e.g.
 #   PLANNER_BACKEND=hf PLANNER_HF_MODEL=lmsys/vicuna-13b-v1.5 DETECTOR_BACKEND=blip2 docker compose up
 # Ports, commands and variables here must agree with the Settings classes

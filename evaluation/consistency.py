@@ -75,7 +75,7 @@ class ConsistencyProbe:
     _last: tuple[list[str], list[str]] = field(default_factory=lambda: ([], []))
 
     def record_plan(self, tested: list[str], reference: list[str]) -> None:
-        # the set produced when step n is planned is monitored while step n+1 runs (D, docs/design.md)
+        # the set produced when step n is planned is monitored while step n+1 runs (D, docs/design.md "One episode")
         self.monitored_tested, self.monitored_reference = self._last
         self._last = (list(tested), list(reference))
         tested_keys = {predicate_key(c) for c in tested}

@@ -1,5 +1,6 @@
 """Runs the episodes of a sweep in parallel: a local process pool, or Ray when a cluster address
-is given (DESIGN: sweeps are embarrassingly parallel, never a home-made scheduler).
+is given (docs/design.md "Where users outgrow one machine": sweeps are embarrassingly parallel, never a
+home-made scheduler).
 
 Each worker builds one episode runner from a factory named "module:callable" (by default the
 in-process stack of ``evaluation.engine``) and reuses it for all the episodes it gets. A runner

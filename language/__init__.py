@@ -242,8 +242,8 @@ def parse_skill(text: str) -> Skill:
 def ended_by_own_effect(skill: Skill, p: Predicate, event_kind: str, event_object: str | None) -> bool:
     """Does the running skill's intended effect (a 'grasped'/'released' sim event) end this constraint?
 
-    docs/design.md: a constraint that the running skill itself is meant to end must not raise a
-    violation when the skill ends it. A place that releases the block ends 'holding(block)';
+    docs/design.md "One episode": a constraint that the running skill itself is meant to end must not
+    raise a violation when the skill ends it. A place that releases the block ends 'holding(block)';
     a pick that grasps a block ends 'on(block, *)' and 'in(block, *)'. A random drop is a
     'drop' event, never one of these, so it is always detected.
     """

@@ -14,7 +14,7 @@ class WireModel(BaseModel):
 
 
 class ModelWork(WireModel):
-    """Fields that every response that did model work carries (docs/design.md, wire contract)."""
+    """Fields that every response that did model work carries (docs/design.md "Wire contract")."""
 
     backend: str = Field(description="Registry name of the backend that answered, e.g. 'hf'.")
     model: str = Field(description="Model id or path the backend loaded, e.g. 'SmolLM2-135M-Instruct'.")

@@ -191,7 +191,7 @@ class Episode:
         )
 
     async def _judge(self) -> None:
-        """Success from the sim's ground truth of the goal, never from the detector (docs/design.md)."""
+        """Success from the sim's ground truth of the goal, never from the detector (docs/design.md "One episode")."""
         try:
             state = await self.session.state()
         except ServiceCallError as exc:

@@ -26,7 +26,7 @@ class Monitor:
     def __init__(self, ctx: StepContext, constraints: list[str], suppressed: set[str], step_index: int) -> None:
         self.ctx = ctx
         self.constraints = constraints
-        self.suppressed = suppressed  # ended by the running skill's own effect (docs/design.md)
+        self.suppressed = suppressed  # ended by the running skill's own effect (docs/design.md "One episode")
         self.step_index = step_index
         self.streaks = {c: 0 for c in constraints}
         self.last_unsatisfied: set[str] = set()

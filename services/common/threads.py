@@ -1,4 +1,5 @@
-"""Per-service thread limits (NOTES: four services on two cores stall if each spawns many threads)."""
+"""Per-service thread limits (docs/design.md "Concurrency": four services on two cores stall if each spawns
+many threads)."""
 
 import os
 import sys
