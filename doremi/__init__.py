@@ -1,3 +1,3 @@
-"""DoReMi: the command line, the launcher, and the constraint/skill language every part shares."""
+"""DoReMi: the `doremi` command line and the launcher of the four services."""
 
 __version__ = "0.1.0"

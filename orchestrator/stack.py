@@ -14,7 +14,7 @@ Every call of every client follows one fault policy, :class:`CallPolicy` — the
 timeouts and the retries of ``OrchestratorSettings`` (orchestrator/README.md "Fault policy").
 
     async with open_stack(settings, urls={"sim": "http://127.0.0.1:8103"}) as services:
-        result = await Episode(task, services, clock, settings).run()
+        result = await Episode(task, services, clock, settings, policy=make_policy(task)).run()
 """
 
 from collections.abc import AsyncIterator, Iterable, Mapping

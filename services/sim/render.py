@@ -4,7 +4,7 @@ OpenGL contexts belong to the thread that made them current, so all rendering (r
 creation, drawing, closing) runs on a single dedicated thread; physics runs elsewhere, and a
 frame takes the session lock only while the scene is copied into the renderer. Renderers are
 cached per session and frame size. Shadows and multisampling are off in the scene models
-(NOTES: shadows are ~90% of the cost on llvmpipe).
+(measured: shadows are ~90% of the cost on llvmpipe; docs/benchmarks.md).
 """
 
 import asyncio

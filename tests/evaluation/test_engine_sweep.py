@@ -19,7 +19,7 @@ def test_table1_smallest_setting_on_the_engine(tmp_path) -> None:
     assert all(r.error is None for r in records), [r.error for r in records if r.error]
     undisturbed = [r for r in records if r.level in ("p=0", "n=0") and "drop" not in r.setting]
     assert undisturbed and all(r.success for r in undisturbed)
-    # DESIGN: no disturbance and a perfect detector: no violation, no re-plan
+    # docs/design.md "One episode": no disturbance and a perfect detector: no violation, no re-plan
     for r in undisturbed:
         if r.policy == "doremi":
             assert r.result["violations"] == []

@@ -41,7 +41,7 @@ def test_ruff_format_is_applied():
     assert out.returncode == 0, out.stdout[-4000:] + out.stderr[-2000:]
 
 
-OUTSIDE_REFERENCE = re.compile(r"DESIGN\.md|STYLE\.md|NOTES-ENV|\.\./shared|shared/paper")
+OUTSIDE_REFERENCE = re.compile(r"DESIGN\.md|STYLE\.md|\bDESIGN:|\bNOTES:|NOTES-ENV|\.\./shared|shared/paper")
 
 
 def _project_files(*suffixes: str) -> list[Path]:

@@ -188,7 +188,7 @@ class Ur5eArm:
 
 
 class SuctionGripper(WeldSuction):
-    """Suction by weld (NOTES: MuJoCo suction): the body stays exactly where the cup met it.
+    """Suction by weld (the paper's suction gripper, 5.1): the body stays exactly where the cup met it.
 
     Grasping writes the current tool→body relative pose into the weld and turns it on.
     """
