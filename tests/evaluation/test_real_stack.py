@@ -21,7 +21,8 @@ def test_tabletop_suites_smallest_setting(tmp_path, suite: str) -> None:
         assert r.task["detector"] == "oracle"
     monitored = [r for r in records if r.policy == "doremi"]
     undisturbed = [r for r in monitored if not any(r.task["disturbances"].values())]
-    for r in undisturbed:  # docs/design.md "One episode": no disturbance, perfect detector: success, no violation, no re-plan
+    # docs/design.md "One episode": no disturbance, perfect detector: success, no violation, no re-plan
+    for r in undisturbed:
         assert r.success, r.result["ended_reason"]
         assert r.result["violations"] == []
 
