@@ -28,19 +28,15 @@ from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
 from evaluation.options import SweepOptions, machine_description
 from language import ConstraintParseError, parse_constraint
-from orchestrator.clients import DetectorClient, Frame, PlannerClient, SimClient, SimSession
+from orchestrator.clients import DetectorClient, PlannerClient, SimClient, SimSession
+from orchestrator.clients.wrapping import ForwardingSimSession
 from orchestrator.engine.episode import EpisodeServices
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from schemas.orchestrator import EpisodeResult, TaskCreate
 from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
 from schemas.sim import (
-    AbortResponse,
     CheckResponse,
     SessionCreate,
-    SessionInfo,
-    SkillStatus,
-    StateResponse,
-    StepResponse,
 )
 from schemas.tasks import Disturbances
 
@@ -148,49 +144,21 @@ class _ComparingDetector:
         return await self.inner.camera()
 
 
-class _ComparingSession:
+class _ComparingSession(ForwardingSimSession):
     """Ground-truth judging (oracle mode): the sim's check of both constraint sets, same instant.
-    Everything else goes to the session it wraps (a ``SimSession`` itself)."""
+    Everything else goes to the session it wraps."""
 
     def __init__(self, inner: SimSession, probe: ConsistencyProbe) -> None:
-        self._inner, self._probe = inner, probe
-
-    def __getattr__(self, name: str):
-        return getattr(self._inner, name)
-
-    @property
-    def info(self) -> SessionInfo:
-        return self._inner.info
-
-    @property
-    def id(self) -> str:
-        return self._inner.id
-
-    async def start_skill(self, skill: str) -> SkillStatus:
-        return await self._inner.start_skill(skill)
-
-    async def step(self, dt_s: float) -> StepResponse:
-        return await self._inner.step(dt_s)
-
-    async def abort(self) -> AbortResponse:
-        return await self._inner.abort()
-
-    async def frame(self, *, camera: str, size: int) -> Frame:
-        return await self._inner.frame(camera=camera, size=size)
-
-    async def state(self) -> StateResponse:
-        return await self._inner.state()
-
-    async def close(self) -> None:
-        await self._inner.close()
+        super().__init__(inner)
+        self._probe = probe
 
     async def check(self, constraints: list[str]) -> CheckResponse:
-        truth = await self._inner.check(constraints)
+        truth = await self.inner.check(constraints)
         if self._probe.is_monitor_request(constraints):
             reference = self._probe.reference_for(constraints)
             reference_ok = True
             if reference:
-                reference_ok = all(r.satisfied for r in (await self._inner.check(reference)).results)
+                reference_ok = all(r.satisfied for r in (await self.inner.check(reference)).results)
             self._probe.record_frame(all(r.satisfied for r in truth.results), reference_ok)
         return truth
 

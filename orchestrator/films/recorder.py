@@ -15,16 +15,13 @@ from typing import Any
 import numpy as np
 
 from orchestrator.clients import Frame, SimClient, SimSession
+from orchestrator.clients.wrapping import ForwardingSimSession
 from orchestrator.engine.episode import EpisodeServices
 from orchestrator.engine.observe import choose_camera
 from orchestrator.films.render import VideoFormat, VideoFrame, encode_video, write_video
 from schemas.sim import (
-    AbortResponse,
     CheckResponse,
     SessionCreate,
-    SessionInfo,
-    SkillStatus,
-    StateResponse,
     StepResponse,
 )
 
@@ -85,55 +82,33 @@ class EpisodeVideoRecorder:
         return encode_video(self._frames, fmt, fps)
 
 
-class _RecordingSession:
+class _RecordingSession(ForwardingSimSession):
     """A sim session that hands every frame it fetches to the recorder and, between detector
     frames, fetches one itself every ``period_s`` of sim time, so unmonitored steps are filmed too.
-    Everything else goes to the session it wraps (a ``SimSession`` itself)."""
+    Everything else goes to the session it wraps."""
 
     def __init__(
         self, inner: SimSession, recorder: EpisodeVideoRecorder, camera: str, size: int, period_s: float
     ) -> None:
-        self._inner, self._recorder = inner, recorder
+        super().__init__(inner)
+        self._recorder = recorder
         self._camera, self._size, self._period_s = camera, size, period_s
         self._last_frame_s: float | None = None
 
-    def __getattr__(self, name: str):
-        return getattr(self._inner, name)
-
-    @property
-    def info(self) -> SessionInfo:
-        return self._inner.info
-
-    @property
-    def id(self) -> str:
-        return self._inner.id
-
-    async def start_skill(self, skill: str) -> SkillStatus:
-        return await self._inner.start_skill(skill)
-
-    async def abort(self) -> AbortResponse:
-        return await self._inner.abort()
-
-    async def state(self) -> StateResponse:
-        return await self._inner.state()
-
-    async def close(self) -> None:
-        await self._inner.close()
-
     async def frame(self, *, camera: str, size: int) -> Frame:
-        frame = await self._inner.frame(camera=camera, size=size)
+        frame = await self.inner.frame(camera=camera, size=size)
         self._recorder.on_frame(frame.image, frame.sim_time_s)
         self._last_frame_s = frame.sim_time_s
         return frame
 
     async def check(self, constraints: list[str]) -> CheckResponse:
-        truth = await self._inner.check(constraints)
+        truth = await self.inner.check(constraints)
         if self._last_frame_s is None or abs(self._last_frame_s - truth.sim_time_s) > _SAME_INSTANT_S:
             await self.frame(camera=self._camera, size=self._size)  # ground-truth answers: film what they judged
         return truth
 
     async def step(self, dt_s: float) -> StepResponse:
-        response = await self._inner.step(dt_s)
+        response = await self.inner.step(dt_s)
         if self._last_frame_s is None or response.sim_time_s - self._last_frame_s >= self._period_s - 1e-6:
             await self.frame(camera=self._camera, size=self._size)
         return response
