@@ -2,7 +2,7 @@
 latency (violation raised → skill aborted on the sim), over real in-process planner and sim
 services with the ground-truth detector and random drops (so there are violations to abort).
 
-    .venv/bin/python benchmarks/orchestrator_realtime.py [--episodes 6] [--drop-p 0.5] [--detector oracle]
+    .venv/bin/python benchmarks/orchestrator_realtime.py [--episodes 6] [--drop-p 0.5] [--detector-mode oracle]
 """
 
 import argparse
@@ -35,14 +35,14 @@ async def main(args: argparse.Namespace) -> None:
     settings = OrchestratorSettings(db_path=":memory:")
     lateness, intervals, aborts, wall, sim = [], [], [], 0.0, 0.0
     violations = successes = missed = 0
-    async with open_stack(settings, include=needed_services(args.detector)) as services:
+    async with open_stack(settings, include=needed_services(args.detector_mode)) as services:
         for seed in range(args.episodes):
             task = TaskCreate(
                 task="stack_in_order",
                 instruction="Stack blocks in the order of blue, red, and green",
                 seed=seed,
                 clock="realtime",
-                detector=args.detector,
+                detector=args.detector_mode,
                 disturbances={"drop_p": args.drop_p},
             )
             episode = Episode(task, services, make_clock("realtime"), settings, policy=make_policy(task))
@@ -97,5 +97,5 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=6)
     parser.add_argument("--drop-p", type=float, default=0.5)
-    parser.add_argument("--detector", choices=["oracle", "service"], default="oracle")
+    parser.add_argument("--detector-mode", choices=["oracle", "service"], default="oracle")
     asyncio.run(main(parser.parse_args()))

@@ -1,3 +1,14 @@
 """DoReMi: the command line, the launcher, and the constraint/skill language every part shares."""
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _installed_version
+
+DISTRIBUTION = "doremi-service"  # the [project] name in pyproject.toml
+
+
+def version() -> str:
+    """The installed package's version (``pip install -e .`` records it from pyproject.toml)."""
+    try:
+        return _installed_version(DISTRIBUTION)
+    except PackageNotFoundError:
+        return "unknown (not installed; run scripts/setup.sh)"

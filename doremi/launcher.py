@@ -3,7 +3,7 @@
 Each service runs in its own process group, so stopping it stops whatever it spawned. ``up``
 waits until every ``/readyz`` answers 200, prints where the services are, and on Ctrl-C or
 SIGTERM stops them all (SIGTERM, a grace period, then SIGKILL), leaving no process behind.
-``up --detach`` records the processes in ``<state-dir>/services.json`` for ``down``.
+``up --detach`` records the processes in ``<state-dir>/services.json`` for ``down`` and ``status``.
 """
 
 import json
@@ -278,6 +278,13 @@ def register(subparsers) -> None:
     down.add_argument("--state-dir", type=Path, default=DEFAULT_STATE_DIR)
     down.set_defaults(func=cmd_down)
 
+    status = subparsers.add_parser(
+        "status", help="what `doremi up --detach` is running: each service, its URL, pid and /readyz state"
+    )
+    status.add_argument("--state-dir", type=Path, default=DEFAULT_STATE_DIR)
+    status.add_argument("--json", action="store_true", help="print the services as JSON")
+    status.set_defaults(func=cmd_status)
+
 
 def cmd_up(args) -> int:
     names = [n.strip() for n in args.only.split(",") if n.strip()]
@@ -355,6 +362,36 @@ def cmd_down(args) -> int:
         return 1
     print(f"stopped {', '.join(s.name for s in services)}")
     return 0
+
+
+def cmd_status(args) -> int:
+    """0 when every recorded service is alive and ready; 1 when none is recorded or one is not."""
+    state_file = args.state_dir / STATE_FILE
+    if not state_file.exists():
+        print(f"no detached services: no {state_file} (start them with `doremi up --detach`)")
+        return 1
+    rows = [{**s, **service_state(s["url"], s["pid"])} for s in json.loads(state_file.read_text())["services"]]
+    if args.json:
+        print(json.dumps({"state_file": str(state_file), "services": rows}, indent=2))
+    else:
+        for row in rows:
+            state = f"{row['state']}: {row['detail']}" if row["detail"] else row["state"]
+            print(f"  {row['name']:<12} {row['url']}  pid {row['pid']}  {state}  log {row['log']}")
+    return 0 if all(row["state"] == "ready" for row in rows) else 1
+
+
+def service_state(url: str, pid: int) -> dict[str, str]:
+    """``state``: ready, not ready (its /readyz reason), not answering, or exited; ``detail`` the reason."""
+    if not _pid_alive(pid):
+        return {"state": "exited", "detail": f"pid {pid} is not running"}
+    try:
+        response = httpx.get(f"{url}/readyz", timeout=2.0)
+    except httpx.HTTPError as exc:
+        return {"state": "not answering", "detail": type(exc).__name__}
+    if response.status_code == 200:
+        return {"state": "ready", "detail": ""}
+    problem = response.json() if response.headers.get("content-type", "").endswith("json") else {}
+    return {"state": "not ready", "detail": str(problem.get("detail", response.text))[:200]}
 
 
 def _pid_alive(pid: int) -> bool:

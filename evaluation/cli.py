@@ -2,9 +2,8 @@
 
 import argparse
 import json
+import math
 import sys
-
-from schemas.orchestrator import PolicyName
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -14,56 +13,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _register_video(subparsers: argparse._SubParsersAction) -> None:
+    from orchestrator.cli import add_backend_arguments, add_task_arguments
+
     p = subparsers.add_parser(
         "video",
-        help="run one episode in-process and write its video (detector frames bordered green/red)",
+        help="run one episode in-process and write its film (frames bordered green/red by verdict)",
         description="Runs one episode on the in-process services in the fast clock and writes an MP4 or GIF of "
-        "the camera view: the frames the detector judged bordered green (satisfied) or red (violation), "
-        "captioned with the running skill and its constraints (paper Figures 11-12).",
+        "the camera view at real speed (one frame every 1/fps s of sim time), each frame bordered by the verdict "
+        "of the latest detector tick: green (every constraint satisfied) or red (a violation), captioned with the "
+        "running skill and its constraints (paper Figures 11-12). The episode flags are those of `doremi run`.",
     )
-    p.add_argument(
-        "--task",
-        required=True,
-        choices=["pick_place", "stack_in_order", "obstacle_avoidance", "move_box", "prepare_food"],
-    )
-    p.add_argument("--policy", default="doremi", choices=list(PolicyName.__args__))
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--drop-p", type=float, default=0.0, help="drop rate per second while holding")
-    p.add_argument("--noise-cm", type=float, default=0.0, help="place noise radius (cm)")
-    p.add_argument("--pick-failure-p", type=float, default=0.0)
-    p.add_argument("--obstacle-density", type=float, default=0.0)
-    p.add_argument("--detector-mode", choices=["service", "oracle"], default="service")
-    p.add_argument("--planner-backend", default=None)
-    p.add_argument("--detector-backend", default=None)
-    p.add_argument("--fps", type=float, default=5.0)
+    add_task_arguments(p)
+    add_backend_arguments(p.add_argument_group("services (in-process)"))
+    p.add_argument("--fps", type=float, default=5.0, help="frames per second of sim time (5: one per Δt = 0.2 s)")
     p.add_argument("--out", required=True, metavar="PATH", help="episode.mp4 or episode.gif")
     p.set_defaults(func=video_command)
 
 
 def video_command(args: argparse.Namespace) -> int:
-    from pydantic import ValidationError
-
     from evaluation.record import record_episode
-    from schemas.orchestrator import TaskCreate
+    from orchestrator.cli import build_task
 
+    task = build_task(args, clock="fast", command="doremi video")
     try:
-        task = TaskCreate(
-            task=args.task,
-            policy=args.policy,
-            seed=args.seed,
-            clock="fast",
-            detector=args.detector_mode,
-            disturbances={
-                "drop_p": args.drop_p,
-                "place_noise_cm": args.noise_cm,
-                "pick_failure_p": args.pick_failure_p,
-                "obstacle_density": args.obstacle_density,
-            },
-        )
         result, path = record_episode(
             task, args.out, planner_backend=args.planner_backend, detector_backend=args.detector_backend, fps=args.fps
         )
-    except (ValueError, ValidationError) as exc:
+    except ValueError as exc:
         print(f"doremi video: {exc}", file=sys.stderr)
         return 2
     print(
@@ -81,14 +57,20 @@ def _register_theory(subparsers: argparse._SubParsersAction) -> None:
         "(Theorem 1), closed forms beside a Monte-Carlo simulation; or, with --measured, the saving that "
         "eq. (2) predicts from an eval run's measured parameters beside the saving measured in it.",
     )
-    p.add_argument("--mu", type=float, help="mean skill duration μ (s)")
+    p.add_argument(
+        "--mu", type=float, help="mean skill duration μ (s); μ, σ, λ, p_d, Δt are required without --measured"
+    )
     p.add_argument("--sigma", type=float, help="std of the skill duration σ (s)")
     p.add_argument("--lam", type=float, help="misalignment rate λ (1/s)")
     p.add_argument("--pd", type=float, help="probability p_d that a misalignment is detected")
     p.add_argument("--dt", type=float, help="detector reaction time Δt (s)")
-    p.add_argument("--monte-carlo", type=int, default=1_000_000, metavar="N", help="simulated skills (default 1e6)")
-    p.add_argument("--seed", type=int, default=0, metavar="K")
-    p.add_argument("--measured", metavar="RESULTS", help="results.json (or its folder) of a doremi eval run")
+    p.add_argument("--monte-carlo", type=int, default=1_000_000, metavar="N", help="simulated skills")
+    p.add_argument("--seed", type=int, default=0, metavar="K", help="seed of the Monte-Carlo simulation")
+    p.add_argument(
+        "--measured",
+        metavar="RESULTS",
+        help="results.json (or its folder) of a doremi eval run; --mu … --dt then override its measured values",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=theory_command)
 
@@ -164,32 +146,49 @@ def _measured(args: argparse.Namespace) -> int:
 
 
 def _register_eval(subparsers: argparse._SubParsersAction) -> None:
-    from evaluation.suites import ALL_SUITES
+    from evaluation.suites import ALL_SUITES, episodes_per_draw
 
+    sizes = []
+    for name in ALL_SUITES:
+        levels, policies = episodes_per_draw(name)
+        sizes.append(f"{name} {levels} × {policies} = {levels * policies}")
+    table1 = math.prod(episodes_per_draw("table1"))
     p = subparsers.add_parser(
         "eval",
         help="run one of the paper's experiment sweeps in the fast clock",
-        description="Runs a sweep (policies × disturbance levels × seeds × episodes) in the fast clock with "
-        "parallel workers and writes results.json, table.md (the paper's layout) and plots/*.png.",
+        description="Runs a sweep in the fast clock with parallel workers and writes results.json, table.md "
+        "(the paper's layout) and plots/*.png. A sweep runs levels × policies × S seeds × E episodes; "
+        "levels × policies per suite: " + "; ".join(sizes) + f". For example --suite table1 --seeds 1 "
+        f"--episodes 2 runs {table1} × 1 × 2 = {table1 * 2} episodes (the paper's table1: 4 seeds × 12 episodes).",
     )
-    p.add_argument("--suite", required=True, choices=[*ALL_SUITES, "all"])
-    p.add_argument("--seeds", type=int, default=1, metavar="S")
+    p.add_argument("--suite", required=True, choices=[*ALL_SUITES, "all"], help="a paper table, or all of them")
+    p.add_argument("--seeds", type=int, default=1, metavar="S", help="seeds per cell (the ± spreads over seeds)")
     p.add_argument("--episodes", type=int, default=1, metavar="E", help="episodes per seed")
-    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder of results.json, table.md and plots/")
     p.add_argument("--workers", type=int, default=1, metavar="W", help="local worker processes")
     p.add_argument("--ray-address", metavar="ADDR", help="run on an existing Ray cluster instead (needs ray)")
-    p.add_argument("--base-seed", type=int, default=0)
+    p.add_argument("--base-seed", type=int, default=0, help="offsets every episode's seed")
     p.add_argument("--max-levels", type=int, metavar="L", help="only the first L (smallest) levels of each setting")
-    p.add_argument("--runner", default=None, metavar="MODULE:CALLABLE", help="episode runner factory")
-    p.add_argument("--planner-backend", default=None, help="planner backend of the in-process stack")
     p.add_argument(
-        "--detector-backend", default=None, help="detector backend of the in-process stack ('none': load none)"
+        "--runner",
+        default=None,
+        metavar="MODULE:CALLABLE",
+        help="episode runner factory (default: the in-process stack)",
+    )
+    p.add_argument(
+        "--planner-backend", default=None, help="planner backend of the in-process stack (default: PLANNER_BACKEND)"
+    )
+    p.add_argument(
+        "--detector-backend",
+        default=None,
+        help="detector backend of the in-process stack ('none': load none; default: DETECTOR_BACKEND)",
     )
     p.add_argument(
         "--detector-mode",
         choices=["service", "oracle"],
         default=None,
-        help="override every column's detector: 'oracle' answers from the sim's ground truth",
+        help="override every column's detector: 'oracle' answers from the sim's ground truth (default: each "
+        "column's own, the service unless it says oracle)",
     )
     p.add_argument(
         "--report-only",

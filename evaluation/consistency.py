@@ -27,6 +27,7 @@ from typing import Any
 from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
 from evaluation.options import SweepOptions, machine_description
+from evaluation.suites import CONSISTENCY_SETTINGS
 from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, Frame, PlannerClient, SimClient, SimSession
 from orchestrator.engine.episode import EpisodeServices
@@ -42,15 +43,8 @@ from schemas.sim import (
     StateResponse,
     StepResponse,
 )
-from schemas.tasks import Disturbances
 
 REFERENCE_PLANNER = "symbolic"
-CONSISTENCY_SETTINGS: tuple[tuple[str, str, Disturbances], ...] = (
-    ("Pick and place, drop p=0.3", "pick_place", Disturbances(drop_p=0.3)),
-    ("Stack in order, noise n=2, drop p=0.1", "stack_in_order", Disturbances(place_noise_cm=2.0, drop_p=0.1)),
-    ("Move-box, drop p=0.04", "move_box", Disturbances(drop_p=0.04)),
-    ("Obstacle-avoidance, density d=0.6", "obstacle_avoidance", Disturbances(obstacle_density=0.6)),
-)
 
 
 def predicate_key(text: str) -> str:

@@ -186,6 +186,15 @@ SUITES: dict[str, Suite] = {
     ),
 }
 
+# The ``constraints`` suite (D.1, evaluation/consistency.py): DoReMi episodes in these settings.
+CONSISTENCY_SETTINGS: tuple[tuple[str, str, Disturbances], ...] = (
+    ("Pick and place, drop p=0.3", "pick_place", Disturbances(drop_p=0.3)),
+    ("Stack in order, noise n=2, drop p=0.1", "stack_in_order", Disturbances(place_noise_cm=2.0, drop_p=0.1)),
+    ("Move-box, drop p=0.04", "move_box", Disturbances(drop_p=0.04)),
+    ("Obstacle-avoidance, density d=0.6", "obstacle_avoidance", Disturbances(obstacle_density=0.6)),
+)
+
+
 EPISODE_SUITES = tuple(SUITES)
 ALL_SUITES = (*EPISODE_SUITES, "constraints")
 SEED_STRIDE = 10_000
@@ -224,6 +233,14 @@ def jobs(
                         yield EpisodeJob(
                             suite.name, setting.name, level.label, variant.name, seed_index, episode_index, task
                         )
+
+
+def episodes_per_draw(name: str, max_levels: int | None = None) -> tuple[int, int]:
+    """(levels, policies) of a suite: it runs levels × policies × seeds × episodes episodes."""
+    if name == "constraints":
+        return len(CONSISTENCY_SETTINGS[:max_levels] if max_levels else CONSISTENCY_SETTINGS), 1
+    suite = get_suite(name)
+    return sum(len(s.levels[:max_levels]) for s in suite.settings), len(suite.variants)
 
 
 def get_suite(name: str) -> Suite:

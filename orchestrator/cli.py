@@ -18,10 +18,26 @@ DETECTORS = list(DetectorMode.__args__)
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("run", help="run one episode (DoReMi or a baseline) and print its transcript or result")
+    add_task_arguments(p)
+    p.add_argument("--clock", default="fast", choices=CLOCKS, help="'realtime' paces the sim at wall-clock speed")
+    s = p.add_argument_group("services")
+    s.add_argument("--planner-url", default=os.environ.get("ORCH_PLANNER_URL"), help="default: started in-process")
+    s.add_argument("--detector-url", default=os.environ.get("ORCH_DETECTOR_URL"), help="default: started in-process")
+    s.add_argument("--sim-url", default=os.environ.get("ORCH_SIM_URL"), help="default: started in-process")
+    add_backend_arguments(s)
+    p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
+    p.add_argument(
+        "--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): frames bordered green/red by verdict"
+    )
+    p.set_defaults(func=run_command)
+
+
+def add_task_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of one episode, shared by ``doremi run`` and ``doremi video`` (one vocabulary)."""
     p.add_argument("--task", required=True, choices=sorted(SCENE_OF_TASK), help="task family")
     p.add_argument("--instruction", help="natural-language instruction (generated from the task params when left out)")
-    p.add_argument("--policy", default="doremi", choices=POLICIES)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", default="doremi", choices=POLICIES, help="DoReMi or a baseline")
+    p.add_argument("--seed", type=int, default=0, help="scene and disturbance seed")
     p.add_argument("--blocks", help="stack_in_order: block colours bottom first, e.g. blue,red,green")
     p.add_argument("--block", help="pick_place: the block colour")
     g = p.add_argument_group("disturbances (paper 5.1, 5.2.1)")
@@ -30,28 +46,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     g.add_argument("--pick-failure-p", type=float, default=0.0, help="probability that a pick fails")
     g.add_argument("--obstacle-density", type=float, default=0.0, help="room: density of obstacles that appear")
     m = p.add_argument_group("monitoring and time")
-    m.add_argument("--clock", default="fast", choices=CLOCKS)
     m.add_argument(
-        "--detector", default="service", choices=DETECTORS, help="'oracle': ground-truth answers (the upper bound)"
+        "--detector-mode",
+        default="service",
+        choices=DETECTORS,
+        help="'service': the detector service answers; 'oracle': the sim's ground truth (the upper bound)",
     )
     m.add_argument("--period", type=float, default=0.2, help="detector period Δt in sim seconds (4.3)")
     m.add_argument("--ensemble", type=int, default=2, help="consecutive 'no' answers that make a violation (C.1)")
     m.add_argument("--replan-period", type=float, default=3.0, help="periodic policy: re-plan interval (s)")
-    m.add_argument("--time-limit", type=float, help="episode limit in sim seconds (default 20 tabletop, 90 room)")
-    s = p.add_argument_group("services")
-    s.add_argument("--planner-url", default=os.environ.get("ORCH_PLANNER_URL"), help="default: started in-process")
-    s.add_argument("--detector-url", default=os.environ.get("ORCH_DETECTOR_URL"), help="default: started in-process")
-    s.add_argument("--sim-url", default=os.environ.get("ORCH_SIM_URL"), help="default: started in-process")
-    s.add_argument("--planner-backend", help="backend of an in-process planner (e.g. symbolic, hf)")
-    s.add_argument("--detector-backend", help="backend of an in-process detector (e.g. compact, blip2)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
-    p.add_argument(
-        "--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): detector frames bordered green/red"
+    m.add_argument("--time-limit", type=float, help="episode limit in sim seconds (default: 20 tabletop, 90 room)")
+
+
+def add_backend_arguments(group) -> None:
+    group.add_argument(
+        "--planner-backend", help="backend of an in-process planner (default: PLANNER_BACKEND or symbolic)"
     )
-    p.set_defaults(func=run_command)
+    group.add_argument(
+        "--detector-backend", help="backend of an in-process detector (default: DETECTOR_BACKEND or compact)"
+    )
 
 
-def build_task(args: argparse.Namespace):
+def build_task(args: argparse.Namespace, *, clock: str | None = None, command: str = "doremi run"):
+    """The TaskCreate the flags of :func:`add_task_arguments` describe; a bad one exits naming its field."""
     from pydantic import ValidationError
 
     from schemas.orchestrator import TaskCreate
@@ -73,8 +90,8 @@ def build_task(args: argparse.Namespace):
             "obstacle_density": args.obstacle_density,
         },
         "policy": args.policy,
-        "clock": args.clock,
-        "detector": args.detector,
+        "clock": clock or args.clock,
+        "detector": args.detector_mode,
         "detector_period_s": args.period,
         "ensemble_k": args.ensemble,
         "replan_period_s": args.replan_period,
@@ -84,7 +101,7 @@ def build_task(args: argparse.Namespace):
         return TaskCreate.model_validate({k: v for k, v in fields.items() if v is not None})
     except ValidationError as exc:
         reasons = "; ".join(f"{'.'.join(str(x) for x in e['loc']) or 'task'}: {e['msg']}" for e in exc.errors())
-        raise SystemExit(f"doremi run: invalid task: {reasons}") from None
+        raise SystemExit(f"{command}: invalid task: {reasons}") from None
 
 
 def run_command(args: argparse.Namespace) -> int:
@@ -104,7 +121,9 @@ def run_command(args: argparse.Namespace) -> int:
     except RuntimeError as exc:
         print(f"doremi run: {exc}", file=sys.stderr)
         if "detector" in str(exc).lower() and task.detector == "service":
-            print("doremi run: no usable detector; --detector oracle runs with ground-truth answers", file=sys.stderr)
+            print(
+                "doremi run: no usable detector; --detector-mode oracle runs with ground-truth answers", file=sys.stderr
+            )
         return 2
     if args.json:
         print(result.model_dump_json(indent=2))

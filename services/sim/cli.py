@@ -32,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     demo.add_argument("--frame-size", type=int, default=224)
     demo.add_argument(
-        "--time-limit-s", type=float, help="episode limit (default: the scene's, as the sim publishes it)"
+        "--time-limit", type=float, help="episode limit in sim seconds (default: the scene's, as the sim publishes it)"
     )
     demo.add_argument("--snapshot-at", type=float, help="save every camera's frame (PNG) at this sim time")
     demo.add_argument("--snapshot-dir", type=Path, default=Path("."))
@@ -76,7 +76,7 @@ def demo_command(args: argparse.Namespace) -> int:
                 spec_from_args(args),
                 args.sim_url,
                 frame_size=args.frame_size,
-                time_limit_s=args.time_limit_s,
+                time_limit_s=args.time_limit,
                 monitor=not args.no_monitor,
                 snapshot_at_s=args.snapshot_at,
                 snapshot_dir=args.snapshot_dir,

@@ -90,6 +90,12 @@ def test_up_detach_serves_all_four_then_down_stops_them(tmp_path):
                 assert client.get(f"{url}/healthz").json()["service"] == name
                 assert client.get(f"{url}/readyz").status_code == 200
                 assert "doremi_http_requests_total" in client.get(f"{url}/metrics").text
+        status = _doremi("status", "--state-dir", str(tmp_path), "--json")
+        assert status.returncode == 0, status.stdout + status.stderr
+        shown = {s["name"]: s for s in json.loads(status.stdout)["services"]}
+        assert {n: (s["url"], s["pid"], s["state"]) for n, s in shown.items()} == {
+            s["name"]: (s["url"], s["pid"], "ready") for s in record
+        }
         for label, response in _bad_requests(base):
             assert 400 <= response.status_code < 500, label
             assert response.headers["content-type"] == "application/problem+json", label
@@ -100,6 +106,8 @@ def test_up_detach_serves_all_four_then_down_stops_them(tmp_path):
     assert down.returncode == 0, down.stdout + down.stderr
     assert not (tmp_path / "services.json").exists()
     assert [s["name"] for s in record if _alive(s["pid"])] == []
+    after = _doremi("status", "--state-dir", str(tmp_path))
+    assert after.returncode == 1 and "no detached services" in after.stdout
     print(f"doremi up --detach ready after {ready_after_s:.1f} s")
 
 

@@ -72,7 +72,7 @@ def test_cli_run_prints_the_result_as_json(capsys):
             "2",
             "--clock",
             "fast",
-            "--detector",
+            "--detector-mode",
             "oracle",
             "--json",
         ]
@@ -98,7 +98,7 @@ def test_cli_run_prints_the_result_as_json(capsys):
 def test_cli_refuses_a_bad_task():
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())
-    args = parser.parse_args(["run", "--task", "stack_in_order", "--ensemble", "0", "--detector", "oracle"])
+    args = parser.parse_args(["run", "--task", "stack_in_order", "--ensemble", "0", "--detector-mode", "oracle"])
     with pytest.raises(SystemExit, match="ensemble_k"):
         args.func(args)
 

@@ -69,6 +69,6 @@ async def test_a_task_with_record_video_serves_its_film(tmp_path):
 def test_cli_video_rejects_a_bad_suffix_before_running():
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())
-    args = parser.parse_args(["run", "--task", "pick_place", "--detector", "oracle", "--video", "episode.avi"])
+    args = parser.parse_args(["run", "--task", "pick_place", "--detector-mode", "oracle", "--video", "episode.avi"])
     with pytest.raises(SystemExit, match=r"\.mp4 or \.gif"):
         args.func(args)
