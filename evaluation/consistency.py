@@ -18,7 +18,6 @@ Frames are judged by the episode's detector (``detector="service"``) or the sim'
 
 import datetime
 import json
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any
 from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
 from evaluation.options import SweepOptions, machine_description
+from evaluation.progress import SweepProgress
 from evaluation.suites import CONSISTENCY_SETTINGS
 from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, Frame, PlannerClient, SimClient, SimSession
@@ -317,19 +317,15 @@ def run_consistency(out: Path, options: SweepOptions) -> dict[str, Any]:
         consistency_jobs(options.seeds, options.episodes, options.base_seed, options.task_options(), options.max_levels)
     )
 
-    def progress(done: int, total: int, record: EpisodeRecord) -> None:
-        if not options.quiet:
-            outcome = "error" if record.error else ("ok" if record.result and record.result["success"] else "fail")
-            print(f"[constraints {done}/{total}] {record.setting} seed {record.seed}: {outcome}", file=sys.stderr)
-
-    records = run_jobs(
-        job_list,
-        options.workers,
-        options.runner or "evaluation.consistency:ConsistencyStack",
-        options.factory_kwargs(),
-        options.ray_address,
-        progress,
-    )
+    with SweepProgress("constraints", len(job_list), quiet=options.quiet) as progress:
+        records = run_jobs(
+            job_list,
+            options.workers,
+            options.runner or "evaluation.consistency:ConsistencyStack",
+            options.factory_kwargs(),
+            options.ray_address,
+            progress,
+        )
     rows = summarize_consistency(records)
     document = {
         "suite": "constraints",

@@ -4,7 +4,6 @@ The ``constraints`` suite (D.1) has its own runner, ``evaluation/consistency.py`
 options of ``evaluation/options.py``."""
 
 import datetime
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ from typing import Any
 from evaluation.aggregate import EpisodeRecord
 from evaluation.consistency import run_consistency
 from evaluation.options import SweepOptions, machine_description
+from evaluation.progress import SweepProgress
 from evaluation.report import TABLE_FILE, write_outputs
 from evaluation.runner import DEFAULT_FACTORY, run_jobs
 from evaluation.suites import ALL_SUITES, EpisodeJob, get_suite, jobs
@@ -58,17 +58,8 @@ def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
         jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels, options.task_options())
     )
     started = time.monotonic()
-
-    def progress(done: int, total: int, record: EpisodeRecord) -> None:
-        if not options.quiet:
-            outcome = "error" if record.error else ("ok" if record.success else "fail")
-            print(
-                f"[{name} {done}/{total}] {record.setting} {record.level} {record.variant} "
-                f"seed {record.seed}: {outcome}",
-                file=sys.stderr,
-            )
-
-    records = run_grouped(job_list, options, progress)
+    with SweepProgress(name, len(job_list), quiet=options.quiet) as progress:
+        records = run_grouped(job_list, options, progress)
     meta = {
         "command": options.command,
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
