@@ -46,12 +46,25 @@ def records_of(document: dict[str, Any]) -> list[EpisodeRecord]:
     return [EpisodeRecord(**row) for row in document["episodes"]]
 
 
+def _mean_spread(value: MeanStd, digits: int) -> str:
+    """The mean, with its ± std over seeds only where there is a spread (seeds that differ)."""
+    if value.mean is None:
+        return "-"
+    return _with_spread(value.mean, value.std if value.n > 1 else 0.0, digits)
+
+
+def _with_spread(mean: float, std: float, digits: int) -> str:
+    if round(std, digits) == 0:
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} (±{std:.{digits}f})"
+
+
 def _pct(value: MeanStd) -> str:
-    return "-" if value.mean is None else f"{value.mean:.0f} (±{value.std:.0f})"
+    return _mean_spread(value, 0)
 
 
 def _seconds(value: MeanStd) -> str:
-    return "-" if value.mean is None else f"{value.mean:.1f} (±{value.std:.1f})"
+    return _mean_spread(value, 1)
 
 
 def _rate(value: float | None) -> str:
@@ -116,10 +129,57 @@ def markdown_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
     return "\n".join(lines) + "\n"
 
 
+LEVEL_LEGEND = (
+    "**Level**: the disturbance: p a random drop rate (1/s, while an object is held), n the place noise radius "
+    "(cm), d the density of obstacles that appear, p1 the probability that a pick fails."
+)
+METRIC_LEGEND = {
+    "success": "**SR % X**: success rate of X in %",
+    "exec_time": "**Time s X**: execution time of X in sim seconds, over its successful episodes",
+    "n_plans": "**Plans X**: planning calls per episode of X",
+}
+SPREAD_LEGEND = (
+    "Each cell is the mean over seeds, with (± the standard deviation over seeds) where the seeds differ "
+    "(none: one seed, or every seed gave the same value); '-': no value (no successful episode to time)."
+)
+CONFUSION_LEGEND = (
+    "**TP / TN / FP / FN**: detector answers against the sim's ground truth, positive = the constraint is "
+    "satisfied (FN: a satisfied constraint answered 'no', a false alarm; FP: a violated one answered 'yes', a miss). "
+    "**TPR** = TP / (TP + FN), **TNR** = TN / (TN + FP), **PPV** = TP / (TP + FP), **NPV** = TN / (TN + FN); "
+    "N/A where the denominator is 0."
+)
+ACCEPTANCE_LEGEND = (
+    "**Baseline**: the policy DoReMi is compared with at this level. **SR DoReMi / SR baseline**: their success "
+    "rates (%). **SR ok**: yes when DoReMi's success rate is at least the baseline's. **Paired**: episodes of the "
+    "same seed that both DoReMi and the baseline solved. **Time DoReMi / Time baseline**: their mean execution "
+    "times (s) over those paired episodes, for IM only (the paper's timed comparison). **Time ok**: yes when "
+    "DoReMi's paired time is at most IM's; '-' for the other baselines or without a paired episode."
+)
+
+
+def _legend(*entries: str) -> str:
+    return "\n" + "  \n".join(entries) + "\n"
+
+
+def table_legend(suite: Suite) -> str:
+    """What every column of :func:`markdown_table` means."""
+    if suite.metrics == ("confusion",):
+        return _legend(
+            "**Task**: the setting (a task under one family of disturbances).", LEVEL_LEGEND, CONFUSION_LEGEND
+        )
+    metrics = [METRIC_LEGEND[m] for m in suite.metrics if m in METRIC_LEGEND]
+    return _legend(
+        "**Task**: the setting (a task under one family of disturbances).",
+        LEVEL_LEGEND,
+        "; ".join(metrics) + " (X: the column's policy; a column the paper does not time has no Time column).",
+        SPREAD_LEGEND,
+    )
+
+
 def _paper(cell, metric: str) -> str:
     if cell is None:
         return "-"
-    return f"{cell[0]:.0f} (±{cell[1]:.0f})" if metric == "success" else f"{cell[0]:.1f} (±{cell[1]:.1f})"
+    return _with_spread(cell[0], cell[1], 0 if metric == "success" else 1)
 
 
 def paper_comparison_table(suite: Suite, cells: Sequence[CellSummary]) -> str:
@@ -196,8 +256,8 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
     parts = [
         f"# {suite.title}\n",
         f"Seeds × episodes per cell: {document['seeds']} × {document['episodes_per_seed']} "
-        f"(paper: {suite.paper_seeds} × {suite.paper_episodes}). Mean (± std over seeds); execution time over "
-        "successful episodes.\n",
+        f"(paper: {suite.paper_seeds} × {suite.paper_episodes}). Mean over seeds (± std over seeds where they "
+        "differ); execution time over successful episodes.\n",
         f"Command: `{document.get('command', '')}`  \nDate: {document.get('date', '')}  \n"
         f"Machine: {document.get('machine', '')}\n",
     ]
@@ -220,15 +280,23 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
             + "\n"
         )
     parts.append(markdown_table(suite, cells))
+    parts.append(table_legend(suite))
     from evaluation.paper import has_paper_numbers
 
     if has_paper_numbers(suite.name):
         parts.append("\n## Beside the paper's numbers\n")
         parts.append(paper_comparison_table(suite, cells))
+        parts.append(
+            _legend(
+                "Each cell reads **ours / paper**: ours as in the table above, the paper's mean "
+                "(± its std where it is not 0) from its table; '-': the paper has no number for it."
+            )
+        )
     checks = [AcceptanceCheck(**row) for row in document.get("acceptance", [])]
     if checks:
         parts.append("\n## DoReMi against each baseline at disturbed levels\n")
         parts.append(acceptance_table(checks))
+        parts.append(_legend(ACCEPTANCE_LEGEND))
     return "\n".join(parts)
 
 
@@ -236,46 +304,76 @@ def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
 
 
-def write_plots(suite: Suite, cells: Sequence[CellSummary], folder: Path) -> list[Path]:
-    """Per setting: success rate (and execution time) against the disturbance level, one line per variant."""
+METRIC_AXIS = {"success": "success rate (%)", "exec_time": "execution time (s)", "n_plans": "planning calls"}
+
+
+def _pyplot():
     import matplotlib
 
-    matplotlib.use("Agg")
+    matplotlib.use("Agg")  # files only, no display
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def variant_colours(suite: Suite) -> dict[str, str]:
+    """One colour per column (policy and options), by its place in the suite: the same in every
+    panel and every plot of the suite, whichever columns a panel leaves out."""
+    from matplotlib import colormaps
+
+    palette = [colormaps["tab10"](i) for i in range(10)]
+    return {variant.name: _hex(palette[i % len(palette)]) for i, variant in enumerate(suite.variants)}
+
+
+def _hex(rgba: tuple[float, ...]) -> str:
+    return "#" + "".join(f"{round(255 * c):02x}" for c in rgba[:3])
+
+
+def plot_setting(suite: Suite, setting: str, cells: Sequence[CellSummary]):
+    """One figure for a setting: a panel per metric against the disturbance level, a line per
+    column in its own colour, and a legend on every panel."""
+    plt = _pyplot()
+    metrics = [m for m in suite.metrics if m in METRIC_AXIS]
+    colours = variant_colours(suite)
+    untimed = {v.name for v in suite.variants if not v.timed}
+    rows = [c for c in cells if c.setting == setting]
+    levels = list(dict.fromkeys(c.level for c in rows))
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6), squeeze=False)
+    for axis, metric in zip(axes[0], metrics):
+        for variant in dict.fromkeys(c.variant for c in rows):
+            if metric == "exec_time" and variant in untimed:
+                continue
+            points = [(levels.index(c.level), _metric(c, metric)) for c in rows if c.variant == variant]
+            points = [(x, v) for x, v in points if v.mean is not None]
+            if points:
+                axis.errorbar(
+                    [p[0] for p in points],
+                    [p[1].mean for p in points],
+                    yerr=[p[1].std if p[1].n > 1 else 0.0 for p in points],
+                    marker="o",
+                    capsize=3,
+                    label=variant,
+                    color=colours[variant],
+                )
+        axis.set_xticks(range(len(levels)), levels)
+        axis.set_ylabel(METRIC_AXIS[metric])
+        axis.grid(alpha=0.3)
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend(fontsize=7)
+    fig.suptitle(setting, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def write_plots(suite: Suite, cells: Sequence[CellSummary], folder: Path) -> list[Path]:
+    """Per setting: success rate (and execution time) against the disturbance level, one line per variant."""
+    plt = _pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    metrics = [m for m in suite.metrics if m in ("success", "exec_time", "n_plans")]
-    if not metrics:
+    if not any(m in METRIC_AXIS for m in suite.metrics):
         return written
-    untimed = {v.name for v in suite.variants if not v.timed}
     for setting in dict.fromkeys(c.setting for c in cells):
-        rows = [c for c in cells if c.setting == setting]
-        levels = list(dict.fromkeys(c.level for c in rows))
-        fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6), squeeze=False)
-        for axis, metric in zip(axes[0], metrics):
-            for variant in dict.fromkeys(c.variant for c in rows):
-                if metric == "exec_time" and variant in untimed:
-                    continue
-                points = [(levels.index(c.level), _metric(c, metric)) for c in rows if c.variant == variant]
-                points = [(x, v) for x, v in points if v.mean is not None]
-                if points:
-                    axis.errorbar(
-                        [p[0] for p in points],
-                        [p[1].mean for p in points],
-                        yerr=[p[1].std for p in points],
-                        marker="o",
-                        capsize=3,
-                        label=variant,
-                    )
-            axis.set_xticks(range(len(levels)), levels)
-            axis.set_ylabel(
-                {"success": "success rate (%)", "exec_time": "execution time (s)", "n_plans": "planning calls"}[metric]
-            )
-            axis.grid(alpha=0.3)
-        axes[0][0].legend(fontsize=7)
-        fig.suptitle(setting, fontsize=10)
-        fig.tight_layout()
+        fig = plot_setting(suite, setting, cells)
         path = folder / f"{suite.name}_{_slug(setting)}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)

@@ -188,8 +188,8 @@ def test_report_shows_ours_beside_the_paper(tmp_path) -> None:
     run_suites("table1", tmp_path, SweepOptions(seeds=1, episodes=1, runner=TOY, max_levels=1, quiet=True))
     table = (tmp_path / "table.md").read_text()
     assert "Beside the paper's numbers" in table
-    assert "| Pick and place with random drop p | p=0 | 100 (±0) / 100 (±0) |" in table
-    assert "/ 2.7 (±0.0)" in table
+    assert "| Pick and place with random drop p | p=0 | 100 / 100 |" in table  # no spread, no ±
+    assert "/ 2.7 |" in table
 
 
 def test_report_names_the_detector_models_and_warnings_its_episodes_got(tmp_path) -> None:
