@@ -1,6 +1,6 @@
-"""Episode films (paper Figures 11-12): the camera view of an episode, each frame the detector
-judged bordered green (every constraint answered "yes") or red (a "no", C.4), captioned with the
-sim time, the running skill and its constraints.
+"""Episode films (paper Figures 11-12): the camera view of an episode at real speed, each frame
+bordered by the verdict of the latest detector tick, green (every constraint answered "yes") or red
+(a "no", C.4), captioned with the sim time, the running skill, its constraints and that verdict.
 
 They are made below the REST API, by the orchestrator that runs the episode, for
 ``GET /v1/tasks/{id}/video`` and ``doremi run --video``; ``doremi video`` (evaluation/) uses the

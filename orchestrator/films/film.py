@@ -1,8 +1,9 @@
 """Episode films for ``doremi run --video`` and ``GET /v1/tasks/{id}/video`` (paper Figures 11-12).
 
-The sim is filmed through the episode's own services: every frame the detector saw is kept and
-bordered green (all its constraints satisfied) or red (a "no"), frames of unmonitored stretches
-are taken every Δt, and each is captioned with the running skill and its constraints.
+The sim is filmed through the episode's own services: every frame the detector saw is kept, frames
+of unmonitored stretches are taken every Δt, each is bordered by the verdict of the latest detector
+tick, green (all its constraints satisfied) or red (a "no"), and captioned with the running skill
+and its constraints; the film plays at real speed.
 """
 
 import asyncio

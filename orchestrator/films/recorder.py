@@ -1,11 +1,12 @@
-"""Records an episode for its video: the frames the detector saw, the running skill and its
-constraints from the episode's event stream, and each frame's verdict from the detector tick
-that looked at it (green: every constraint answered "yes"; red: some answered "no", C.4).
+"""Records an episode for its film: the frames taken (the detector's, and one every Δt of sim time
+between them), the running skill and its constraints from the episode's event stream, and on each
+frame the verdict of the latest detector tick (green: every constraint answered "yes"; red: some
+answered "no", C.4). The frame a tick judged carries that tick's answers; the frames after it carry
+its verdict until the next tick; frames before the episode's first tick have none.
 
 Wire it to an episode with two callbacks: ``on_event(kind, sim_time_s, data)`` as (or beside)
 the episode's event sink, and ``on_frame(image, sim_time_s)`` wherever the engine fetches a frame
-for the detector. Frames not followed by a detector tick (a success check, a scene description)
-stay unbordered.
+for the detector. ``write`` renders the film at real speed (``render.real_time``).
 """
 
 from collections.abc import Sequence
@@ -17,7 +18,7 @@ import numpy as np
 from orchestrator.clients import Frame, SimClient, SimSession
 from orchestrator.engine.episode import EpisodeServices
 from orchestrator.engine.observe import choose_camera
-from orchestrator.films.render import VideoFormat, VideoFrame, encode_video, write_video
+from orchestrator.films.render import Verdict, VideoFormat, VideoFrame, encode_video, write_video
 from schemas.sim import (
     AbortResponse,
     CheckResponse,
@@ -36,7 +37,11 @@ class EpisodeVideoRecorder:
         self.max_frames = max_frames
         self.skill: str | None = None
         self.constraints: tuple[str, ...] = ()
+        self.verdict: Verdict | None = None  # of the latest detector tick
+        self.violated: tuple[str, ...] = ()
+        self.verdict_time_s: float | None = None
         self._frames: list[VideoFrame] = []
+        self._last_judged = False  # the last frame carries its own tick's answers
         self.dropped = 0
 
     def on_frame(self, image: np.ndarray | bytes, sim_time_s: float | None) -> None:
@@ -44,7 +49,10 @@ class EpisodeVideoRecorder:
             self.dropped += 1
             return
         time_s = sim_time_s if sim_time_s is not None else (self._frames[-1].time_s if self._frames else 0.0)
-        self._frames.append(VideoFrame(image, time_s, self.skill, self.constraints))
+        self._frames.append(
+            VideoFrame(image, time_s, self.skill, self.constraints, self.verdict, self.violated, self.verdict_time_s)
+        )
+        self._last_judged = False
 
     def on_event(self, kind: str, sim_time_s: float | None, data: dict[str, Any]) -> None:
         if kind == "step_started":
@@ -56,23 +64,21 @@ class EpisodeVideoRecorder:
             self._attach_verdict(sim_time_s, data.get("answers") or [])
 
     def _attach_verdict(self, sim_time_s: float | None, answers: Sequence[dict[str, Any]]) -> None:
-        if not self._frames or not answers:
-            return
-        last = self._frames[-1]
-        if last.verdict is not None:
-            return
-        if sim_time_s is not None and abs(last.time_s - sim_time_s) > _SAME_INSTANT_S:
+        if not answers:
             return
         violated = tuple(a["constraint"] for a in answers if not a.get("satisfied"))
+        self.verdict, self.violated = ("violation" if violated else "satisfied"), violated
+        self.verdict_time_s = sim_time_s
+        if not self._frames or self._last_judged:
+            return
+        last = self._frames[-1]
+        if sim_time_s is not None and abs(last.time_s - sim_time_s) > _SAME_INSTANT_S:
+            return  # the tick judged no frame filmed here: later frames carry its verdict
         asked = tuple(a["constraint"] for a in answers)
         self._frames[-1] = VideoFrame(
-            last.image,
-            last.time_s,
-            last.skill,
-            asked or last.constraints,
-            "violation" if violated else "satisfied",
-            violated,
+            last.image, last.time_s, last.skill, asked or last.constraints, self.verdict, violated, sim_time_s
         )
+        self._last_judged = True
 
     @property
     def frames(self) -> list[VideoFrame]:

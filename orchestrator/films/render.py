@@ -2,10 +2,13 @@
 constraints satisfied) or red (a violation), as in the paper's Figures 11-12, captioned with the
 sim time, the running skill and the monitored constraints.
 
-Frames come as RGB arrays or JPEG/PNG bytes (the wire format of the sim). Output is MP4
-(OpenCV's ``mp4v``) or GIF (Pillow), chosen by the file suffix.
+Frames come as RGB arrays or JPEG/PNG bytes (the wire format of the sim), each stamped with its
+sim time; the film plays them at real speed (:func:`real_time`). Output is MP4 (OpenCV's ``mp4v``)
+or GIF (Pillow), chosen by the file suffix.
 """
 
+import bisect
+import math
 import tempfile
 import textwrap
 from collections.abc import Iterable, Sequence
@@ -35,8 +38,8 @@ _LINE_PX = 18
 class VideoFrame:
     """One recorded frame and what was going on when it was taken.
 
-    ``verdict`` is None for frames the detector did not see (no border); ``violated`` names the
-    constraints answered "no" on a violation frame.
+    ``verdict`` is that of the latest detector tick (None before the first: no border), taken at
+    ``verdict_time_s``; ``violated`` names the constraints answered "no" on a violation frame.
     """
 
     image: np.ndarray | bytes
@@ -45,6 +48,7 @@ class VideoFrame:
     constraints: Sequence[str] = ()
     verdict: Verdict | None = None
     violated: Sequence[str] = field(default_factory=tuple)
+    verdict_time_s: float | None = None  # sim time of the tick the verdict is from
 
 
 def decode_image(image: np.ndarray | bytes) -> np.ndarray:
@@ -71,9 +75,12 @@ def caption_lines(frame: VideoFrame, width_px: int) -> list[tuple[str, tuple[int
     lines += [(text, CAPTION_FG) for text in textwrap.wrap(head, chars)]
     constraints = "constraints: " + (", ".join(frame.constraints) if frame.constraints else "-")
     lines += [(text, CAPTION_FG) for text in textwrap.wrap(constraints, chars)]
+    tick = "" if frame.verdict_time_s is None else f"tick t={frame.verdict_time_s:.1f}s "
     if frame.verdict == "violation":
-        violated = "violated: " + (", ".join(frame.violated) if frame.violated else "constraint")
+        violated = f"{tick}violated: " + (", ".join(frame.violated) if frame.violated else "constraint")
         lines += [(text, RED) for text in textwrap.wrap(violated, chars)]
+    elif frame.verdict == "satisfied":
+        lines += [(text, GREEN) for text in textwrap.wrap(f"{tick}all satisfied", chars)]
     return lines
 
 
@@ -114,13 +121,34 @@ def video_format(path: str | Path) -> VideoFormat:
     return suffix  # type: ignore[return-value]
 
 
-def write_video(frames: Iterable[VideoFrame], path: str | Path, fps: float = 5.0) -> Path:
-    """Write the annotated episode to ``path`` (.mp4 or .gif); 5 fps is the detector's 0.2 s."""
+def real_time(frames: Sequence[VideoFrame], fps: float) -> list[VideoFrame]:
+    """The film's frames at real speed: ceil(span × fps) of them (at least one) for the sim time
+    ``span`` from the first frame to the last, the k-th on screen for (t0 + k/fps, t0 + (k+1)/fps].
+    Each shows the latest frame taken by the end of its interval, or the latest violation frame
+    in the interval where there is one, so a violation is never skipped. Frames come in sim-time order."""
     if fps <= 0:
         raise ValueError(f"fps must be > 0, got {fps}")
+    if not frames:
+        return []
+    times = [frame.time_s for frame in frames]
+    start = times[0]
+    count = max(1, math.ceil((times[-1] - start) * fps - 1e-6))
+    shown: list[VideoFrame] = []
+    first = 0  # the first frame of the current interval
+    for k in range(count):
+        last = bisect.bisect_right(times, start + (k + 1) / fps + 1e-9) - 1
+        violations = [i for i in range(first, last + 1) if frames[i].verdict == "violation"]
+        shown.append(frames[violations[-1] if violations else last])
+        first = max(first, last + 1)
+    return shown
+
+
+def write_video(frames: Sequence[VideoFrame], path: str | Path, fps: float = 5.0) -> Path:
+    """Write the annotated episode to ``path`` (.mp4 or .gif) at real speed, ``fps`` frames per
+    second of sim time; the default 5 fps is one frame per detector period Δt = 0.2 s."""
     path = Path(path)
     fmt = video_format(path)
-    images = render(frames)
+    images = render(real_time(list(frames), fps))
     path.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "gif":
         _write_gif(images, path, fps)
@@ -129,7 +157,7 @@ def write_video(frames: Iterable[VideoFrame], path: str | Path, fps: float = 5.0
     return path
 
 
-def encode_video(frames: Iterable[VideoFrame], fmt: VideoFormat = "mp4", fps: float = 5.0) -> bytes:
+def encode_video(frames: Sequence[VideoFrame], fmt: VideoFormat = "mp4", fps: float = 5.0) -> bytes:
     """The video as bytes, for ``GET /v1/tasks/{id}/video``."""
     with tempfile.TemporaryDirectory() as folder:
         path = write_video(frames, Path(folder) / f"episode.{fmt}", fps)

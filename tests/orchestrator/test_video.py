@@ -50,6 +50,7 @@ async def test_a_task_with_record_video_serves_its_film(tmp_path):
                     await asyncio.sleep(0.05)
                 while (await client.get(f"/v1/tasks/{plain}")).json()["status"] in ("queued", "running"):
                     await asyncio.sleep(0.05)
+            exec_time_s = (await client.get(f"/v1/tasks/{filmed}")).json()["result"]["exec_time_s"]
             video = await client.get(f"/v1/tasks/{filmed}/video")
             missing = await client.get(f"/v1/tasks/{plain}/video")
             unknown = await client.get("/v1/tasks/nope/video")
@@ -57,11 +58,16 @@ async def test_a_task_with_record_video_serves_its_film(tmp_path):
     path = tmp_path / "film.mp4"
     path.write_bytes(video.content)
     frames = _frames(path)
-    assert len(frames) >= 20  # 7.5 s of sim time at one frame per 0.2 s
+    assert abs(len(frames) - exec_time_s * 5) <= 1  # real speed: 7.5 s of sim time at 5 fps
     borders = [_border(f) for f in frames]
     # The drop at 1.45 s: frames bordered green before the violation, red when it is raised.
-    assert any(np.abs(b - GREEN).sum() < 120 for b in borders)
-    assert any(np.abs(b - RED).sum() < 120 for b in borders)
+    green = [np.abs(b - GREEN).sum() < 120 for b in borders]
+    red = [np.abs(b - RED).sum() < 120 for b in borders]
+    assert any(green) and any(red)
+    # From the first detector tick on, every frame carries the latest verdict.
+    bordered = [g or r for g, r in zip(green, red)]
+    first = bordered.index(True)
+    assert first < len(frames) // 4 and all(bordered[first:])
     assert missing.status_code == 404 and "record_video" in missing.json()["detail"]
     assert unknown.status_code == 404
 
