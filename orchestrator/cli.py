@@ -21,9 +21,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_task_arguments(p)
     p.add_argument("--clock", default="fast", choices=CLOCKS, help="'realtime' paces the sim at wall-clock speed")
     s = p.add_argument_group("services")
-    s.add_argument("--planner-url", default=os.environ.get("ORCH_PLANNER_URL"), help="default: started in-process")
-    s.add_argument("--detector-url", default=os.environ.get("ORCH_DETECTOR_URL"), help="default: started in-process")
-    s.add_argument("--sim-url", default=os.environ.get("ORCH_SIM_URL"), help="default: started in-process")
+    for name in ("planner", "detector", "sim"):
+        env = f"ORCH_{name.upper()}_URL"
+        s.add_argument(
+            f"--{name}-url", default=os.environ.get(env), help=f"{name} URL (env {env}); in process when unset"
+        )
     add_backend_arguments(s)
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
     p.add_argument(

@@ -46,8 +46,8 @@ def test_video_of_a_monitored_episode(tmp_path) -> None:
     result, path = record_episode(task, tmp_path / "episode.gif", planner_backend="symbolic")
     assert result.success
     gif = Image.open(path)
-    # one frame per 0.2 s of sim time at least (the recorder films unmonitored steps too)
-    assert gif.n_frames >= int(result.exec_time_s / 0.2) - 1
+    # real speed: one frame per 0.2 s of sim time, each shown 0.2 s (the recorder films unmonitored steps too)
+    assert abs(gif.n_frames - result.exec_time_s * 5) <= 1 and gif.info["duration"] == 200
     tops = []
     for i in range(gif.n_frames):
         gif.seek(i)
