@@ -19,9 +19,10 @@ def _register_video(subparsers: argparse._SubParsersAction) -> None:
         "video",
         help="run one episode in-process and write its film (frames bordered green/red by verdict)",
         description="Runs one episode on the in-process services in the fast clock and writes an MP4 or GIF of "
-        "the camera view at real speed (one frame every 1/fps s of sim time), each frame bordered by the verdict "
-        "of the latest detector tick: green (every constraint satisfied) or red (a violation), captioned with the "
-        "running skill and its constraints (paper Figures 11-12). The episode flags are those of `doremi run`.",
+        "the camera view at real speed (one frame every 1/fps s of sim time), each frame from the first detector "
+        "tick on bordered by the verdict of the latest tick: green (every constraint satisfied) or red (a 'no'), "
+        "captioned with the running skill and its constraints (paper Figures 11-12). The episode flags are those "
+        "of `doremi run`.",
     )
     add_task_arguments(p)
     add_backend_arguments(p.add_argument_group("services (in-process)"))
