@@ -18,7 +18,6 @@ Frames are judged by the episode's detector (``detector="service"``) or the sim'
 
 import datetime
 import json
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,6 +26,8 @@ from typing import Any
 from evaluation.aggregate import EpisodeRecord
 from evaluation.engine import InProcessStack
 from evaluation.options import SweepOptions, machine_description
+from evaluation.progress import SweepProgress
+from evaluation.suites import CONSISTENCY_SETTINGS
 from language import ConstraintParseError, parse_constraint
 from orchestrator.clients import DetectorClient, PlannerClient, SimClient, SimSession
 from orchestrator.clients.wrapping import ForwardingSimSession
@@ -38,15 +39,8 @@ from schemas.sim import (
     CheckResponse,
     SessionCreate,
 )
-from schemas.tasks import Disturbances
 
 REFERENCE_PLANNER = "symbolic"
-CONSISTENCY_SETTINGS: tuple[tuple[str, str, Disturbances], ...] = (
-    ("Pick and place, drop p=0.3", "pick_place", Disturbances(drop_p=0.3)),
-    ("Stack in order, noise n=2, drop p=0.1", "stack_in_order", Disturbances(place_noise_cm=2.0, drop_p=0.1)),
-    ("Move-box, drop p=0.04", "move_box", Disturbances(drop_p=0.04)),
-    ("Obstacle-avoidance, density d=0.6", "obstacle_avoidance", Disturbances(obstacle_density=0.6)),
-)
 
 
 def predicate_key(text: str) -> str:
@@ -291,19 +285,15 @@ def run_consistency(out: Path, options: SweepOptions) -> dict[str, Any]:
         consistency_jobs(options.seeds, options.episodes, options.base_seed, options.task_options(), options.max_levels)
     )
 
-    def progress(done: int, total: int, record: EpisodeRecord) -> None:
-        if not options.quiet:
-            outcome = "error" if record.error else ("ok" if record.result and record.result["success"] else "fail")
-            print(f"[constraints {done}/{total}] {record.setting} seed {record.seed}: {outcome}", file=sys.stderr)
-
-    records = run_jobs(
-        job_list,
-        options.workers,
-        options.runner or "evaluation.consistency:ConsistencyStack",
-        options.factory_kwargs(),
-        options.ray_address,
-        progress,
-    )
+    with SweepProgress("constraints", len(job_list), quiet=options.quiet) as progress:
+        records = run_jobs(
+            job_list,
+            options.workers,
+            options.runner or "evaluation.consistency:ConsistencyStack",
+            options.factory_kwargs(),
+            options.ray_address,
+            progress,
+        )
     rows = summarize_consistency(records)
     document = {
         "suite": "constraints",
