@@ -48,11 +48,20 @@ class OrchestratorSettings(ServiceSettings):
     frame_size: int = Field(default=224, ge=16, le=1024)
     video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
 
-    planner_timeout_s: float = Field(default=30.0, gt=0)
-    detector_timeout_s: float = Field(default=5.0, gt=0)
-    sim_timeout_s: float = Field(default=10.0, gt=0)
+    planner_timeout_s: float | None = Field(
+        default=None,
+        gt=0,
+        description="Seconds one plan may take; unset: the planner's own (its /readyz plan_timeout_s: 10 s symbolic, "
+        "600 s hf on a CPU, 120 s hf on a GPU, twice PLANNER_OPENAI_TIMEOUT_S + 5 s openai). A timeout is not retried.",
+    )
+    detector_timeout_s: float = Field(default=5.0, gt=0, description="Seconds one detection may take.")
+    sim_timeout_s: float = Field(default=10.0, gt=0, description="Seconds one sim call may take.")
     retries: int = Field(
-        default=3, ge=0, le=10, description="Retries of a safe call after a timeout, 5xx or dropped connection."
+        default=3,
+        ge=0,
+        le=10,
+        description="Retries after a refused connection, or of a safe call after a dropped connection or a 503; "
+        "never after a timeout or another error answer.",
     )
     backoff_base_s: float = Field(default=0.05, ge=0, description="First retry delay; doubles each retry.")
     backoff_max_s: float = Field(default=1.0, ge=0, description="Cap of one retry delay.")

@@ -45,13 +45,13 @@ _CLIENTS = {"planner": HttpPlannerClient, "detector": HttpDetectorClient, "sim":
 class CallPolicy:
     """The fault policy of the service calls: a timeout per service and one retry policy."""
 
-    timeouts_s: Mapping[str, float]
+    timeouts_s: Mapping[str, float | None]
     retry: RetryPolicy
 
     @classmethod
     def from_settings(cls, settings: OrchestratorSettings) -> "CallPolicy":
         """The policy every stack uses: ``ORCH_{PLANNER,DETECTOR,SIM}_TIMEOUT_S``, ``ORCH_RETRIES``,
-        ``ORCH_BACKOFF_BASE_S``, ``ORCH_BACKOFF_MAX_S``."""
+        ``ORCH_BACKOFF_BASE_S``, ``ORCH_BACKOFF_MAX_S``. No planner timeout: the planner's own."""
         return cls(
             timeouts_s={
                 "planner": settings.planner_timeout_s,

@@ -1,13 +1,17 @@
 """The shared request path of the service clients: timeouts, bounded backoff, problem JSON.
 
-Retry policy (the fault policy of the orchestrator):
+Retry policy (the fault policy of the orchestrator): only what is safe and worth repeating.
 
-- a *safe* call (idempotent: planning, detection, frames, state, checks, abort, close) is retried
-  after a timeout, a dropped connection or a 5xx answer, up to ``retries`` times, with a delay
-  that doubles from ``backoff_base_s`` and is capped at ``backoff_max_s``;
+- a refused connection (the request never left) is retried for every call;
+- a *safe* call (idempotent: planning, detection, frames, state, checks, abort, close) is also
+  retried after a dropped connection or a 503 answer (the service is loading or overloaded);
 - an *unsafe* call (it changes the world: create a session, start a skill, step the sim) is
-  retried only when the connection could not be opened, i.e. the request never left;
-- a 4xx answer is never retried: the request itself is wrong.
+  retried only when the connection could not be opened;
+- a timeout is never retried: the timeout is the whole budget of the call (a plan that took
+  longer would take as long again); nor is any other answer: a 4xx (the request is wrong), a
+  500 or a 502 (the service or its upstream failed on this request) fail the call at once.
+
+Retries wait ``backoff_base_s``, doubling up to ``backoff_max_s``, at most ``retries`` times.
 """
 
 import asyncio
@@ -19,7 +23,7 @@ import httpx
 
 log = logging.getLogger("doremi.orchestrator.clients")
 
-RETRYABLE_STATUS = frozenset({500, 502, 503, 504})
+RETRYABLE_STATUS = frozenset({503})
 
 
 @dataclass(frozen=True)
@@ -79,13 +83,15 @@ class ServiceClient:
                 # asyncio's timeout as well as httpx's: in-process (ASGI) transports enforce none
                 async with asyncio.timeout(timeout):
                     response = await self.http.request(method, path, timeout=timeout, **kwargs)
-            except httpx.ConnectError as exc:
+            except (httpx.ConnectError, httpx.ConnectTimeout) as exc:
                 failure = f"cannot connect: {exc!r}"
-            except (httpx.TimeoutException, httpx.TransportError, TimeoutError) as exc:
+            except (httpx.TimeoutException, TimeoutError) as exc:
+                detail = f"{type(exc).__name__}: {exc}" if str(exc) else f"{type(exc).__name__} after {timeout} s"
+                raise ServiceCallError(self.service, operation, f"{detail} (timeout {timeout} s)") from exc
+            except httpx.TransportError as exc:
+                failure = f"{type(exc).__name__}: {exc}"
                 if not safe:
-                    detail = f"{type(exc).__name__}: {exc}" if str(exc) else f"{type(exc).__name__} after {timeout} s"
-                    raise ServiceCallError(self.service, operation, detail) from exc
-                failure = f"{type(exc).__name__}: {exc}" if str(exc) else f"{type(exc).__name__} after {timeout} s"
+                    raise ServiceCallError(self.service, operation, failure) from exc
             else:
                 if response.status_code < 400:
                     return response

@@ -16,7 +16,8 @@ def create_app(settings: PlannerSettings | None = None) -> FastAPI:
     async def load(app: FastAPI) -> dict:
         factory = REGISTRY.resolve(settings.backend)
         app.state.backend = await asyncio.to_thread(factory, settings)
-        return {"backend": app.state.backend.name, "model": app.state.backend.model_id}
+        backend = app.state.backend
+        return {"backend": backend.name, "model": backend.model_id, "plan_timeout_s": backend.plan_timeout_s}
 
     async def close(app: FastAPI) -> None:
         backend = getattr(app.state, "backend", None)

@@ -1,4 +1,4 @@
-"""The fault policy: timeouts, 500s and dropped connections of each service (respx in front of the fakes)."""
+"""The fault policy: timeouts, error answers and dropped connections of each service (respx in front of the fakes)."""
 
 import httpx
 
@@ -8,6 +8,8 @@ from tests.orchestrator.fakes import FakeSim
 
 FAULT_POLICY = CallPolicy.uniform(0.2, FAST_RETRY)
 ERROR_500 = httpx.Response(500, json={"title": "Internal server error", "status": 500, "detail": "boom"})
+ERROR_502 = httpx.Response(502, json={"title": "Upstream LLM error", "status": 502, "detail": "unusable reply"})
+ERROR_503 = httpx.Response(503, json={"title": "Service not ready", "status": 503, "detail": "backend is loading"})
 
 
 def faulty_planner(stack):
@@ -25,19 +27,40 @@ def faulty_sim(stack):
     return svc, {"sim": clients_over({"sim": svc.client}, FAULT_POLICY).sim}
 
 
-async def test_planner_500_and_timeout_are_retried(fake_stack, settings):
+async def test_planner_503_and_dropped_connection_are_retried(fake_stack, settings):
     stack = fake_stack()
     svc, clients = faulty_planner(stack)
-    svc.fail("POST", "/v1/plan$", ERROR_500, "hang")
+    svc.fail("POST", "/v1/plan$", ERROR_503, httpx.RemoteProtocolError("dropped"))
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert result.success, result.ended_reason
     assert clients["planner"].retries_done == 2
 
 
+async def test_planner_timeout_is_not_resent(fake_stack, settings):
+    stack = fake_stack()
+    svc, clients = faulty_planner(stack)
+    svc.fail("POST", "/v1/plan$", "hang")
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success
+    assert result.ended_reason.startswith("planner failure") and "timeout 0.2 s" in result.ended_reason
+    assert clients["planner"].retries_done == 0
+    assert len(stack.planner.requests) == 0, "the generation that timed out was not sent again"
+
+
+async def test_planner_500_and_502_are_not_retried(fake_stack, settings):
+    for error in (ERROR_500, ERROR_502):
+        stack = fake_stack()
+        svc, clients = faulty_planner(stack)
+        svc.fail("POST", "/v1/plan$", error)
+        _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+        assert f"HTTP {error.status_code}" in result.ended_reason
+        assert clients["planner"].retries_done == 0
+
+
 async def test_planner_failing_for_good_fails_the_episode_with_the_reason(fake_stack, settings):
     stack = fake_stack()
     svc, clients = faulty_planner(stack)
-    svc.fail("POST", "/v1/plan$", *[ERROR_500] * 3)
+    svc.fail("POST", "/v1/plan$", *[ERROR_503] * 3)
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert not result.success
     assert result.ended_reason.startswith("planner failure") and "after 2 retries" in result.ended_reason
@@ -62,7 +85,7 @@ async def test_planner_4xx_is_not_retried(fake_stack, settings):
 async def test_detector_blip_is_retried_within_the_tick(fake_stack, settings):
     stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
     svc, clients = faulty_detector(stack)
-    svc.fail("POST", "/v1/detect", ERROR_500, httpx.ReadTimeout("slow"))
+    svc.fail("POST", "/v1/detect", ERROR_503, httpx.ReadError("reset"))
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)
     assert result.success and result.missed_ticks == 0
     assert len(result.violations) == 1
@@ -74,7 +97,7 @@ async def test_detector_missed_ticks_are_counted_logged_and_never_pass(fake_stac
     events = []
     stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
     svc, clients = faulty_detector(stack)
-    svc.fail("POST", "/v1/detect", *[httpx.RemoteProtocolError("dropped")] * 3, *[ERROR_500] * 3)
+    svc.fail("POST", "/v1/detect", *[httpx.RemoteProtocolError("dropped")] * 3, *[ERROR_503] * 3)
     _, result = await run_episode(stack_task(), stack.services(**clients), settings, events)
     assert result.missed_ticks == 2
     missed = [e for e in events if e[0] == "detector_tick_missed"]
@@ -132,7 +155,7 @@ async def test_sim_step_timeout_fails_the_episode(fake_stack, settings):
 async def test_sim_reads_are_retried_and_a_refused_connection_is_safe_to_resend(fake_stack, settings):
     stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
     svc, clients = faulty_sim(stack)
-    svc.fail("GET", "/frame$", ERROR_500, httpx.ReadTimeout("slow"))
+    svc.fail("GET", "/frame$", ERROR_503, httpx.ReadError("reset"))
     svc.fail("POST", "/step$", httpx.ConnectError("refused"))
     svc.fail("POST", "/abort$", httpx.RemoteProtocolError("dropped"))
     _, result = await run_episode(stack_task(), stack.services(**clients), settings)

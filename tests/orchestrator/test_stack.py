@@ -52,6 +52,20 @@ def test_the_call_policy_is_the_settings_timeouts_and_retries():
     assert services.planner.retry is services.detector.retry is services.sim.retry is policy.retry
 
 
+async def test_without_a_planner_timeout_a_plan_gets_the_planners_own():
+    from services.planner.config import PlannerSettings
+    from services.planner.main import create_app
+    from services.common.testing import running_app
+
+    policy = CallPolicy.from_settings(OrchestratorSettings(db_path=":memory:"))
+    assert policy.timeouts_s["planner"] is None
+    async with running_app(create_app(PlannerSettings(backend="symbolic"))) as http:
+        planner = clients_over({"planner": http}, policy).planner
+        assert await planner.plan_timeout_s() == 10.0
+    configured = clients_over({"planner": httpx.AsyncClient()}, CallPolicy.uniform(7, policy.retry)).planner
+    assert await configured.plan_timeout_s() == 7, "a configured timeout is never asked for"
+
+
 def test_needed_services_and_configured_urls():
     assert needed_services("service") == SERVICES
     assert "detector" not in needed_services("oracle")

@@ -155,6 +155,7 @@ async def test_hf_service_end_to_end(tiny_lm_dir):
         assert len(data["scores"]) == len(request.admissible_skills) + 1
         ready = (await client.get("/readyz")).json()
         assert ready["backend"] == "hf"
+        assert ready["plan_timeout_s"] == 600.0, "a CPU language model asks clients for a long plan budget"
 
 
 async def test_a_missing_model_leaves_the_service_unready_with_the_reason(tmp_path):

@@ -16,6 +16,10 @@ from schemas.planner import (
 class PlannerBackend(ABC):
     name: str
     model_id: str
+    plan_timeout_s: float = 10.0
+    """How long a client should wait for one plan before it gives up (shown on ``/readyz``): a
+    backend whose plans are slow (a language model on a CPU) says so, so that an orchestrator
+    without a timeout of its own fails no episode by waiting too little."""
 
     @abstractmethod
     async def plan(self, request: PlanRequest) -> PlanResponse:

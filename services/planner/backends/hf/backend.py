@@ -22,6 +22,12 @@ from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.responses import plan_response
 
 
+# One plan's budget: SmolLM2-135M plans in 9-20 s on one CPU core as the history grows, a 13B
+# model on a GPU in seconds; plans of concurrent episodes queue behind one model lock.
+CPU_PLAN_TIMEOUT_S = 600.0
+ACCELERATOR_PLAN_TIMEOUT_S = 120.0
+
+
 class HFPlanner(PlannerBackend):
     name = "hf"
 
@@ -30,6 +36,7 @@ class HFPlanner(PlannerBackend):
 
         self.settings = settings
         self.model, self.tokenizer, self.model_id = load_model(settings)
+        self.plan_timeout_s = CPU_PLAN_TIMEOUT_S if settings.hf_device == "cpu" else ACCELERATOR_PLAN_TIMEOUT_S
         self._lock = threading.Lock()
         self._static: dict[str, object] = {}
         self._separator = self._ids(",")

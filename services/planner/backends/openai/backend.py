@@ -37,6 +37,8 @@ class OpenAIPlanner(PlannerBackend):
     def __init__(self, settings: PlannerSettings) -> None:
         self.settings = settings
         self.model_id = settings.openai_model
+        # a plan may make two completions (the reply retried once with its error appended)
+        self.plan_timeout_s = 2 * settings.openai_timeout_s + 5.0
         headers = {}
         if settings.openai_api_key is not None:
             headers["Authorization"] = f"Bearer {settings.openai_api_key.get_secret_value()}"
