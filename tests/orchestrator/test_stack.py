@@ -53,9 +53,9 @@ def test_the_call_policy_is_the_settings_timeouts_and_retries():
 
 
 async def test_without_a_planner_timeout_a_plan_gets_the_planners_own():
+    from services.common.testing import running_app
     from services.planner.config import PlannerSettings
     from services.planner.main import create_app
-    from services.common.testing import running_app
 
     policy = CallPolicy.from_settings(OrchestratorSettings(db_path=":memory:"))
     assert policy.timeouts_s["planner"] is None

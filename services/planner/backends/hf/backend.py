@@ -21,7 +21,6 @@ from services.planner.grounding import phrase_conflicts
 from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.responses import plan_response
 
-
 # One plan's budget: SmolLM2-135M plans in 9-20 s on one CPU core as the history grows, a 13B
 # model on a GPU in seconds; plans of concurrent episodes queue behind one model lock.
 CPU_PLAN_TIMEOUT_S = 600.0
