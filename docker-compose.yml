@@ -15,7 +15,7 @@ x-image: &image
 services:
   planner:
     <<: *image
-    command: ["uvicorn", "--factory", "services.planner.main:app_factory", "--host", "0.0.0.0", "--port", "8101"]
+    command: ["python", "-m", "services.common.serve", "services.planner.main:app_factory"]
     environment:
       PLANNER_HOST: 0.0.0.0
       PLANNER_PORT: "8101"
@@ -42,7 +42,7 @@ services:
 
   detector:
     <<: *image
-    command: ["uvicorn", "--factory", "services.detector.main:app_factory", "--host", "0.0.0.0", "--port", "8102"]
+    command: ["python", "-m", "services.common.serve", "services.detector.main:app_factory"]
     environment:
       DETECTOR_HOST: 0.0.0.0
       DETECTOR_PORT: "8102"
@@ -69,7 +69,7 @@ services:
 
   sim:
     <<: *image
-    command: ["uvicorn", "--factory", "services.sim.main:app_factory", "--host", "0.0.0.0", "--port", "8103"]
+    command: ["python", "-m", "services.common.serve", "services.sim.main:app_factory"]
     environment:
       SIM_HOST: 0.0.0.0
       SIM_PORT: "8103"
@@ -86,7 +86,7 @@ services:
 
   orchestrator:
     <<: *image
-    command: ["uvicorn", "--factory", "orchestrator.main:app_factory", "--host", "0.0.0.0", "--port", "8100"]
+    command: ["python", "-m", "services.common.serve", "orchestrator.main:app_factory"]
     environment:
       ORCH_HOST: 0.0.0.0
       ORCH_PORT: "8100"

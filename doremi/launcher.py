@@ -4,6 +4,11 @@ Each service runs in its own process group, so stopping it stops whatever it spa
 waits until every ``/readyz`` answers 200, prints where the services are, and on Ctrl-C or
 SIGTERM stops them all (SIGTERM, a grace period, then SIGKILL), leaving no process behind.
 ``up --detach`` records the processes in ``<state-dir>/services.json`` for ``down``.
+
+Each start of a service writes a log of its own, ``<log-dir>/<name>-<UTC time>.log`` (JSON
+lines, ``services/common/logs.py``). A service that exits is reported by the one line in which
+it said why (``planner cannot start: PLANNER_BACKEND='bogus' is not a planner backend; valid:
+...``, ``services/common/serve.py``), then where its log is; the traceback stays in the log.
 """
 
 import json
@@ -15,11 +20,13 @@ import sys
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 
 import httpx
 
 from doremi.services import SERVICES, START_ORDER
+from services.common.serve import CANNOT_START
 
 DEFAULT_STATE_DIR = Path(".doremi")
 STATE_FILE = "services.json"
@@ -87,23 +94,9 @@ def spawn(
     if not port_is_free(host, port):
         raise LaunchError(f"{name}: port {port} on {host} is in use (choose another with --{name}-port)")
     log_dir.mkdir(parents=True, exist_ok=True)
-    log_path = log_dir / f"{name}.log"
-    cmd = [
-        sys.executable,
-        "-m",
-        "uvicorn",
-        "--factory",
-        spec.factory,
-        "--host",
-        host,
-        "--port",
-        str(port),
-        "--log-level",
-        "warning",
-        "--timeout-graceful-shutdown",
-        "5",
-    ]
-    with open(log_path, "ab") as log:
+    log_path = log_dir / f"{name}-{datetime.now(UTC):%Y%m%dT%H%M%S.%f}Z.log"
+    cmd = [sys.executable, "-m", "services.common.serve", spec.factory]
+    with open(log_path, "xb") as log:
         process = subprocess.Popen(
             cmd,
             env=_service_env(name, host, ports, extra_env),
@@ -125,7 +118,7 @@ def wait_ready(services: Iterable[RunningService], timeout_s: float) -> dict[str
         while pending:
             for name, svc in list(pending.items()):
                 if svc.process is not None and svc.process.poll() is not None:
-                    raise LaunchError(f"{name} exited with code {svc.process.returncode}:\n{_tail(svc.log_path)}")
+                    raise LaunchError(exit_report(svc))
                 try:
                     response = client.get(f"{svc.url}/readyz")
                 except httpx.HTTPError as exc:
@@ -138,7 +131,7 @@ def wait_ready(services: Iterable[RunningService], timeout_s: float) -> dict[str
                 problem = response.json() if response.headers.get("content-type", "").endswith("json") else {}
                 last_reason[name] = problem.get("detail", response.text)
                 if problem.get("extensions", {}).get("load_failed"):
-                    raise LaunchError(f"{name}: {last_reason[name]}")
+                    raise LaunchError(f"{name}: {last_reason[name]} (log: {svc.log_path})")
             if not pending:
                 break
             if time.monotonic() > deadline:
@@ -190,6 +183,20 @@ def _signal_group(pid: int, sig: signal.Signals) -> None:
         os.killpg(pid, sig)
     except (ProcessLookupError, PermissionError):
         pass
+
+
+def exit_report(svc: RunningService) -> str:
+    """Why a service exited: the line it said so in (first), then its exit code and its log;
+    without such a line, the log's tail."""
+    code = svc.process.returncode if svc.process is not None else None
+    try:
+        lines = svc.log_path.read_text(errors="replace").splitlines()
+    except OSError:
+        lines = []
+    reasons = [line for line in lines if line.startswith(f"{svc.name}{CANNOT_START}")]
+    if reasons:
+        return f"{reasons[-1]}\n({svc.name} exited with code {code}; traceback in {svc.log_path})"
+    return f"{svc.name} exited with code {code} (log: {svc.log_path}):\n{_tail(svc.log_path)}"
 
 
 def _tail(path: Path, lines: int = 30) -> str:
@@ -325,11 +332,7 @@ def cmd_up(args) -> int:
         while True:
             for svc in group.running:
                 if svc.process is not None and svc.process.poll() is not None:
-                    print(
-                        f"{svc.name} exited with code {svc.process.returncode}; "
-                        f"stopping the others:\n{_tail(svc.log_path)}",
-                        file=sys.stderr,
-                    )
+                    print(f"{exit_report(svc)}\nstopping the others", file=sys.stderr)
                     return 1
             time.sleep(0.5)
     except KeyboardInterrupt:

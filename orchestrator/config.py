@@ -85,4 +85,4 @@ class OrchestratorSettings(ServiceSettings):
 
 @lru_cache
 def get_settings() -> OrchestratorSettings:
-    return OrchestratorSettings()
+    return OrchestratorSettings.from_env()

@@ -28,9 +28,7 @@ class BackendRegistry:
 
     def check(self, name: str) -> str:
         if name not in self._entries:
-            raise UnknownBackendError(
-                f"unknown {self.service} backend {name!r}; valid names: {', '.join(self.names())}"
-            )
+            raise UnknownBackendError(f"{name!r} is not a {self.service} backend; valid: {', '.join(self.names())}")
         return name
 
     def resolve(self, name: str) -> Callable[..., Any]:

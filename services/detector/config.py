@@ -85,4 +85,4 @@ class DetectorSettings(ServiceSettings):
 
 @lru_cache
 def get_settings() -> DetectorSettings:
-    return DetectorSettings()
+    return DetectorSettings.from_env()

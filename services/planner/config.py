@@ -56,4 +56,4 @@ class PlannerSettings(ServiceSettings):
 
 @lru_cache
 def get_settings() -> PlannerSettings:
-    return PlannerSettings()
+    return PlannerSettings.from_env()

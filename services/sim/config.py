@@ -33,4 +33,4 @@ class SimSettings(ServiceSettings):
 
 @lru_cache
 def get_settings() -> SimSettings:
-    return SimSettings()
+    return SimSettings.from_env()

@@ -144,7 +144,7 @@ async def test_not_ready_until_loaded_and_metrics_exported(tiny_blip2):
 
 
 def test_settings_fail_fast_on_inconsistent_values(tmp_path):
-    with pytest.raises(ValueError, match="valid names"):
+    with pytest.raises(ValueError, match="is not a detector backend; valid: "):
         DetectorSettings(backend="clip")
     with pytest.raises(ValueError, match="lora_adapter"):
         DetectorSettings(backend="compact", lora_adapter=tmp_path)

@@ -72,17 +72,16 @@ def test_command_port_and_env_agree_with_settings(config, service):
     spec = SERVICES[service]
     svc = config["services"][service]
     command = svc["command"] if isinstance(svc["command"], list) else shlex.split(svc["command"])
-    assert command[:3] == ["uvicorn", "--factory", spec.factory]
-    port = int(command[command.index("--port") + 1])
-    assert port == spec.default_port
+    assert command == ["python", "-m", "services.common.serve", spec.factory], "the launcher's runner"
+    env = svc["environment"]
+    port = int(env[f"{spec.env_prefix}PORT"])
+    assert port == spec.default_port and env[f"{spec.env_prefix}HOST"] == "0.0.0.0"
 
     settings_cls = _settings_class(service)
     fields = settings_cls.model_fields
     assert fields["port"].default == spec.default_port
     assert settings_cls.model_config["env_prefix"] == spec.env_prefix
 
-    env = svc["environment"]
-    assert int(env[f"{spec.env_prefix}PORT"]) == port
     published = {int(p["target"]) for p in svc.get("ports", [])}
     assert published == {port}
     for name, _value in env.items():

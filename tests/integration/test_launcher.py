@@ -136,3 +136,40 @@ def test_foreground_up_stops_everything_on_sigterm(tmp_path):
             proc.kill()
     time.sleep(0.2)
     assert [pid for pid in pids if _alive(pid)] == []
+
+
+def test_a_bad_setting_fails_up_with_one_line_naming_the_variable(tmp_path):
+    env = {**os.environ, "PLANNER_BACKEND": "bogus"}
+    up = _doremi("up", "--only", "planner", "--planner-port", str(free_port()), "--state-dir", str(tmp_path), env=env)
+    assert up.returncode == 1
+    assert up.stderr.splitlines()[0] == (
+        "doremi up failed: planner cannot start: PLANNER_BACKEND='bogus' is not a planner backend; "
+        "valid: hf, openai, symbolic"
+    )
+    assert "Traceback" not in up.stderr + up.stdout, "the traceback stays in the service log"
+    [log] = (tmp_path / "logs").glob("planner-*.log")
+    assert "Traceback" in log.read_text() and str(log) in up.stderr
+
+
+def test_each_start_writes_its_own_log_with_a_line_per_request(tmp_path):
+    for _ in range(2):
+        port = free_port()
+        up = _doremi("up", "--detach", "--only", "planner", "--planner-port", str(port), "--state-dir", str(tmp_path))
+        assert up.returncode == 0, up.stdout + up.stderr
+        try:
+            with httpx.Client(timeout=5) as client:
+                assert client.get(f"http://127.0.0.1:{port}/readyz").status_code == 200
+                assert client.post(f"http://127.0.0.1:{port}/v1/plan", json={}).status_code == 422
+        finally:
+            assert _doremi("down", "--state-dir", str(tmp_path)).returncode == 0
+    logs = sorted((tmp_path / "logs").glob("planner-*.log"))
+    assert len(logs) == 2, "one log per start, none appended to"
+    for log in logs:
+        lines = [json.loads(line) for line in log.read_text().splitlines()]
+        requests = [line for line in lines if line["logger"] == "doremi.request"]
+        assert {(r["method"], r["path"], r["status"]) for r in requests} >= {
+            ("GET", "/readyz", 200),
+            ("POST", "/v1/plan", 422),
+        }
+        assert all(r["service"] == "planner" and r["duration_ms"] >= 0 and r["level"] == "info" for r in requests)
+        assert all(line["service"] == "planner" for line in lines)

@@ -78,5 +78,5 @@ async def test_readyz_names_backend_and_model(client):
 
 
 def test_unknown_backend_fails_at_settings_with_the_valid_names():
-    with pytest.raises(ValueError, match="valid names: hf, openai, symbolic"):
+    with pytest.raises(ValueError, match="valid: hf, openai, symbolic"):
         PlannerSettings(backend="gpt5")
