@@ -31,6 +31,22 @@ def health_router() -> APIRouter:
                 ),
                 headers={"Retry-After": "1"},
             )
-        return JSONResponse({"status": "ready", "service": state.service_name, **getattr(state, "ready_info", {})})
+        answer = {"status": "ready", "service": state.service_name, **getattr(state, "ready_info", {})}
+        check = getattr(state, "check", None)
+        if check is not None:
+            try:
+                answer |= await check(request.app)
+            except Exception as exc:  # a remote backend that does not answer: not ready, for now
+                return problem_response(
+                    Problem(
+                        title="Service not ready",
+                        status=503,
+                        detail=str(exc) or type(exc).__name__,
+                        instance=request.url.path,
+                        extensions={"load_failed": False},
+                    ),
+                    headers={"Retry-After": "5"},
+                )
+        return JSONResponse(answer)
 
     return router

@@ -175,3 +175,52 @@ async def test_active_set_is_the_shared_bookkeeping_after_a_mid_skill_violation(
     # the place was stopped mid-skill: the green block is still held and still monitored
     assert r.json()["active_constraints"] == symbolic.active_constraints == ["The robot is holding green block"]
     assert r.json()["removed"] == ["The robot is holding green block"]
+
+
+@pytest.fixture
+def models_endpoint():
+    """A real OpenAI-compatible stub on loopback that answers ``GET /v1/models``."""
+    import threading
+    import time
+
+    import uvicorn
+    from fastapi import FastAPI
+
+    from doremi.launcher import free_port
+
+    app = FastAPI()
+
+    @app.get("/v1/models")
+    async def models() -> dict:
+        return {"object": "list", "data": [{"id": "fake-gpt", "object": "model"}]}
+
+    port = free_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    while not server.started:
+        time.sleep(0.01)
+    yield f"http://127.0.0.1:{port}/v1"
+    server.should_exit = True
+    thread.join(timeout=10)
+
+
+async def test_readyz_checks_that_the_endpoint_answers(models_endpoint):
+    app = create_app(PlannerSettings(backend="openai", openai_base_url=models_endpoint))
+    async with running_app(app) as client:
+        ready = await client.get("/readyz")
+    assert ready.status_code == 200
+    assert ready.json()["endpoint"] == models_endpoint and ready.json()["endpoint_answers"] is True
+    assert ready.json()["plan_timeout_s"] == 2 * 30.0 + 5.0
+
+
+async def test_readyz_without_an_endpoint_is_503_saying_so():
+    from doremi.launcher import free_port
+
+    base = f"http://127.0.0.1:{free_port()}/v1"  # nothing listens there
+    app = create_app(PlannerSettings(backend="openai", openai_base_url=base))
+    async with running_app(app) as client:
+        ready = await client.get("/readyz")
+    assert ready.status_code == 503 and ready.headers["content-type"] == "application/problem+json"
+    assert f"the openai endpoint does not answer: GET {base}/models" in ready.json()["detail"]
+    assert ready.json()["extensions"] == {"load_failed": False}, "the endpoint may come up later"

@@ -52,8 +52,10 @@ class PlannerBackend(ABC):
             steps=steps, backend=self.name, model=self.model_id, latency_ms=(time.perf_counter() - start) * 1000
         )
 
-    async def check_health(self) -> None:
-        """Raise if the backend cannot serve."""
+    async def check_health(self) -> dict:
+        """Asked on every ``/readyz``: what to add to its answer; raise (with the reason) if the
+        backend cannot serve now. A local model needs no check."""
+        return {}
 
     async def close(self) -> None:
         """Release what the backend holds."""

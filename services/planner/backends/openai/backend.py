@@ -114,5 +114,18 @@ class OpenAIPlanner(PlannerBackend):
             include_prompt=self.settings.include_prompt,
         )
 
+    async def check_health(self) -> dict:
+        """The endpoint answers ``GET /models`` (every OpenAI-compatible server has it) with 200."""
+        where = f"{self.settings.openai_base_url}/models"
+        try:
+            response = await self._client.get("/models", timeout=min(5.0, self.settings.openai_timeout_s))
+        except httpx.HTTPError as exc:
+            raise RuntimeError(
+                f"the openai endpoint does not answer: GET {where}: {type(exc).__name__}: {exc}"
+            ) from exc
+        if response.status_code != 200:
+            raise RuntimeError(f"the openai endpoint answered GET {where} with {response.status_code}")
+        return {"endpoint": self.settings.openai_base_url, "endpoint_answers": True}
+
     async def close(self) -> None:
         await self._client.aclose()
