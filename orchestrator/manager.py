@@ -24,6 +24,14 @@ log = logging.getLogger("doremi.orchestrator.tasks")
 TERMINAL = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
 
 
+def task_links(task_id: str, *, video: bool) -> dict[str, str]:
+    """The URL paths of a task: itself, its event stream and, filmed, its video."""
+    links = {"self": f"/v1/tasks/{task_id}", "events": f"/v1/tasks/{task_id}/events"}
+    if video:
+        links["video"] = f"/v1/tasks/{task_id}/video"
+    return links
+
+
 class TaskNotFound(KeyError):
     pass
 
@@ -158,6 +166,18 @@ class TaskManager:
         await self.store.update_task(record)
         return record
 
+    def _noting_instruction(self, task_id: str, emit):
+        """``emit``, keeping the instruction the sim generated (a task submitted without one) in the task."""
+
+        def noting(kind: str, sim_time_s, data: dict) -> None:
+            record = self.records.get(task_id)
+            if kind == "session_opened" and record is not None and record.request.instruction is None:
+                request = record.request.model_copy(update={"instruction": data.get("instruction")})
+                self.records[task_id] = record.model_copy(update={"request": request})
+            emit(kind, sim_time_s, data)
+
+        return noting
+
     async def _run(self, record: TaskRecord) -> None:
         channel = self.bus.channel(record.id)
         episode: Episode | None = None
@@ -167,7 +187,7 @@ class TaskManager:
                 record = await self._save(record.model_copy(update={"status": "running", "started_at": utcnow()}))
                 channel.emit("task_started", None, {})
                 request = record.request
-                services, emit = self.services(request), channel.emit
+                services, emit = self.services(request), self._noting_instruction(record.id, channel.emit)
                 if request.record_video:
                     film = EpisodeFilm(services, request, self.settings)
                     services, emit = film.services, film.chain(emit)
@@ -183,10 +203,12 @@ class TaskManager:
                 result = await episode.run()
                 if film is not None:
                     written = await film.write(task_video_path(self.settings, record.id))
-                    channel.emit("video_written", None, {"path": str(written) if written else None})
+                    channel.emit(
+                        "video_written", None, {"url": task_links(record.id, video=True)["video"] if written else None}
+                    )
                 status = "succeeded" if result.success else "failed"
                 record = await self._save(
-                    record.model_copy(
+                    self.records[record.id].model_copy(
                         update={
                             "status": status,
                             "ended_at": utcnow(),
@@ -200,7 +222,7 @@ class TaskManager:
             reason = "the orchestrator shut down" if self._shutting_down else "cancelled by request"
             record = await asyncio.shield(
                 self._save(
-                    record.model_copy(
+                    self.records.get(record.id, record).model_copy(
                         update={
                             "status": status,
                             "ended_at": utcnow(),
@@ -216,7 +238,7 @@ class TaskManager:
             log.exception("task %s failed", record.id)
             record = await asyncio.shield(
                 self._save(
-                    record.model_copy(
+                    self.records.get(record.id, record).model_copy(
                         update={
                             "status": "failed",
                             "ended_at": utcnow(),
