@@ -1,20 +1,34 @@
 """Orchestrator routes: thin, reaching the task manager through app state."""
 
 import asyncio
+from typing import Annotated
 
-from fastapi import APIRouter, Depends, Header, Query, Request, Response
+from fastapi import Header, Path, Query, Request, Response
 from fastapi.responses import FileResponse, StreamingResponse
 
 from orchestrator.events import sse_format
 from orchestrator.films import task_video_path
-from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound
-from schemas.orchestrator import TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
-from services.common.app import require_ready
+from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound, task_links
+from schemas.orchestrator import EXAMPLE_TASK_ID, TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
 from services.common.errors import ServiceError
+from services.common.routes import problems, service_router
 
-router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
+router = service_router()
 
 KEEPALIVE_S = 15.0
+
+TaskId = Annotated[str, Path(description="The id `POST /v1/tasks` answered.", examples=[EXAMPLE_TASK_ID])]
+TASK = f"/v1/tasks/{EXAMPLE_TASK_ID}"
+NOT_FOUND = problems({404: "Task not found"}, TASK)
+EVENTS_EXAMPLE = (
+    f'id: 0\nevent: task_queued\ndata: {{"seq": 0, "task_id": "{EXAMPLE_TASK_ID}", "kind": "task_queued", '
+    '"sim_time_s": null, "wall_time": "2026-12-17T11:00:00Z", "data": {"policy": "doremi", "task": "stack_in_order", '
+    '"seed": 3}}\n\n'
+)
+
+
+class EventStreamResponse(StreamingResponse):
+    media_type = "text/event-stream"
 
 
 def _manager(request: Request) -> TaskManager:
@@ -28,13 +42,18 @@ async def _record(manager: TaskManager, task_id: str) -> TaskRecord:
         raise ServiceError(404, "Task not found", f"no task {task_id!r}") from None
 
 
-@router.post("/tasks", status_code=202, response_model=TaskAccepted)
+@router.post(
+    "/tasks",
+    status_code=202,
+    response_model=TaskAccepted,
+    responses=problems({429: "Too many queued tasks"}, "/v1/tasks"),
+)
 async def create_task(body: TaskCreate, request: Request, response: Response) -> TaskAccepted:
     try:
         record = await _manager(request).submit(body)
     except QueueFull as exc:
         raise ServiceError(429, "Too many queued tasks", str(exc)) from None
-    links = {"self": f"/v1/tasks/{record.id}", "events": f"/v1/tasks/{record.id}/events"}
+    links = task_links(record.id, video=body.record_video)
     response.headers["Location"] = links["self"]
     return TaskAccepted(id=record.id, status=record.status, links=links)
 
@@ -46,13 +65,17 @@ async def list_tasks(
     return TaskList(tasks=await _manager(request).list(status, limit))
 
 
-@router.get("/tasks/{task_id}", response_model=TaskRecord)
-async def get_task(task_id: str, request: Request) -> TaskRecord:
+@router.get("/tasks/{task_id}", response_model=TaskRecord, responses=NOT_FOUND)
+async def get_task(task_id: TaskId, request: Request) -> TaskRecord:
     return await _record(_manager(request), task_id)
 
 
-@router.delete("/tasks/{task_id}", response_model=TaskRecord)
-async def cancel_task(task_id: str, request: Request) -> TaskRecord:
+@router.delete(
+    "/tasks/{task_id}",
+    response_model=TaskRecord,
+    responses=problems({404: "Task not found", 409: "Task already ended"}, TASK),
+)
+async def cancel_task(task_id: TaskId, request: Request) -> TaskRecord:
     manager = _manager(request)
     await _record(manager, task_id)
     try:
@@ -61,9 +84,20 @@ async def cancel_task(task_id: str, request: Request) -> TaskRecord:
         raise ServiceError(409, "Task already ended", str(exc), extensions={"status": exc.record.status}) from None
 
 
-@router.get("/tasks/{task_id}/events")
+@router.get(
+    "/tasks/{task_id}/events",
+    response_class=EventStreamResponse,
+    responses={
+        200: {
+            "description": "Server-sent events: one per episode event (`id` its seq, `event` its kind, `data` the "
+            "EpisodeEvent as JSON), ': keep-alive' comments, closed after `task_ended`.",
+            "content": {"text/event-stream": {"schema": {"type": "string"}, "example": EVENTS_EXAMPLE}},
+        },
+        **problems({400: "Invalid request", 404: "Task not found"}, f"{TASK}/events"),
+    },
+)
 async def task_events(
-    task_id: str,
+    task_id: TaskId,
     request: Request,
     after: int = Query(default=-1, ge=-1, description="Replay events after this seq (-1: from the start)."),
     last_event_id: str | None = Header(default=None),
@@ -95,13 +129,21 @@ async def task_events(
             pending.cancel()
             await events.aclose()
 
-    return StreamingResponse(
-        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
-    )
+    return EventStreamResponse(stream(), headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
 
-@router.get("/tasks/{task_id}/video", response_class=FileResponse, responses={200: {"content": {"video/mp4": {}}}})
-async def task_video(task_id: str, request: Request) -> FileResponse:
+@router.get(
+    "/tasks/{task_id}/video",
+    response_class=FileResponse,
+    responses={
+        200: {
+            "description": "The episode's film (MP4).",
+            "content": {"video/mp4": {"schema": {"type": "string", "contentMediaType": "video/mp4"}}},
+        },
+        **problems({404: "No video", 409: "Video not ready"}, f"{TASK}/video"),
+    },
+)
+async def task_video(task_id: TaskId, request: Request) -> FileResponse:
     """The episode's film (MP4): detector frames bordered green/red, captioned (Figures 11-12)."""
     record = await _record(_manager(request), task_id)
     if not record.request.record_video:

@@ -13,10 +13,16 @@ from orchestrator.events import EventBus
 from orchestrator.manager import EpisodeMetrics, TaskManager
 from orchestrator.stack import configured_urls, open_stack
 from orchestrator.store import TaskStore
-from schemas.orchestrator import TaskCreate
+from schemas.orchestrator import EpisodeEvent, TaskCreate
 from services.common.app import build_app
 
 ServicesFactory = Callable[[TaskCreate], EpisodeServices]
+
+DESCRIPTION = (
+    "The DoReMi orchestrator: episodes submitted as tasks (`POST /v1/tasks`, 202 with links to the task, its "
+    "event stream and, with `record_video`, its film), run by a policy over the planner, detector and sim "
+    "services; results in SQLite, events as server-sent events. Errors are problem JSON (RFC 9457)."
+)
 
 
 def create_app(settings: OrchestratorSettings | None = None, services: ServicesFactory | None = None) -> FastAPI:
@@ -53,7 +59,15 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         if getattr(app.state, "store", None) is not None:
             await app.state.store.close()
 
-    return build_app("orchestrator", settings, routers=[router], load=load, close=close)
+    return build_app(
+        "orchestrator",
+        settings,
+        routers=[router],
+        load=load,
+        close=close,
+        description=DESCRIPTION,
+        models=[EpisodeEvent],
+    )
 
 
 def app_factory() -> FastAPI:

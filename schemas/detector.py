@@ -6,7 +6,7 @@
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from schemas.base import ModelWork, WireModel
 
@@ -14,8 +14,27 @@ MAX_CONSTRAINTS_PER_FRAME = 32
 
 
 class DetectRequest(WireModel):
-    constraints: list[str] = Field(min_length=1, max_length=MAX_CONSTRAINTS_PER_FRAME)
-    scene: Literal["tabletop", "room"] | None = Field(default=None, description="Hint for backends that specialise.")
+    """The ``request`` part of ``POST /v1/detect`` (JSON): the constraints to judge on the frame."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "constraints": ["The robot is holding red block", "The blue block is on the table"],
+                    "scene": "tabletop",
+                }
+            ]
+        }
+    )
+
+    constraints: list[str] = Field(
+        min_length=1, max_length=MAX_CONSTRAINTS_PER_FRAME, description="Constraint texts, one question each."
+    )
+    scene: Literal["tabletop", "room"] | None = Field(
+        default=None,
+        description="Optional: the scene the frame is of. Backends that specialise use it (the compact model warns "
+        "when its weights were trained on another scene's frames).",
+    )
 
 
 class ConstraintAnswer(WireModel):
@@ -36,6 +55,30 @@ WARNINGS_FIELD = Field(
 
 
 class DetectResponse(ModelWork):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "backend": "compact",
+                    "model": "doremi-compact-tabletop-v3",
+                    "latency_ms": 4.1,
+                    "answers": [
+                        {
+                            "constraint": "The robot is holding red block",
+                            "question": "Question: Is the robot holding red block? Answer:",
+                            "p_yes": 0.97,
+                            "answer": "yes",
+                            "negated": False,
+                            "satisfied": True,
+                        }
+                    ],
+                    "violation_confidence": 0.87,
+                    "warnings": [],
+                }
+            ]
+        }
+    )
+
     answers: list[ConstraintAnswer]
     violation_confidence: float = Field(
         default=0.5,
@@ -47,10 +90,30 @@ class DetectResponse(ModelWork):
 
 
 class DescribeRequest(WireModel):
+    """The optional ``request`` part of ``POST /v1/describe`` (JSON)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"objects": ["red block", "blue block"], "scene": "tabletop"}]}
+    )
+
     objects: list[str] = Field(default_factory=list, max_length=64, description="Scene objects to ask about (compact).")
-    scene: Literal["tabletop", "room"] | None = None
+    scene: Literal["tabletop", "room"] | None = Field(default=None, description="Optional: the scene of the frame.")
 
 
 class DescribeResponse(ModelWork):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "backend": "compact",
+                    "model": "doremi-compact-tabletop-v3",
+                    "latency_ms": 6.0,
+                    "description": "The robot is holding red block. The blue block is on the table.",
+                    "warnings": [],
+                }
+            ]
+        }
+    )
+
     description: str
     warnings: list[str] = WARNINGS_FIELD

@@ -3,7 +3,7 @@
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from schemas.base import WireModel
 from schemas.confusion import Confusion
@@ -13,6 +13,27 @@ PolicyName = Literal["saycan", "repeat", "inner_monologue", "im_oracle", "period
 ClockName = Literal["realtime", "fast"]
 DetectorMode = Literal["service", "oracle"]
 TaskStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+
+EXAMPLE_TASK_ID = "9f1c2e7d4b5a4c3e8d7f6a5b4c3d2e1f"
+EXAMPLE_TASK = {
+    "task": "stack_in_order",
+    "instruction": "Stack blocks in the order of blue, red, and green",
+    "seed": 3,
+    "policy": "doremi",
+    "clock": "fast",
+    "disturbances": {"drop_p": 0.1},
+    "record_video": True,
+}
+EXAMPLE_RECORD = {
+    "id": EXAMPLE_TASK_ID,
+    "status": "queued",
+    "created_at": "2026-12-17T11:00:00Z",
+    "started_at": None,
+    "ended_at": None,
+    "request": {**EXAMPLE_TASK, "scene": "tabletop"},
+    "result": None,
+    "error": None,
+}
 StepOutcome = Literal["succeeded", "failed", "aborted_violation", "aborted_replan", "aborted_time_limit", "cancelled"]
 
 
@@ -25,6 +46,8 @@ class BackendHints(WireModel):
 
 class TaskCreate(TaskSpec):
     """``POST /v1/tasks``: one episode."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [EXAMPLE_TASK]})
 
     policy: PolicyName = "doremi"
     clock: ClockName = "fast"
@@ -116,6 +139,8 @@ class EpisodeEvent(WireModel):
 
 
 class TaskRecord(WireModel):
+    model_config = ConfigDict(json_schema_extra={"examples": [EXAMPLE_RECORD]})
+
     id: str
     status: TaskStatus
     created_at: datetime
@@ -127,10 +152,31 @@ class TaskRecord(WireModel):
 
 
 class TaskAccepted(WireModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": EXAMPLE_TASK_ID,
+                    "status": "queued",
+                    "links": {
+                        "self": f"/v1/tasks/{EXAMPLE_TASK_ID}",
+                        "events": f"/v1/tasks/{EXAMPLE_TASK_ID}/events",
+                        "video": f"/v1/tasks/{EXAMPLE_TASK_ID}/video",
+                    },
+                }
+            ]
+        }
+    )
+
     id: str
     status: TaskStatus
-    links: dict[str, str]
+    links: dict[str, str] = Field(
+        description="URL paths of the task ('self'), its event stream ('events') and, with record_video, its "
+        "film ('video')."
+    )
 
 
 class TaskList(WireModel):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"tasks": [EXAMPLE_RECORD]}]})
+
     tasks: list[TaskRecord]

@@ -2,11 +2,28 @@
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from schemas.base import ModelWork, WireModel
 
 FeedbackKind = Literal["violation", "detector", "success", "scene"]
+
+EXAMPLE_INSTRUCTION = "Stack blocks in the order of blue, red, and green"
+EXAMPLE_SKILLS = [
+    "Pick the blue block",
+    "Pick the red block",
+    "Pick the green block",
+    "Place the red block on the blue block",
+    "Place the green block on the red block",
+    "Place the red block on the table",
+]
+EXAMPLE_CONSTRAINTS = [
+    "The robot is holding red block",
+    "The robot is not holding red block",
+    "The robot is holding green block",
+    "The red block is on the blue block",
+    "The green block is on the red block",
+]
 
 
 class Feedback(WireModel):
@@ -34,13 +51,47 @@ class HistoryEntry(WireModel):
 
 
 class PlanRequest(WireModel):
-    """``POST /v1/plan``: plan the next step and its constraints."""
+    """``POST /v1/plan``: plan the next step and its constraints.
+
+    ``admissible_skills`` and ``admissible_constraints`` are the sim session's (its
+    ``SessionInfo``, ``GET /v1/sessions/{id}`` of the sim service)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "instruction": EXAMPLE_INSTRUCTION,
+                    "scene": "tabletop",
+                    "admissible_skills": EXAMPLE_SKILLS,
+                    "admissible_constraints": EXAMPLE_CONSTRAINTS,
+                    "history": [
+                        {
+                            "step": "Pick the red block",
+                            "constraints": ["The robot is holding red block"],
+                            "feedback": [{"kind": "violation", "text": "The robot is not holding red block"}],
+                        }
+                    ],
+                }
+            ]
+        }
+    )
 
     instruction: str = Field(min_length=1, max_length=500)
     scene: Literal["tabletop", "room"] = Field(description="Selects the few-shot examples.")
-    admissible_skills: list[str] = Field(min_length=1, max_length=512)
-    admissible_constraints: list[str] = Field(default_factory=list, max_length=2048)
-    history: list[HistoryEntry] = Field(default_factory=list, max_length=128)
+    admissible_skills: list[str] = Field(
+        min_length=1,
+        max_length=512,
+        description="The skills the planner may choose from ('Done' is implied): the sim session's "
+        "`admissible_skills` (SessionInfo of POST/GET /v1/sessions on the sim service).",
+    )
+    admissible_constraints: list[str] = Field(
+        default_factory=list,
+        max_length=2048,
+        description="The constraint phrases the planner may write: the sim session's `admissible_constraints`.",
+    )
+    history: list[HistoryEntry] = Field(
+        default_factory=list, max_length=128, description="The steps executed so far, with their feedback."
+    )
 
 
 class CandidateScore(WireModel):
@@ -49,6 +100,26 @@ class CandidateScore(WireModel):
 
 
 class PlanResponse(ModelWork):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "backend": "symbolic",
+                    "model": "symbolic-planner",
+                    "latency_ms": 0.3,
+                    "step": "Pick the red block",
+                    "done": False,
+                    "constraints": ["The robot is holding red block"],
+                    "added": ["The robot is holding red block"],
+                    "removed": [],
+                    "active_constraints": [],
+                    "scores": None,
+                    "prompt": None,
+                }
+            ]
+        }
+    )
+
     step: str = Field(description="One of the admissible skills, or 'Done'.")
     done: bool
     constraints: list[str] = Field(description="The full constraint set to monitor while the next step runs.")
@@ -74,10 +145,28 @@ class PlanResponse(ModelWork):
 class FullPlanRequest(WireModel):
     """``POST /v1/plan/full``: an open-loop plan of the whole task (the SayCan baseline)."""
 
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "instruction": EXAMPLE_INSTRUCTION,
+                    "scene": "tabletop",
+                    "admissible_skills": EXAMPLE_SKILLS,
+                    "admissible_constraints": EXAMPLE_CONSTRAINTS,
+                    "max_steps": 8,
+                }
+            ]
+        }
+    )
+
     instruction: str = Field(min_length=1, max_length=500)
     scene: Literal["tabletop", "room"]
-    admissible_skills: list[str] = Field(min_length=1, max_length=512)
-    admissible_constraints: list[str] = Field(default_factory=list, max_length=2048)
+    admissible_skills: list[str] = Field(
+        min_length=1, max_length=512, description="The sim session's `admissible_skills` (as for /v1/plan)."
+    )
+    admissible_constraints: list[str] = Field(
+        default_factory=list, max_length=2048, description="The sim session's `admissible_constraints`."
+    )
     max_steps: int = Field(default=24, ge=1, le=64)
 
 
@@ -87,4 +176,21 @@ class PlannedStep(WireModel):
 
 
 class FullPlanResponse(ModelWork):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "backend": "symbolic",
+                    "model": "symbolic-planner",
+                    "latency_ms": 1.2,
+                    "steps": [
+                        {"step": "Pick the red block", "constraints": ["The robot is holding red block"]},
+                        {"step": "Place the red block on the blue block", "constraints": []},
+                        {"step": "Done", "constraints": []},
+                    ],
+                }
+            ]
+        }
+    )
+
     steps: list[PlannedStep]

@@ -2,7 +2,7 @@
 
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import ConfigDict, Field
 
 from schemas.base import WireModel
 from schemas.tasks import TaskSpec
@@ -26,12 +26,65 @@ SimEventKind = Literal[
 ]
 
 
+EXAMPLE_SKILL = {
+    "skill": "Pick the red block",
+    "state": "running",
+    "reason": None,
+    "started_at_s": 0.0,
+    "ended_at_s": None,
+}
+
+
 class SessionCreate(TaskSpec):
     """``POST /v1/sessions``: the task spec; the sim builds the scene from it."""
 
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "task": "stack_in_order",
+                    "instruction": "Stack blocks in the order of blue, red, and green",
+                    "seed": 3,
+                    "disturbances": {"drop_p": 0.1},
+                }
+            ]
+        }
+    )
+
 
 class SessionInfo(WireModel):
-    """What the orchestrator needs to plan over a session."""
+    """What the orchestrator needs to plan over a session: its ``admissible_skills`` and
+    ``admissible_constraints`` are what a planner request (``POST /v1/plan``) takes."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "session_id": "5dc0cc26e2650737",
+                    "scene": "tabletop",
+                    "task": "stack_in_order",
+                    "instruction": "Stack blocks in the order of blue, red, and green",
+                    "goal": "the blue block on the table, the red block on the blue block, "
+                    "the green block on the red block",
+                    "objects": [
+                        "blue block",
+                        "red block",
+                        "green block",
+                        "cyan block",
+                        "gray block",
+                        "fixture",
+                        "table",
+                    ],
+                    "admissible_skills": ["Pick the red block", "Place the red block on the blue block"],
+                    "admissible_constraints": ["The robot is holding red block", "The red block is on the blue block"],
+                    "cameras": ["front", "wrist"],
+                    "physics_dt_s": 0.002,
+                    "sim_time_s": 0.0,
+                    "time_limit_s": 20.0,
+                }
+            ]
+        }
+    )
 
     session_id: str
     scene: str
@@ -56,10 +109,14 @@ class SessionInfo(WireModel):
 class SkillRequest(WireModel):
     """``POST /v1/sessions/{id}/skill``: start a skill; fails with 409 while another runs."""
 
+    model_config = ConfigDict(json_schema_extra={"examples": [{"skill": "Pick the red block"}]})
+
     skill: str = Field(min_length=1, max_length=200, description="One of the session's admissible skills.")
 
 
 class SkillStatus(WireModel):
+    model_config = ConfigDict(json_schema_extra={"examples": [EXAMPLE_SKILL]})
+
     skill: str | None = None
     state: SkillState = "idle"
     reason: str | None = Field(default=None, description="Why it failed or was aborted.")
@@ -77,10 +134,36 @@ class SimEvent(WireModel):
 class StepRequest(WireModel):
     """``POST /v1/sessions/{id}/step``: advance sim time by ``dt_s`` (rounded to physics steps)."""
 
-    dt_s: float = Field(gt=0.0, le=5.0)
+    model_config = ConfigDict(json_schema_extra={"examples": [{"dt_s": 0.05}]})
+
+    dt_s: float = Field(
+        gt=0.0,
+        le=5.0,
+        description="Sim seconds to advance, rounded to whole physics steps (SessionInfo.physics_dt_s); the "
+        "running skill advances with it.",
+    )
 
 
 class StepResponse(WireModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "sim_time_s": 0.05,
+                    "skill": EXAMPLE_SKILL,
+                    "events": [
+                        {
+                            "kind": "skill_started",
+                            "sim_time_s": 0.0,
+                            "object": None,
+                            "detail": {"skill": "Pick the red block"},
+                        }
+                    ],
+                }
+            ]
+        }
+    )
+
     sim_time_s: float
     skill: SkillStatus
     events: list[SimEvent] = Field(default_factory=list, description="Events since the previous step call.")
@@ -88,6 +171,17 @@ class StepResponse(WireModel):
 
 class AbortResponse(WireModel):
     """``POST /v1/sessions/{id}/abort``: the skill that was stopped (state 'idle' if none ran)."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "skill": {**EXAMPLE_SKILL, "state": "aborted", "reason": "aborted by request", "ended_at_s": 0.5},
+                    "sim_time_s": 0.5,
+                }
+            ]
+        }
+    )
 
     skill: SkillStatus
     sim_time_s: float
@@ -133,9 +227,24 @@ class PredicateValue(WireModel):
 
 
 class StateResponse(WireModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "sim_time_s": 0.5,
+                    "bodies": [{"name": "blue block", "pos": [0.549, 0.119, 0.02], "quat": [0.957, 0.0, 0.0, -0.291]}],
+                    "held": None,
+                    "predicates": [{"name": "holding", "args": ["red block"], "value": False}],
+                    "goal_satisfied": False,
+                    "skill": EXAMPLE_SKILL,
+                }
+            ]
+        }
+    )
+
     sim_time_s: float
     bodies: list[BodyPose]
-    held: str | None = Field(description="The object the robot holds, if any.")
+    held: str | None = Field(default=None, description="The object the robot holds, if any (null: none).")
     predicates: list[PredicateValue]
     goal_satisfied: bool = Field(description="The task goal judged from ground truth (never by a detector).")
     skill: SkillStatus
@@ -143,6 +252,8 @@ class StateResponse(WireModel):
 
 class CheckRequest(WireModel):
     """``POST /v1/sessions/{id}/check``: constraint texts to judge against ground truth."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"constraints": ["The robot is holding red block"]}]})
 
     constraints: list[str] = Field(min_length=1, max_length=32)
 
@@ -156,11 +267,30 @@ class ConstraintTruth(WireModel):
 
 
 class CheckResponse(WireModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "sim_time_s": 0.5,
+                    "results": [
+                        {
+                            "constraint": "The robot is holding red block",
+                            "satisfied": False,
+                            "predicates": ["holding(red block)"],
+                        }
+                    ],
+                }
+            ]
+        }
+    )
+
     sim_time_s: float
     results: list[ConstraintTruth]
 
 
 class SessionList(WireModel):
     """``GET /v1/sessions``: the ids of the open sessions."""
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"sessions": ["5dc0cc26e2650737"]}]})
 
     sessions: list[str]

@@ -2,7 +2,9 @@
 
 The backend loads in a background task started by the lifespan, so ``/healthz`` answers at once
 and ``/readyz`` answers 503 until the load finishes (a 13B model takes minutes on a GPU host).
-Routes that need the backend depend on :func:`require_ready`.
+Routes come from ``services.common.routes.service_router`` (they wait for the backend and
+document their problems). ``/docs`` (Swagger UI) and ``/redoc`` are served from the files of the
+``fastapi-offline`` package, so they work without a network.
 """
 
 import asyncio
@@ -12,17 +14,22 @@ from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
 from contextlib import asynccontextmanager
 from typing import Any
 
-from fastapi import APIRouter, FastAPI, Request
+from fastapi import APIRouter, FastAPI
+from fastapi_offline import FastAPIOffline
+from pydantic import BaseModel
 
-from services.common.errors import ServiceError, install_problem_handlers
+from services.common.errors import install_problem_handlers
 from services.common.health import health_router
 from services.common.limits import BodySizeLimitMiddleware
+from services.common.logs import RequestLogMiddleware
 from services.common.metrics import MetricsMiddleware, ServiceMetrics, metrics_router
+from services.common.openapi import install_openapi
 from services.common.settings import ServiceSettings
 from services.common.threads import apply_torch_threads, limit_threads
 
 Loader = Callable[[FastAPI], Awaitable[dict[str, Any] | None]]
 Closer = Callable[[FastAPI], Awaitable[None]]
+Checker = Callable[[FastAPI], Awaitable[dict[str, Any]]]
 
 log = logging.getLogger("doremi.service")
 
@@ -34,13 +41,19 @@ def build_app(
     routers: Sequence[APIRouter],
     load: Loader,
     close: Closer | None = None,
+    check: Checker | None = None,
     version: str = "0.1.0",
+    description: str = "",
+    models: Sequence[type[BaseModel]] = (),
 ) -> FastAPI:
     """Assemble a service.
 
     ``load(app)`` builds the backend (put it on ``app.state``) and returns a dict shown by
     ``/readyz``; run blocking work inside it with ``asyncio.to_thread``. ``close(app)`` runs
-    on shutdown.
+    on shutdown. ``check(app)``, once loaded, runs on every ``/readyz`` (a remote backend asks
+    its endpoint): its dict joins the answer, an exception makes it a 503 naming the reason.
+    ``description`` heads the OpenAPI document; ``models`` adds schemas that a route names only
+    inside a multipart part.
     """
     limit_threads(settings.threads)
 
@@ -77,23 +90,19 @@ def build_app(
         app.state.not_ready_reason = None
         log.info("%s ready: %s", service_name, app.state.ready_info)
 
-    app = FastAPI(title=f"DoReMi {service_name}", version=version, lifespan=lifespan)
+    app = FastAPIOffline(title=f"DoReMi {service_name}", version=version, lifespan=lifespan)
+    install_openapi(app, description, models)
     app.state.service_name = service_name
+    app.state.check = check
     app.state.settings = settings
     app.state.ready = False
     app.state.metrics = ServiceMetrics(service_name)
     install_problem_handlers(app)
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
     app.add_middleware(BodySizeLimitMiddleware, max_body_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestLogMiddleware)
     app.include_router(health_router())
     app.include_router(metrics_router())
     for router in routers:
         app.include_router(router)
     return app
-
-
-def require_ready(request: Request) -> None:
-    """FastAPI dependency: 503 problem until the backend is loaded."""
-    state = request.app.state
-    if not getattr(state, "ready", False):
-        raise ServiceError(503, "Service not ready", getattr(state, "not_ready_reason", None) or "backend is loading")

@@ -4,11 +4,18 @@ import asyncio
 
 from fastapi import FastAPI
 
+from schemas.detector import DescribeRequest, DetectRequest
 from services.common.app import build_app
 from services.detector.api import router
 from services.detector.config import DetectorSettings, get_settings
 from services.detector.detection import Detector
 from services.detector.registry import REGISTRY
+
+DESCRIPTION = (
+    "The DoReMi detector (paper 4.3): yes/no answers of a vision-language model to the constraints on a camera "
+    "frame. Requests are `multipart/form-data`: a `frame` part (JPEG or PNG) and a `request` part holding JSON "
+    "(DetectRequest, DescribeRequest). Errors are problem JSON (RFC 9457)."
+)
 
 
 def create_app(settings: DetectorSettings | None = None) -> FastAPI:
@@ -32,7 +39,15 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         if backend is not None:
             await asyncio.to_thread(backend.close)
 
-    return build_app("detector", settings, routers=[router], load=load, close=close)
+    return build_app(
+        "detector",
+        settings,
+        routers=[router],
+        load=load,
+        close=close,
+        description=DESCRIPTION,
+        models=[DetectRequest, DescribeRequest],
+    )
 
 
 def app_factory() -> FastAPI:

@@ -9,6 +9,13 @@ from services.planner.api import router
 from services.planner.config import PlannerSettings, get_settings
 from services.planner.registry import REGISTRY
 
+DESCRIPTION = (
+    "The DoReMi planner (paper 4.1, 4.2): the next skill and the constraints to monitor while it runs. "
+    "A request's `admissible_skills` and `admissible_constraints` are those of the sim session the episode "
+    "runs in (`GET /v1/sessions/{id}` of the sim service: `admissible_skills`, `admissible_constraints`). "
+    "Errors are problem JSON (RFC 9457)."
+)
+
 
 def create_app(settings: PlannerSettings | None = None) -> FastAPI:
     settings = settings or get_settings()
@@ -24,7 +31,12 @@ def create_app(settings: PlannerSettings | None = None) -> FastAPI:
         if backend is not None:
             await backend.close()
 
-    return build_app("planner", settings, routers=[router], load=load, close=close)
+    async def check(app: FastAPI) -> dict:
+        return await app.state.backend.check_health()
+
+    return build_app(
+        "planner", settings, routers=[router], load=load, close=close, check=check, description=DESCRIPTION
+    )
 
 
 def app_factory() -> FastAPI:

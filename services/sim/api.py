@@ -8,7 +8,7 @@ precondition fails starts and ends at once in state 'failed' with the reason (20
 import asyncio
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi import Path, Query, Request, Response
 
 from schemas.sim import (
     VIEW_SEPARATOR,
@@ -26,9 +26,9 @@ from schemas.sim import (
     StepResponse,
     missing_cameras,
 )
-from services.common.app import require_ready
 from services.common.errors import ServiceError
 from services.common.registry import UnknownBackendError
+from services.common.routes import problems, service_router
 from services.sim.errors import SceneError
 from services.sim.metrics import SimMetrics
 from services.sim.predicates import ConstraintCheckError
@@ -36,7 +36,13 @@ from services.sim.render import MEDIA_TYPES, FrameRenderer, SessionClosed
 from services.sim.session import Session, SkillBusy
 from services.sim.sessions import SessionManager, SessionNotFound, TooManySessions
 
-router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
+router = service_router()
+
+SessionId = Annotated[
+    str, Path(description="The id `POST /v1/sessions` answered (`session_id`).", examples=["5dc0cc26e2650737"])
+]
+NOT_FOUND = problems({404: "Session not found"}, "/v1/sessions/5dc0cc26e2650737")
+IMAGE = {"schema": {"type": "string", "contentMediaType": "image/jpeg"}}
 
 
 def _manager(request: Request) -> SessionManager:
@@ -58,7 +64,12 @@ def _scene_error(exc: SceneError, prefix: str = "body") -> ServiceError:
     return ServiceError.bad_field(f"{prefix}.{exc.field}", exc.reason)
 
 
-@router.post("/sessions", status_code=201, response_model=SessionInfo)
+@router.post(
+    "/sessions",
+    status_code=201,
+    response_model=SessionInfo,
+    responses=problems({429: "Too many sessions"}, "/v1/sessions"),
+)
 async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
     renderer: FrameRenderer = request.app.state.renderer
     stale_ids = await asyncio.to_thread(_manager(request).close_idle)
@@ -82,13 +93,17 @@ async def list_sessions(request: Request) -> SessionList:
     return SessionList(sessions=_manager(request).ids())
 
 
-@router.get("/sessions/{session_id}", response_model=SessionInfo)
-async def get_session(session_id: str, request: Request) -> SessionInfo:
+@router.get("/sessions/{session_id}", response_model=SessionInfo, responses=NOT_FOUND)
+async def get_session(session_id: SessionId, request: Request) -> SessionInfo:
     return await asyncio.to_thread(_session(session_id, request).info)
 
 
-@router.post("/sessions/{session_id}/skill", response_model=SkillStatus)
-async def start_skill(session_id: str, body: SkillRequest, request: Request) -> SkillStatus:
+@router.post(
+    "/sessions/{session_id}/skill",
+    response_model=SkillStatus,
+    responses=problems({404: "Session not found", 409: "A skill is running"}, "/v1/sessions/5dc0cc26e2650737/skill"),
+)
+async def start_skill(session_id: SessionId, body: SkillRequest, request: Request) -> SkillStatus:
     session = _session(session_id, request)
     try:
         return await asyncio.to_thread(session.start_skill, body.skill)
@@ -98,13 +113,13 @@ async def start_skill(session_id: str, body: SkillRequest, request: Request) -> 
         raise ServiceError.bad_field("body.skill", f"{body.skill!r}: {exc.reason}") from None
 
 
-@router.post("/sessions/{session_id}/abort", response_model=AbortResponse)
-async def abort_skill(session_id: str, request: Request) -> AbortResponse:
+@router.post("/sessions/{session_id}/abort", response_model=AbortResponse, responses=NOT_FOUND)
+async def abort_skill(session_id: SessionId, request: Request) -> AbortResponse:
     return await asyncio.to_thread(_session(session_id, request).abort)
 
 
-@router.post("/sessions/{session_id}/step", response_model=StepResponse)
-async def step(session_id: str, body: StepRequest, request: Request) -> StepResponse:
+@router.post("/sessions/{session_id}/step", response_model=StepResponse, responses=NOT_FOUND)
+async def step(session_id: SessionId, body: StepRequest, request: Request) -> StepResponse:
     session = _session(session_id, request)
     before = session.sim_time
     response = await asyncio.to_thread(session.step, body.dt_s)
@@ -112,8 +127,21 @@ async def step(session_id: str, body: StepRequest, request: Request) -> StepResp
     return response
 
 
-@router.get("/sessions/{session_id}/frame", response_class=Response)
-async def frame(session_id: str, query: Annotated[FrameQuery, Query()], request: Request) -> Response:
+@router.get(
+    "/sessions/{session_id}/frame",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "The frame, JPEG or PNG (`format`); header X-Sim-Time-S: the sim time it shows.",
+            "content": {
+                "image/jpeg": IMAGE,
+                "image/png": {"schema": {"type": "string", "contentMediaType": "image/png"}},
+            },
+        },
+        **NOT_FOUND,
+    },
+)
+async def frame(session_id: SessionId, query: Annotated[FrameQuery, Query()], request: Request) -> Response:
     session = _session(session_id, request)
     unknown = missing_cameras(query.camera, session.scene.cameras)
     if unknown:
@@ -138,13 +166,13 @@ async def frame(session_id: str, query: Annotated[FrameQuery, Query()], request:
     return Response(content=image, media_type=MEDIA_TYPES[query.format], headers={"X-Sim-Time-S": f"{sim_time:.6f}"})
 
 
-@router.get("/sessions/{session_id}/state", response_model=StateResponse)
-async def state(session_id: str, request: Request) -> StateResponse:
+@router.get("/sessions/{session_id}/state", response_model=StateResponse, responses=NOT_FOUND)
+async def state(session_id: SessionId, request: Request) -> StateResponse:
     return await asyncio.to_thread(_session(session_id, request).state)
 
 
-@router.post("/sessions/{session_id}/check", response_model=CheckResponse)
-async def check(session_id: str, body: CheckRequest, request: Request) -> CheckResponse:
+@router.post("/sessions/{session_id}/check", response_model=CheckResponse, responses=NOT_FOUND)
+async def check(session_id: SessionId, body: CheckRequest, request: Request) -> CheckResponse:
     session = _session(session_id, request)
     try:
         return await asyncio.to_thread(session.check, body.constraints)
@@ -152,8 +180,13 @@ async def check(session_id: str, body: CheckRequest, request: Request) -> CheckR
         raise ServiceError.bad_field(f"body.constraints.{exc.index}", f"{exc.text!r}: {exc.reason}") from None
 
 
-@router.delete("/sessions/{session_id}", status_code=204, response_class=Response)
-async def close_session(session_id: str, request: Request) -> Response:
+@router.delete(
+    "/sessions/{session_id}",
+    status_code=204,
+    response_class=Response,
+    responses={204: {"description": "Closed."}, **NOT_FOUND},
+)
+async def close_session(session_id: SessionId, request: Request) -> Response:
     try:
         await asyncio.to_thread(_manager(request).remove, session_id)
     except SessionNotFound:

@@ -10,6 +10,12 @@ from services.sim.render import FrameRenderer
 from services.sim.scenes import SCENES
 from services.sim.sessions import SessionManager
 
+DESCRIPTION = (
+    "The DoReMi sim (MuJoCo, paper 5.1, 5.2): sessions of a task, skills started on them, sim time advanced by "
+    "`POST /v1/sessions/{id}/step` (`dt_s`), frames, ground-truth state and constraint checks. A session's "
+    "`admissible_skills` and `admissible_constraints` are what the planner takes. Errors are problem JSON (RFC 9457)."
+)
+
 
 def create_app(settings: SimSettings | None = None) -> FastAPI:
     settings = settings or get_settings()
@@ -30,7 +36,7 @@ def create_app(settings: SimSettings | None = None) -> FastAPI:
         if renderer is not None:
             renderer.close()
 
-    return build_app("sim", settings, routers=[router], load=load, close=close)
+    return build_app("sim", settings, routers=[router], load=load, close=close, description=DESCRIPTION)
 
 
 def app_factory() -> FastAPI:

@@ -1,16 +1,18 @@
 """The service kit every service is built from: problem JSON, body limit, readiness, metrics."""
 
 import asyncio
+import json
+import re
 
 import pytest
-from fastapi import APIRouter, Depends
 from pydantic import Field
 
 from schemas.base import WireModel
-from services.common.app import build_app, require_ready
+from services.common.app import build_app
 from services.common.errors import ServiceError
 from services.common.registry import BackendRegistry, UnknownBackendError
-from services.common.settings import ServiceSettings
+from services.common.routes import service_router
+from services.common.settings import ServiceSettings, SettingsError
 from services.common.testing import running_app
 
 
@@ -20,7 +22,7 @@ class Echo(WireModel):
 
 
 def _app(load_gate: asyncio.Event | None = None, max_body_bytes: int = 2048, fail: bool = False):
-    router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
+    router = service_router()
 
     @router.post("/echo")
     async def echo(body: Echo) -> Echo:
@@ -138,7 +140,7 @@ async def test_metrics_count_requests_by_route_template():
 
 def test_registry_names_valid_backends_for_an_unknown_one():
     registry = BackendRegistry("planner", {"symbolic": "a:b", "hf": "c:d"})
-    with pytest.raises(UnknownBackendError, match="valid names: hf, symbolic"):
+    with pytest.raises(UnknownBackendError, match="valid: hf, symbolic"):
         registry.check("gpt5")
 
 
@@ -147,3 +149,57 @@ def test_registry_resolves_lazily():
     import json
 
     assert registry.resolve("json") is json.dumps
+
+
+async def test_a_body_of_another_media_type_gets_415_naming_the_expected_one():
+    async with running_app(_app()) as client:
+        r = await client.post("/v1/echo", content=b'{"name": "a", "count": 1}', headers={"content-type": "text/plain"})
+    assert r.status_code == 415 and r.headers["content-type"] == "application/problem+json"
+    assert "takes application/json, not text/plain" in r.json()["detail"]
+    assert r.json()["errors"][0]["field"] == "content-type"
+
+
+async def test_every_request_is_logged_as_one_structured_line(caplog):
+    from services.common.logs import JsonFormatter
+
+    with caplog.at_level("INFO", logger="doremi.request"):
+        async with running_app(_app()) as client:
+            await client.post("/v1/echo", json={"name": "a", "count": 99})
+    [record] = [r for r in caplog.records if r.name == "doremi.request"]
+    line = json.loads(JsonFormatter("kit").format(record))
+    assert (line["method"], line["path"], line["status"], line["level"]) == ("POST", "/v1/echo", 422, "info")
+    assert line["service"] == "kit" and line["duration_ms"] >= 0
+
+
+async def test_docs_are_served_from_local_files():
+    async with running_app(_app()) as client:
+        for page in ("/docs", "/redoc"):
+            html = (await client.get(page)).text
+            assets = re.findall(r'(?:src|href)="([^"]+\.(?:js|css))"', html)
+            assert assets, page
+            for asset in assets:
+                assert asset.startswith("/"), f"{page} loads {asset} from elsewhere"
+                r = await client.get(asset)
+                assert r.status_code == 200 and len(r.content) > 10_000, asset
+
+
+def test_a_bad_setting_is_one_line_naming_the_variable_and_what_is_valid(monkeypatch):
+    from services.detector.config import DetectorSettings
+    from services.planner.config import PlannerSettings
+
+    monkeypatch.setenv("PLANNER_BACKEND", "bogus")
+    with pytest.raises(SettingsError) as planner:
+        PlannerSettings.from_env()
+    assert str(planner.value) == "PLANNER_BACKEND='bogus' is not a planner backend; valid: hf, openai, symbolic"
+    monkeypatch.setenv("DETECTOR_VIOLATION_CONFIDENCE", "1.5")
+    with pytest.raises(SettingsError) as detector:
+        DetectorSettings.from_env()
+    assert str(detector.value) == "DETECTOR_VIOLATION_CONFIDENCE=1.5: must be less than 1"
+
+
+def test_a_check_across_settings_names_their_variables(monkeypatch):
+    from orchestrator.config import OrchestratorSettings
+
+    monkeypatch.setenv("ORCH_BACKOFF_BASE_S", "5")
+    with pytest.raises(SettingsError, match="^ORCH_BACKOFF_MAX_S must be >= ORCH_BACKOFF_BASE_S$"):
+        OrchestratorSettings.from_env()
