@@ -146,3 +146,31 @@ async def test_a_quiet_live_stream_sends_keepalive_comments(make_app, monkeypatc
         assert ": keep-alive" in text
         blocks = [b for b in text.strip().split("\n\n") if not b.startswith(":")]
         assert parse_sse("\n\n".join(blocks))[-1]["event"] == "task_ended"
+
+
+@pytest.mark.slow
+async def test_answers_link_the_video_and_a_generated_instruction_is_kept(tmp_path):
+    from orchestrator.config import OrchestratorSettings
+    from orchestrator.stack import needed_services, open_stack
+
+    settings = OrchestratorSettings(db_path=str(tmp_path / "tasks.sqlite3"), video_dir=str(tmp_path / "videos"))
+    filmed_task = {"task": "stack_in_order", "seed": 3, "detector": "oracle", "record_video": True}
+    async with open_stack(settings, include=needed_services("oracle")) as services:
+        app = create_app(settings, services=lambda request: services)
+        async with running_app(app) as client:
+            filmed = (await client.post("/v1/tasks", json=filmed_task)).json()
+            plain = (await client.post("/v1/tasks", json={**STACK, "detector": "oracle"})).json()
+            task = f"/v1/tasks/{filmed['id']}"
+            assert filmed["links"] == {"self": task, "events": f"{task}/events", "video": f"{task}/video"}
+            assert set(plain["links"]) == {"self", "events"}, "no video link for a task that is not filmed"
+            record = await wait_status(client, filmed["id"], {"succeeded", "failed"}, timeout_s=120)
+            await wait_status(client, plain["id"], {"succeeded", "failed"}, timeout_s=120)
+            events = parse_sse((await client.get(filmed["links"]["events"])).text)
+            [opened] = [e["data"]["data"] for e in events if e["event"] == "session_opened"]
+            assert opened["instruction"] and record["request"]["instruction"] == opened["instruction"]
+            stored = await app.state.store.get_task(filmed["id"])
+            assert stored.request.instruction == opened["instruction"], "the stored task keeps it too"
+            [written] = [e["data"]["data"] for e in events if e["event"] == "video_written"]
+            assert written == {"url": filmed["links"]["video"]}
+            video = await client.get(written["url"])
+    assert video.status_code == 200 and video.headers["content-type"] == "video/mp4"
