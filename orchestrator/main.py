@@ -71,5 +71,5 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
 
 
 def app_factory() -> FastAPI:
-    """``uvicorn --factory orchestrator.main:app_factory``: settings from the environment."""
+    """``python -m services.common.serve orchestrator.main:app_factory``: settings from the environment."""
     return create_app()

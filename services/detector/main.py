@@ -51,5 +51,5 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
 
 
 def app_factory() -> FastAPI:
-    """``uvicorn --factory services.detector.main:app_factory``: settings from the environment."""
+    """``python -m services.common.serve services.detector.main:app_factory``: settings from the environment."""
     return create_app()

@@ -40,5 +40,5 @@ def create_app(settings: PlannerSettings | None = None) -> FastAPI:
 
 
 def app_factory() -> FastAPI:
-    """``uvicorn --factory services.planner.main:app_factory``: settings from the environment."""
+    """``python -m services.common.serve services.planner.main:app_factory``: settings from the environment."""
     return create_app()

@@ -99,16 +99,6 @@ def demo_command(args: argparse.Namespace) -> int:
 
 
 def serve_command(args: argparse.Namespace) -> int:
-    import uvicorn
+    from services.common.serve import main as serve
 
-    from services.sim.config import get_settings
-
-    settings = get_settings()
-    uvicorn.run(
-        "services.sim.main:app_factory",
-        factory=True,
-        host=settings.host,
-        port=settings.port,
-        log_level=settings.log_level,
-    )
-    return 0
+    return serve(["services.sim.main:app_factory"])

@@ -40,5 +40,5 @@ def create_app(settings: SimSettings | None = None) -> FastAPI:
 
 
 def app_factory() -> FastAPI:
-    """``uvicorn --factory services.sim.main:app_factory``: settings from the environment."""
+    """``python -m services.common.serve services.sim.main:app_factory``: settings from the environment."""
     return create_app()
