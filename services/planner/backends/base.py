@@ -16,6 +16,10 @@ from schemas.planner import (
 class PlannerBackend(ABC):
     name: str
     model_id: str
+    plan_timeout_s: float = 10.0
+    """How long a client should wait for one plan before it gives up (shown on ``/readyz``): a
+    backend whose plans are slow (a language model on a CPU) says so, so that an orchestrator
+    without a timeout of its own fails no episode by waiting too little."""
 
     @abstractmethod
     async def plan(self, request: PlanRequest) -> PlanResponse:
@@ -48,8 +52,10 @@ class PlannerBackend(ABC):
             steps=steps, backend=self.name, model=self.model_id, latency_ms=(time.perf_counter() - start) * 1000
         )
 
-    async def check_health(self) -> None:
-        """Raise if the backend cannot serve."""
+    async def check_health(self) -> dict:
+        """Asked on every ``/readyz``: what to add to its answer; raise (with the reason) if the
+        backend cannot serve now. A local model needs no check."""
+        return {}
 
     async def close(self) -> None:
         """Release what the backend holds."""
