@@ -208,9 +208,55 @@ def test_turning_one_disturbance_on_leaves_the_others_draws_alone():
     a = DisturbanceStreams(Disturbances(place_noise_cm=3.0), seed=5)
     b = DisturbanceStreams(Disturbances(place_noise_cm=3.0, drop_p=2.0, pick_failure_p=0.5), seed=5)
     for _ in range(20):
-        b.drops_now(0.01)
-        b.pick_fails()
+        b.drops_now(0.01, "red block")
+        b.pick_fails("red block")
     assert np.array_equal(a.place_offset(), b.place_offset())
     offsets = [np.linalg.norm(a.place_offset()) for _ in range(200)]
     assert max(offsets) <= 0.03 and min(offsets) >= 0.0
-    assert not DisturbanceStreams(Disturbances(), seed=5).drops_now(1.0)
+    assert not DisturbanceStreams(Disturbances(), seed=5).drops_now(1.0, "red block")
+
+
+def _ticks_until_drop(streams, obj: str, dt: float = 0.01, limit: int = 100_000) -> int:
+    for n in range(1, limit):
+        if streams.drops_now(dt, obj):
+            return n
+    return limit
+
+
+def test_a_grasp_drops_after_the_same_hold_time_whatever_was_held_before():
+    """Paired draws: the k-th grasp of an object draws its own hold time, so two policies on one
+    seed drop the red block at the same moment of its grasp although their histories differ."""
+    from schemas.tasks import Disturbances
+    from services.sim.disturbances import DisturbanceStreams
+
+    config = Disturbances(drop_p=0.3)
+    a, b = DisturbanceStreams(config, seed=11), DisturbanceStreams(config, seed=11)
+    for _ in range(37):  # a holds the blue block first (it does not drop that soon at p=0.3 on this seed)
+        a.drops_now(0.01, "blue block")
+    a.drops_now(0.01, None)
+    first_a, first_b = _ticks_until_drop(a, "red block"), _ticks_until_drop(b, "red block")
+    assert first_a == first_b
+    b.drops_now(0.01, None)
+    for _ in range(5):  # b idles longer before its second grasp: no draw while nothing is held
+        b.drops_now(0.01, None)
+    assert _ticks_until_drop(a, "red block") == _ticks_until_drop(b, "red block")
+    other_seeds = [_ticks_until_drop(DisturbanceStreams(config, seed=s), "red block") for s in range(12, 16)]
+    assert any(t != first_a for t in other_seeds)  # the draw depends on the seed
+
+
+def test_per_grasp_hold_times_have_the_per_tick_drop_law():
+    """Ticks until the drop are geometric with 1 - exp(-p·dt) per tick (5.1), as a per-tick draw is."""
+    import math
+
+    from schemas.tasks import Disturbances
+    from services.sim.disturbances import DisturbanceStreams
+
+    p, dt = 2.0, 0.01
+    ticks = [
+        _ticks_until_drop(DisturbanceStreams(Disturbances(drop_p=p), seed=s), "red block", dt) for s in range(2000)
+    ]
+    expected = 1.0 / (1.0 - math.exp(-p * dt))
+    mean = float(np.mean(ticks))
+    assert abs(mean - expected) < 4 * expected / math.sqrt(len(ticks))
+    survived = np.mean([t > 50 for t in ticks])
+    assert abs(survived - math.exp(-p * dt * 50)) < 0.04

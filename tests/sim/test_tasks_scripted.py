@@ -52,10 +52,15 @@ def test_drop_at_one_per_second_is_logged_and_holding_turns_false():
 
 
 def test_expert_recovers_from_drops_in_pick_place():
-    session = make_session(task="pick_place", seed=5, disturbances={"drop_p": 0.3})
-    log = run_expert(session, time_limit_s=40.0)
-    assert log.success and session.scene.goal_satisfied()
-    assert any(e.kind == "drop" for e in log.events)
+    dropped = 0
+    for seed in range(5, 12):  # seeds until one saw a drop; every episode must succeed
+        session = make_session(task="pick_place", seed=seed, disturbances={"drop_p": 0.3})
+        log = run_expert(session, time_limit_s=40.0)
+        assert log.success and session.scene.goal_satisfied()
+        dropped += any(e.kind == "drop" for e in log.events)
+        if dropped:
+            break
+    assert dropped
 
 
 def test_place_noise_of_3_cm_collapses_some_stacks_and_on_reports_it():

@@ -278,7 +278,7 @@ class RoomScene(RoomWorkspace, Scene):
         return [PLATE] if PLATE in self._body else [display_name(p) for p in PLACES]
 
     def draw_pick_failure(self, t: float, obj: str) -> bool:
-        return self.disturbances.pick_fails()
+        return self.disturbances.pick_fails(obj)
 
     # -- skills
     def admissible_skills(self) -> list[str]:
@@ -326,7 +326,7 @@ class RoomScene(RoomWorkspace, Scene):
     # -- per-tick disturbances and monitors
     def control_tick(self, t: float) -> None:
         held = self.suction.held
-        if held is not None and self.disturbances.drops_now(self.control_dt):
+        if self.disturbances.drops_now(self.control_dt, held):
             self.suction.release()
             self.events.emit("drop", t, obj=held)
         if self.course is not None:

@@ -286,10 +286,10 @@ class TabletopScene(Scene):
         return max(0.16, top + clearance)
 
     def draw_pick_failure(self, t: float, obj: str) -> bool:
-        return self.disturbances.pick_fails()
+        return self.disturbances.pick_fails(obj)
 
     def draw_place_offset(self, t: float, obj: str) -> np.ndarray:
-        offset = self.disturbances.place_offset()
+        offset = self.disturbances.place_offset(obj)
         if np.any(offset):
             self.events.emit("place_noise", t, obj=obj, detail={"offset_m": [round(float(v), 6) for v in offset]})
         return offset
@@ -324,7 +324,7 @@ class TabletopScene(Scene):
     # -- per-tick disturbances and monitors
     def control_tick(self, t: float) -> None:
         held = self.suction.held
-        if held is not None and self.disturbances.drops_now(self.control_dt):
+        if self.disturbances.drops_now(self.control_dt, held):
             self.suction.release()
             self.events.emit("drop", t, obj=held)
         supports = self._support_map()
