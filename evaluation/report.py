@@ -16,6 +16,7 @@ from evaluation.aggregate import (
     ended_on_service_failure,
     summarize,
 )
+from evaluation.paired import paired_markdown, paired_rows
 from evaluation.suites import Suite
 
 RESULTS_FILE = "results.json"
@@ -31,6 +32,7 @@ def results_document(suite: Suite, records: Sequence[EpisodeRecord], meta: dict[
         **meta,
         "cells": [asdict(cell) for cell in cells],
         "acceptance": [asdict(check) for check in acceptance(records)] if "success" in suite.metrics else [],
+        "paired": paired_rows(records),
         "episodes": [asdict(record) for record in records],
     }
 
@@ -225,6 +227,10 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
     if has_paper_numbers(suite.name):
         parts.append("\n## Beside the paper's numbers\n")
         parts.append(paper_comparison_table(suite, cells))
+    paired = paired_markdown(paired_rows(records))
+    if paired:
+        parts.append("\n## DoReMi against IM on paired episodes\n")
+        parts.append(paired)
     checks = [AcceptanceCheck(**row) for row in document.get("acceptance", [])]
     if checks:
         parts.append("\n## DoReMi against each baseline at disturbed levels\n")

@@ -7,6 +7,7 @@ from pydantic import Field
 
 from schemas.base import WireModel
 from schemas.confusion import Confusion
+from schemas.sim import SimEvent
 from schemas.tasks import TaskSpec
 
 PolicyName = Literal["saycan", "repeat", "inner_monologue", "im_oracle", "periodic", "doremi"]
@@ -94,6 +95,13 @@ class EpisodeResult(WireModel):
         default=0, description="Drops, pick failures, collapses and obstacles the sim reported."
     )
     ended_reason: str
+    ground_truth: list[SimEvent] = Field(
+        default_factory=list,
+        description=(
+            "The sim's ground truth for the record, never shown to a policy: misalignment events, unmet"
+            " preconditions of open-loop skills, and each skill start with whether the goal held then."
+        ),
+    )
     detector_warnings: list[str] = Field(
         default_factory=list, description="Distinct warnings the detector gave, e.g. a model trained on another scene."
     )

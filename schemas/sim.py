@@ -23,6 +23,7 @@ SimEventKind = Literal[
     "collapse",  # a stacked object left the object it was on
     "obstacle_appeared",
     "collision",
+    "precondition_unmet",  # a skill started whose precondition did not hold (ground truth; it runs open loop)
 ]
 
 

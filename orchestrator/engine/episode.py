@@ -226,6 +226,7 @@ class Episode:
             detector_ticks=r.detector_ticks,
             misalignment_events=len(r.misalignments),
             ended_reason=self.ended_reason,
+            ground_truth=list(r.ground_truth),
             detector_warnings=list(self.detector_warnings),
             detector_models=list(self.detector_models),
         )

@@ -8,6 +8,10 @@ from schemas.sim import SimEvent
 
 # Sim events that misalign plan and execution (5.1, 5.2.1): each one starts a detection-time clock.
 MISALIGNMENT_EVENTS = frozenset({"drop", "pick_failure", "collapse", "obstacle_appeared"})
+# What the episode record keeps of the sim's ground truth (the paired analysis reads it; no policy
+# does): misalignments, unmet preconditions of open-loop skills, skill starts with the goal's state,
+# grasps and releases (hold intervals: Theorem 1's exposure to drops, docs/theory.md).
+GROUND_TRUTH_EVENTS = MISALIGNMENT_EVENTS | {"precondition_unmet", "skill_started", "grasped", "released"}
 
 
 @dataclass
@@ -21,6 +25,7 @@ class EpisodeRecorder:
     tick_steps: list[int] = field(default_factory=list)  # the step of each tick
     pending_misalignments: list[SimEvent] = field(default_factory=list)
     misalignments: list[SimEvent] = field(default_factory=list)
+    ground_truth: list[SimEvent] = field(default_factory=list)
     missed_ticks: int = 0
     consecutive_missed: int = 0  # across steps: the fault policy's counter
     detector_ticks: int = 0
@@ -30,6 +35,8 @@ class EpisodeRecorder:
         self.confusion.add(detected_satisfied, truly_satisfied)
 
     def sim_event(self, event: SimEvent) -> None:
+        if event.kind in GROUND_TRUTH_EVENTS:
+            self.ground_truth.append(event)
         if event.kind in MISALIGNMENT_EVENTS:
             self.pending_misalignments.append(event)
             self.misalignments.append(event)

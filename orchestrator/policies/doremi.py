@@ -14,17 +14,26 @@ until one tick finds every constraint satisfied or one is answered "no" k times 
 last step ran to its end, so that finding is an after-step report, ``[Detector: ...]`` on the last
 step's history entry as in D.3, and the LLM re-plans.
 
+A step that ran to its end has its written constraints checked at once, and after a violation
+the step's intended effect is asked before the re-plan (``step_checks.py``); ``end_check`` and
+``effect_check`` turn them off for the ablation of docs/results.md.
+
 With ``detector="oracle"`` the monitor asks the sim's ground truth: the upper bound.
 """
 
 from orchestrator.engine import Episode, Policy
 from orchestrator.policies.feedback import negation_of, step_feedback
+from orchestrator.policies.step_checks import check_effect_after_violation, check_step_end
 from schemas.planner import Feedback, HistoryEntry
 
 
 class DoReMi(Policy):
     name = "doremi"
     monitors = True
+
+    def __init__(self, end_check: bool = True, effect_check: bool = True) -> None:
+        self.end_check = end_check
+        self.effect_check = effect_check
 
     async def run(self, episode: Episode) -> str:
         while True:
@@ -40,6 +49,9 @@ class DoReMi(Policy):
                 continue
             result = await episode.execute(plan.step, monitor=plan.active_constraints)
             # Algorithm 1 line 8: a violation goes into the prompt, and the LLM re-plans at once
-            episode.history.append(
-                HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=step_feedback(result))
-            )
+            feedback = step_feedback(result)
+            if self.end_check:
+                feedback += await check_step_end(episode, plan.constraints, result)
+            if self.effect_check:
+                feedback += await check_effect_after_violation(episode, plan.step, result)
+            episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=feedback))

@@ -1,8 +1,9 @@
 """Sim routes: thin; physics runs off the event loop, frames on the render thread.
 
 Errors: an unknown session is a 404 problem; an unknown skill, object, camera or constraint a
-422 problem naming the field; a skill started while one runs a 409 problem; a skill whose
-precondition fails starts and ends at once in state 'failed' with the reason (200).
+422 problem naming the field (the one skill that cannot start at all); a skill started while
+one runs a 409 problem. A skill whose precondition fails runs open loop all the same (C.1); the
+unmet precondition is a ``precondition_unmet`` event of the step's events (ground truth).
 """
 
 import asyncio

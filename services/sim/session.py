@@ -100,6 +100,7 @@ class Session:
                 raise SceneError("skill", "'done' ends an episode; it is no sim skill")
             controller = self.scene.make_skill(parsed, text)
             self.skill = controller
+            controller.start_detail = {"goal_satisfied": bool(self.scene.goal_satisfied())}
             controller.start(self.sim_time)
             return controller.status()
 

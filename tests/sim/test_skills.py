@@ -1,4 +1,4 @@
-"""Skill lifecycle: preconditions, abort at any tick, stall and timeout, busy, unknown names."""
+"""Skill lifecycle: open-loop preconditions, abort at any tick, stall and timeout, busy, unknown names."""
 
 import numpy as np
 import pytest
@@ -50,30 +50,49 @@ def test_second_skill_while_running_is_busy(stack_session):
         stack_session.start_skill("Pick the green block")
 
 
-@pytest.mark.parametrize(
-    ("skill", "reason"),
-    [
-        ("Place the red block on the blue block", "not holding the red block"),
-    ],
-)
-def test_failed_precondition_starts_and_fails_at_once(stack_session, skill, reason):
-    status = stack_session.start_skill(skill)
-    assert status.state == "failed" and reason in status.reason
-    assert status.started_at_s == status.ended_at_s == 0.0
-    kinds = [e.kind for e in stack_session.step(0.01).events]
-    assert kinds == ["skill_started", "skill_failed"]
+def _unmet(events) -> list[str]:
+    return [e.detail["reason"] for e in events if e.kind == "precondition_unmet"]
 
 
-def test_pick_while_holding_and_pick_under_a_block_fail(stack_session):
+def test_a_place_with_nothing_held_runs_open_loop_to_its_target(stack_session):
+    """C.1: the primitive goes to its target and releases whatever world it is in; the unmet
+    precondition is ground truth in the events, never the skill's failure."""
+    s = stack_session
+    status = s.start_skill("Place the red block on the blue block")
+    assert status.state == "running" and status.reason is None
+    lowest = np.inf
+    events = []
+    while s.state().skill.state == "running":
+        events += s.step(0.02).events
+        tip = s.scene.arm.tip_pos()
+        if np.linalg.norm(tip[:2] - s.scene.object_pos("blue block")[:2]) < 0.01:
+            lowest = min(lowest, float(tip[2]))
+    assert s.state().skill.state == "succeeded"
+    assert any("not holding the red block" in r for r in _unmet(events))
+    assert not any(e.kind in ("released", "grasped") for e in events)
+    blue_top = s.scene.object_pos("blue block")[2] + s.scene.object_half_height("blue block")
+    assert lowest < blue_top + 0.1  # it went down over the blue block, as if it held the red one
+
+
+def test_pick_while_holding_and_pick_under_a_block_run_with_the_fact_recorded(stack_session):
     s = stack_session
     run_skill(s, "Pick the red block")
-    assert "already holding the red block" in s.start_skill("Pick the green block").reason
+    _, events = run_skill(s, "Pick the green block")
+    assert any("already holding the red block" in r for r in _unmet(events))
+    assert s.state().held == "red block"  # the cup was taken: nothing more is sucked
     run_skill(s, "Place the red block on the blue block")
-    status = s.start_skill("Pick the blue block")
-    assert status.state == "failed" and "red block is on the blue block" in status.reason
+    assert s.check(["the red block is on the blue block"]).results[0].satisfied
+    _, events = run_skill(s, "Pick the blue block")
+    assert any("red block is on the blue block" in r for r in _unmet(events))
+    s.step(1.0)
+    run_skill(s, "Place the blue block on the table")
+    held = s.state().held
+    if held is not None:
+        run_skill(s, f"Place the {held} on the table")
     run_skill(s, "Pick the green block")
-    status = s.start_skill("Place the green block on the blue block")
-    assert status.state == "failed" and "occupied by the red block" in status.reason
+    if s.check(["the red block is on the blue block"]).results[0].satisfied:
+        _, events = run_skill(s, "Place the green block on the blue block")
+        assert any("occupied by the red block" in r for r in _unmet(events))
 
 
 @pytest.mark.parametrize(

@@ -180,6 +180,8 @@ class PickSkill(ArmSkill):
         ]
 
     def _grip(self, t: float) -> None:
+        if self.ws.suction.held is not None:
+            return  # open loop: the cup is already taken, so nothing more is sucked (C.1)
         under = self.ws.graspable_under(self.ws.arm.tip_pos())
         if under is None:
             return

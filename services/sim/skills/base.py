@@ -3,12 +3,17 @@
 A skill is a controller ticked at the control rate while the physics runs (paper 5.1: "pick obj"
 and "place obj on receptacle" are low-level primitives). Its state moves
 idle → running → succeeded | failed | aborted, and each end carries a reason where there is one.
-Preconditions are checked against ground truth when the skill starts (as SayCan's affordances
-from ground-truth object information, C.1); a skill whose precondition fails starts and ends at
-once in state ``failed`` with the reason, so the caller learns why in the same response.
+Skills are open-loop primitives (C.1: pre-trained pick/place primitives that run whatever the
+world is): a skill runs its motion even when its precondition does not hold — a place with
+nothing held goes to its target and releases nothing, a pick while something is held goes down
+with the cup already taken. The precondition is still checked against ground truth when the
+skill starts, and a failed one is recorded as a ``precondition_unmet`` event with its reason: it
+is ground truth for the episode record (and the sim's own tests), never a skill failure, so no
+policy hears of it unless its own detector finds it out (docs/design.md "Open-loop skills").
+The one exception is a skill that cannot start at all — an object or receptacle the scene does
+not have — which the scene refuses with a 422 before any motion.
 The controllers are open loop beyond what a controller knows of itself (its own joint tracking,
-reach and clock), as the paper's primitives are: whether a block is really held is for the
-detector to find out.
+reach and clock): whether a block is really held is for the detector to find out.
 """
 
 from abc import ABC, abstractmethod
@@ -98,10 +103,12 @@ class SkillController(ABC):
         self.reason: str | None = None
         self.started_at: float | None = None
         self.ended_at: float | None = None
+        self.start_detail: dict = {}
+        """Ground truth the session adds to ``skill_started`` (whether the goal held): for the record."""
 
     # -- what subclasses implement
     def precondition_failure(self) -> str | None:
-        """Why the skill cannot start now (ground truth), or None."""
+        """Why the skill's intended effect cannot happen now (ground truth, recorded), or None."""
         return None
 
     @abstractmethod
@@ -124,11 +131,11 @@ class SkillController(ABC):
     def start(self, t: float) -> None:
         self.state = "running"
         self.started_at = t
-        self.emit("skill_started", t, detail={"skill": self.text})
+        self.emit("skill_started", t, detail={"skill": self.text, **self.start_detail})
         reason = self.precondition_failure()
         if reason is not None:
-            self.fail(t, reason)
-            return
+            # ground truth for the record only: the motion runs open loop all the same (C.1)
+            self.emit("precondition_unmet", t, detail={"skill": self.text, "reason": reason})
         self.on_start(t)
 
     def tick(self, t: float) -> None:

@@ -255,6 +255,8 @@ class PickUp(ManipulationSkill):
         ]
 
     def _grip(self, t: float) -> None:
+        if self.ws.suction.held is not None:
+            return  # open loop: the cup is already taken, so nothing more is sucked (C.1)
         contact = self.ws.object_pos(self.obj) + np.array([0.0, 0.0, self.ws.grip_offset(self.obj)])
         if float(np.linalg.norm(self.robot.hand_pos() - contact)) > SUCTION_RADIUS_M:
             return

@@ -115,19 +115,29 @@ def test_pick_from_the_floor_squats():
     assert scene.held() == "apple"
 
 
-def test_preconditions_and_reach_fail_with_reasons():
+def test_unmet_preconditions_are_recorded_and_reach_fails_with_its_reason():
+    """Open loop (C.1): an unmet precondition is a recorded fact, not a failure; the controller's
+    own reach is what fails a skill."""
     session = room_session("move_box", 2)
     scene = session.scene
     box = scene.task_def.box
-    status, _ = run_skill(session, f"Put {box} on place B")
-    assert status.state == "failed" and "not holding" in status.reason
+
+    def unmet(events) -> list[str]:
+        events = events + session.step(0.01).events  # a skill that ended at once: its events come with the next step
+        return [e.detail["reason"] for e in events if e.kind == "precondition_unmet"]
+
+    status, events = run_skill(session, f"Put {box} on place B")  # from the middle of the room: out of reach
+    assert any("not holding" in r for r in unmet(events))
+    assert "released" not in kinds(events) and "not holding" not in (status.reason or "")
     status, _ = run_skill(session, f"Pick up {box}")  # from the middle of the room
     assert status.state == "failed" and "out of reach" in status.reason
     run_skill(session, f"Go to {box}")
     run_skill(session, f"Pick up {box}")
+    assert scene.held() == box
     other = next(n for n in scene.graspables if n != box)
-    status, _ = run_skill(session, f"Pick up {other}")
-    assert status.state == "failed" and "already holding" in status.reason
+    status, events = run_skill(session, f"Pick up {other}")
+    assert any("already holding" in r for r in unmet(events))
+    assert scene.held() == box and "already holding" not in (status.reason or "")
 
 
 @pytest.mark.parametrize(
