@@ -389,10 +389,11 @@ class Episode:
             )
         self._check_time()
 
-    async def verify_done(self, constraints: list[str]) -> StepResult | None:
+    async def verify_done(self, constraints: list[str], *, k: int | None = None) -> StepResult | None:
         """Before 'Done' is accepted, the constraints that should hold now are checked with the robot
         idle (the step 'Done' is monitored like any other: paper D, the n-th constraints are used for
-        the (n+1)-th step). Returns the violation, or None when they hold."""
+        the (n+1)-th step). Returns the violation, or None when they hold. ``k``: the "no" answers in
+        a row that make a violation, the episode's ensemble k (C.1) unless told."""
         kept = []
         for text in dict.fromkeys(constraints):
             try:
@@ -403,7 +404,7 @@ class Episode:
         if not kept:
             return None
         index = len(self.recorder.steps)
-        monitor = Monitor(self.step_context, kept, set(), index)
+        monitor = Monitor(self.step_context, kept, set(), index, k=k)
         try:
             await monitor.verify()
         except ConstraintViolated as violation:

@@ -23,8 +23,12 @@ log = logging.getLogger("doremi.orchestrator.monitor")
 
 
 class Monitor:
-    def __init__(self, ctx: StepContext, constraints: list[str], suppressed: set[str], step_index: int) -> None:
+    def __init__(
+        self, ctx: StepContext, constraints: list[str], suppressed: set[str], step_index: int, k: int | None = None
+    ) -> None:
         self.ctx = ctx
+        self.k = ctx.ensemble_k if k is None else k
+        """Consecutive "no" answers that make a violation: the episode's k (C.1) unless told."""
         self.constraints = constraints
         self.suppressed = suppressed  # ended by the running skill's own effect (docs/design.md)
         self.step_index = step_index
@@ -94,7 +98,7 @@ class Monitor:
 
     def _update(self, answers: list[Answer]) -> str | None:
         """Label each answer and update the streaks; the first constraint to reach k "no" in a row, if any."""
-        k = self.ctx.ensemble_k
+        k = self.k
         violated = None
         self.last_unsatisfied = set()
         for answer in answers:

@@ -15,15 +15,15 @@ last step ran to its end, so that finding is an after-step report, ``[Detector: 
 step's history entry as in D.3, and the LLM re-plans.
 
 A step that ran to its end has its written constraints checked at once, and after a violation
-the step's intended effect is asked before the re-plan (``step_checks.py``); ``end_check`` and
-``effect_check`` turn them off for the ablation of docs/results.md.
+the step's intended effect is asked before the re-plan (``step_checks.py``); ``end_check``,
+``effect_check`` and ``step_end_k`` are the ablation of docs/results.md ("Paired episodes").
 
 With ``detector="oracle"`` the monitor asks the sim's ground truth: the upper bound.
 """
 
 from orchestrator.engine import Episode, Policy
 from orchestrator.policies.feedback import negation_of, step_feedback
-from orchestrator.policies.step_checks import check_effect_after_violation, check_step_end
+from orchestrator.policies.step_checks import STEP_END_K, check_effect_after_violation, check_step_end
 from schemas.planner import Feedback, HistoryEntry
 
 
@@ -31,9 +31,10 @@ class DoReMi(Policy):
     name = "doremi"
     monitors = True
 
-    def __init__(self, end_check: bool = True, effect_check: bool = True) -> None:
+    def __init__(self, end_check: bool = True, effect_check: bool = True, step_end_k: int = STEP_END_K) -> None:
         self.end_check = end_check
         self.effect_check = effect_check
+        self.step_end_k = step_end_k
 
     async def run(self, episode: Episode) -> str:
         while True:
@@ -51,7 +52,7 @@ class DoReMi(Policy):
             # Algorithm 1 line 8: a violation goes into the prompt, and the LLM re-plans at once
             feedback = step_feedback(result)
             if self.end_check:
-                feedback += await check_step_end(episode, plan.constraints, result)
+                feedback += await check_step_end(episode, plan.constraints, result, k=self.step_end_k)
             if self.effect_check:
-                feedback += await check_effect_after_violation(episode, plan.step, result)
+                feedback += await check_effect_after_violation(episode, plan.step, result, feedback)
             episode.history.append(HistoryEntry(step=plan.step, constraints=plan.constraints, feedback=feedback))

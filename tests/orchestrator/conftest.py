@@ -107,13 +107,16 @@ class FaultyService:
         )
 
     def fail(self, method: str, path_regex: str, *effects) -> None:
-        """Queue effects: an exception to raise, an ``httpx.Response``, or ``"hang"``."""
+        """Queue effects: an exception to raise, an ``httpx.Response``, ``"hang"``, or ``"pass"`` (the
+        call reaches the service: faults that start after some calls went through)."""
         self.faults.append((method, path_regex, list(effects)))
 
     async def _handle(self, request: httpx.Request):
         for method, pattern, effects in self.faults:
             if effects and request.method == method and self._re.search(pattern, request.url.path):
                 effect = effects.pop(0)
+                if effect == "pass":
+                    break
                 if effect == "hang":
                     await self._asyncio.sleep(3600)
                 if isinstance(effect, Exception):

@@ -111,12 +111,19 @@ async def test_ensemble_of_two_ignores_a_single_no(fake_stack, settings):
 
 
 async def test_oracle_detector_is_exact(fake_stack, settings):
+    events = []
     stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
-    _, result = await run_episode(stack_task(detector="oracle"), stack.services(), settings)
+    _, result = await run_episode(stack_task(detector="oracle"), stack.services(), settings, events)
     assert result.success
     assert stack.detector.calls == 0
     assert result.detector_confusion.fp == result.detector_confusion.fn == 0
-    assert result.detector_confusion.tn == 2
+    # the block dropped at 1.1 s in the place: the two "no" of k = 2 (ticks 1.2, 1.4 s), then the
+    # place's effect asked before the re-plan ("red on blue?": no), each a correct "violated"
+    assert result.detector_confusion.tn == 3
+    checks = [e for e in events if e[0] == "success_check"]
+    assert [(e[2]["question"], e[2]["success"], e[2]["truth"]) for e in checks] == [
+        ("The red block is on the blue block", False, False)
+    ]
 
 
 async def test_fast_clock_is_deterministic_per_seed(fake_stack, settings):
@@ -150,15 +157,16 @@ async def test_realtime_clock_runs_the_same_logic(fake_stack, settings):
 
 
 async def test_done_is_accepted_only_when_the_last_constraints_hold(fake_stack, settings):
-    # 'Done' inherits "green on red", first asked with the robot idle; the detector misreads it
-    # twice, so the check reports it broken on the step that ended and the planner re-plans
+    # 'Done' inherits "green on red", asked with the robot idle after the last place's end check
+    # (the first question, answered right); the detector then misreads it twice, so the check
+    # before 'Done' reports it broken on the step that ended and the planner re-plans
     asked = []
 
     def misread_twice(index: int, constraint: str) -> bool:
         if constraint != "The green block is on the red block":
             return False
         asked.append(index)
-        return len(asked) <= 2
+        return 2 <= len(asked) <= 3
 
     stack = fake_stack(lie=misread_twice)
     _, result = await run_episode(stack_task(), stack.services(), settings)
@@ -173,6 +181,28 @@ async def test_done_is_accepted_only_when_the_last_constraints_hold(fake_stack, 
         Feedback(kind="detector", text="The green block is not on the red block")
     ]
     assert [s.skill for s in result.steps[4:]] == ["Pick the green block", "Place the green block on the red block"]
+
+
+async def test_one_no_at_a_steps_end_is_an_after_step_report(fake_stack, settings):
+    # the last place's end check asks its written "green on red" once (k = 1, robot idle, as IM's
+    # success question): one misread is reported, and the planner re-does the place
+    asked = []
+
+    def misread_once(index: int, constraint: str) -> bool:
+        if constraint != "The green block is on the red block":
+            return False
+        asked.append(index)
+        return len(asked) == 1
+
+    stack = fake_stack(lie=misread_once)
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert result.success, result.ended_reason
+    [violation] = result.violations
+    assert violation.constraint == "The green block is on the red block"
+    assert violation.ground_truth_satisfied is True  # the price of k = 1: a false alarm, as IM's wrong "no"
+    assert violation.step_index == 4 and violation.aborted_at_s is None
+    request = next(r for r in stack.planner.requests if r.history and r.history[-1].feedback)
+    assert request.history[-1].feedback == [Feedback(kind="detector", text="The green block is not on the red block")]
 
 
 async def test_a_failed_skill_goes_into_the_history_with_the_sims_reason(fake_stack, settings):

@@ -83,6 +83,23 @@ async def test_detector_missed_ticks_are_counted_logged_and_never_pass(fake_stac
 
 
 async def test_detector_down_fails_the_episode(fake_stack, settings):
+    # the first call (the pick's end check, robot idle) goes through; the detector then goes down
+    # while the place (0.8 s, four ticks) runs monitored: three misses fail the episode and the
+    # running place is aborted
+    settings = settings.model_copy(update={"max_consecutive_missed_ticks": 3})
+    stack = fake_stack()
+    svc, clients = faulty_detector(stack)
+    svc.fail("POST", "/v1/detect", "pass", *[ERROR_500] * 100)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success
+    assert result.ended_reason.startswith("detector unavailable")
+    assert result.missed_ticks == settings.max_consecutive_missed_ticks
+    calls = stack.sim.calls
+    assert "abort" in calls and calls.index("abort") > calls.index("skill:Place the red block on the blue block")
+
+
+async def test_detector_down_with_the_robot_idle_fails_the_episode(fake_stack, settings):
+    # down from the first call: the pick's end check (nothing running, nothing to abort) fails it
     stack = fake_stack()
     svc, clients = faulty_detector(stack)
     svc.fail("POST", "/v1/detect", *[ERROR_500] * 100)
@@ -90,7 +107,7 @@ async def test_detector_down_fails_the_episode(fake_stack, settings):
     assert not result.success
     assert result.ended_reason.startswith("detector unavailable")
     assert result.missed_ticks == settings.max_consecutive_missed_ticks
-    assert stack.sim.calls.count("abort") >= 1
+    assert [s.skill for s in result.steps] == ["Pick the red block"] and "abort" not in stack.sim.calls
 
 
 async def test_detector_warnings_are_logged_once_and_kept_in_the_result(fake_stack, settings, caplog):

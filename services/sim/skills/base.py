@@ -9,7 +9,7 @@ nothing held goes to its target and releases nothing, a pick while something is 
 with the cup already taken. The precondition is still checked against ground truth when the
 skill starts, and a failed one is recorded as a ``precondition_unmet`` event with its reason: it
 is ground truth for the episode record (and the sim's own tests), never a skill failure, so no
-policy hears of it unless its own detector finds it out (docs/design.md "Open-loop skills").
+policy hears of it unless its own detector finds it out (docs/results.md "Open-loop skills").
 The one exception is a skill that cannot start at all — an object or receptacle the scene does
 not have — which the scene refuses with a 422 before any motion.
 The controllers are open loop beyond what a controller knows of itself (its own joint tracking,
