@@ -79,7 +79,8 @@ def _register_theory(subparsers: argparse._SubParsersAction) -> None:
         help="Theorem 1: closed forms (eq. 2, 3) beside a Monte-Carlo of Appendix A",
         description="Expected time saving and success-rate gain of immediate detection and re-planning "
         "(Theorem 1), closed forms beside a Monte-Carlo simulation; or, with --measured, the saving that "
-        "eq. (2) predicts from an eval run's measured parameters beside the saving measured in it.",
+        "eq. (2) predicts from an eval run's measured parameters (as stated and with its corrections: drops "
+        "only while holding, the recovery steps) beside the paired saving measured in it.",
     )
     p.add_argument("--mu", type=float, help="mean skill duration μ (s)")
     p.add_argument("--sigma", type=float, help="std of the skill duration σ (s)")
@@ -154,13 +155,20 @@ def _measured(args: argparse.Namespace) -> int:
         return 1
     for row in rows:
         p = row["params"]
-        measured = "-" if row["measured_saving_s"] is None else f"{row['measured_saving_s']:.2f}"
+        ci = row["measured_ci95_s"]
         print(
             f"{row['setting']} {row['level']}: μ={p['mu']:.2f} σ={p['sigma']:.2f} λ={p['lam']:g} p_d={p['p_d']:.2f} "
-            f"Δt={p['dt']:g}  predicted {row['predicted_saving_s']:.2f} s/episode, measured {measured} s "
-            f"({row['paired_episodes']} paired episodes)"
+            f"Δt={p['dt']:g}\n  eq. (2) {row['predicted_saving_s']:+.2f} s/episode; corrected (held exposure, "
+            f"reaction {row['reaction_time_s']:.2f} s) {_signed(row['corrected_saving_s'])}; recovery term (measured) "
+            f"{_signed(row['recovery_term_s'])}; corrected + recovery {_signed(row['corrected_with_recovery_s'])}\n"
+            f"  measured {_signed(row['measured_saving_s'])} s, 95 % CI "
+            f"{'-' if ci is None else f'[{ci[0]:+.2f}, {ci[1]:+.2f}]'} ({row['paired_episodes']} pairs both solved)"
         )
     return 0
+
+
+def _signed(value: float | None) -> str:
+    return "-" if value is None else f"{value:+.2f}"
 
 
 def _register_eval(subparsers: argparse._SubParsersAction) -> None:
