@@ -1,0 +1,83 @@
+"""DoReMi's step checks measured on paired episodes (docs/results.md "Paired episodes"): Inner
+Monologue and DoReMi at Table 1's drop levels (pick-place p = 0.2, 0.3; stacking with drop 0.1 at
+n = 0..3), the same seeds and disturbance draws, ground-truth detector, symbolic planner, fast
+clock. DoReMi's checks are set per run, so one run per variant gives the ablation:
+
+    PYTHONPATH=. .venv/bin/python benchmarks/paired_checks.py --out runs/paired-k1 \\
+        [--seeds 4 --episodes 12 --workers 2] [--checks end,effect|end|effect|none] [--step-end-k 1]
+
+Each run writes the eval's results.json and table.md (its "DoReMi against IM on paired episodes"
+section) and prints the saving per level with its 95 % paired-t interval.
+"""
+
+import argparse
+import os
+from pathlib import Path
+
+from evaluation.engine import InProcessStack
+from evaluation.suites import DOREMI, IM, PICK_PLACE_DROP, STACK_NOISE_DROP, SUITES, Setting, Suite
+from evaluation.sweep import SweepOptions, run_suite
+
+CHECKS_ENV, STEP_END_K_ENV = "DOREMI_CHECKS", "DOREMI_STEP_END_K"
+
+
+def stack(**kwargs) -> InProcessStack:
+    """The eval's runner factory, with DoReMi built as this run's environment says (worker processes)."""
+    from orchestrator.policies import registry
+    from orchestrator.policies.doremi import DoReMi
+    from orchestrator.policies.step_checks import STEP_END_K
+
+    checks = {c.strip() for c in os.environ.get(CHECKS_ENV, "end,effect").split(",")}
+    k = int(os.environ.get(STEP_END_K_ENV, STEP_END_K))
+    registry.POLICIES["doremi"] = lambda spec: DoReMi(
+        end_check="end" in checks, effect_check="effect" in checks, step_end_k=k
+    )
+    return InProcessStack(**kwargs)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=12)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--checks", default="end,effect", help="DoReMi's step checks: end,effect | end | effect | none")
+    parser.add_argument("--step-end-k", type=int, default=1, help='"no" answers in a row at a step\'s end')
+    args = parser.parse_args()
+    os.environ[CHECKS_ENV], os.environ[STEP_END_K_ENV] = args.checks, str(args.step_end_k)
+    drop_levels = (
+        Setting(PICK_PLACE_DROP.name, PICK_PLACE_DROP.task, PICK_PLACE_DROP.levels[1:]),
+        STACK_NOISE_DROP,
+    )
+    SUITES["paired"] = Suite(
+        "paired",
+        "DoReMi against IM at Table 1's drop levels",
+        drop_levels,
+        (IM, DOREMI),
+        ("success", "exec_time"),
+        4,
+        12,
+    )
+    options = SweepOptions(
+        seeds=args.seeds,
+        episodes=args.episodes,
+        workers=args.workers,
+        runner=f"{__name__ if __name__ != '__main__' else 'benchmarks.paired_checks'}:stack",
+        planner_backend="symbolic",
+        detector_backend="none",
+        detector_mode="oracle",
+        command=f"benchmarks/paired_checks.py --checks {args.checks} --step-end-k {args.step_end_k}",
+        quiet=True,
+    )
+    document = run_suite("paired", args.out, options)
+    print(f"checks={args.checks} step_end_k={args.step_end_k}, {args.seeds}x{args.episodes} pairs per level")
+    for row in document["paired"]:
+        ci = row["ci95_s"]
+        interval = "-" if ci is None else f"[{ci[0]:+.2f}, {ci[1]:+.2f}]"
+        print(f"{row['setting']} {row['level']}: {row['both_solved']}/{row['pairs']} pairs, saving ", end="")
+        print(f"{row['mean_saving_s']:+.3f} s {interval}; {row['breakdown']}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
