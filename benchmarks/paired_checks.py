@@ -4,7 +4,11 @@ n = 0..3), the same seeds and disturbance draws, ground-truth detector, symbolic
 clock. DoReMi's checks are set per run, so one run per variant gives the ablation:
 
     PYTHONPATH=. .venv/bin/python benchmarks/paired_checks.py --out runs/paired-k1 \\
-        [--seeds 4 --episodes 12 --workers 2] [--checks end,effect|end|effect|none] [--step-end-k 1]
+        [--seeds 4 --episodes 12 --workers 2] [--checks end,effect|end|effect|none] [--step-end-k 1] [--room]
+
+``--room`` runs Table 2's hardest levels instead (obstacles d = 0.6, move-box p = 0.04,
+prepare-food p = 0.04) with SayCan, IM, DoReMi and IM-Oracle: the room's paired saving and the
+success ordering where the machine cannot afford the whole of Table 2.
 
 Each run writes the eval's results.json and table.md (its "DoReMi against IM on paired episodes"
 section) and prints the saving per level with its 95 % paired-t interval.
@@ -15,7 +19,20 @@ import os
 from pathlib import Path
 
 from evaluation.engine import InProcessStack
-from evaluation.suites import DOREMI, IM, PICK_PLACE_DROP, STACK_NOISE_DROP, SUITES, Setting, Suite
+from evaluation.suites import (
+    DOREMI,
+    IM,
+    IM_ORACLE,
+    MOVE_BOX,
+    OBSTACLE,
+    PICK_PLACE_DROP,
+    PREPARE_FOOD,
+    SAYCAN,
+    STACK_NOISE_DROP,
+    SUITES,
+    Setting,
+    Suite,
+)
 from evaluation.sweep import SweepOptions, run_suite
 
 CHECKS_ENV, STEP_END_K_ENV = "DOREMI_CHECKS", "DOREMI_STEP_END_K"
@@ -43,21 +60,33 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--checks", default="end,effect", help="DoReMi's step checks: end,effect | end | effect | none")
     parser.add_argument("--step-end-k", type=int, default=1, help='"no" answers in a row at a step\'s end')
+    parser.add_argument(
+        "--room", action="store_true", help="Table 2's hardest levels with SayCan, IM, DoReMi, IM-Oracle instead"
+    )
     args = parser.parse_args()
     os.environ[CHECKS_ENV], os.environ[STEP_END_K_ENV] = args.checks, str(args.step_end_k)
-    drop_levels = (
-        Setting(PICK_PLACE_DROP.name, PICK_PLACE_DROP.task, PICK_PLACE_DROP.levels[1:]),
-        STACK_NOISE_DROP,
-    )
-    SUITES["paired"] = Suite(
-        "paired",
-        "DoReMi against IM at Table 1's drop levels",
-        drop_levels,
-        (IM, DOREMI),
-        ("success", "exec_time"),
-        4,
-        12,
-    )
+    if args.room:
+        settings = tuple(Setting(s.name, s.task, s.levels[-1:]) for s in (OBSTACLE, MOVE_BOX, PREPARE_FOOD))
+        SUITES["paired"] = Suite(
+            "paired",
+            "Table 2's hardest levels",
+            settings,
+            (SAYCAN, IM, DOREMI, IM_ORACLE),
+            ("success", "exec_time"),
+            5,
+            20,
+        )
+    else:
+        settings = (Setting(PICK_PLACE_DROP.name, PICK_PLACE_DROP.task, PICK_PLACE_DROP.levels[1:]), STACK_NOISE_DROP)
+        SUITES["paired"] = Suite(
+            "paired",
+            "DoReMi against IM at Table 1's drop levels",
+            settings,
+            (IM, DOREMI),
+            ("success", "exec_time"),
+            4,
+            12,
+        )
     options = SweepOptions(
         seeds=args.seeds,
         episodes=args.episodes,
@@ -66,7 +95,8 @@ def main() -> int:
         planner_backend="symbolic",
         detector_backend="none",
         detector_mode="oracle",
-        command=f"benchmarks/paired_checks.py --checks {args.checks} --step-end-k {args.step_end_k}",
+        command=f"benchmarks/paired_checks.py --checks {args.checks} --step-end-k {args.step_end_k}"
+        + (" --room" if args.room else ""),
         quiet=True,
     )
     document = run_suite("paired", args.out, options)
