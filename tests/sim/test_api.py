@@ -164,10 +164,12 @@ async def test_skill_errors_are_problems(client):
     _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Dance the tango"}), 422, "body.skill")
     _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skill": ""}), 422, "body.skill")
     _problem(await client.post(f"/v1/sessions/{sid}/skill", json={"skil": "Pick the red block"}), 422)
-    failed = (
-        await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Place the red block on the blue block"})
-    ).json()
-    assert failed["state"] == "failed" and "not holding" in failed["reason"]
+    # an unmet precondition is no error: the place runs open loop (C.1), and the step's events
+    # record the sim's reason as ground truth
+    status, events = await _run(client, sid, "Place the red block on the blue block")
+    assert status.state == "succeeded"
+    [unmet] = [e for e in events if e.kind == "precondition_unmet"]
+    assert "not holding" in unmet.detail["reason"] and unmet.detail["skill"] == "Place the red block on the blue block"
     assert (await client.post(f"/v1/sessions/{sid}/skill", json={"skill": "Pick the red block"})).json()[
         "state"
     ] == "running"
