@@ -74,3 +74,19 @@ def test_every_relative_link_of_a_doc_resolves(doc):
         if "://" not in target and not target.startswith("mailto:") and not (doc.parent / target).exists()
     ]
     assert not missing, f"{doc.relative_to(ROOT)} links to files the repository lacks: {missing}"
+
+
+DESIGN_CITATION = re.compile(r'docs/design\.md((?:,? (?:and )?"[^"]+")+)')
+
+
+def test_every_section_of_the_design_doc_that_code_cites_exists():
+    design = (ROOT / "docs" / "design.md").read_text().splitlines()
+    headings = {line[3:].strip() for line in design if line.startswith("## ")}
+    cited = {
+        (str(p.relative_to(ROOT)), name)
+        for p in _project_files(".py", ".md", ".yml", ".sh")
+        for names in DESIGN_CITATION.findall(p.read_text(errors="replace"))
+        for name in re.findall(r'"([^"]+)"', names)
+    }
+    assert cited, "no citation found: the pattern no longer matches how the code cites the design"
+    assert not sorted(c for c in cited if c[1] not in headings)
