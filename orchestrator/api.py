@@ -2,7 +2,7 @@
 
 import asyncio
 
-from fastapi import APIRouter, Depends, Header, Query, Request, Response
+from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.responses import FileResponse, StreamingResponse
 
 from orchestrator.events import sse_format
@@ -98,6 +98,28 @@ async def task_events(
     return StreamingResponse(
         stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
     )
+
+
+@router.get(
+    "/tasks/{task_id}/frames/{frame}", response_class=Response, responses={200: {"content": {"image/jpeg": {}}}}
+)
+async def task_frame(task_id: str, request: Request, frame: int = Path(ge=0)) -> Response:
+    """A frame the detector judged, as the sim sent it; its ``detector_tick`` event names it (``data.frame``).
+    The last ``frames_kept`` of each episode are kept (orchestrator/frames.py)."""
+    manager = _manager(request)
+    await _record(manager, task_id)
+    judged = await manager.frame(task_id, frame)
+    if judged is None:
+        raise ServiceError(
+            404,
+            "Frame not kept",
+            f"task {task_id!r} keeps no frame {frame} (only the last {request.app.state.settings.frames_kept} "
+            "frames the detector judged in each episode, and none of a ground-truth episode)",
+        )
+    headers = {"Cache-Control": "private, max-age=86400, immutable"}
+    if judged.sim_time_s is not None:
+        headers["X-Sim-Time-S"] = f"{judged.sim_time_s:.6f}"
+    return Response(judged.image, media_type=judged.media_type, headers=headers)
 
 
 @router.get("/tasks/{task_id}/video", response_class=FileResponse, responses={200: {"content": {"video/mp4": {}}}})

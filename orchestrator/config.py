@@ -46,6 +46,13 @@ class OrchestratorSettings(ServiceSettings):
         "model names (its /readyz 'camera'), else 'front'. A camera the scene lacks falls back to its first.",
     )
     frame_size: int = Field(default=224, ge=16, le=1024)
+    frames_kept: int = Field(
+        default=256,
+        ge=0,
+        le=10_000,
+        description="Frames the detector judged kept per episode for the dashboard (its last ones; stored with the "
+        "task when it ends); 0: none.",
+    )
     video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
 
     planner_timeout_s: float = Field(default=30.0, gt=0)

@@ -15,6 +15,7 @@ from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
 from orchestrator.films import EpisodeFilm, task_video_path
+from orchestrator.frames import FrameRing, JudgedFrame
 from orchestrator.policies import make_policy
 from orchestrator.store import TaskStore, utcnow
 from schemas.orchestrator import TaskCreate, TaskRecord
@@ -90,6 +91,7 @@ class TaskManager:
         self.slots = asyncio.Semaphore(settings.max_concurrent_episodes)
         self.running: dict[str, asyncio.Task] = {}
         self.records: dict[str, TaskRecord] = {}
+        self.frames: dict[str, FrameRing] = {}  # of the running episodes; stored when each ends
         self._shutting_down = False
 
     async def recover(self) -> list[str]:
@@ -144,6 +146,13 @@ class TaskManager:
                 stored[record.id] = record
         return list(stored.values())
 
+    async def frame(self, task_id: str, index: int) -> JudgedFrame | None:
+        """A frame the detector judged: from the live ring while the episode runs, else from the store."""
+        ring = self.frames.get(task_id)
+        if ring is not None:
+            return ring.get(index)
+        return await self.store.frame(task_id, index)
+
     async def cancel(self, task_id: str, wait_s: float = 10.0) -> TaskRecord:
         record = await self.get(task_id)
         task = self.running.get(task_id)
@@ -168,6 +177,9 @@ class TaskManager:
                 channel.emit("task_started", None, {})
                 request = record.request
                 services, emit = self.services(request), channel.emit
+                ring = FrameRing(self.settings.frames_kept) if self.settings.frames_kept else None
+                if ring is not None:
+                    self.frames[record.id] = ring
                 if request.record_video:
                     film = EpisodeFilm(services, request, self.settings)
                     services, emit = film.services, film.chain(emit)
@@ -179,6 +191,7 @@ class TaskManager:
                     policy=make_policy(request),
                     emit=emit,
                     task_id=record.id,
+                    frames=ring,
                 )
                 result = await episode.run()
                 if film is not None:
@@ -230,10 +243,21 @@ class TaskManager:
             if self.metrics is not None and record.status in TERMINAL:
                 self.metrics.observe(record.request.policy, record.status, record.result)
             channel.emit("task_ended", None, {"status": record.status})
+            await asyncio.shield(self._store_frames(record.id))
             await asyncio.shield(self.bus.writer.flush())
             self.bus.release(record.id)
             self.running.pop(record.id, None)
             self.records.pop(record.id, None)
+
+    async def _store_frames(self, task_id: str) -> None:
+        ring = self.frames.get(task_id)
+        try:
+            if ring is not None and ring.frames:
+                await self.store.append_frames(task_id, list(ring.frames))
+        except Exception:
+            log.exception("storing the judged frames of task %s failed", task_id)
+        finally:
+            self.frames.pop(task_id, None)
 
     async def shutdown(self, grace_s: float = 5.0) -> None:
         """uvicorn-style: wait out a grace period, then cancel what is left (recorded interrupted)."""

@@ -12,6 +12,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from orchestrator.frames import JudgedFrame
 from schemas.orchestrator import EpisodeEvent, TaskRecord
 
 _SCHEMA = """
@@ -34,6 +35,14 @@ CREATE TABLE IF NOT EXISTS events (
     wall_time TEXT NOT NULL,
     data TEXT NOT NULL,
     PRIMARY KEY (task_id, seq)
+);
+CREATE TABLE IF NOT EXISTS frames (
+    task_id TEXT NOT NULL REFERENCES tasks (id),
+    frame INTEGER NOT NULL,
+    sim_time_s REAL,
+    media_type TEXT NOT NULL,
+    image BLOB NOT NULL,
+    PRIMARY KEY (task_id, frame)
 );
 """
 
@@ -146,6 +155,24 @@ class TaskStore:
     async def last_seq(self, task_id: str) -> int:
         rows = await self._run(self._query, "SELECT COALESCE(MAX(seq), -1) FROM events WHERE task_id = ?", (task_id,))
         return int(rows[0][0])
+
+    # -- judged frames (orchestrator/frames.py) ----------------------------------------------
+
+    async def append_frames(self, task_id: str, frames: list[JudgedFrame]) -> None:
+        rows = [(task_id, f.index, f.sim_time_s, f.media_type, f.image) for f in frames]
+        await self._run(
+            self._executemany,
+            "INSERT OR REPLACE INTO frames (task_id, frame, sim_time_s, media_type, image) VALUES (?, ?, ?, ?, ?)",
+            rows,
+        )
+
+    async def frame(self, task_id: str, index: int) -> JudgedFrame | None:
+        rows = await self._run(
+            self._query,
+            "SELECT frame, sim_time_s, media_type, image FROM frames WHERE task_id = ? AND frame = ?",
+            (task_id, index),
+        )
+        return JudgedFrame(rows[0][0], rows[0][1], rows[0][2], bytes(rows[0][3])) if rows else None
 
     # -- in the worker thread ----------------------------------------------------------------
 

@@ -17,6 +17,7 @@ from orchestrator.engine.monitor import Monitor
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
+from orchestrator.frames import FrameRing
 from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
 from schemas.planner import FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
 from schemas.sim import SessionCreate, SkillStatus
@@ -61,8 +62,11 @@ class Episode:
         policy: Policy,
         emit: EventSink | None = None,
         task_id: str = "local",
+        frames: FrameRing | None = None,
     ) -> None:
+        """``frames`` keeps the frames the detector judged (the dashboard's; ``orchestrator/frames.py``)."""
         self.spec = spec
+        self.frames = frames
         self.services = services
         self.clock = clock
         self.settings = settings
@@ -139,6 +143,7 @@ class Episode:
             scene=info.scene,
             on_warnings=self._detector_warned,
             on_detector=self._detector_answered,
+            on_frame=self.frames.put if self.frames is not None else None,
         )
         self.step_context = self._step_context()
         self.emit(

@@ -45,7 +45,7 @@ class Monitor:
                 self._missed(tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=True)
             active = self.active()
             if active:
-                await self._tick(active, tick.index)
+                await self._tick(active, tick.index, lateness_s=tick.lateness_s)
             pacer.tick_done()
 
     async def verify(self) -> None:
@@ -63,9 +63,12 @@ class Monitor:
                 return
             tick += 1
 
-    async def _tick(self, active: list[str], tick_index: int, *, verify: bool = False) -> Observation | None:
+    async def _tick(
+        self, active: list[str], tick_index: int, *, verify: bool = False, lateness_s: float | None = None
+    ) -> Observation | None:
         """One detector tick: observe ``active``, count it, emit ``detector_tick`` and raise
-        :class:`ConstraintViolated` on the k-th consecutive "no". None: the tick was missed (counted)."""
+        :class:`ConstraintViolated` on the k-th consecutive "no". None: the tick was missed (counted).
+        ``lateness_s``: how late the pacer started the tick (realtime), reported with it."""
         ctx = self.ctx
         try:
             observation = await ctx.observer.observe(active)
@@ -80,6 +83,12 @@ class Monitor:
         data = {"step": self.step_index, "tick": tick_index}
         if verify:
             data["verify"] = True
+        if lateness_s is not None:
+            data["lateness_s"] = round(lateness_s, 6)
+        if observation.frame is not None:
+            data["frame"] = observation.frame
+        if observation.violation_confidence is not None:
+            data["violation_confidence"] = observation.violation_confidence
         data["answers"] = [
             {"constraint": a.constraint, "satisfied": a.satisfied, "truth": a.truth, "p_yes": a.p_yes}
             for a in observation.answers

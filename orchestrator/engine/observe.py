@@ -39,6 +39,10 @@ class Answer:
 class Observation:
     sim_time_s: float
     answers: list[Answer]
+    frame: int | None = None
+    """The number the frame ring gave the judged frame (``orchestrator/frames.py``), if one keeps them."""
+    violation_confidence: float | None = None
+    """The detector's operating point: "no" where P(violated) >= this."""
 
 
 class Observer:
@@ -53,10 +57,13 @@ class Observer:
         scene: str,
         on_warnings: Callable[[list[str]], None] | None = None,
         on_detector: Callable[[str], None] | None = None,
+        on_frame: Callable[[bytes, str, float | None], int] | None = None,
     ) -> None:
         """``on_warnings`` gets the detector's warnings (e.g. a model trained on another scene),
-        ``on_detector`` which model answered ('compact/doremi-compact-tabletop-v3 at violation confidence 0.87')."""
+        ``on_detector`` which model answered ('compact/doremi-compact-tabletop-v3 at violation confidence 0.87'),
+        ``on_frame`` each judged frame's bytes as the sim sent them (``FrameRing.put``: returns its number)."""
         self.session = session
+        self.on_frame = on_frame
         self.on_warnings = on_warnings
         self.on_detector = on_detector
         self.detector = detector
@@ -88,7 +95,9 @@ class Observer:
             Answer(c, a.satisfied, t.satisfied, a.p_yes)
             for c, a, t in zip(constraints, detected.answers, truth.results, strict=True)
         ]
-        return Observation(frame.sim_time_s if frame.sim_time_s is not None else truth.sim_time_s, answers)
+        sim_time_s = frame.sim_time_s if frame.sim_time_s is not None else truth.sim_time_s
+        kept = self.on_frame(frame.image, frame.media_type, sim_time_s) if self.on_frame is not None else None
+        return Observation(sim_time_s, answers, kept, detected.violation_confidence)
 
     async def describe(self, objects: list[str], *, mode: DetectorMode | None = None) -> str:
         """Inner Monologue's scene descriptor: the VLM's description, or the ground truth (IM-Oracle)."""
