@@ -3,8 +3,11 @@ service clients (``orchestrator/stack.py``, on the configured URLs, shared by ev
 
 from collections.abc import Callable
 from contextlib import AsyncExitStack
+from pathlib import Path
 
 from fastapi import FastAPI
+from fastapi.responses import RedirectResponse
+from fastapi.staticfiles import StaticFiles
 
 from orchestrator.api import router
 from orchestrator.config import OrchestratorSettings, get_settings
@@ -17,6 +20,9 @@ from schemas.orchestrator import TaskCreate
 from services.common.app import build_app
 
 ServicesFactory = Callable[[TaskCreate], EpisodeServices]
+
+DASHBOARD_DIR = Path(__file__).parent / "dashboard"
+"""The dashboard's static files (HTML, CSS, JavaScript modules), served as they are at ``/ui/``."""
 
 
 def create_app(settings: OrchestratorSettings | None = None, services: ServicesFactory | None = None) -> FastAPI:
@@ -53,7 +59,10 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         if getattr(app.state, "store", None) is not None:
             await app.state.store.close()
 
-    return build_app("orchestrator", settings, routers=[router], load=load, close=close)
+    app = build_app("orchestrator", settings, routers=[router], load=load, close=close)
+    app.mount("/ui", StaticFiles(directory=DASHBOARD_DIR, html=True), name="dashboard")
+    app.add_api_route("/", lambda: RedirectResponse("/ui/"), include_in_schema=False)
+    return app
 
 
 def app_factory() -> FastAPI:
