@@ -70,3 +70,15 @@ async def test_the_dashboard_is_served_by_the_orchestrator(fake_stack, settings)
         assert page.status_code == 200 and '<script type="module" src="app.js">' in page.text
         for module in ("app.js", "api.js", "submit.js", "tasks.js", "view.js", "style.css"):
             assert (await client.get(f"/ui/{module}")).status_code == 200, module
+
+
+async def test_no_frame_is_kept_with_frames_kept_zero(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    app = create_app(settings.model_copy(update={"frames_kept": 0}), services=lambda request: stack.services())
+    async with running_app(app) as client:
+        task_id = (await client.post("/v1/tasks", json=STACK)).json()["id"]
+        assert (await wait_status(client, task_id, {"succeeded", "failed"}))["status"] == "succeeded"
+        events = parse_sse((await client.get(f"/v1/tasks/{task_id}/events")).text)
+        ticks = [e["data"]["data"] for e in events if e["event"] == "detector_tick"]
+        assert ticks and not any("frame" in t for t in ticks)
+        assert (await client.get(f"/v1/tasks/{task_id}/frames/0")).status_code == 404
