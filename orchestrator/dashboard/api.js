@@ -55,12 +55,16 @@ export async function blobURL(path, { signal } = {}) {
   return URL.createObjectURL(await response.blob());
 }
 
+// The last event of a task's stream: the end of its run, or its interruption by a restart.
+const LAST_EVENTS = new Set(["task_ended", "task_interrupted"]);
+
 // Follow a task's events (Server-Sent Events read through fetch, so the token header goes with
 // them): replayed from the store for a finished task, then live. Calls onEvent(kind, event) for
-// each; reconnects after a dropped connection from the last seq seen; ends with the stream.
+// each; a stream that closes before the task's last event is reopened after the last seq seen.
 export async function followEvents(taskId, onEvent, signal) {
   let lastSeq = -1;
-  for (let attempt = 0; !signal.aborted; attempt++) {
+  let ended = false;
+  for (let attempt = 0; !signal.aborted && !ended; attempt++) {
     try {
       const path = `/v1/tasks/${taskId}/events?after=${lastSeq}`;
       const response = await checked(await fetch(path, { headers: headers(), signal }));
@@ -68,7 +72,7 @@ export async function followEvents(taskId, onEvent, signal) {
       let buffer = "";
       for (;;) {
         const { value, done } = await reader.read();
-        if (done) return;
+        if (done) break;
         buffer += value;
         let end;
         while ((end = buffer.indexOf("\n\n")) >= 0) {
@@ -77,14 +81,16 @@ export async function followEvents(taskId, onEvent, signal) {
           const event = parseBlock(block);
           if (event) {
             lastSeq = event.seq;
+            ended ||= LAST_EVENTS.has(event.kind);
             onEvent(event.kind, event);
           }
         }
       }
+      attempt = 0;
     } catch (error) {
       if (signal.aborted || error instanceof ProblemError) throw error;
-      await new Promise((resolve) => setTimeout(resolve, Math.min(5000, 250 * 2 ** attempt)));
     }
+    if (!ended) await new Promise((resolve) => setTimeout(resolve, Math.min(5000, 250 * 2 ** attempt)));
   }
 }
 

@@ -22,10 +22,15 @@ const route = () => {
   errors.hidden = true;
   const match = location.hash.match(/^#\/tasks\/([0-9a-f]+)$/);
   const root = document.querySelector("#task-view");
-  root.hidden = !match;
+  root.dataset.status = "";
   if (match) {
     view = new TaskView(root, match[1], showError);
     view.start();
+  } else {
+    const hint = document.createElement("p");
+    hint.className = "hint";
+    hint.textContent = "Run an episode, or pick a task from the list to watch it (live, or replayed once it has ended).";
+    root.replaceChildren(hint);
   }
 };
 

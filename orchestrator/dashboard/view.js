@@ -60,7 +60,13 @@ export class TaskView {
         el("section", { class: "frame-panel" }, this.frameBox, this.frameCaption, el("div", {}, this.slider, this.play)),
         el("section", {}, el("h3", {}, "Plan"), this.timeline),
       ),
-      el("section", {}, el("h3", {}, "Constraints: p(yes) against the operating point"), this.charts),
+      el(
+        "section",
+        {},
+        el("h3", {}, "Constraints: p(yes) against the operating point"),
+        el("p", { class: "legend" }, "dashed: the detector's operating point · red: a \"no\" · grey mark: truly violated (ground truth)"),
+        this.charts,
+      ),
       this.summary,
     );
   }
@@ -129,7 +135,8 @@ export class TaskView {
         this.tick(data, t);
         break;
       case "task_ended":
-        this.status = data.status;
+      case "task_interrupted":
+        this.status = data.status || "interrupted";
         this.finish();
         break;
       default:
@@ -327,6 +334,7 @@ export class TaskView {
       const value = (point) => (point.p === null ? (point.satisfied ? 1 : 0) : point.p);
       add("polyline", { points: points.map((p) => `${x(p.t)},${y(value(p))}`).join(" "), class: "p-yes" });
       for (const point of points) {
+        if (point.truth === false) add("rect", { x: x(point.t) - 2, y: height - 4, width: 4, height: 4, class: "truly-violated" });
         add("circle", { cx: x(point.t), cy: y(value(point)), r: point.satisfied ? 1.5 : 3, class: point.satisfied ? "yes" : "no" });
       }
       const last = points[points.length - 1];
