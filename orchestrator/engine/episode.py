@@ -438,11 +438,10 @@ class Episode:
         observation = await self.think(self.observer.observe([constraint], mode="oracle" if oracle else None))
         answer = observation.answers[0]
         self.recorder.label(answer.satisfied, answer.truth)
-        self.emit(
-            "success_check",
-            observation.sim_time_s,
-            {"skill": skill, "question": constraint, "success": answer.satisfied, "truth": answer.truth},
-        )
+        data = {"skill": skill, "question": constraint, "success": answer.satisfied, "truth": answer.truth}
+        if observation.frame is not None:
+            data["frame"] = observation.frame
+        self.emit("success_check", observation.sim_time_s, data)
         return answer.satisfied
 
     async def describe_scene(self, *, oracle: bool = False) -> str:

@@ -8,6 +8,7 @@ from orchestrator.main import create_app
 from services.common.testing import running_app
 from tests.orchestrator.fakes import FakeSim
 from tests.orchestrator.test_api import STACK, parse_sse, wait_status
+from tests.orchestrator.test_policies import PICK_PLACE
 
 
 def test_the_ring_keeps_the_last_frames_by_their_numbers():
@@ -82,3 +83,17 @@ async def test_no_frame_is_kept_with_frames_kept_zero(fake_stack, settings):
         ticks = [e["data"]["data"] for e in events if e["event"] == "detector_tick"]
         assert ticks and not any("frame" in t for t in ticks)
         assert (await client.get(f"/v1/tasks/{task_id}/frames/0")).status_code == 404
+
+
+async def test_the_success_detector_names_its_frames_too(fake_stack, settings):
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    app = create_app(settings, services=lambda request: stack.services())
+    async with running_app(app) as client:
+        body = {**STACK, "policy": "repeat", **PICK_PLACE}  # repeat asks the success detector after each unit
+        task_id = (await client.post("/v1/tasks", json=body)).json()["id"]
+        await wait_status(client, task_id, {"succeeded", "failed"})
+        events = parse_sse((await client.get(f"/v1/tasks/{task_id}/events")).text)
+        checks = [e["data"]["data"] for e in events if e["event"] == "success_check"]
+        assert checks and all(isinstance(c["frame"], int) for c in checks)
+        response = await client.get(f"/v1/tasks/{task_id}/frames/{checks[-1]['frame']}")
+        assert response.status_code == 200 and response.content.startswith(b"FAKE")
