@@ -6,12 +6,13 @@ import time
 
 import httpx
 import pytest
+from selenium.common.exceptions import StaleElementReferenceException
 from selenium.webdriver.common.by import By
 from selenium.webdriver.support import expected_conditions as EC
 from selenium.webdriver.support.ui import Select, WebDriverWait
 
 STACK = "Stack blocks in the order of blue, red, and green"
-RED = "rgba(220, 40, 40, 1)"
+RED = "rgb(220, 40, 40)"  # the CSS --no colour, as getComputedStyle gives it
 
 
 def field(driver, name):
@@ -31,6 +32,23 @@ def open_dashboard(driver, url):
 
 def view_status(driver):
     return driver.find_element(By.ID, "task-view").get_attribute("data-status")
+
+
+def violation_on_timeline(driver):
+    """The first violation's text and colour, read in one script: the timeline re-renders as events
+    arrive, so an element found in one call may be replaced before the next."""
+    return driver.execute_script(
+        "const v = document.querySelector('#timeline .violation');"
+        "return v ? [v.innerText, getComputedStyle(v).color] : null;"
+    )
+
+
+def row_status(driver, task_id):
+    return driver.execute_script(
+        "const row = document.querySelector(`#tasks tr[data-task-id='${arguments[0]}']`);"
+        "return row ? row.dataset.status : null;",
+        task_id,
+    )
 
 
 def test_a_stacking_episode_with_drops_is_watched_live_and_replayed(browser, orchestrator_url, screenshots):
@@ -60,16 +78,14 @@ def test_a_stacking_episode_with_drops_is_watched_live_and_replayed(browser, orc
     assert len(frames_while_running) >= 3, f"the frame did not follow the episode: {frames_while_running}"
     assert violation_shot is not None, "no red frame with a violation on the timeline was seen while it ran"
 
-    violation = browser.find_element(By.CSS_SELECTOR, "#timeline .violation")
-    violation_text = violation.text
-    assert "The robot is holding red block violated" in violation_text
-    assert "skill aborted" in violation_text and "after the misalignment" in violation_text
-    assert violation.value_of_css_property("color") == RED
-    assert browser.find_elements(By.CSS_SELECTOR, "#timeline .replan")  # the re-plan after it
-    assert browser.find_elements(By.CSS_SELECTOR, "#charts .constraint-chart")
-
     outcome = WebDriverWait(browser, 20).until(EC.visibility_of_element_located((By.ID, "outcome")))
     assert outcome.text == "Success" and view_status(browser) == "succeeded"
+    violation_text, colour = violation_on_timeline(browser)
+    assert "The robot is holding red block violated" in violation_text
+    assert "skill aborted" in violation_text and "after the misalignment" in violation_text
+    assert colour == RED
+    assert browser.find_elements(By.CSS_SELECTOR, "#timeline .replan")  # the re-plan after it
+    assert browser.find_elements(By.CSS_SELECTOR, "#charts .constraint-chart")
     result = httpx.get(f"{orchestrator_url}/v1/tasks/{task_id}").json()["result"]
     cells = {c.get_attribute("data-cell"): c.text for c in browser.find_elements(By.CSS_SELECTOR, "#confusion td")}
     confusion = result["detector_confusion"]
@@ -82,8 +98,7 @@ def test_a_stacking_episode_with_drops_is_watched_live_and_replayed(browser, orc
     browser.refresh()
     WebDriverWait(browser, 20).until(EC.visibility_of_element_located((By.ID, "outcome")))
     assert browser.find_element(By.ID, "outcome").text == "Success"
-    replayed = browser.find_element(By.CSS_SELECTOR, "#timeline .violation")
-    assert replayed.text == violation_text
+    assert violation_on_timeline(browser) == [violation_text, RED]
     WebDriverWait(browser, 10).until(lambda d: d.find_element(By.ID, "frame").get_attribute("data-frame") is not None)
     browser.find_element(By.ID, "replay").click()
     seen = set()
@@ -100,13 +115,12 @@ def test_a_running_task_is_cancelled_from_the_list(browser, orchestrator_url, sc
     task_id = httpx.post(f"{orchestrator_url}/v1/tasks", json=body).json()["id"]
     open_dashboard(browser, orchestrator_url)
     row = f'#tasks tr[data-task-id="{task_id}"]'
-    WebDriverWait(browser, 20).until(
-        lambda d: d.find_element(By.CSS_SELECTOR, row).get_attribute("data-status") == "running"
+    WebDriverWait(browser, 20).until(lambda d: row_status(d, task_id) == "running")
+    # the list re-renders when a status changes: a button found just before may be replaced
+    WebDriverWait(browser, 10, ignored_exceptions=(StaleElementReferenceException,)).until(
+        lambda d: d.find_element(By.CSS_SELECTOR, f"{row} button.cancel").click() or True
     )
-    browser.find_element(By.CSS_SELECTOR, f"{row} button.cancel").click()
-    WebDriverWait(browser, 20).until(
-        lambda d: d.find_element(By.CSS_SELECTOR, row).get_attribute("data-status") == "cancelled"
-    )
+    WebDriverWait(browser, 20).until(lambda d: row_status(d, task_id) == "cancelled")
     assert not browser.find_elements(By.CSS_SELECTOR, f"{row} button.cancel")
     assert httpx.get(f"{orchestrator_url}/v1/tasks/{task_id}").json()["status"] == "cancelled"
     browser.save_screenshot(str(screenshots / "dashboard_cancelled.png"))
