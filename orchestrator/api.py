@@ -133,6 +133,40 @@ async def task_events(
 
 
 @router.get(
+    "/tasks/{task_id}/frames/{frame}",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "A frame the detector judged (JPEG, as the sim sent it); `X-Sim-Time-S` says when.",
+            "content": {"image/jpeg": {"schema": {"type": "string", "contentMediaType": "image/jpeg"}}},
+        },
+        **problems({404: "Frame not kept"}, f"{TASK}/frames/0"),
+    },
+)
+async def task_frame(
+    task_id: TaskId,
+    request: Request,
+    frame: int = Path(ge=0, description="The frame a `detector_tick` event names (`data.frame`).", examples=[0]),
+) -> Response:
+    """A frame the detector judged, as the sim sent it; its ``detector_tick`` event names it (``data.frame``).
+    The last ``frames_kept`` of each episode are kept (orchestrator/frames.py)."""
+    manager = _manager(request)
+    await _record(manager, task_id)
+    judged = await manager.frame(task_id, frame)
+    if judged is None:
+        raise ServiceError(
+            404,
+            "Frame not kept",
+            f"task {task_id!r} keeps no frame {frame} (only the last {request.app.state.settings.frames_kept} "
+            "frames the detector judged in each episode, and none of a ground-truth episode)",
+        )
+    headers = {"Cache-Control": "private, max-age=86400, immutable"}
+    if judged.sim_time_s is not None:
+        headers["X-Sim-Time-S"] = f"{judged.sim_time_s:.6f}"
+    return Response(judged.image, media_type=judged.media_type, headers=headers)
+
+
+@router.get(
     "/tasks/{task_id}/video",
     response_class=FileResponse,
     responses={

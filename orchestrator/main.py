@@ -3,8 +3,11 @@ service clients (``orchestrator/stack.py``, on the configured URLs, shared by ev
 
 from collections.abc import Callable
 from contextlib import AsyncExitStack
+from pathlib import Path
 
 from fastapi import FastAPI
+from fastapi.responses import RedirectResponse
+from fastapi.staticfiles import StaticFiles
 
 from orchestrator.api import router
 from orchestrator.config import OrchestratorSettings, get_settings
@@ -23,6 +26,8 @@ DESCRIPTION = (
     "event stream and, with `record_video`, its film), run by a policy over the planner, detector and sim "
     "services; results in SQLite, events as server-sent events. Errors are problem JSON (RFC 9457)."
 )
+DASHBOARD_DIR = Path(__file__).parent / "dashboard"
+"""The dashboard's static files (HTML, CSS, JavaScript modules), served as they are at ``/ui/``."""
 
 
 def create_app(settings: OrchestratorSettings | None = None, services: ServicesFactory | None = None) -> FastAPI:
@@ -59,7 +64,7 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         if getattr(app.state, "store", None) is not None:
             await app.state.store.close()
 
-    return build_app(
+    app = build_app(
         "orchestrator",
         settings,
         routers=[router],
@@ -68,6 +73,9 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         description=DESCRIPTION,
         models=[EpisodeEvent],
     )
+    app.mount("/ui", StaticFiles(directory=DASHBOARD_DIR, html=True), name="dashboard")
+    app.add_api_route("/", lambda: RedirectResponse("/ui/"), include_in_schema=False)
+    return app
 
 
 def app_factory() -> FastAPI:

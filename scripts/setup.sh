@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 
 PYTHON="${PYTHON:-python3}"
 VENV=.venv
-STEPS=5
+STEPS=6
 step_no=0
 step_started=0
 
@@ -38,6 +38,16 @@ else
   skip "warning: libOSMesa not found; install libosmesa6 (or set MUJOCO_GL=egl) for offscreen rendering" >&2
 fi
 
+# The dashboard's browser tests drive Debian's Chromium through chromedriver (tests/browser/).
+if command -v chromium >/dev/null 2>&1 && command -v chromedriver >/dev/null 2>&1; then
+  skip "chromium and chromedriver: already installed"
+elif command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  step "installing chromium and chromium-driver with apt (the dashboard's browser tests)" "1-3 minutes"
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null
+  done_step
+else
+  skip "warning: chromium/chromedriver not found; install chromium and chromium-driver to run tests/browser/" >&2
+fi
 PIP="$VENV/bin/python -m pip"
 if [ -x "$VENV/bin/python" ]; then
   skip "virtual environment $VENV: already there"
