@@ -114,8 +114,10 @@ def check_served(doc: dict, path: str, method: str, op: dict, response: httpx.Re
 def _url(path: str, op: dict, ids: dict[str, str], *, unknown: bool = False) -> str:
     for param in op.get("parameters", []):
         if param["in"] == "path":
-            value = param["schema"]["examples"][0] if unknown else ids[param["name"]]
-            path = path.replace("{" + param["name"] + "}", value)
+            example = param["schema"]["examples"][0]
+            # ids the service gave fill the parameters they name; others (a frame number) take the example
+            value = example if unknown or param["name"] not in ids else ids[param["name"]]
+            path = path.replace("{" + param["name"] + "}", str(value))
     return path
 
 
