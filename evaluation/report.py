@@ -159,6 +159,17 @@ ACCEPTANCE_LEGEND = (
 )
 
 
+PAIRED_LEGEND = (
+    "**Task**, **Level**: as above. **Pairs**: seeds on which both DoReMi and IM ran (in brackets: both "
+    "solved). **Saving**: IM's time − DoReMi's over the pairs both solved (> 0: DoReMi faster), s. **95**: the "
+    "paired-t 95 % interval of the saving. Breakdown, mean sim s per episode, DoReMi / IM (the parts add up to "
+    "the execution time): **Motion**: steps of skills not run before, up to a misalignment in them; **After**: "
+    "from a misalignment to the end of its step (IM's wasted motion of Theorem 1; in brackets DoReMi's "
+    "detection delay); **Recovery**: steps that run a skill again after a misalignment; **Needless**: recovery "
+    "steps that began with the goal already met; **Between**: time outside steps (idle checks, planning)."
+)
+
+
 def _legend(*entries: str) -> str:
     return "\n" + "  \n".join(entries) + "\n"
 
@@ -298,6 +309,7 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
     if paired:
         parts.append("\n## DoReMi against IM on paired episodes\n")
         parts.append(paired)
+        parts.append(_legend(PAIRED_LEGEND))
     checks = [AcceptanceCheck(**row) for row in document.get("acceptance", [])]
     if checks:
         parts.append("\n## DoReMi against each baseline at disturbed levels\n")

@@ -21,7 +21,7 @@ def test_every_column_of_every_table_has_a_legend(tmp_path) -> None:
     run_suites("table1", tmp_path, SweepOptions(seeds=2, episodes=2, runner=TOY, max_levels=2, quiet=True))
     report = (tmp_path / "table.md").read_text()
     tables = re.findall(r"((?:^\|.*\|\n)+)", report, flags=re.M)
-    assert len(tables) == 3  # ours, beside the paper, the acceptance checks
+    assert len(tables) == 4  # ours, beside the paper, DoReMi against IM on paired episodes, the acceptance checks
     legend = " ".join(line for line in report.splitlines() if not line.startswith("|"))
     for table in tables:
         for column in _header_cells(table):

@@ -151,8 +151,10 @@ async def test_realtime_clock_runs_the_same_logic(fake_stack, settings):
     _, result = await run_episode(stack_task(clock="realtime"), stack.services(), settings)
     assert result.success, result.ended_reason
     assert [v.constraint for v in result.violations] == ["The robot is holding red block"]
-    # at least the two ticks of k = 2 after the drop; the upper end depends on the machine's load
-    assert 0.1 <= result.detection_times_s[0] < 2.0
+    # after the drop: two monitor ticks (k = 2) if the place's monitor finds it, one answer if the
+    # pick's step-end check does (k = 1), which one depends on where the load puts the pick's end;
+    # the upper end depends on the machine's load too
+    assert 0.0 < result.detection_times_s[0] < 2.0
     assert result.wall_time_s >= result.exec_time_s / 4.0 * 0.9
 
 

@@ -27,19 +27,21 @@ async def test_tick_events_name_the_judged_frames_served_live_and_after_the_end(
         task_id = (await client.post("/v1/tasks", json=STACK)).json()["id"]
         await wait_status(client, task_id, {"succeeded", "failed"})
         events = parse_sse((await client.get(f"/v1/tasks/{task_id}/events")).text)
+        judged = [e["data"]["data"] for e in events if e["event"] in ("detector_tick", "success_check")]
         ticks = [e["data"]["data"] for e in events if e["event"] == "detector_tick"]
-        frames = [t["frame"] for t in ticks]
-        assert len(frames) > 4 and frames == list(range(len(frames)))  # every tick judged a frame of its own
-        assert all("violation_confidence" in t for t in ticks)
+        frames = [j["frame"] for j in judged]
+        # every detector call judged a frame of its own: the monitor's ticks and DoReMi's effect checks
+        assert len(frames) > 4 and frames == list(range(len(frames)))
+        assert all("frame" in t and "violation_confidence" in t for t in ticks)
 
         for number in frames[-4:]:  # the last frames_kept, stored with the task when it ended
             response = await client.get(f"/v1/tasks/{task_id}/frames/{number}")
             assert response.status_code == 200 and response.headers["content-type"] == "image/jpeg"
-            tick = ticks[number]
+            event = judged[number]
             frame = json.loads(response.content[4:])  # the fake sim's frame bytes, as it sent them
             assert frame["session"] and abs(float(response.headers["x-sim-time-s"]) - frame["t"]) < 1e-6
             assert "immutable" in response.headers["cache-control"]
-            assert tick["step"] >= 1
+            assert event["step"] >= 1 if "step" in event else event["question"]  # a tick, or an effect check
 
         gone = await client.get(f"/v1/tasks/{task_id}/frames/{frames[-5]}")
         assert gone.status_code == 404 and gone.headers["content-type"] == "application/problem+json"
