@@ -2,7 +2,7 @@
 
 from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from schemas.base import WireModel
 from schemas.tasks import TaskSpec
@@ -94,6 +94,7 @@ class AbortResponse(WireModel):
 
 
 VIEW_SEPARATOR = "+"  # camera "front+wrist": both views side by side in one frame, left to right
+MAX_VIEWS = 4  # cameras one frame may join: each is a renderer and a full draw on the sim's one render thread
 
 
 def view_cameras(view: str) -> list[str]:
@@ -110,12 +111,20 @@ class FrameQuery(WireModel):
     """Query of ``GET /v1/sessions/{id}/frame``; the body is the image bytes."""
 
     camera: str = Field(
-        default="front", description="A camera of the scene, or several joined by '+' (views side by side)."
+        default="front",
+        description=f"A camera of the scene, or up to {MAX_VIEWS} joined by '+' (views side by side).",
     )
-    width: int = Field(default=224, ge=16, le=1024)
+    width: int = Field(default=224, ge=16, le=1024, description="Width of one view (the frame: views × width).")
     height: int = Field(default=224, ge=16, le=1024)
     format: ImageFormat = "jpeg"
     quality: int = Field(default=90, ge=10, le=100, description="JPEG quality.")
+
+    @field_validator("camera")
+    @classmethod
+    def _bounded_views(cls, camera: str) -> str:
+        if len(view_cameras(camera)) > MAX_VIEWS:
+            raise ValueError(f"joins {len(view_cameras(camera))} views; at most {MAX_VIEWS} (MAX_VIEWS)")
+        return camera
 
 
 class BodyPose(WireModel):

@@ -58,13 +58,20 @@ def _scene_error(exc: SceneError, prefix: str = "body") -> ServiceError:
     return ServiceError.bad_field(f"{prefix}.{exc.field}", exc.reason)
 
 
+async def reap_expired(app) -> list[str]:
+    """Close the sessions whose lease ran out (``SIM_SESSION_LEASE_S``) and their renderers."""
+    renderer: FrameRenderer = app.state.renderer
+    expired = await asyncio.to_thread(app.state.sessions.reap_expired)
+    for session_id in expired:
+        await renderer.run(renderer.forget, session_id)
+    if expired:
+        app.state.sim_metrics.closed(len(expired))
+    return expired
+
+
 @router.post("/sessions", status_code=201, response_model=SessionInfo)
 async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
-    renderer: FrameRenderer = request.app.state.renderer
-    stale_ids = await asyncio.to_thread(_manager(request).close_idle)
-    for stale in stale_ids:
-        await renderer.run(renderer.forget, stale)
-    _metrics(request).closed(len(stale_ids))
+    await reap_expired(request.app)
     try:
         session = await asyncio.to_thread(_manager(request).create, body)
     except TooManySessions as exc:

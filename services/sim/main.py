@@ -1,9 +1,13 @@
 """Sim app factory and lifespan; the 'backend' load proves offscreen rendering works."""
 
+import asyncio
+import contextlib
+import logging
+
 from fastapi import FastAPI
 
 from services.common.app import build_app
-from services.sim.api import router
+from services.sim.api import reap_expired, router
 from services.sim.config import SimSettings, get_settings
 from services.sim.metrics import SimMetrics
 from services.sim.render import FrameRenderer
@@ -11,18 +15,38 @@ from services.sim.scenes import SCENES
 from services.sim.sessions import SessionManager
 
 
+log = logging.getLogger("doremi.sim")
+
+
+async def _reaper(app: FastAPI, every_s: float) -> None:
+    """Close expired sessions every ``every_s`` (a quarter of the lease, at most 5 s)."""
+    while True:
+        await asyncio.sleep(every_s)
+        try:
+            await reap_expired(app)
+        except Exception:
+            log.exception("reaping expired sessions failed")
+
+
 def create_app(settings: SimSettings | None = None) -> FastAPI:
     settings = settings or get_settings()
 
     async def load(app: FastAPI) -> dict:
-        renderer = FrameRenderer()
+        renderer = FrameRenderer(settings.max_renderers)
         app.state.renderer = renderer
         info = await renderer.run(renderer.self_test)
         app.state.sessions = SessionManager(settings)
         app.state.sim_metrics = SimMetrics(app.state.metrics)
+        every_s = min(settings.session_lease_s / 4, 5.0)
+        app.state.reaper = asyncio.create_task(_reaper(app, every_s), name="sim-session-reaper")
         return {"backend": "mujoco", "model": f"mujoco-{info['mujoco']}", "gl": info["gl"], "scenes": SCENES.names()}
 
     async def close(app: FastAPI) -> None:
+        reaper = getattr(app.state, "reaper", None)
+        if reaper is not None:
+            reaper.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await reaper
         sessions = getattr(app.state, "sessions", None)
         renderer = getattr(app.state, "renderer", None)
         if sessions is not None:

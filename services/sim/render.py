@@ -2,13 +2,19 @@
 
 OpenGL contexts belong to the thread that made them current, so all rendering (renderer
 creation, drawing, closing) runs on a single dedicated thread; physics runs elsewhere, and a
-frame takes the session lock only while the scene is copied into the renderer. Renderers are
-cached per session and frame size. Shadows and multisampling are off in the scene models
+frame takes the session lock only while the scene is copied into the renderer. Renderers (a GL
+context and the model's uploaded meshes and textures each, tens of MB) are cached per session,
+frame size and view slot in one LRU of at most ``max_renderers`` across all sessions; a session's
+renderers are closed with it, and the freed heap is handed back to the OS (docs/design.md
+"Failure and resource bounds"). Shadows and multisampling are off in the scene models
 (measured: shadows are ~90% of the cost on llvmpipe; docs/benchmarks.md).
 """
 
 import asyncio
+import ctypes
+import ctypes.util
 import os
+from collections import OrderedDict
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -49,12 +55,22 @@ def render_views(session: Session, renderers: Sequence[tuple[str, mujoco.Rendere
     return (views[0] if len(views) == 1 else np.concatenate(views, axis=1)), sim_time
 
 
-class FrameRenderer:
-    """Renders session frames on its own thread."""
+def _release_heap() -> None:
+    """Give freed malloc arenas back to the OS (glibc's ``malloc_trim``; a no-op elsewhere): a closed
+    renderer's buffers are freed, but without this the process keeps their pages."""
+    name = ctypes.util.find_library("c")
+    libc = ctypes.CDLL(name) if name else None
+    if libc is not None and hasattr(libc, "malloc_trim"):
+        libc.malloc_trim(0)
 
-    def __init__(self) -> None:
+
+class FrameRenderer:
+    """Renders session frames on its own thread, with at most ``max_renderers`` renderers cached."""
+
+    def __init__(self, max_renderers: int = 16) -> None:
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-render")
-        self._renderers: dict[tuple[str, int, int, int], mujoco.Renderer] = {}
+        self.max_renderers = max_renderers
+        self._renderers: OrderedDict[tuple[str, int, int, int], mujoco.Renderer] = OrderedDict()
 
     async def run(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
@@ -75,19 +91,31 @@ class FrameRenderer:
     def _renderer(self, session: Session, width: int, height: int, slot: int) -> mujoco.Renderer:
         key = (session.id, width, height, slot)
         renderer = self._renderers.get(key)
-        if renderer is None:
-            renderer = mujoco.Renderer(session.scene.model, height=height, width=width)
-            self._renderers[key] = renderer
+        if renderer is not None:
+            self._renderers.move_to_end(key)
+            return renderer
+        while len(self._renderers) >= self.max_renderers:  # least recently used first
+            _, evicted = self._renderers.popitem(last=False)
+            evicted.close()
+        renderer = mujoco.Renderer(session.scene.model, height=height, width=width)
+        self._renderers[key] = renderer
         return renderer
+
+    @property
+    def cached(self) -> int:
+        return len(self._renderers)
 
     def frame(self, session: Session, query: FrameQuery) -> tuple[bytes, float]:
         rgb, sim_time = self.render_rgb(session, query.camera, query.width, query.height)
         return encode(rgb, query.format, query.quality), sim_time
 
     def forget(self, session_id: str) -> None:
-        """On the render thread: close the renderers of a closed session."""
-        for key in [k for k in self._renderers if k[0] == session_id]:
+        """On the render thread: close the renderers of a closed session and release their memory."""
+        keys = [k for k in self._renderers if k[0] == session_id]
+        for key in keys:
             self._renderers.pop(key).close()
+        if keys:
+            _release_heap()
 
     def self_test(self) -> dict:
         """On the render thread: prove offscreen GL works (the service's 'backend' load)."""

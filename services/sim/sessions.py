@@ -53,15 +53,16 @@ class SessionManager:
         session.touch()
         return session
 
-    def close_idle(self) -> list[str]:
-        """Close sessions untouched for ``session_idle_ttl_s`` (a client that died without closing)."""
-        deadline = time.monotonic() - self.settings.session_idle_ttl_s
+    def reap_expired(self) -> list[str]:
+        """Close sessions whose lease ran out: untouched for ``session_lease_s`` (their owner died or
+        stopped stepping them without closing). The one rule, run by the reaper and before each open."""
+        deadline = time.monotonic() - self.settings.session_lease_s
         with self._lock:
             stale = [s for s in self._sessions.values() if s.last_used < deadline]
             for session in stale:
                 del self._sessions[session.id]
         for session in stale:
-            log.warning("closing session %s: idle for more than %.0f s", session.id, self.settings.session_idle_ttl_s)
+            log.warning("closing session %s: its lease of %.0f s ran out", session.id, self.settings.session_lease_s)
             session.close()
         return [s.id for s in stale]
 

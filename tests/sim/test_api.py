@@ -237,11 +237,55 @@ async def test_readiness_and_metrics(client):
     assert "doremi_sim_seconds_total" in text
 
 
-async def test_idle_sessions_are_closed_when_a_new_one_opens():
-    app = create_app(SimSettings(max_sessions=1, session_idle_ttl_s=0.05))
+async def test_expired_sessions_are_closed_when_a_new_one_opens():
+    app = create_app(SimSettings(max_sessions=1, session_lease_s=0.05))
     async with running_app(app) as client:
         stale = (await _create(client)).session_id
         await asyncio.sleep(0.1)
         fresh = (await _create(client)).session_id
         assert (await client.get("/v1/sessions")).json()["sessions"] == [fresh]
         _problem(await client.get(f"/v1/sessions/{stale}"), 404)
+
+
+async def test_a_session_its_owner_stopped_stepping_is_reaped_after_its_lease():
+    app = create_app(SimSettings(session_lease_s=1.0))  # the reaper looks every 0.25 s
+    async with running_app(app) as client:
+        kept, abandoned = (await _create(client)).session_id, (await _create(client)).session_id
+        renewals = 0
+        while abandoned in (await client.get("/v1/sessions")).json()["sessions"]:
+            assert renewals < 400, "the abandoned session outlived many leases"
+            step = await client.post(f"/v1/sessions/{kept}/step", json={"dt_s": 0.01})
+            assert step.status_code == 200, step.text
+            renewals += 1
+            await asyncio.sleep(0.02)
+        assert (await client.get("/v1/sessions")).json()["sessions"] == [kept]
+        _problem(await client.get(f"/v1/sessions/{abandoned}"), 404)
+        assert 'doremi_sim_sessions_total{action="closed",service="sim"} 1.0' in (await client.get("/metrics")).text
+
+
+async def test_a_frame_joins_at_most_max_views(client):
+    sid = (await _create(client)).session_id
+    four = await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "+".join(["front"] * 4), "width": 32})
+    assert four.status_code == 200, four.text
+    assert cv2.imdecode(np.frombuffer(four.content, np.uint8), cv2.IMREAD_COLOR).shape[1] == 4 * 32
+    body = _problem(
+        await client.get(f"/v1/sessions/{sid}/frame", params={"camera": "+".join(["front"] * 5)}), 422, "query.camera"
+    )
+    assert "at most 4" in str(body)
+    _problem(await client.get(f"/v1/sessions/{sid}/frame", params={"width": 1025}), 422, "query.width")
+
+
+async def test_renderers_are_bounded_and_closed_with_their_session():
+    app = create_app(SimSettings(max_renderers=4))
+    async with running_app(app) as client:
+        first, second = (await _create(client)).session_id, (await _create(client)).session_id
+        for size in (16, 24, 32, 40, 48):
+            r = await client.get(f"/v1/sessions/{first}/frame", params={"width": size, "height": size})
+            assert r.status_code == 200, r.text
+        assert app.state.renderer.cached == 4  # the least recently used size was closed
+        r = await client.get(f"/v1/sessions/{second}/frame", params={"width": 16, "height": 16})
+        assert r.status_code == 200 and app.state.renderer.cached == 4
+        assert (await client.delete(f"/v1/sessions/{first}")).status_code == 204
+        assert app.state.renderer.cached == 1
+        r = await client.get(f"/v1/sessions/{second}/frame", params={"camera": "front+front+front+front"})
+        assert r.status_code == 200 and app.state.renderer.cached == 4
