@@ -14,7 +14,6 @@ from services.sim.render import FrameRenderer
 from services.sim.scenes import SCENES
 from services.sim.sessions import SessionManager
 
-
 log = logging.getLogger("doremi.sim")
 
 
