@@ -204,7 +204,8 @@ class ServiceGroup:
 
     Used by ``doremi up`` and by commands that need services when no URLs are configured
     (``doremi run``, ``doremi sim demo``): ``with ServiceGroup(["sim"]) as group: group.urls["sim"]``.
-    Ports default to free ephemeral ones.
+    Ports default to free ephemeral ones. ``peer_ports`` are services running elsewhere on ``host``
+    (started by another ``doremi up --only``): the orchestrator started here is pointed at them.
     """
 
     def __init__(
@@ -216,6 +217,7 @@ class ServiceGroup:
         log_dir: Path | None = None,
         ready_timeout_s: float = 60.0,
         extra_env: Mapping[str, Mapping[str, str]] | None = None,
+        peer_ports: Mapping[str, int] | None = None,
     ) -> None:
         self.names = [n for n in START_ORDER if n in set(names)]
         unknown = set(names) - set(SERVICES)
@@ -223,6 +225,7 @@ class ServiceGroup:
             raise LaunchError(f"unknown services {sorted(unknown)}; valid: {', '.join(START_ORDER)}")
         self.host = host
         self.ports = {n: (ports or {}).get(n) or free_port(host) for n in self.names}
+        self.peer_ports = {n: p for n, p in (peer_ports or {}).items() if n not in self.ports}
         self.log_dir = log_dir or DEFAULT_STATE_DIR / "logs"
         self.ready_timeout_s = ready_timeout_s
         self.extra_env = extra_env or {}
@@ -236,7 +239,9 @@ class ServiceGroup:
     def start(self) -> "ServiceGroup":
         try:
             for name in self.names:
-                self.running.append(spawn(name, self.host, self.ports, self.log_dir, self.extra_env.get(name)))
+                self.running.append(
+                    spawn(name, self.host, {**self.peer_ports, **self.ports}, self.log_dir, self.extra_env.get(name))
+                )
             self.ready_info = wait_ready(self.running, self.ready_timeout_s)
         except BaseException:
             self.stop()
@@ -265,8 +270,9 @@ def register(subparsers) -> None:
         up.add_argument(
             f"--{name}-port",
             type=int,
-            default=SERVICES[name].default_port,
-            help=f"default {SERVICES[name].default_port}",
+            default=None,
+            help=f"default {SERVICES[name].default_port}; with --only, a port given for a service not started "
+            "is where the orchestrator finds it",
         )
     up.add_argument("--only", default=",".join(START_ORDER), help="comma-separated subset of services to start")
     up.add_argument("--detach", action="store_true", help="start in the background; stop with `doremi down`")
@@ -289,9 +295,15 @@ def cmd_up(args) -> int:
     ):
         print(f"services already running (see {state_file}); run `doremi down` first", file=sys.stderr)
         return 1
-    ports = {name: getattr(args, f"{name}_port") for name in START_ORDER}
+    given = {name: port for name in START_ORDER if (port := getattr(args, f"{name}_port")) is not None}
+    ports = {name: given.get(name, SERVICES[name].default_port) for name in START_ORDER}
     group = ServiceGroup(
-        names, host=args.host, ports=ports, log_dir=args.state_dir / "logs", ready_timeout_s=args.ready_timeout
+        names,
+        host=args.host,
+        ports=ports,
+        log_dir=args.state_dir / "logs",
+        ready_timeout_s=args.ready_timeout,
+        peer_ports={name: port for name, port in given.items() if name not in names},
     )
 
     stopping = False

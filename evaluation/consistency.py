@@ -172,6 +172,9 @@ class _ComparingSim:
     async def create_session(self, spec: SessionCreate) -> SimSession:
         return _ComparingSession(await self.inner.create_session(spec), self.probe)
 
+    async def close_session(self, session_id: str) -> None:
+        await self.inner.close_session(session_id)
+
 
 class ConsistencyStack(InProcessStack):
     """The in-process stack plus a reference planner; ``run`` returns the result and the probe."""

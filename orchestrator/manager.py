@@ -1,8 +1,10 @@
 """Tasks: submission, a bounded number of episodes at once with a queue, cancellation, restart.
 
 A task is stored before its 202 is sent. Episodes run as asyncio tasks; at most
-``max_concurrent_episodes`` of them hold a slot at once, the rest wait (queued). After a restart,
-tasks that were running are marked ``interrupted`` (their events stay), queued ones run again.
+``max_concurrent_episodes`` of them hold a slot at once, the rest wait (queued). A stop of any
+kind (SIGTERM, ``doremi down``, a crash) leaves queued tasks queued in the store. After a restart,
+tasks that were running are marked ``interrupted`` (their events stay) and the sim sessions they
+had opened are closed; queued ones run again.
 """
 
 import asyncio
@@ -90,11 +92,12 @@ class TaskManager:
         self.slots = asyncio.Semaphore(settings.max_concurrent_episodes)
         self.running: dict[str, asyncio.Task] = {}
         self.records: dict[str, TaskRecord] = {}
-        self._shutting_down = False
+        self._shutting_down = False  # cancelling what is left
+        self._stopping = False  # no queued task starts any more
 
     async def recover(self) -> list[str]:
-        """After a restart: running → interrupted (events kept); queued → run again."""
-        interrupted = []
+        """After a restart: running → interrupted (events kept, sim sessions closed); queued → run again."""
+        interrupted, sessions = [], []
         for record in await self.store.tasks_with_status("running"):
             record = record.model_copy(
                 update={
@@ -109,12 +112,34 @@ class TaskManager:
             await self.bus.writer.flush()
             self.bus.release(record.id)
             interrupted.append(record.id)
+            sessions += [(record, sid) for sid in await self.store.session_ids(record.id)]
+        await self._close_left_sessions(sessions)
         for record in await self.store.tasks_with_status("queued"):
             self.bus.channel(record.id, await self.store.last_seq(record.id) + 1)
             self._launch(record)
         if interrupted:
             log.warning("marked %d task(s) interrupted after a restart: %s", len(interrupted), ", ".join(interrupted))
         return interrupted
+
+    async def _close_left_sessions(self, sessions: list[tuple[TaskRecord, str]]) -> None:
+        """Close the sim sessions interrupted episodes left open, within one sim timeout; what cannot be
+        closed now (the sim is down) the sim's lease reaps (``SIM_SESSION_LEASE_S``)."""
+
+        async def close(record: TaskRecord, session_id: str) -> None:
+            try:
+                await self.services(record.request).sim.close_session(session_id)
+            except Exception as exc:  # the sim's lease is the fallback; a restart must not fail on it
+                log.warning("task %s: closing its sim session %s failed: %s", record.id, session_id, exc)
+
+        if not sessions:
+            return
+        try:
+            async with asyncio.timeout(self.settings.sim_timeout_s):
+                await asyncio.gather(*(close(record, sid) for record, sid in sessions))
+        except TimeoutError:
+            log.warning("closing %d sim session(s) of interrupted tasks timed out", len(sessions))
+        else:
+            log.info("closed %d sim session(s) of interrupted tasks", len(sessions))
 
     async def submit(self, request: TaskCreate) -> TaskRecord:
         if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
@@ -162,8 +187,12 @@ class TaskManager:
         channel = self.bus.channel(record.id)
         episode: Episode | None = None
         film: EpisodeFilm | None = None
+        requeued = False
         try:
             async with self.slots:
+                if self._stopping:
+                    requeued = True  # the service is stopping: it stays queued and runs after the restart
+                    return
                 record = await self._save(record.model_copy(update={"status": "running", "started_at": utcnow()}))
                 channel.emit("task_started", None, {})
                 request = record.request
@@ -196,6 +225,9 @@ class TaskManager:
                     )
                 )
         except asyncio.CancelledError:
+            if self._shutting_down and record.status == "queued":
+                requeued = True  # it never started: stored as queued, it runs after the restart
+                raise
             status = "interrupted" if self._shutting_down else "cancelled"
             reason = "the orchestrator shut down" if self._shutting_down else "cancelled by request"
             record = await asyncio.shield(
@@ -229,14 +261,17 @@ class TaskManager:
         finally:
             if self.metrics is not None and record.status in TERMINAL:
                 self.metrics.observe(record.request.policy, record.status, record.result)
-            channel.emit("task_ended", None, {"status": record.status})
+            if not requeued:
+                channel.emit("task_ended", None, {"status": record.status})
             await asyncio.shield(self.bus.writer.flush())
             self.bus.release(record.id)
             self.running.pop(record.id, None)
             self.records.pop(record.id, None)
 
     async def shutdown(self, grace_s: float = 5.0) -> None:
-        """uvicorn-style: wait out a grace period, then cancel what is left (recorded interrupted)."""
+        """uvicorn-style: wait out a grace period, then cancel what is left: running episodes are recorded
+        interrupted, queued tasks stay queued in the store and run after the restart."""
+        self._stopping = True
         if self.running:
             await asyncio.wait(set(self.running.values()), timeout=grace_s)
         self._shutting_down = True

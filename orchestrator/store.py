@@ -143,6 +143,15 @@ class TaskStore:
             for r in rows
         ]
 
+    async def session_ids(self, task_id: str) -> list[str]:
+        """The sim sessions the task's episodes opened (its ``session_opened`` events)."""
+        rows = await self._run(
+            self._query,
+            "SELECT data FROM events WHERE task_id = ? AND kind = 'session_opened' ORDER BY seq",
+            (task_id,),
+        )
+        return [sid for (data,) in rows if (sid := json.loads(data).get("session_id"))]
+
     async def last_seq(self, task_id: str) -> int:
         rows = await self._run(self._query, "SELECT COALESCE(MAX(seq), -1) FROM events WHERE task_id = ?", (task_id,))
         return int(rows[0][0])

@@ -92,6 +92,8 @@ class SimSession(Protocol):
 
 @runtime_checkable
 class SimClient(Protocol):
-    """The sim service: opens the session of an episode."""
+    """The sim service: opens the session of an episode, closes one by id (restart recovery)."""
 
     async def create_session(self, spec: SessionCreate) -> SimSession: ...
+
+    async def close_session(self, session_id: str) -> None: ...

@@ -29,6 +29,14 @@ class HttpSimClient(ServiceClient):
         )
         return HttpSimSession(self, SessionInfo.model_validate(response.json()))
 
+    async def close_session(self, session_id: str) -> None:
+        """Close a session by id (one an earlier process opened); an already closed one is no error."""
+        try:
+            await self.request("DELETE", f"/v1/sessions/{session_id}", operation="close", safe=True)
+        except ServiceCallError as exc:
+            if exc.status != 404:
+                raise
+
 
 class HttpSimSession:
     """One sim session: the verbs the episode engine uses (``protocols.SimSession``)."""
@@ -96,8 +104,4 @@ class HttpSimSession:
         return CheckResponse.model_validate(response.json())
 
     async def close(self) -> None:
-        try:
-            await self.client.request("DELETE", self._base, operation="close", safe=True)
-        except ServiceCallError as exc:
-            if exc.status != 404:
-                raise
+        await self.client.close_session(self.id)

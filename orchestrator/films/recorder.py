@@ -129,6 +129,9 @@ class _RecordingSim:
         # The episode's own rule (detector frames it films are the episode's own, whatever camera they asked).
         return _RecordingSession(session, recorder, choose_camera(camera, cameras), size, period_s)
 
+    async def close_session(self, session_id: str) -> None:
+        await self.inner.close_session(session_id)
+
 
 def recording_services(
     services: EpisodeServices,
