@@ -136,3 +136,33 @@ def test_foreground_up_stops_everything_on_sigterm(tmp_path):
             proc.kill()
     time.sleep(0.2)
     assert [pid for pid in pids if _alive(pid)] == []
+
+
+def test_up_only_orchestrator_reaches_the_services_at_the_ports_given(tmp_path):
+    port_args, ports = _port_args()
+    backends = _doremi("up", "--only", "planner,sim", "--detach", "--state-dir", str(tmp_path / "a"), *port_args)
+    assert backends.returncode == 0, backends.stdout + backends.stderr
+    try:
+        env = {**os.environ, "ORCH_DB_PATH": str(tmp_path / "orch.sqlite3")}
+        up = _doremi(
+            "up", "--only", "orchestrator", "--detach", "--state-dir", str(tmp_path / "b"), *port_args, env=env
+        )
+        assert up.returncode == 0, up.stdout + up.stderr
+        try:
+            base = f"http://127.0.0.1:{ports['orchestrator']}"
+            body = {"task": "pick_place", "detector": "oracle", "clock": "fast", "seed": 1}
+            with httpx.Client(base_url=base, timeout=10) as client:
+                task_id = client.post("/v1/tasks", json=body).json()["id"]
+                deadline = time.monotonic() + 120
+                while (record := client.get(f"/v1/tasks/{task_id}").json())["status"] in ("queued", "running"):
+                    assert time.monotonic() < deadline
+                    time.sleep(0.1)
+            assert record["result"] is not None and record["result"]["n_planner_calls"] >= 1, record
+            assert "failure" not in (record["error"] or ""), record
+            for name, route in (("planner", "/v1/plan"), ("sim", "/v1/sessions")):  # answered by the given ports
+                metrics = httpx.get(f"http://127.0.0.1:{ports[name]}/metrics", timeout=5).text
+                assert f'route="{route}"' in metrics, (name, metrics[:2000])
+        finally:
+            _doremi("down", "--state-dir", str(tmp_path / "b"))
+    finally:
+        _doremi("down", "--state-dir", str(tmp_path / "a"))
