@@ -15,6 +15,7 @@ from services.common.errors import ServiceError
 router = APIRouter(prefix="/v1", dependencies=[Depends(require_ready)])
 
 KEEPALIVE_S = 15.0
+MAX_SEQ = 2**63 - 1  # the largest SQLite integer: an offset beyond it cannot be compared in SQL
 
 
 def _manager(request: Request) -> TaskManager:
@@ -65,16 +66,19 @@ async def cancel_task(task_id: str, request: Request) -> TaskRecord:
 async def task_events(
     task_id: str,
     request: Request,
-    after: int = Query(default=-1, ge=-1, description="Replay events after this seq (-1: from the start)."),
+    after: int = Query(default=-1, ge=-1, le=MAX_SEQ, description="Replay events after this seq (-1: from the start)."),
     last_event_id: str | None = Header(default=None),
 ) -> StreamingResponse:
     manager = _manager(request)
     await _record(manager, task_id)
     if last_event_id is not None:
         try:
-            after = max(after, int(last_event_id))
+            seq = int(last_event_id)
         except ValueError:
             raise ServiceError.bad_field("Last-Event-ID", "must be an event seq (an integer)", status=400) from None
+        if not -1 <= seq <= MAX_SEQ:
+            raise ServiceError.bad_field("Last-Event-ID", f"must be an event seq in [-1, {MAX_SEQ}]", status=400)
+        after = max(after, seq)
 
     async def stream():
         events = manager.bus.stream(task_id, after).__aiter__()
@@ -92,7 +96,9 @@ async def task_events(
                 yield sse_format(event)
                 pending = asyncio.ensure_future(anext(events))
         finally:
+            # the pending anext runs the generator: it must have finished before the generator is closed
             pending.cancel()
+            await asyncio.gather(pending, return_exceptions=True)
             await events.aclose()
 
     return StreamingResponse(
