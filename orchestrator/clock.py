@@ -67,6 +67,11 @@ class Pacer(ABC):
     def tick_done(self) -> None:
         """The monitor has answered the tick (fast: the sim may move on)."""
 
+    def answer_allowance_s(self, ticks: int) -> float | None:
+        """Wall seconds ``ticks`` tick periods last, the most one tick's answer may take (realtime); None
+        where the world waits for the answer (fast: the episode's wall-clock bound holds it)."""
+        return None
+
 
 class Clock(ABC):
     name: str
@@ -96,6 +101,9 @@ class _RealtimePacer(Pacer):
     async def before_step(self, sim_time_s: float) -> float:
         await self.wall.sleep_until(self.wall_start + (sim_time_s - self.sim_start_s) / self.rate)
         return self.step_s
+
+    def answer_allowance_s(self, ticks: int) -> float | None:
+        return ticks * self.period_wall_s
 
     async def next_tick(self) -> Tick:
         # LeRobot-style fixed-rate loop on absolute deadlines: a late tick skips the deadlines it

@@ -31,6 +31,13 @@ class OrchestratorSettings(ServiceSettings):
     time_limit_room_s: float | None = Field(
         default=None, gt=0, description="Overrides the sim's episode limit of the room tasks (none: the sim's)."
     )
+    episode_wall_margin_s: float = Field(
+        default=5.0,
+        gt=0,
+        le=600,
+        description="Wall seconds an episode may take beyond its time limit (in wall time: over the realtime "
+        "rate; the fast clock is held to rate 1) before it ends failed, naming the service it waited on.",
+    )
     max_steps: int = Field(
         default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit)."
     )

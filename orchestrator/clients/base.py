@@ -11,8 +11,11 @@ Retry policy (the fault policy of the orchestrator):
 """
 
 import asyncio
+import itertools
 import logging
-from dataclasses import dataclass
+import time
+from contextvars import ContextVar
+from dataclasses import dataclass, field
 from typing import Any
 
 import httpx
@@ -34,6 +37,34 @@ class RetryPolicy:
 
     def delay(self, attempt: int) -> float:
         return min(self.backoff_max_s, self.backoff_base_s * (2**attempt))
+
+
+@dataclass
+class CallsInFlight:
+    """The service calls one episode is waiting on (retries included), so a wall-clock bound that
+    runs out can name the service that hung. An episode sets one in :data:`CALLS_IN_FLIGHT`; the
+    tasks it starts share it (a context is copied, the object is the same)."""
+
+    calls: dict[int, tuple[str, str, float]] = field(default_factory=dict)
+    _ids: itertools.count = field(default_factory=itertools.count)
+
+    def begin(self, service: str, operation: str) -> int:
+        call = next(self._ids)
+        self.calls[call] = (service, operation, time.monotonic())
+        return call
+
+    def end(self, call: int) -> None:
+        self.calls.pop(call, None)
+
+    def oldest(self) -> tuple[str, str, float] | None:
+        """(service, operation, seconds waited) of the call waited on longest, or None."""
+        if not self.calls:
+            return None
+        service, operation, started = min(self.calls.values(), key=lambda c: c[2])
+        return service, operation, time.monotonic() - started
+
+
+CALLS_IN_FLIGHT: ContextVar[CallsInFlight | None] = ContextVar("calls_in_flight", default=None)
 
 
 class ServiceCallError(Exception):
@@ -71,6 +102,17 @@ class ServiceClient:
 
     async def request(
         self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None = None, **kwargs: Any
+    ) -> httpx.Response:
+        tracker = CALLS_IN_FLIGHT.get()
+        call = tracker.begin(self.service, operation) if tracker is not None else None
+        try:
+            return await self._request(method, path, operation=operation, safe=safe, timeout_s=timeout_s, **kwargs)
+        finally:
+            if tracker is not None:
+                tracker.end(call)
+
+    async def _request(
+        self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None, **kwargs: Any
     ) -> httpx.Response:
         attempt = 0
         while True:

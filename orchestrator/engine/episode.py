@@ -8,7 +8,15 @@ from dataclasses import dataclass
 from typing import Any
 
 from language import ConstraintParseError, parse_constraint
-from orchestrator.clients import DetectorClient, PlannerClient, ServiceCallError, SimClient, SimSession
+from orchestrator.clients import (
+    CALLS_IN_FLIGHT,
+    CallsInFlight,
+    DetectorClient,
+    PlannerClient,
+    ServiceCallError,
+    SimClient,
+    SimSession,
+)
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine.context import EventSink, OwnEffect, StepContext
@@ -31,6 +39,12 @@ class EpisodeServices:
     planner: PlannerClient
     detector: DetectorClient | None
     sim: SimClient
+
+
+def _consume(task: asyncio.Future) -> None:
+    """Retrieve an abandoned body's outcome, so nothing is logged as never retrieved."""
+    if not task.cancelled():
+        task.exception()
 
 
 class Policy(ABC):
@@ -84,11 +98,14 @@ class Episode:
         self.detector_models: list[str] = []
         self.success = False
         self._wall_start = clock.wall.now()
+        self.calls = CallsInFlight()
+        self.wall_bound_s: float | None = None  # set by run() with the time limit
+        self._ended = False  # after episode_ended nothing more is emitted (an abandoned body's late events)
 
     # -- events ------------------------------------------------------------------------------
 
     def emit(self, kind: str, sim_time_s: float | None, data: dict[str, Any] | None = None) -> None:
-        if self._emit is not None:
+        if self._emit is not None and not self._ended:
             self._emit(kind, sim_time_s, data or {})
 
     def _detector_warned(self, warnings: list[str]) -> None:
@@ -106,8 +123,25 @@ class Episode:
     # -- the episode -------------------------------------------------------------------------
 
     async def run(self) -> EpisodeResult:
-        """Run to the end. A cancellation still closes the session and leaves :meth:`result` usable."""
+        """Run to the end, within the wall-clock bound (:meth:`wall_bound`). A cancellation still
+        closes the session and leaves :meth:`result` usable."""
+        loop = asyncio.get_running_loop()
+        started = loop.time()
         self._wall_start = self.clock.wall.now()
+        calls_token = CALLS_IN_FLIGHT.set(self.calls)
+        try:
+            return await self._run(loop, started)
+        finally:
+            CALLS_IN_FLIGHT.reset(calls_token)
+
+    def wall_bound(self) -> float:
+        """Wall seconds the episode may take from its start: its time limit in wall time (sim seconds
+        over the realtime rate; the fast clock is held to rate 1) plus ``episode_wall_margin_s``
+        (docs/design.md "Failure and resource bounds")."""
+        rate = getattr(self.clock, "rate", 1.0) if self.clock.name == "realtime" else 1.0
+        return self.time_limit_s / rate + self.settings.episode_wall_margin_s
+
+    async def _run(self, loop: asyncio.AbstractEventLoop, started: float) -> EpisodeResult:
         self.emit(
             "episode_started",
             None,
@@ -119,10 +153,38 @@ class Episode:
         except ServiceCallError as exc:
             self.ended_reason = f"sim failure: {exc}"
             self.emit("episode_ended", None, {"success": False, "ended_reason": self.ended_reason})
+            self._ended = True
             return self.result()
         info = self.session.info
         self.sim_time_s = self.start_sim_s = info.sim_time_s
         self.time_limit_s = self.spec.time_limit_s or self.settings.time_limit_for(info.scene) or info.time_limit_s
+        self.wall_bound_s = self.wall_bound()
+        # The bound's last part is kept for ending: a cancelled body unwinds, then the session closes.
+        end_at = started + self.wall_bound_s
+        reserve = min(2.0, self.settings.episode_wall_margin_s / 2)
+        body = asyncio.ensure_future(self._body())
+        try:
+            done, _ = await asyncio.wait({body}, timeout=max(0.0, end_at - reserve - loop.time()))
+            if body in done:
+                body.result()
+            else:
+                reason = self._bound_reason()
+                log.warning("episode %s: %s", self.task_id, reason)
+                await self._stop_body(body, end_at - reserve / 2 - loop.time())
+                self.ended_reason, self.success = reason, False
+        except asyncio.CancelledError:
+            self.ended_reason = "cancelled"
+            await asyncio.shield(self._stop_body(body, end_at - reserve / 2 - loop.time()))
+            raise
+        finally:
+            await asyncio.shield(self._close(end_at - reserve / 4 - loop.time()))
+            self.emit("episode_ended", self.sim_time_s, {"success": self.success, "ended_reason": self.ended_reason})
+            self._ended = True
+        return self.result()
+
+    async def _body(self) -> None:
+        """The policy, then the judgement of the ground truth."""
+        info = self.session.info
         wanted = None
         if (
             self.services.detector is not None
@@ -152,25 +214,35 @@ class Episode:
             },
         )
         try:
-            try:
-                self.ended_reason = await self.policy.run(self)
-            except TimeLimitReached:
-                self.ended_reason = "time_limit"
-            except StepLimitReached as exc:
-                self.ended_reason = f"step_limit: {exc}"
-            except DetectorUnavailable as exc:
-                self.ended_reason = f"detector unavailable: {exc}"
-            except ServiceCallError as exc:
-                self.ended_reason = f"{exc.service} failure: {exc}"
-            if not self.ended_reason.startswith("sim failure"):
-                await self._judge()
-        except asyncio.CancelledError:
-            self.ended_reason = "cancelled"
-            raise
-        finally:
-            await asyncio.shield(self._close())
-            self.emit("episode_ended", self.sim_time_s, {"success": self.success, "ended_reason": self.ended_reason})
-        return self.result()
+            self.ended_reason = await self.policy.run(self)
+        except TimeLimitReached:
+            self.ended_reason = "time_limit"
+        except StepLimitReached as exc:
+            self.ended_reason = f"step_limit: {exc}"
+        except DetectorUnavailable as exc:
+            self.ended_reason = f"detector unavailable: {exc}"
+        except ServiceCallError as exc:
+            self.ended_reason = f"{exc.service} failure: {exc}"
+        if not self.ended_reason.startswith("sim failure"):
+            await self._judge()
+
+    def _bound_reason(self) -> str:
+        bound = f"wall-clock bound of {self.wall_bound_s:.1f} s (time limit {self.time_limit_s:g} s + margin "
+        bound += f"{self.settings.episode_wall_margin_s:g} s) passed"
+        oldest = self.calls.oldest()
+        if oldest is None:
+            return f"{bound} with no service call in flight"
+        service, operation, waited = oldest
+        return f"{bound}: the {service} hung ({operation} call unanswered for {waited:.1f} s)"
+
+    async def _stop_body(self, body: asyncio.Future, grace_s: float) -> None:
+        """Cancel the body and give it ``grace_s`` to unwind; a body stuck in a hung service's call
+        (a skill abort on a frozen sim) is left to end by its own call timeouts, its events dropped."""
+        body.cancel()
+        await asyncio.wait({body}, timeout=max(0.0, grace_s))
+        if not body.done():
+            log.warning("episode %s: the episode's calls did not unwind in time; left to their timeouts", self.task_id)
+        body.add_done_callback(_consume)
 
     def _step_context(self) -> StepContext:
         return StepContext(
@@ -201,13 +273,15 @@ class Episode:
         self.success = completed and state.goal_satisfied
         self.emit("goal_checked", state.sim_time_s, {"goal_satisfied": state.goal_satisfied, "success": self.success})
 
-    async def _close(self) -> None:
+    async def _close(self, within_s: float) -> None:
+        """Close the session within ``within_s``; one left open (a hung sim) the sim's lease reaps."""
         if self.session is None:
             return
         try:
-            await self.session.close()
-        except ServiceCallError as exc:
-            log.warning("episode %s: closing sim session %s failed: %s", self.task_id, self.session.id, exc)
+            async with asyncio.timeout(max(0.0, within_s)):
+                await self.session.close()
+        except (ServiceCallError, TimeoutError) as exc:
+            log.warning("episode %s: closing sim session %s failed: %r", self.task_id, self.session.id, exc)
 
     def result(self) -> EpisodeResult:
         r = self.recorder

@@ -4,16 +4,20 @@
 Missed ticks (the detector failed after its retries, or a realtime tick overran its deadline) are
 neither a "yes" nor a "no": the streaks stay as they are, the miss is logged as an event and
 counted, and after ``max_consecutive_missed_ticks`` misses in a row the episode fails with
-:class:`DetectorUnavailable`. A miss never passes as a satisfied constraint.
+:class:`DetectorUnavailable`. A miss never passes as a satisfied constraint. Ticks overrun while
+the previous tick got no answer are unanswered too; in the realtime clock a tick whose frame or
+answer is still outstanding after that many tick periods fails the episode at once, naming the
+service waited on (a hung detector or sim: docs/design.md "Failure and resource bounds").
 
 Monitoring a running step (:meth:`Monitor.run`, paced by the step's clock, docs/design.md
 "Clocks") and checking "Done" with the robot idle (:meth:`Monitor.verify`) share one tick,
 :meth:`Monitor._tick`: observe, count, emit ``detector_tick``, raise on a violation.
 """
 
+import asyncio
 import logging
 
-from orchestrator.clients import ServiceCallError
+from orchestrator.clients import CALLS_IN_FLIGHT, ServiceCallError
 from orchestrator.clock import Pacer
 from orchestrator.engine.context import StepContext
 from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable
@@ -42,11 +46,45 @@ class Monitor:
             recorder.tick_lateness_s.append(tick.lateness_s)
             recorder.tick_steps.append(self.step_index)
             if tick.missed:
-                self._missed(tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=True)
+                # overrun by a slow answer, or unanswered after a tick the detector did not answer
+                answered = recorder.consecutive_missed == 0
+                self._missed(
+                    tick.missed, f"realtime tick overran {tick.missed} deadline(s)", tick.index, answered=answered
+                )
             active = self.active()
             if active:
-                await self._tick(active, tick.index)
+                await self._bounded_tick(
+                    active, tick.index, pacer.answer_allowance_s(self.ctx.max_consecutive_missed_ticks)
+                )
             pacer.tick_done()
+
+    async def _bounded_tick(self, active: list[str], tick_index: int, allowance_s: float | None) -> None:
+        """A tick that may wait ``allowance_s`` at most (None: as long as the call policy allows)."""
+        if allowance_s is None:
+            await self._tick(active, tick_index)
+            return
+        pending = asyncio.ensure_future(self._tick(active, tick_index))
+        try:
+            await asyncio.wait({pending}, timeout=allowance_s)
+        except asyncio.CancelledError:
+            pending.cancel()
+            await asyncio.gather(pending, return_exceptions=True)
+            raise
+        if pending.done():
+            pending.result()
+            return
+        calls = CALLS_IN_FLIGHT.get()
+        oldest = calls.oldest() if calls is not None else None  # read while the tick still waits
+        pending.cancel()
+        await asyncio.gather(pending, return_exceptions=True)
+        service, operation = oldest[:2] if oldest else ("detector", "detect")
+        detail = (
+            f"no answer for {self.ctx.max_consecutive_missed_ticks} tick periods ({allowance_s:.2f} s, "
+            "max_consecutive_missed_ticks): it hung"
+        )
+        if service != "detector":
+            raise ServiceCallError(service, operation, detail)
+        raise DetectorUnavailable(f"the detector hung: {detail}")
 
     async def verify(self) -> None:
         """Check the constraints with the robot idle, Δt apart, until a tick finds them all satisfied
