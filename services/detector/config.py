@@ -46,7 +46,10 @@ class DetectorSettings(ServiceSettings):
         default=2 * 1_048_576, ge=1024, description="Larger frames get a 413 problem naming 'frame'."
     )
     max_frame_pixels: int = Field(
-        default=4096 * 4096, ge=16 * 16, description="Decoded width × height above this is refused."
+        default=4 * 1024 * 1024,
+        ge=16 * 16,
+        description="A frame whose header declares more pixels (width × height) is refused with a 413 before "
+        "it is decoded; the default is the largest frame the sim renders (4 views of 1024 × 1024).",
     )
     max_constraints: int = Field(default=MAX_CONSTRAINTS_PER_FRAME, ge=1, le=MAX_CONSTRAINTS_PER_FRAME)
     max_constraint_chars: int = Field(default=200, ge=8, le=1000)

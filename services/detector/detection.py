@@ -1,7 +1,9 @@
 """The detector's request flow: decode the frame, pose the questions, one batched forward, answers.
 
-Forwards run off the event loop, one at a time: the backend's thread pool is sized by
-``threads``, and two concurrent forwards on it would only slow each other down.
+Frames are decoded and forwards run off the event loop (``/healthz`` and the other requests are
+answered meanwhile); forwards one at a time: the backend's thread pool is sized by ``threads``,
+and two concurrent forwards on it would only slow each other down. A frame whose header declares
+more than ``max_frame_pixels`` is refused before it is decoded.
 """
 
 import asyncio
@@ -61,7 +63,7 @@ class Detector:
             max_chars=self.settings.max_constraint_chars,
         )
         start = time.perf_counter()
-        image = self._decode(frame)
+        image = await asyncio.to_thread(self._decode, frame)
         async with self._lock:
             p_yes = await asyncio.to_thread(self.backend.answer, image, [q.question for q in posed])
         latency_ms = (time.perf_counter() - start) * 1000.0
@@ -90,7 +92,7 @@ class Detector:
 
     async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
         start = time.perf_counter()
-        image = self._decode(frame)
+        image = await asyncio.to_thread(self._decode, frame)
         async with self._lock:
             text = await asyncio.to_thread(
                 self.backend.describe, image, request.objects, self.settings.describe_threshold

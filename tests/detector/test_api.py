@@ -152,3 +152,56 @@ def test_settings_fail_fast_on_inconsistent_values(tmp_path):
         DetectorSettings(backend="blip2", dtype="float16", device="cpu")
     with pytest.raises(ValueError, match="max_constraints"):
         DetectorSettings(max_constraints=33)
+
+
+async def test_a_small_png_declaring_4096_squared_pixels_is_refused_from_its_header(client, monkeypatch):
+    import cv2
+
+    bomb = cv2.imencode(".png", np.zeros((4096, 4096), np.uint8), [cv2.IMWRITE_PNG_COMPRESSION, 9])[1].tobytes()
+    assert len(bomb) < 64 * 1024  # a few KB that would expand to 16.8 Mpx
+    decoded = []
+    monkeypatch.setattr(cv2, "imdecode", lambda *a: decoded.append(a))
+    body = assert_problem(
+        await post(
+            client,
+            "/v1/detect",
+            frame=bomb,
+            request={"constraints": ["the robot is holding red block"]},
+            filename="frame.png",
+            content_type="image/png",
+        ),
+        413,
+        "frame",
+    )
+    assert "4096x4096" in body["detail"] and "max_frame_pixels=4194304" in body["detail"]
+    assert decoded == []  # refused before any decoding
+
+
+async def test_healthz_is_answered_while_a_frame_decodes(client, monkeypatch):
+    import asyncio
+    import threading
+
+    import cv2
+
+    from services.detector import frames
+
+    started, release = threading.Event(), threading.Event()
+    real = frames.cv2.imdecode
+
+    def held_decode(*args):
+        started.set()
+        release.wait(60)  # if decoding ran on the event loop, nothing else could run until this times out
+        return real(*args)
+
+    monkeypatch.setattr(cv2, "imdecode", held_decode)
+    detect = asyncio.ensure_future(
+        post(client, "/v1/detect", request={"constraints": ["the robot is holding red block"]})
+    )
+    try:
+        assert await asyncio.to_thread(started.wait, 60)
+        health = await client.get("/healthz")
+        assert health.status_code == 200
+        assert not detect.done()  # answered while the decode is still held
+    finally:
+        release.set()
+    assert (await detect).status_code == 200
