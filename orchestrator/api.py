@@ -119,4 +119,9 @@ async def task_video(task_id: str, request: Request) -> FileResponse:
         raise ServiceError(
             409, "Video not ready", f"task {task_id!r} is {record.status}; its video is written when the episode ends"
         )
-    raise ServiceError(404, "No video", f"task {task_id!r} ended {record.status} without a video (no frame was taken)")
+    raise ServiceError(
+        404,
+        "No video",
+        f"task {task_id!r} ended {record.status} without a video (no frame was taken, or the films' retention "
+        "limit deleted it: video_max_files, video_max_mb)",
+    )

@@ -54,6 +54,12 @@ class OrchestratorSettings(ServiceSettings):
     )
     frame_size: int = Field(default=224, ge=16, le=1024)
     video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
+    video_max_files: int = Field(
+        default=200, ge=1, description="Films kept in video_dir; after each one is written the oldest go beyond this."
+    )
+    video_max_mb: float = Field(
+        default=1024.0, gt=0, description="Megabytes of films kept in video_dir; the oldest go beyond this."
+    )
 
     planner_timeout_s: float = Field(default=30.0, gt=0)
     detector_timeout_s: float = Field(default=5.0, gt=0)

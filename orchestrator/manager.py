@@ -16,7 +16,7 @@ from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
-from orchestrator.films import EpisodeFilm, task_video_path
+from orchestrator.films import EpisodeFilm, prune_videos, task_video_path
 from orchestrator.policies import make_policy
 from orchestrator.store import TaskStore, utcnow
 from schemas.orchestrator import TaskCreate, TaskRecord
@@ -212,6 +212,14 @@ class TaskManager:
                 result = await episode.run()
                 if film is not None:
                     written = await film.write(task_video_path(self.settings, record.id))
+                    if written is not None:
+                        await asyncio.to_thread(
+                            prune_videos,
+                            self.settings.video_dir,
+                            max_files=self.settings.video_max_files,
+                            max_mb=self.settings.video_max_mb,
+                            keep=written,
+                        )
                     channel.emit("video_written", None, {"path": str(written) if written else None})
                 status = "succeeded" if result.success else "failed"
                 record = await self._save(

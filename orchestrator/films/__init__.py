@@ -9,12 +9,13 @@ same recorder.
 - ``render``: frames to an annotated MP4 or GIF (OpenCV, Pillow);
 - ``recorder``: what an episode's events and frames say goes into its film, and the sim wrapper
   that hands the recorder every frame;
-- ``film``: one task's film, from the episode's services to the written file.
+- ``film``: one task's film, from the episode's services to the written file, and the retention
+  limit of the films directory (``prune_videos``).
 
 Importing this package loads neither OpenCV nor NumPy; ``film`` loads the recorder when a film
 is made.
 """
 
-from orchestrator.films.film import EpisodeFilm, task_video_path
+from orchestrator.films.film import EpisodeFilm, prune_videos, task_video_path
 
-__all__ = ["EpisodeFilm", "task_video_path"]
+__all__ = ["EpisodeFilm", "prune_videos", "task_video_path"]

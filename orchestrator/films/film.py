@@ -48,3 +48,29 @@ class EpisodeFilm:
 
 def task_video_path(settings: OrchestratorSettings, task_id: str) -> Path:
     return Path(settings.video_dir) / f"{task_id}.mp4"
+
+
+def prune_videos(directory: str | Path, *, max_files: int, max_mb: float, keep: Path | None = None) -> list[Path]:
+    """The retention limit of the task films (``ORCH_VIDEO_MAX_FILES``, ``ORCH_VIDEO_MAX_MB``): delete
+    the oldest ``*.mp4`` until at most ``max_files`` remain and they take at most ``max_mb``; ``keep``
+    (the film just written) is never deleted. Returns what was deleted."""
+    films = []
+    for path in Path(directory).glob("*.mp4"):
+        try:
+            stat = path.stat()
+        except FileNotFoundError:  # deleted meanwhile
+            continue
+        films.append((stat.st_mtime, path, stat.st_size))
+    films.sort()  # oldest first
+    total = sum(size for _, _, size in films)
+    count, limit_bytes = len(films), max_mb * 1_048_576
+    deleted = []
+    for _, path, size in films:
+        if count <= max_files and total <= limit_bytes:
+            break
+        if keep is not None and path == Path(keep):
+            continue
+        path.unlink(missing_ok=True)
+        deleted.append(path)
+        count, total = count - 1, total - size
+    return deleted

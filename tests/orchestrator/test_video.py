@@ -2,6 +2,7 @@
 
 import argparse
 import asyncio
+import os
 
 import cv2
 import numpy as np
@@ -72,3 +73,40 @@ def test_cli_video_rejects_a_bad_suffix_before_running():
     args = parser.parse_args(["run", "--task", "pick_place", "--detector", "oracle", "--video", "episode.avi"])
     with pytest.raises(SystemExit, match=r"\.mp4 or \.gif"):
         args.func(args)
+
+
+def test_the_films_retention_limit_deletes_the_oldest(tmp_path):
+    from orchestrator.films import prune_videos
+
+    films = []
+    for i in range(5):
+        path = tmp_path / f"task{i}.mp4"
+        path.write_bytes(b"\0" * 300_000)
+        os.utime(path, (1_000_000 + i, 1_000_000 + i))  # task0 is the oldest
+        films.append(path)
+    (tmp_path / "notes.txt").write_text("not a film")
+    assert prune_videos(tmp_path, max_files=3, max_mb=100, keep=films[-1]) == films[:2]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "task2.mp4", "task3.mp4", "task4.mp4"]
+    assert prune_videos(tmp_path, max_files=3, max_mb=0.5, keep=films[-1]) == films[2:4]  # 0.3 MB fits, 0.6 not
+    newest_alone = prune_videos(tmp_path, max_files=1, max_mb=0.1, keep=films[-1])
+    assert newest_alone == [] and films[-1].exists()  # the film just written is kept even beyond the limit
+
+
+@pytest.mark.slow
+async def test_the_orchestrator_keeps_at_most_video_max_files_films(tmp_path):
+    settings = OrchestratorSettings(
+        db_path=str(tmp_path / "tasks.sqlite3"), video_dir=str(tmp_path / "videos"), video_max_files=1
+    )
+    async with open_stack(settings, include=needed_services("oracle")) as services:
+        app = create_app(settings, services=lambda request: services)
+        async with running_app(app) as client:
+            ids = []
+            for _ in range(2):
+                ids.append((await client.post("/v1/tasks", json={**DROP_TASK, "record_video": True})).json()["id"])
+                async with asyncio.timeout(120):
+                    while (await client.get(f"/v1/tasks/{ids[-1]}")).json()["status"] in ("queued", "running"):
+                        await asyncio.sleep(0.05)
+            first, second = [await client.get(f"/v1/tasks/{i}/video") for i in ids]
+    assert second.status_code == 200
+    assert first.status_code == 404 and "retention" in first.json()["detail"]
+    assert [p.name for p in (tmp_path / "videos").iterdir()] == [f"{ids[1]}.mp4"]
