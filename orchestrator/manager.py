@@ -149,6 +149,7 @@ class TaskManager:
         self.bus.channel(record.id).emit(
             "task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed}
         )
+        await self.bus.writer.flush()  # the 202 follows: a crash after it must not lose the first event
         self._launch(record)
         return record
 

@@ -100,8 +100,9 @@ def test_sigkill_mid_episode_loses_no_task_and_leaves_no_session(backends, tmp_p
             wait_for(two_mid_episode, "two episodes with open sim sessions")
             at_kill = statuses(db)
             kill(orchestrator)
-            left_open = [s for t, st in at_kill.items() if st == "running" for s in opened_sessions(db, t)]
-            assert set(left_open) <= set(sim_sessions(backends))  # the crash left them open ...
+            left_open = {s for t, st in at_kill.items() if st == "running" for s in opened_sessions(db, t)}
+            left_open &= set(sim_sessions(backends))
+            assert left_open  # the crash left sessions open ...
             ran_to_the_end |= {t for t, st in at_kill.items() if st == "queued"}
             orchestrator = start_orchestrator(backends, db, port)
             assert not set(left_open) & set(sim_sessions(backends))  # ... the restart closed them
