@@ -16,6 +16,7 @@ from services.common.routes import problems, service_router
 router = service_router()
 
 KEEPALIVE_S = 15.0
+MAX_SEQ = 2**63 - 1  # the largest SQLite integer: an offset beyond it cannot be compared in SQL
 
 TaskId = Annotated[str, Path(description="The id `POST /v1/tasks` answered.", examples=[EXAMPLE_TASK_ID])]
 TASK = f"/v1/tasks/{EXAMPLE_TASK_ID}"
@@ -99,16 +100,19 @@ async def cancel_task(task_id: TaskId, request: Request) -> TaskRecord:
 async def task_events(
     task_id: TaskId,
     request: Request,
-    after: int = Query(default=-1, ge=-1, description="Replay events after this seq (-1: from the start)."),
+    after: int = Query(default=-1, ge=-1, le=MAX_SEQ, description="Replay events after this seq (-1: from the start)."),
     last_event_id: str | None = Header(default=None),
 ) -> StreamingResponse:
     manager = _manager(request)
     await _record(manager, task_id)
     if last_event_id is not None:
         try:
-            after = max(after, int(last_event_id))
+            seq = int(last_event_id)
         except ValueError:
             raise ServiceError.bad_field("Last-Event-ID", "must be an event seq (an integer)", status=400) from None
+        if not -1 <= seq <= MAX_SEQ:
+            raise ServiceError.bad_field("Last-Event-ID", f"must be an event seq in [-1, {MAX_SEQ}]", status=400)
+        after = max(after, seq)
 
     async def stream():
         events = manager.bus.stream(task_id, after).__aiter__()
@@ -126,7 +130,9 @@ async def task_events(
                 yield sse_format(event)
                 pending = asyncio.ensure_future(anext(events))
         finally:
+            # the pending anext runs the generator: it must have finished before the generator is closed
             pending.cancel()
+            await asyncio.gather(pending, return_exceptions=True)
             await events.aclose()
 
     return EventStreamResponse(stream(), headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
@@ -189,4 +195,9 @@ async def task_video(task_id: TaskId, request: Request) -> FileResponse:
         raise ServiceError(
             409, "Video not ready", f"task {task_id!r} is {record.status}; its video is written when the episode ends"
         )
-    raise ServiceError(404, "No video", f"task {task_id!r} ended {record.status} without a video (no frame was taken)")
+    raise ServiceError(
+        404,
+        "No video",
+        f"task {task_id!r} ended {record.status} without a video (no frame was taken, or the films' retention "
+        "limit deleted it: video_max_files, video_max_mb)",
+    )

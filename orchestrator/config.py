@@ -31,6 +31,13 @@ class OrchestratorSettings(ServiceSettings):
     time_limit_room_s: float | None = Field(
         default=None, gt=0, description="Overrides the sim's episode limit of the room tasks (none: the sim's)."
     )
+    episode_wall_margin_s: float = Field(
+        default=5.0,
+        gt=0,
+        le=600,
+        description="Wall seconds an episode may take beyond its time limit (in wall time: over the realtime "
+        "rate; the fast clock is held to rate 1) before it ends failed, naming the service it waited on.",
+    )
     max_steps: int = Field(
         default=64, ge=1, le=10_000, description="Steps one episode may run; more end it (step_limit)."
     )
@@ -54,6 +61,12 @@ class OrchestratorSettings(ServiceSettings):
         "task when it ends); 0: none.",
     )
     video_dir: str = Field(default=".doremi/videos", description="Where episode videos of tasks with record_video go.")
+    video_max_files: int = Field(
+        default=200, ge=1, description="Films kept in video_dir; after each one is written the oldest go beyond this."
+    )
+    video_max_mb: float = Field(
+        default=1024.0, gt=0, description="Megabytes of films kept in video_dir; the oldest go beyond this."
+    )
 
     planner_timeout_s: float | None = Field(
         default=None,

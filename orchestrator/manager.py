@@ -1,8 +1,10 @@
 """Tasks: submission, a bounded number of episodes at once with a queue, cancellation, restart.
 
 A task is stored before its 202 is sent. Episodes run as asyncio tasks; at most
-``max_concurrent_episodes`` of them hold a slot at once, the rest wait (queued). After a restart,
-tasks that were running are marked ``interrupted`` (their events stay), queued ones run again.
+``max_concurrent_episodes`` of them hold a slot at once, the rest wait (queued). A stop of any
+kind (SIGTERM, ``doremi down``, a crash) leaves queued tasks queued in the store. After a restart,
+tasks that were running are marked ``interrupted`` (their events stay) and the sim sessions they
+had opened are closed; queued ones run again.
 """
 
 import asyncio
@@ -14,7 +16,7 @@ from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
-from orchestrator.films import EpisodeFilm, task_video_path
+from orchestrator.films import EpisodeFilm, prune_videos, task_video_path
 from orchestrator.frames import FrameRing, JudgedFrame
 from orchestrator.policies import make_policy
 from orchestrator.store import TaskStore, utcnow
@@ -100,11 +102,12 @@ class TaskManager:
         self.running: dict[str, asyncio.Task] = {}
         self.records: dict[str, TaskRecord] = {}
         self.frames: dict[str, FrameRing] = {}  # of the running episodes; stored when each ends
-        self._shutting_down = False
+        self._shutting_down = False  # cancelling what is left
+        self._stopping = False  # no queued task starts any more
 
     async def recover(self) -> list[str]:
-        """After a restart: running → interrupted (events kept); queued → run again."""
-        interrupted = []
+        """After a restart: running → interrupted (events kept, sim sessions closed); queued → run again."""
+        interrupted, sessions = [], []
         for record in await self.store.tasks_with_status("running"):
             record = record.model_copy(
                 update={
@@ -119,12 +122,34 @@ class TaskManager:
             await self.bus.writer.flush()
             self.bus.release(record.id)
             interrupted.append(record.id)
+            sessions += [(record, sid) for sid in await self.store.session_ids(record.id)]
+        await self._close_left_sessions(sessions)
         for record in await self.store.tasks_with_status("queued"):
             self.bus.channel(record.id, await self.store.last_seq(record.id) + 1)
             self._launch(record)
         if interrupted:
             log.warning("marked %d task(s) interrupted after a restart: %s", len(interrupted), ", ".join(interrupted))
         return interrupted
+
+    async def _close_left_sessions(self, sessions: list[tuple[TaskRecord, str]]) -> None:
+        """Close the sim sessions interrupted episodes left open, within one sim timeout; what cannot be
+        closed now (the sim is down) the sim's lease reaps (``SIM_SESSION_LEASE_S``)."""
+
+        async def close(record: TaskRecord, session_id: str) -> None:
+            try:
+                await self.services(record.request).sim.close_session(session_id)
+            except Exception as exc:  # the sim's lease is the fallback; a restart must not fail on it
+                log.warning("task %s: closing its sim session %s failed: %s", record.id, session_id, exc)
+
+        if not sessions:
+            return
+        try:
+            async with asyncio.timeout(self.settings.sim_timeout_s):
+                await asyncio.gather(*(close(record, sid) for record, sid in sessions))
+        except TimeoutError:
+            log.warning("closing %d sim session(s) of interrupted tasks timed out", len(sessions))
+        else:
+            log.info("closed %d sim session(s) of interrupted tasks", len(sessions))
 
     async def submit(self, request: TaskCreate) -> TaskRecord:
         if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
@@ -134,6 +159,7 @@ class TaskManager:
         self.bus.channel(record.id).emit(
             "task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed}
         )
+        await self.bus.writer.flush()  # the 202 follows: a crash after it must not lose the first event
         self._launch(record)
         return record
 
@@ -191,8 +217,12 @@ class TaskManager:
         channel = self.bus.channel(record.id)
         episode: Episode | None = None
         film: EpisodeFilm | None = None
+        requeued = False
         try:
             async with self.slots:
+                if self._stopping:
+                    requeued = True  # the service is stopping: it stays queued and runs after the restart
+                    return
                 record = await self._save(record.model_copy(update={"status": "running", "started_at": utcnow()}))
                 channel.emit("task_started", None, {})
                 request = record.request
@@ -216,6 +246,14 @@ class TaskManager:
                 result = await episode.run()
                 if film is not None:
                     written = await film.write(task_video_path(self.settings, record.id))
+                    if written is not None:
+                        await asyncio.to_thread(
+                            prune_videos,
+                            self.settings.video_dir,
+                            max_files=self.settings.video_max_files,
+                            max_mb=self.settings.video_max_mb,
+                            keep=written,
+                        )
                     channel.emit(
                         "video_written", None, {"url": task_links(record.id, video=True)["video"] if written else None}
                     )
@@ -231,6 +269,9 @@ class TaskManager:
                     )
                 )
         except asyncio.CancelledError:
+            if self._shutting_down and record.status == "queued":
+                requeued = True  # it never started: stored as queued, it runs after the restart
+                raise
             status = "interrupted" if self._shutting_down else "cancelled"
             reason = "the orchestrator shut down" if self._shutting_down else "cancelled by request"
             record = await asyncio.shield(
@@ -264,7 +305,8 @@ class TaskManager:
         finally:
             if self.metrics is not None and record.status in TERMINAL:
                 self.metrics.observe(record.request.policy, record.status, record.result)
-            channel.emit("task_ended", None, {"status": record.status})
+            if not requeued:
+                channel.emit("task_ended", None, {"status": record.status})
             await asyncio.shield(self._store_frames(record.id))
             await asyncio.shield(self.bus.writer.flush())
             self.bus.release(record.id)
@@ -282,7 +324,9 @@ class TaskManager:
             self.frames.pop(task_id, None)
 
     async def shutdown(self, grace_s: float = 5.0) -> None:
-        """uvicorn-style: wait out a grace period, then cancel what is left (recorded interrupted)."""
+        """uvicorn-style: wait out a grace period, then cancel what is left: running episodes are recorded
+        interrupted, queued tasks stay queued in the store and run after the restart."""
+        self._stopping = True
         if self.running:
             await asyncio.wait(set(self.running.values()), timeout=grace_s)
         self._shutting_down = True

@@ -135,6 +135,18 @@ async def test_fast_clock_is_deterministic_per_seed(fake_stack, settings):
     assert results[0] == results[1]
 
 
+async def test_a_slow_planner_in_the_fast_clock_is_not_ended_by_the_wall_bound(fake_stack, settings):
+    """The world waits while the planner thinks in the fast clock: a planner that answers, however
+    slowly (a language model on a CPU), does not run the episode into its wall-clock bound."""
+    settings = settings.model_copy(update={"episode_wall_margin_s": 0.5})
+    stack = fake_stack()
+    stack.planner.delay_s = 1.5  # three plan calls, 4.5 s: more than the 3 s limit + 0.5 s margin
+    task = stack_task(task="pick_place", instruction="Pick the red block and place it in the fixture")
+    episode, result = await run_episode(task.model_copy(update={"time_limit_s": 3.0}), stack.services(), settings)
+    assert result.success, result.ended_reason
+    assert result.wall_time_s > 3.5 and episode.wall_bound_s > result.wall_time_s
+
+
 async def test_time_limit_ends_the_episode_as_failed(fake_stack, settings):
     stack = fake_stack()
     _, result = await run_episode(stack_task(time_limit_s=2.5), stack.services(), settings)
