@@ -156,3 +156,25 @@ def test_stall_detector():
     assert not any(stall.update(t, 1.0 - t) for t in np.arange(0.0, 2.0, 0.01))
     assert not stall.update(2.1, 0.0)
     assert stall.update(2.6, 0.0)
+
+
+def test_a_pick_of_a_falling_block_waits_for_it_to_rest_then_grasps_it(stack_session):
+    """As the room's pick: the tabletop's pick targets where its block comes to rest, not a frame
+    of its fall (a re-pick issued the moment a block drops must not grasp at the air)."""
+    s = stack_session
+    assert run_skill(s, "Pick the red block")[0] == "succeeded"
+    assert s.scene.suction.release() == "red block"
+    s.step(0.02)
+    assert s.scene.object_speed("red block") > 0.1  # it falls
+    tip0 = s.scene.arm.tip_pos()
+    s.start_skill("Pick the red block")
+    moved_while_falling = 0.0
+    while s.scene.object_speed("red block") > 0.02:
+        assert s.state().skill.state == "running"
+        moved_while_falling = max(moved_while_falling, float(np.linalg.norm(s.scene.arm.tip_pos() - tip0)))
+        s.step(0.02)
+    assert moved_while_falling < 0.005
+    while s.state().skill.state == "running":
+        s.step(0.02)
+    assert s.state().skill.state == "succeeded"
+    assert s.state().held == "red block"

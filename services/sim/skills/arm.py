@@ -3,7 +3,9 @@
 Each skill is a list of straight-line tool-tip segments (min-jerk timing, the tool pointing
 down), tracked by IK every control tick: lift to a transit height, move over the target,
 descend, grip or release, lift. Open-loop as the paper's primitives are: the controller knows its
-own tracking (stall), reach and clock (timeout), not whether the block is really held.
+own tracking (stall), reach and clock (timeout), not whether the block is really held. A pick
+targets its block's resting position: it starts once the block is at rest (``RestGate``, as the
+room's pick does), so a block still falling from a drop is not grasped at mid-air.
 """
 
 from collections.abc import Callable
@@ -13,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from services.sim.robots.ur5e import SuctionGripper, Ur5eArm, tool_down_matrix, yaw_of
-from services.sim.skills.base import EmitFn, SkillController, StallDetector
+from services.sim.skills.base import EmitFn, RestGate, SkillController, StallDetector
 
 ARRIVE_TOL_M = 0.006  # where the tool meets or leaves a block
 TRANSIT_TOL_M = 0.015  # free-space waypoints
@@ -31,6 +33,7 @@ class ArmWorkspace(Protocol):
     def object_pos(self, name: str) -> np.ndarray: ...
     def object_yaw(self, name: str) -> float: ...
     def object_half_height(self, name: str) -> float: ...
+    def object_speed(self, name: str) -> float: ...
     def stacked_on(self, name: str) -> str | None: ...
     def graspable_under(self, tip: np.ndarray) -> str | None: ...
     def place_target(self, obj: str, receptacle: str) -> tuple[np.ndarray, float, float | None]: ...
@@ -144,6 +147,8 @@ class PickSkill(ArmSkill):
     def __init__(self, text: str, ws: ArmWorkspace, obj: str, **kw) -> None:
         super().__init__(text, ws, **kw)
         self.obj = obj
+        self._rest = RestGate(lambda: ws.object_speed(obj), obj)
+        self._waiting = False
 
     def precondition_failure(self) -> str | None:
         if self.ws.suction.held is not None:
@@ -152,6 +157,23 @@ class PickSkill(ArmSkill):
         if above is not None:
             return f"the {above} is on the {self.obj}"
         return None
+
+    def on_start(self, t: float) -> None:
+        self._rest.start(t)
+        self._waiting = True
+        self._q_wait = self.ws.arm.q()
+        self._start_when_at_rest(t)
+
+    def _start_when_at_rest(self, t: float) -> None:
+        if self._rest.passed(t, self, lambda: self.ws.arm.command(self._q_wait)):
+            self._waiting = False
+            super().on_start(t)
+
+    def on_tick(self, t: float) -> None:
+        if self._waiting:
+            self._start_when_at_rest(t)
+            return
+        super().on_tick(t)
 
     def plan(self, t: float) -> list[Segment]:
         transit = self.ws.transit_height()
