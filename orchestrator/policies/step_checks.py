@@ -16,7 +16,10 @@ ticks and were left to the next step's monitor, which made DoReMi slower than In
 - **after a violation, before the re-plan.** The step's intended effect is asked once (its success
   question). A block that fell in the last centimetres of its place lands where it belonged; the
   planner is told so (``[Detector: the red block is in the fixture]``, D.3) and does not fetch it
-  again. A wrong "yes" is caught by the check before "Done" (``DoReMi.run``).
+  again. A wrong "yes" is caught by the check before "Done" (``DoReMi.run``). The question waits
+  until a dropped block can have landed (:data:`DROP_SETTLE_S` after the drop was first seen):
+  asked while the block still falls, "is it in the fixture?" is "no" for a block about to land
+  there, and the planner would fetch it back.
 """
 
 from orchestrator.engine import Episode
@@ -26,6 +29,14 @@ from schemas.planner import Feedback
 
 STEP_END_K = 1
 """One "no" at a step's end makes a violation: the scene is still, as for IM's one success question."""
+
+DROP_SETTLE_S = 0.4
+"""Sim seconds from a drop until the dropped block is at rest, known from the drop, not the sim: a
+place carries its block at most ~0.2 m above where it lands (the tabletop's transit height), a free
+fall of sqrt(2 h / g) = 0.2 s, and a cube that lands on the fixture's rim or on a block tips over
+and stops within about as long again. Counted from the violation's first "no" frame, (k - 1) Δt
+before the violation was raised, so the wait after it is 0.2 s at Δt = 0.2 s, k = 2. Waited only
+when the effect is asked, i.e. after a place's violation."""
 
 
 async def check_step_end(
@@ -51,6 +62,9 @@ async def check_effect_after_violation(
     question = success_constraint(step)
     if question is None or question == result.violation.constraint or any(f.text == question for f in told):
         return []
+    ctx = episode.step_context
+    first_no_s = result.violation.sim_time_s - (ctx.ensemble_k - 1) * ctx.detector_period_s
+    await episode.idle(max(0.0, first_no_s + DROP_SETTLE_S - episode.sim_time_s))
     if await ask_success(episode, step) is True:
         return [Feedback(kind="detector", text=question)]
     return []

@@ -82,3 +82,20 @@ async def test_doremi_beats_the_drop_faster_than_inner_monologue(fake_stack, set
         assert result.success
         times[policy] = result.exec_time_s
     assert times["doremi"] < times["inner_monologue"]  # immediate abort instead of a finished, failed place
+
+
+async def test_doremi_asks_a_violated_place_for_its_effect_once_the_dropped_block_can_have_landed(fake_stack, settings):
+    """Asked while the dropped block still falls, "is it in the fixture?" would be "no" for a block
+    about to land there: the effect check waits DROP_SETTLE_S after the violation (step_checks)."""
+    from orchestrator.policies.step_checks import DROP_SETTLE_S
+
+    events = []
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    spec = stack_task(**PICK_PLACE, policy="doremi")
+    _, result = await run_episode(spec, stack.services(), settings, events)
+    assert result.success, result.ended_reason
+    violation = result.violations[0]
+    assert [s.skill for s in result.steps if s.index == violation.step_index] == ["Place the red block in the fixture"]
+    asked = [t for kind, t, data in events if kind == "success_check" and data["question"].endswith("in the fixture")]
+    first_no_s = violation.raised_at_s - (spec.ensemble_k - 1) * spec.detector_period_s  # the drop first seen
+    assert asked and asked[0] >= first_no_s + DROP_SETTLE_S - 1e-6 > violation.raised_at_s
