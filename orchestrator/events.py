@@ -64,7 +64,8 @@ class TaskChannel:
             if self.closed:
                 return
             while (item := await queue.get()) is not _END:
-                yield item
+                if item.seq > after_seq:  # a client may resume from an id beyond the newest one
+                    yield item
         finally:
             self.subscribers.discard(queue)
 

@@ -2,6 +2,7 @@
 an SQLite integer are a 4xx problem naming the field, and a client that disconnects mid-stream
 closes its stream cleanly (nothing logged)."""
 
+import asyncio
 import os
 import subprocess
 import sys
@@ -11,6 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from orchestrator.events import TaskChannel
 from tests.orchestrator.test_restart import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -84,3 +86,27 @@ def test_a_client_leaving_a_live_stream_closes_it_cleanly(orchestrator):
     assert "event: task_ended" in kinds
     text = log.read_text()
     assert "Traceback" not in text and "already running" not in text, text
+
+
+async def test_a_live_follower_gets_only_events_after_its_offset():
+    """A client resuming from an id beyond the newest event waits; live events at or below it never come."""
+
+    class NullWriter:
+        def put(self, event) -> None:
+            pass
+
+    channel = TaskChannel("t", NullWriter())
+    channel.emit("task_queued", None)
+    received: list[int] = []
+
+    async def follow(after: int) -> None:
+        async for event in channel.follow(after):
+            received.append(event.seq)
+
+    follower = asyncio.create_task(follow(2))
+    await asyncio.sleep(0)  # subscribed
+    for kind in ("task_started", "episode_started", "step_started", "step_ended"):
+        channel.emit(kind, None)
+    channel.close()
+    await follower
+    assert received == [3, 4]
