@@ -8,10 +8,11 @@ is the service's ``*_LOG_LEVEL`` setting (default ``info``, which includes the r
 import json
 import logging
 import sys
-import time
 from datetime import UTC, datetime
 
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import ASGIApp, Scope
+
+from services.common.observed import ObservedRequests
 
 REQUEST_LOGGER = "doremi.request"
 REQUEST_FIELDS = ("method", "path", "status", "duration_ms", "client")
@@ -55,43 +56,28 @@ def configure_logging(service: str, level: str) -> None:
     logging.getLogger("uvicorn.access").disabled = True  # the request log below replaces it
 
 
-class RequestLogMiddleware:
+class RequestLogMiddleware(ObservedRequests):
     """Logs each request when its response has been sent (an event stream: when it closes)."""
 
     def __init__(self, app: ASGIApp) -> None:
-        self.app = app
+        super().__init__(app)
         self.log = logging.getLogger(REQUEST_LOGGER)
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        start = time.perf_counter()
-        status = 500
-
-        async def send_wrapper(message: Message) -> None:
-            nonlocal status
-            if message["type"] == "http.response.start":
-                status = message["status"]
-            await send(message)
-
-        try:
-            await self.app(scope, receive, send_wrapper)
-        finally:
-            duration_ms = round((time.perf_counter() - start) * 1000, 2)
-            method, path = scope.get("method", ""), scope.get("path", "")
-            client = scope.get("client")
-            self.log.info(
-                "%s %s %d %.2f ms",
-                method,
-                path,
-                status,
-                duration_ms,
-                extra={
-                    "method": method,
-                    "path": path,
-                    "status": status,
-                    "duration_ms": duration_ms,
-                    "client": f"{client[0]}:{client[1]}" if client else None,
-                },
-            )
+    def finished(self, scope: Scope, status: int, seconds: float) -> None:
+        duration_ms = round(seconds * 1000, 2)
+        method, path = scope.get("method", ""), scope.get("path", "")
+        client = scope.get("client")
+        self.log.info(
+            "%s %s %d %.2f ms",
+            method,
+            path,
+            status,
+            duration_ms,
+            extra={
+                "method": method,
+                "path": path,
+                "status": status,
+                "duration_ms": duration_ms,
+                "client": f"{client[0]}:{client[1]}" if client else None,
+            },
+        )

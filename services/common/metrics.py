@@ -1,11 +1,11 @@
 """Prometheus metrics, one registry per app (so tests can build many apps in one process)."""
 
-import time
-
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 from prometheus_client import CONTENT_TYPE_LATEST, CollectorRegistry, Counter, Histogram, generate_latest
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
+from starlette.types import ASGIApp, Scope
+
+from services.common.observed import ObservedRequests
 
 
 class ServiceMetrics:
@@ -38,34 +38,18 @@ class ServiceMetrics:
         return Histogram(name, doc, ["service", *labels], registry=self.registry, **kwargs)
 
 
-class MetricsMiddleware:
+class MetricsMiddleware(ObservedRequests):
     """Counts and times every request by its route template (not its raw path, to bound cardinality)."""
 
     def __init__(self, app: ASGIApp, metrics: ServiceMetrics) -> None:
-        self.app = app
+        super().__init__(app)
         self.metrics = metrics
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        start = time.perf_counter()
-        status = 500
-
-        async def send_wrapper(message: Message) -> None:
-            nonlocal status
-            if message["type"] == "http.response.start":
-                status = message["status"]
-            await send(message)
-
-        try:
-            await self.app(scope, receive, send_wrapper)
-        finally:
-            route = scope.get("route")
-            template = getattr(route, "path", None) or "unmatched"
-            method = scope.get("method", "")
-            self.metrics.requests.labels(self.metrics.service, method, template, str(status)).inc()
-            self.metrics.latency.labels(self.metrics.service, method, template).observe(time.perf_counter() - start)
+    def finished(self, scope: Scope, status: int, seconds: float) -> None:
+        template = getattr(scope.get("route"), "path", None) or "unmatched"
+        method = scope.get("method", "")
+        self.metrics.requests.labels(self.metrics.service, method, template, str(status)).inc()
+        self.metrics.latency.labels(self.metrics.service, method, template).observe(seconds)
 
 
 def metrics_router() -> APIRouter:

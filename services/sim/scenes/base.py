@@ -66,6 +66,15 @@ class Scene(ABC):
         self.control_dt = control_dt
         self.events = EventLog()
         self.disturbances = DisturbanceStreams(spec.disturbances, spec.seed)
+        self._body: dict[str, int] = {}  # movable object name -> MuJoCo body id, filled by the subclass
+
+    def object_speed(self, name: str) -> float:
+        """Linear speed (m/s) of a movable object; 0 for what never moves (a fixture, a place)."""
+        if name not in self._body:
+            return 0.0
+        velocity = np.zeros(6)  # rotational, then linear, in the world frame
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self._body[name], velocity, 0)
+        return float(np.linalg.norm(velocity[3:]))
 
     @abstractmethod
     def make_task(self, spec: TaskSpec, rng: np.random.Generator) -> Task:

@@ -151,14 +151,6 @@ class RoomScene(RoomWorkspace, Scene):
             return np.array([*table.surface_point(0.0, TABLE_HALF_DEPTH), TABLE_HEIGHT])
         return self.data.xpos[self._body[name]].copy()
 
-    def object_speed(self, name: str) -> float:
-        """Linear speed (m/s) of a movable object; 0 for a place (a table spot never moves)."""
-        if name not in self._body:
-            return 0.0
-        velocity = np.zeros(6)  # rotational, then linear, in the world frame
-        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self._body[name], velocity, 0)
-        return float(np.linalg.norm(velocity[3:]))
-
     def grip_offset(self, name: str) -> float:
         return kind_of(name).grip_offset
 

@@ -122,14 +122,6 @@ class TabletopScene(Scene):
     def object_half_height(self, name: str) -> float:
         return BLOCK_HALF
 
-    def object_speed(self, name: str) -> float:
-        """Linear speed (m/s) of a block; 0 for the fixture and the table (they never move)."""
-        if name not in self._body:
-            return 0.0
-        velocity = np.zeros(6)  # rotational, then linear, in the world frame
-        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self._body[name], velocity, 0)
-        return float(np.linalg.norm(velocity[3:]))
-
     # -- ground truth (vectorised over blocks: it runs every control tick for collapses)
     def _block_positions(self) -> np.ndarray:
         return self.data.xpos[self._block_ids]
