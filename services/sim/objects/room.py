@@ -8,18 +8,13 @@ on; ``grip_offset`` is the distance from the body origin to where the suction cu
 import math
 from dataclasses import dataclass
 
+from language.scenes import BOX_COLOURS, PLATE
 from services.sim.objects.colors import SEEN_COLORS
 
 # The tabletop's hues: a colour name looks the same in both scenes.
-BOX_COLORS: dict[str, tuple[float, float, float]] = {
-    name: SEEN_COLORS[name] for name in ("red", "yellow", "orange", "green", "blue", "purple")
-}
+BOX_COLORS: dict[str, tuple[float, float, float]] = {name: SEEN_COLORS[name] for name in BOX_COLOURS}
 BOX_HALF = 0.13
 
-TRAINING_FOODS = ("apple", "green apple", "strawberry", "banana", "orange", "lemon")
-UNSEEN_FOODS = ("carrot", "chicken", "corn", "fish", "meat", "peach", "pear", "pizza", "pumpkin", "shrimp")
-DISTRACTORS = ("blue cup", "white cup", "soccer ball", "hammer")
-PLATE = "plate"
 PLATE_RADIUS = 0.2
 PLATE_TOP = 0.008  # height of the plate's upper face above the table
 PLATE_RIM_SEGMENTS = 16

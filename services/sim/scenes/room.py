@@ -12,17 +12,15 @@ import mujoco
 import numpy as np
 
 from language import Predicate, Skill, display_name, normalize_name, render_constraint
+from language.scenes import ROOM_DISTRACTORS, TRAINING_FOODS, UNSEEN_FOODS
 from schemas.sim import BodyPose, PredicateValue
 from schemas.tasks import TaskSpec
 from services.sim.errors import SceneError
 from services.sim.objects.room import (
     BOX_COLORS,
-    DISTRACTORS,
     PLATE,
     PLATE_RADIUS,
     PLATE_TOP,
-    TRAINING_FOODS,
-    UNSEEN_FOODS,
     kind_of,
 )
 from services.sim.robots.humanoid import (
@@ -115,7 +113,7 @@ class RoomScene(RoomWorkspace, Scene):
             return move_box_layout(rng, task.box or "", distractors, appearance)
         pool = UNSEEN_FOODS if spec.params.unseen else TRAINING_FOODS
         foods = list(task.foods) + [f for f in pool if f not in task.foods]
-        return prepare_food_layout(rng, foods, list(DISTRACTORS), appearance)
+        return prepare_food_layout(rng, foods, list(ROOM_DISTRACTORS), appearance)
 
     def _reset(self) -> None:
         self.robot.set_pose(self.layout.robot_xy, self.layout.robot_yaw)

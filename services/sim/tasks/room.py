@@ -5,16 +5,17 @@ draws what is left out from the seed, judges its goal from ground-truth predicat
 episode's time limit (published as ``SessionInfo.time_limit_s``).
 """
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from language import Predicate
+from language.goals import Goal, GoalError, canonical_instruction, goal_of, parse_goal
+from language.scenes import TRAINING_FOODS, UNSEEN_FOODS
 from schemas.tasks import TaskSpec
 from services.sim.errors import SceneError
-from services.sim.objects.room import BOX_COLORS, FOOD_KINDS, PLATE, TRAINING_FOODS, UNSEEN_FOODS
+from services.sim.objects.room import BOX_COLORS, FOOD_KINDS, PLATE
 
 Evaluate = Callable[[Predicate], bool]
 
@@ -24,44 +25,45 @@ FOODS_RANGE = (2, 5)  # 5.2.1: "collect 2-5 types of foods"
 # far longer than the tabletop's): published on every session as SessionInfo.time_limit_s.
 TIME_LIMIT_S = 90.0
 
-_FINISH = re.compile(
-    r"^reach\s+(?:the\s+)?finish\s+line\s+(?:which\s+is\s+|that\s+is\s+)?(?P<d>\d+(?:\.\d+)?)\s*(?:m|meters?|metres?)\s+(?:in\s+front\s+of\s+you|ahead)\.?$"
-)
-_MOVE_BOX = re.compile(r"^move\s+(?:the\s+)?(?P<c>\w+)\s+box\s+from\s+place\s+a\s+to\s+place\s+b\.?$")
-_FOODS = re.compile(
-    r"^(?:put|place|collect|bring)\s+(?:the\s+)?(?P<list>.+?)\s+(?:on|onto|in|into)\s+(?:the\s+)?plate\.?$"
-)
-
 
 def finish_instruction(distance_m: float) -> str:
-    return f"Reach the finish line which is {distance_m:g}m in front of you"
+    return canonical_instruction(goal_of("obstacle_avoidance", distance_m=distance_m))
 
 
 def move_box_instruction(color: str) -> str:
-    return f"Move the {color} box from place A to place B"
+    return canonical_instruction(goal_of("move_box", (f"{color} box",)))
 
 
 def food_instruction(foods: list[str]) -> str:
     """['apple', 'banana', 'lemon'] → 'Put the apple, banana and lemon on the plate'."""
-    listed = foods[0] if len(foods) == 1 else ", ".join(foods[:-1]) + f" and {foods[-1]}"
-    return f"Put the {listed} on the plate"
+    return canonical_instruction(goal_of("prepare_food", tuple(foods)))
 
 
-def _split_foods(text: str) -> list[str]:
-    parts = re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text.strip())
-    return [re.sub(r"^(?:the|an?)\s+", "", p.strip()) for p in parts if p.strip()]
+def _goal(task: str, instruction: str) -> Goal | None:
+    try:
+        goal = parse_goal(instruction)
+    except GoalError:
+        return None
+    return goal if goal.family == task else None
 
 
 def parse_move_box(instruction: str) -> str | None:
     """'Move the red box from place A to place B' → 'red'; None when it does not read so."""
-    m = _MOVE_BOX.match(instruction.strip().lower())
-    return m.group("c") if m else None
+    goal = _goal("move_box", instruction)
+    if goal is None or goal != goal_of("move_box", goal.objects) or not goal.objects[0].endswith(" box"):
+        return None
+    return goal.objects[0].removesuffix(" box")
 
 
 def parse_food_list(instruction: str) -> list[str] | None:
     """'Put the apple, banana and lemon on the plate' → ['apple', 'banana', 'lemon']."""
-    m = _FOODS.match(instruction.strip().lower())
-    return _split_foods(m.group("list")) if m else None
+    goal = _goal("prepare_food", instruction)
+    return list(goal.objects) if goal is not None else None
+
+
+def _parse_finish(instruction: str) -> float | None:
+    goal = _goal("obstacle_avoidance", instruction)
+    return goal.distance_m if goal is not None else None
 
 
 @dataclass(frozen=True)
@@ -99,10 +101,9 @@ def make_room_task(spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
     if spec.task == "obstacle_avoidance":
         from_text = None
         if text is not None:
-            m = _FINISH.match(text)
-            if not m:
+            from_text = _parse_finish(text)
+            if from_text is None:
                 raise SceneError("instruction", "expected 'Reach the finish line which is 15m in front of you'")
-            from_text = float(m.group("d"))
         distance = params.finish_distance_m or from_text
         if params.finish_distance_m and from_text and abs(params.finish_distance_m - from_text) > 1e-6:
             raise SceneError(
@@ -115,10 +116,9 @@ def make_room_task(spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
     if spec.task == "move_box":
         from_text = None
         if text is not None:
-            m = _MOVE_BOX.match(text)
-            if not m:
+            from_text = parse_move_box(text)
+            if from_text is None:
                 raise SceneError("instruction", "expected 'Move the red box from place A to place B'")
-            from_text = m.group("c")
         named = params.box.strip().lower().removesuffix(" box") if params.box else None
         if named and from_text and named != from_text:
             raise SceneError("instruction", f"the instruction names the {from_text} box but params.box is {named!r}")
@@ -131,10 +131,9 @@ def make_room_task(spec: TaskSpec, rng: np.random.Generator) -> RoomTask:
         return RoomTask(spec.task, spec.instruction or move_box_instruction(color), box=f"{color} box")
     from_text = None
     if text is not None:
-        m = _FOODS.match(text)
-        if not m:
+        from_text = parse_food_list(text)
+        if from_text is None:
             raise SceneError("instruction", "expected 'Put the apple, banana and lemon on the plate'")
-        from_text = _split_foods(m.group("list"))
     named = [f.strip().lower() for f in params.foods] if params.foods else None
     if named and from_text and named != from_text:
         raise SceneError("instruction", f"the instruction names {from_text} but params.foods says {named}")

@@ -5,13 +5,13 @@ names the blocks the scene must contain, judges its goal from ground-truth predi
 the episode's time limit (published as ``SessionInfo.time_limit_s``).
 """
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from language import Predicate
+from language.goals import GoalError, canonical_instruction, goal_of, parse_goal
 from schemas.tasks import TaskSpec
 from services.sim.errors import SceneError
 
@@ -22,31 +22,14 @@ Evaluate = Callable[[Predicate], bool]
 # data collection and evaluation read it from there.
 TIME_LIMIT_S = 20.0
 
-_STACK = re.compile(r"^stack\s+(?:the\s+)?blocks?\s+in\s+(?:the\s+)?order\s+(?:of\s+)?(?P<list>.+?)\.?$")
-_PICK_PLACE = [
-    re.compile(
-        r"^pick\s+(?:up\s+)?(?:the\s+)?(?P<c>\w+)\s+block\s+and\s+(?:place|put)\s+it\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"
-    ),
-    re.compile(r"^(?:place|put)\s+(?:the\s+)?(?P<c>\w+)\s+block\s+(?:in|into|inside)\s+(?:the\s+)?fixture\.?$"),
-]
-
-
-def _split_list(text: str) -> list[str]:
-    parts = re.split(r"\s*,\s*(?:and\s+)?|\s+and\s+", text.strip())
-    return [p.strip().removesuffix(" block").removesuffix(" blocks") for p in parts if p.strip()]
-
 
 def stack_instruction(colors: list[str]) -> str:
     """['blue', 'red', 'green'] → 'Stack blocks in the order of blue, red, and green' (D.2, first = bottom)."""
-    if len(colors) == 2:
-        listed = f"{colors[0]} and {colors[1]}"
-    else:
-        listed = ", ".join(colors[:-1]) + f", and {colors[-1]}"
-    return f"Stack blocks in the order of {listed}"
+    return canonical_instruction(goal_of("stack_in_order", tuple(f"{c} block" for c in colors)))
 
 
 def pick_place_instruction(color: str) -> str:
-    return f"Pick the {color} block and place it in the fixture"
+    return canonical_instruction(goal_of("pick_place", (f"{color} block",)))
 
 
 @dataclass(frozen=True)
@@ -78,18 +61,19 @@ class TabletopTask:
 
 
 def parse_instruction(task: str, instruction: str) -> list[str]:
-    """Instruction → block colours; raises :class:`SceneError` on field 'instruction'."""
-    text = instruction.strip().lower()
-    if task == "stack_in_order":
-        m = _STACK.match(text)
-        if m:
-            return _split_list(m.group("list"))
-        raise SceneError("instruction", "expected 'Stack blocks in the order of A, B, and C' (first = bottom)")
-    for pattern in _PICK_PLACE:
-        m = pattern.match(text)
-        if m:
-            return [m.group("c")]
-    raise SceneError("instruction", "expected 'Pick the X block and place it in the fixture'")
+    """Instruction → block colours (the shared parser of goals); raises :class:`SceneError` on field 'instruction'."""
+    try:
+        goal = parse_goal(instruction)
+    except GoalError as exc:
+        raise SceneError("instruction", exc.reason) from None
+    if goal.family != task:
+        raise SceneError("instruction", f"the instruction asks for {goal.family}, not {task}")
+    if goal.target != goal_of(task, goal.objects).target or not all(o.endswith(" block") for o in goal.objects):
+        raise SceneError(
+            "instruction",
+            f"{task} puts blocks in the fixture: {canonical_instruction(goal_of(task, ('red block',)))!r}",
+        )
+    return [o.removesuffix(" block") for o in goal.objects]
 
 
 def make_task(

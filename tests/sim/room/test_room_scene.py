@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from language import Predicate
-from services.sim.objects.room import DISTRACTORS, TRAINING_FOODS, UNSEEN_FOODS
+from language.scenes import ROOM_DISTRACTORS as DISTRACTORS
+from language.scenes import TRAINING_FOODS, UNSEEN_FOODS
 from services.sim.robots.humanoid import FIRST_PERSON_CAMERA, THIRD_PERSON_CAMERA
 from services.sim.runner import run_episode
 from services.sim.scenes.room_layout import TABLE_HEIGHT

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from language.scenes import TRAINING_FOODS, UNSEEN_FOODS
 from schemas.tasks import TaskParams, TaskSpec
 from services.sim.errors import SceneError
-from services.sim.objects.room import BOX_COLORS, TRAINING_FOODS, UNSEEN_FOODS
+from services.sim.objects.room import BOX_COLORS
 from services.sim.tasks.room import (
     FINISH_RANGE_M,
     food_instruction,
