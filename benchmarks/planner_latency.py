@@ -25,10 +25,11 @@ INSTRUCTION = "Stack blocks in the order of brown, red, and green"
 
 
 def d3_request():
+    from language.goals import parse_goal
     from schemas.planner import Feedback, HistoryEntry, PlanRequest
-    from services.planner.tasks import parse_task, vocabulary
+    from services.planner.tasks import vocabulary
 
-    skills, constraints = vocabulary(parse_task(INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(INSTRUCTION))
     history = [
         HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
         HistoryEntry(

@@ -5,6 +5,7 @@ from typing import Literal
 from pydantic import ConfigDict, Field
 
 from schemas.base import ModelWork, WireModel
+from schemas.tasks import SceneName, TaskName
 
 FeedbackKind = Literal["violation", "detector", "success", "scene"]
 
@@ -94,6 +95,51 @@ class PlanRequest(WireModel):
     )
 
 
+class GroundedGoal(WireModel):
+    """A task's structured goal (``language.goals.Goal``): what the sim judges success by."""
+
+    family: TaskName
+    scene: SceneName
+    objects: list[str] = Field(default_factory=list, description="The objects in order (a stack bottom first).")
+    target: str | None = Field(default=None, description="Where they go: 'fixture', 'plate', 'place b'.")
+    source: str | None = Field(default=None, description="Where from (move box: 'place a').")
+    distance_m: float | None = Field(default=None, description="Obstacle course: the finish line's distance.")
+
+
+class GroundRequest(WireModel):
+    """``POST /v1/ground``: a free-form instruction → the goal it means in a scene, before an episode."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "instruction": "Stack the blocks so that blue is at the bottom, then red, then green on top.",
+                    "scene": "tabletop",
+                    "task": "stack_in_order",
+                    "objects": ["red block", "green block", "blue block", "yellow block"],
+                    "places": ["fixture", "table"],
+                }
+            ]
+        }
+    )
+
+    instruction: str = Field(min_length=1, max_length=500)
+    scene: SceneName
+    task: TaskName | None = Field(default=None, description="The task family the instruction must ask for.")
+    objects: list[str] = Field(
+        min_length=1, max_length=256, description="Every object a session of the scene can contain."
+    )
+    places: list[str] = Field(default_factory=list, max_length=16, description="The scene's places.")
+
+
+class GroundResponse(ModelWork):
+    goal: GroundedGoal
+    instruction: str = Field(description="The goal's canonical instruction (the sim's wording).")
+    grounded_by: Literal["rules", "model"] = Field(
+        description="'rules': the paraphrase rules; 'model': the backend's language model."
+    )
+
+
 class CandidateScore(WireModel):
     skill: str
     logprob: float
@@ -140,6 +186,9 @@ class PlanResponse(ModelWork):
         default=None, description="Per-candidate scores, where the backend has them."
     )
     prompt: str | None = Field(default=None, description="The prompt the backend saw.")
+    goal: GroundedGoal | None = Field(
+        default=None, description="The goal the instruction states (None: not a canonical instruction)."
+    )
 
 
 class FullPlanRequest(WireModel):

@@ -1,14 +1,17 @@
 """``doremi plan``: one planning call through the planner service, registered by ``register``.
 
 With no planner URL configured (``--planner-url`` or ``DOREMI_PLANNER_URL``) the service is
-started in-process. The scene, admissible skills and constraint phrases default to those a
-sim session of the instruction's task family offers.
+started in-process. The instruction is grounded first (``POST /v1/ground``, in ``--scene`` or else
+each scene in turn): one that states no goal of a scene exits 2 with the planner's reason, and the
+plan is asked with the goal's canonical instruction. The admissible skills and constraint phrases
+default to those a sim session of the grounded goal offers.
 """
 
 import argparse
 import asyncio
 import json
 import os
+from contextlib import asynccontextmanager
 from pathlib import Path
 
 PLANNER_URL_ENV = "DOREMI_PLANNER_URL"
@@ -19,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan.add_argument("--instruction", required=True, help="e.g. 'Stack blocks in the order of blue, red, and green'")
     plan.add_argument("--history-file", type=Path, help="JSON list of history entries ({step, constraints, feedback})")
     plan.add_argument("--backend", help="planner backend (in-process only; default: PLANNER_BACKEND or symbolic)")
-    plan.add_argument("--scene", choices=["tabletop", "room"], help="default: the scene of the instruction's task")
+    plan.add_argument("--scene", choices=["tabletop", "room"], help="default: the scene the instruction grounds in")
     plan.add_argument(
         "--skill", action="append", dest="skills", help="an admissible skill (repeat); default: the task's"
     )
@@ -36,22 +39,50 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan.set_defaults(func=plan_command)
 
 
-def build_body(args: argparse.Namespace) -> dict:
-    from schemas.planner import HistoryEntry
-    from services.planner.tasks import parse_task, vocabulary
+class InstructionRefused(Exception):
+    """The planner grounded the instruction in no scene's goal; the message says why."""
 
-    scene, skills, constraints = args.scene, args.skills, args.constraints
-    if scene is None or skills is None or constraints is None:
-        task = parse_task(args.instruction)
-        default_skills, default_constraints = vocabulary(task)
-        scene = scene or task.scene
-        skills = skills or default_skills
-        constraints = constraints if constraints is not None else default_constraints
-    body = {
-        "instruction": args.instruction,
+
+def ground_request(instruction: str, scene: str) -> dict:
+    from language.scenes import scene_vocabulary
+
+    vocabulary = scene_vocabulary(scene)
+    return {
+        "instruction": instruction,
         "scene": scene,
-        "admissible_skills": skills,
-        "admissible_constraints": constraints,
+        "objects": list(vocabulary.objects),
+        "places": list(vocabulary.places),
+    }
+
+
+async def ground(client, instruction: str, scene: str | None) -> dict:
+    """``POST /v1/ground`` in ``scene`` (else each scene in turn): the grounded goal and its
+    canonical instruction, or :class:`InstructionRefused` with the planner's reasons."""
+    reasons = []
+    for candidate in [scene] if scene else ["tabletop", "room"]:
+        response = await client.post("/v1/ground", json=ground_request(instruction, candidate))
+        data = response.json()
+        if response.status_code == 200:
+            return data
+        if response.status_code != 422:
+            raise InstructionRefused(f"{response.status_code} {data.get('title')}: {data.get('detail')}")
+        reason = data["errors"][0]["reason"] if data.get("errors") else data.get("detail")
+        reasons.append(reason if scene else f"{candidate}: {reason}")
+    raise InstructionRefused(f"instruction not grounded: {'; '.join(reasons)}")
+
+
+def build_body(args: argparse.Namespace, grounded: dict) -> dict:
+    from language.goals import from_wire
+    from schemas.planner import GroundedGoal, HistoryEntry
+    from services.planner.tasks import vocabulary
+
+    goal = from_wire(GroundedGoal.model_validate(grounded["goal"]))
+    default_skills, default_constraints = vocabulary(goal)
+    body = {
+        "instruction": grounded["instruction"],
+        "scene": goal.scene,
+        "admissible_skills": args.skills or default_skills,
+        "admissible_constraints": args.constraints if args.constraints is not None else default_constraints,
     }
     if args.full:
         return body
@@ -63,29 +94,37 @@ def build_body(args: argparse.Namespace) -> dict:
     return {**body, "history": history}
 
 
-async def _call(args: argparse.Namespace, body: dict) -> tuple[int, dict]:
+@asynccontextmanager
+async def _client(args: argparse.Namespace):
     import httpx
 
-    path = "/v1/plan/full" if args.full else "/v1/plan"
     if args.planner_url:
         async with httpx.AsyncClient(base_url=args.planner_url, timeout=600) as client:
-            response = await client.post(path, json=body)
-            return response.status_code, response.json()
+            yield client
+        return
     from services.common.testing import running_app
     from services.planner.config import PlannerSettings
     from services.planner.main import create_app
 
     settings = PlannerSettings(backend=args.backend) if args.backend else PlannerSettings()
     async with running_app(create_app(settings)) as client:
-        response = await client.post(path, json=body)
-        return response.status_code, response.json()
+        yield client
 
 
-def _summary(data: dict, full: bool) -> str:
+async def _call(args: argparse.Namespace) -> tuple[dict, int, dict]:
+    """Ground the instruction, then plan with its canonical wording: (grounded, status, plan)."""
+    async with _client(args) as client:
+        grounded = await ground(client, args.instruction, args.scene)
+        response = await client.post("/v1/plan/full" if args.full else "/v1/plan", json=build_body(args, grounded))
+        return grounded, response.status_code, response.json()
+
+
+def _summary(grounded: dict, data: dict, full: bool) -> str:
+    lines = [f"goal: {grounded['instruction']}"]
     if full:
-        lines = [f"({i}) {s['step']}  [{', '.join(s['constraints'])}]" for i, s in enumerate(data["steps"], start=1)]
+        lines += [f"({i}) {s['step']}  [{', '.join(s['constraints'])}]" for i, s in enumerate(data["steps"], start=1)]
     else:
-        lines = [
+        lines += [
             f"step: {data['step']}",
             f"constraints: {data['constraints']}",
             f"added: {data['added']}  removed: {data['removed']}",
@@ -100,12 +139,12 @@ def _summary(data: dict, full: bool) -> str:
 def plan_command(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from services.planner.tasks import UnknownTaskError
-
     try:
-        body = build_body(args)
-        status, data = asyncio.run(_call(args, body))
-    except (UnknownTaskError, ValidationError, OSError, ValueError, RuntimeError) as exc:
+        grounded, status, data = asyncio.run(_call(args))
+    except InstructionRefused as exc:
+        print(f"doremi plan: {exc}")
+        return 2
+    except (ValidationError, OSError, ValueError, RuntimeError) as exc:
         print(f"doremi plan: {exc}")
         return 2
     if status != 200:
@@ -115,5 +154,5 @@ def plan_command(args: argparse.Namespace) -> int:
             else f"doremi plan: {status} {data.get('title')}: {data.get('detail')}"
         )
         return 1
-    print(json.dumps(data, indent=2) if args.json else _summary(data, args.full))
+    print(json.dumps({**data, "grounded": grounded}, indent=2) if args.json else _summary(grounded, data, args.full))
     return 0

@@ -20,8 +20,8 @@ Whether a place let its block go depends on when the misalignment was reported:
 import re
 
 from language import ConstraintParseError, Predicate, Skill, SkillParseError, parse_constraint, parse_skill
+from language.goals import GoalError, parse_goal
 from schemas.planner import HistoryEntry
-from services.planner.tasks import UnknownTaskError, parse_task
 
 MISALIGNMENT_KINDS = ("violation", "detector")
 # The room sim says an object is out of reach in two ways: refusing a pick before it starts
@@ -126,8 +126,8 @@ def _dependents(broken: list[Predicate], predicates: list[Predicate]) -> set[Pre
 def initial_constraints(instruction: str) -> list[str]:
     """What '(0) Start, [Constraint: ...]' monitors during step 1 (D.2: obstacle avoidance)."""
     try:
-        task = parse_task(instruction)
-    except UnknownTaskError:
+        task = parse_goal(instruction)
+    except GoalError:
         return []
     return ["no obstacle in the front"] if task.family == "obstacle_avoidance" else []
 

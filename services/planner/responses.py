@@ -2,7 +2,8 @@
 
 import time
 
-from schemas.planner import CandidateScore, PlanRequest, PlanResponse
+from language.goals import GoalError, parse_goal, to_wire
+from schemas.planner import CandidateScore, GroundedGoal, PlanRequest, PlanResponse
 from services.planner.constraint_sets import corrected_constraints, diff
 from services.planner.prompt import DONE, build_prompt
 
@@ -35,7 +36,16 @@ def plan_response(
         active_constraints=active,
         scores=scores,
         prompt=prompt if include_prompt else None,
+        goal=goal_of_instruction(request.instruction),
         backend=backend,
         model=model,
         latency_ms=(time.perf_counter() - started) * 1000,
     )
+
+
+def goal_of_instruction(instruction: str) -> GroundedGoal | None:
+    """The goal a canonical instruction states (shown with every plan); None for any other wording."""
+    try:
+        return to_wire(parse_goal(instruction))
+    except GoalError:
+        return None

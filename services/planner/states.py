@@ -13,11 +13,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from language import render_constraint
+from language.goals import parse_goal
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
 from services.planner.constraint_sets import try_parse
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 
 INSTRUCTIONS = [
     "Stack blocks in the order of blue, red, and green",
@@ -81,7 +82,7 @@ async def rollout(
     instruction: str, rng: random.Random, misalignment_p: float, max_steps: int = 30
 ) -> list[RecordedState]:
     planner = SymbolicPlanner(PlannerSettings(backend="symbolic"))
-    task = parse_task(instruction)
+    task = parse_goal(instruction)
     skills, constraints = vocabulary(task)
     history: list[HistoryEntry] = []
     states: list[RecordedState] = []

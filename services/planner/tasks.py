@@ -1,73 +1,11 @@
-"""Task families read from the instruction (paper 5.1, 5.2.1): goal and skill vocabulary.
+"""The skill vocabulary of a task's goal (paper 5.1, 5.2.1): what a sim session would offer.
 
-The symbolic planner needs the goal; the CLI and the recorded planning states need the skills
-and constraint phrases a sim session would offer for the same instruction.
+The goal itself is read by the parser the sim shares (``language.goals``); the CLI and the
+recorded planning states need the skills and constraint phrases a sim session would offer for it.
 """
 
-import re
-from dataclasses import dataclass, field
-
 from language import Predicate, display_name, parse_constraint, render_constraint
-
-_STACK = re.compile(r"^stack (?:the )?blocks in the order of (?P<colours>.+?)\.?$", re.IGNORECASE)
-_PICK_PLACE = re.compile(
-    r"^pick (?:up )?the (?P<obj>.+?) and (?:place|put) it (?P<rel>in|on|into|onto) the (?P<target>.+?)\.?$",
-    re.IGNORECASE,
-)
-_REACH = re.compile(r"^reach the finish line,? which is (?P<d>\d+(?:\.\d+)?) ?m in front of you\.?$", re.IGNORECASE)
-_MOVE = re.compile(r"^move the (?P<obj>.+?) from (?P<src>place \w) to (?P<dst>place \w)\.?$", re.IGNORECASE)
-_FOODS = re.compile(r"^put the (?P<foods>.+?) on the (?P<target>\w+)\.?$", re.IGNORECASE)
-_LIST_SPLIT = re.compile(r",\s*(?:and\s+)?|\s+and\s+")
-
-
-class UnknownTaskError(ValueError):
-    """An instruction that names none of the task families."""
-
-
-@dataclass(frozen=True)
-class Task:
-    """A task family and its parameters, parsed from the instruction."""
-
-    family: str
-    scene: str
-    objects: tuple[str, ...]
-    target: str | None = None
-    distance_m: float | None = None
-    extras: dict = field(default_factory=dict, compare=False)
-
-
-def _names(text: str) -> list[str]:
-    return [part.strip().lower() for part in _LIST_SPLIT.split(text.strip()) if part.strip()]
-
-
-def parse_task(instruction: str) -> Task:
-    """'Stack blocks in the order of blue, red, and green' → stack_in_order over three blocks."""
-    text = instruction.strip()
-    if m := _STACK.match(text):
-        colours = [c.removesuffix(" block") for c in _names(m.group("colours"))]
-        return Task("stack_in_order", "tabletop", tuple(f"{c} block" for c in colours))
-    if m := _PICK_PLACE.match(text):
-        rel = "in" if m.group("rel").lower() in ("in", "into") else "on"
-        return Task(
-            "pick_place", "tabletop", (m.group("obj").lower(),), target=m.group("target").lower(), extras={"rel": rel}
-        )
-    if m := _REACH.match(text):
-        return Task("obstacle_avoidance", "room", (), distance_m=float(m.group("d")))
-    if m := _MOVE.match(text):
-        return Task(
-            "move_box",
-            "room",
-            (m.group("obj").lower(),),
-            target=m.group("dst").lower(),
-            extras={"source": m.group("src").lower()},
-        )
-    if m := _FOODS.match(text):
-        return Task("prepare_food", "room", tuple(_names(m.group("foods"))), target=m.group("target").lower())
-    raise UnknownTaskError(
-        f"instruction {instruction!r} names no known task: expected 'Stack blocks in the order of ...', "
-        "'Pick the X and place it in the Y', 'Reach the finish line which is N m in front of you', "
-        "'Move the X from place A to place B' or 'Put the X, Y and Z on the plate'"
-    )
+from language.goals import Goal
 
 
 def tabletop_vocabulary(blocks: list[str], receptacles: list[str]) -> tuple[list[str], list[str]]:
@@ -118,16 +56,16 @@ def room_vocabulary(
     return skills + ["Stand still"], _with_negations(constraints)
 
 
-def vocabulary(task: Task) -> tuple[list[str], list[str]]:
-    """Admissible skills and constraint phrases a session of this task would offer."""
-    if task.family == "stack_in_order":
-        return tabletop_vocabulary(list(task.objects), ["fixture"])
-    if task.family == "pick_place":
-        others = [c for c in ("red", "blue", "green") if f"{c} block" not in task.objects][:1]
-        blocks = list(task.objects) + [f"{c} block" for c in others]
-        return tabletop_vocabulary(blocks, [task.target or "fixture"])
-    if task.family == "obstacle_avoidance":
-        return room_vocabulary([], [], task.distance_m)
-    if task.family == "move_box":
-        return room_vocabulary(list(task.objects), [task.extras["source"], task.target or "place b"], None)
-    return room_vocabulary(list(task.objects), [task.target or "plate"], None)
+def vocabulary(goal: Goal) -> tuple[list[str], list[str]]:
+    """Admissible skills and constraint phrases a session of this goal would offer."""
+    if goal.family == "stack_in_order":
+        return tabletop_vocabulary(list(goal.objects), ["fixture"])
+    if goal.family == "pick_place":
+        others = [c for c in ("red", "blue", "green") if f"{c} block" not in goal.objects][:1]
+        blocks = list(goal.objects) + [f"{c} block" for c in others]
+        return tabletop_vocabulary(blocks, [goal.target])
+    if goal.family == "obstacle_avoidance":
+        return room_vocabulary([], [], goal.distance_m)
+    if goal.family == "move_box":
+        return room_vocabulary(list(goal.objects), [goal.source, goal.target], None)
+    return room_vocabulary(list(goal.objects), [goal.target], None)

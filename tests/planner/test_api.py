@@ -2,15 +2,16 @@
 
 import pytest
 
+from language.goals import parse_goal
 from services.common.testing import running_app
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 from tests.planner.conftest import D3_INSTRUCTION
 
 
 def body(history: list[dict] | None = None) -> dict:
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     return {
         "instruction": D3_INSTRUCTION,
         "scene": "tabletop",

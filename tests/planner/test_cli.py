@@ -41,7 +41,7 @@ def test_full_plan_prints_every_step(capsys):
 
 def test_unknown_instruction_exits_2_with_the_reason(capsys):
     assert run(["plan", "--instruction", "Juggle the spoons"]) == 2
-    assert "names no known task" in capsys.readouterr().out
+    assert "instruction not grounded" in (out := capsys.readouterr().out) and "names no task" in out
 
 
 def test_a_refused_request_exits_1_with_the_problem(capsys):
@@ -49,3 +49,18 @@ def test_a_refused_request_exits_1_with_the_problem(capsys):
         run(["plan", "--instruction", D3_INSTRUCTION, "--skill", "Pick the blue block", "--backend", "symbolic"]) == 1
     )
     assert "422" in capsys.readouterr().out
+
+
+def test_a_paraphrase_is_grounded_before_it_is_planned(capsys):
+    please = "Stack the blocks so that blue is at the bottom, then red, then green on top, please"
+    assert run(["plan", "--instruction", please, "--full", "--backend", "symbolic"]) == 0
+    out = capsys.readouterr().out
+    assert "goal: Stack blocks in the order of blue, red, and green" in out
+    assert "please" not in out.split("\n", 1)[1], "no 'Pick the please block'"
+    assert "(1) Pick the red block" in out and "Place the green block on the red block" in out
+
+
+def test_a_colour_the_scene_lacks_exits_2_with_the_reason(capsys):
+    assert run(["plan", "--instruction", "Stack blocks in the order of violet, red, and green"]) == 2
+    out = capsys.readouterr().out
+    assert "tabletop: the tabletop scene has no violet block" in out

@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from language.goals import parse_goal
 from schemas.planner import PlanRequest
 from services.common.testing import running_app
 from services.planner.backends.hf.loading import packaged_smollm2, resolve_source
@@ -10,7 +11,7 @@ from services.planner.backends.hf.scoring import score_without_cache
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
 from services.planner.prompt import DONE, render_task, static_prefix
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 from tests.planner.tiny_lm import INSTRUCTIONS, build_tiny_lm
 
 
@@ -27,7 +28,7 @@ def planner(tiny_lm_dir):
 
 
 def request_for(instruction: str, history=()) -> PlanRequest:
-    task = parse_task(instruction)
+    task = parse_goal(instruction)
     skills, constraints = vocabulary(task)
     return PlanRequest(
         instruction=instruction,

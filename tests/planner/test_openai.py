@@ -6,11 +6,12 @@ import httpx
 import pytest
 import respx
 
+from language.goals import parse_goal
 from services.common.testing import running_app
 from services.planner.backends.openai.replies import ReplyError, parse_reply
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 from tests.planner.conftest import D3_INSTRUCTION
 
 BASE = "http://llm.test/v1"
@@ -23,7 +24,7 @@ def settings(**overrides) -> PlannerSettings:
 
 
 def plan_body(history=()) -> dict:
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     return {
         "instruction": D3_INSTRUCTION,
         "scene": "tabletop",
@@ -137,7 +138,7 @@ async def test_full_plan_through_the_chat_endpoint(fake_llm):
 
 
 def test_parse_reply_grounds_loose_phrasing():
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     step, cons = parse_reply(
         "place red block on brown block, [Constraint: red block on brown block]\nbecause...", skills, constraints
     )
@@ -147,7 +148,7 @@ def test_parse_reply_grounds_loose_phrasing():
 
 
 def test_parse_reply_refuses_an_inadmissible_constraint():
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     with pytest.raises(ReplyError, match="not one of the admissible constraints"):
         parse_reply("Pick the red block, [Constraint: The robot is holding purple block]", skills, constraints)
     with pytest.raises(ReplyError, match="cannot parse constraint"):

@@ -2,11 +2,12 @@
 
 import pytest
 
+from language.goals import parse_goal
 from schemas.planner import Feedback, FullPlanRequest, HistoryEntry, PlanRequest
 from services.common.errors import ServiceError
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 from tests.planner.conftest import D3_INSTRUCTION
 
 
@@ -16,7 +17,7 @@ def planner() -> SymbolicPlanner:
 
 
 def request_for(instruction: str, history: list[HistoryEntry]) -> PlanRequest:
-    task = parse_task(instruction)
+    task = parse_goal(instruction)
     skills, constraints = vocabulary(task)
     return PlanRequest(
         instruction=instruction,
@@ -236,7 +237,7 @@ async def test_inadmissible_planned_step_is_a_422_naming_the_skills(planner):
 
 
 async def test_full_plan_is_the_open_loop_sequence(planner):
-    task = parse_task(D3_INSTRUCTION)
+    task = parse_goal(D3_INSTRUCTION)
     skills, constraints = vocabulary(task)
     plan = await planner.plan_full(
         FullPlanRequest(

@@ -2,8 +2,9 @@
 
 from pathlib import Path
 
+from language.goals import parse_goal
 from services.planner.prompt import few_shot, header
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 
 INSTRUCTIONS = [
     "Stack blocks in the order of brown, red, and green",
@@ -17,7 +18,7 @@ INSTRUCTIONS = [
 def corpus() -> list[str]:
     texts = [header(), few_shot("tabletop"), few_shot("room"), "Done. [Constraint:], ()0123456789"]
     for instruction in INSTRUCTIONS:
-        skills, constraints = vocabulary(parse_task(instruction))
+        skills, constraints = vocabulary(parse_goal(instruction))
         texts += [instruction, *skills, *constraints]
     return texts
 

@@ -6,11 +6,15 @@ from abc import ABC, abstractmethod
 from schemas.planner import (
     FullPlanRequest,
     FullPlanResponse,
+    GroundRequest,
+    GroundResponse,
     HistoryEntry,
     PlannedStep,
     PlanRequest,
     PlanResponse,
 )
+from services.planner.goal_grounding import ground_response, vocabulary_of
+from services.planner.paraphrase import ground_by_rules
 
 
 class PlannerBackend(ABC):
@@ -24,6 +28,23 @@ class PlannerBackend(ABC):
     @abstractmethod
     async def plan(self, request: PlanRequest) -> PlanResponse:
         """The next step and its constraints."""
+
+    async def ground(self, request: GroundRequest) -> GroundResponse:
+        """The goal a free-form instruction states in the scene of ``request.objects`` and
+        ``request.places`` (``POST /v1/ground``, before an episode; docs/design.md "Grounding an
+        instruction"). Raises ``language.goals.GoalError`` with the reason when it states none.
+
+        This default grounds with the paraphrase rules (``services/planner/paraphrase.py``),
+        ``grounded_by="rules"``. A backend with a language model overrides it: it decodes, constrained
+        to ``services.planner.candidates.candidate_instructions(vocabulary_of(request), ...)``, the
+        canonical instruction it reads, and answers ``ground_response(..., grounded_by="model")``.
+        The route checks every answer (``goal_grounding.checked``) whoever grounded it.
+        """
+        start = time.perf_counter()
+        goal = ground_by_rules(request.instruction, vocabulary_of(request))
+        return ground_response(
+            request, goal, backend=self.name, model=self.model_id, started=start, grounded_by="rules"
+        )
 
     async def plan_full(self, request: FullPlanRequest) -> FullPlanResponse:
         """An open-loop plan of the whole task (the SayCan baseline, paper 5.1).

@@ -2,6 +2,7 @@
 
 import time
 
+from language.goals import GoalError, parse_goal
 from schemas.planner import PlanRequest, PlanResponse
 from services.common.errors import ServiceError
 from services.planner.backends.base import PlannerBackend
@@ -10,7 +11,6 @@ from services.planner.backends.symbolic.decide import NoAdmissibleSkill, decide
 from services.planner.config import PlannerSettings
 from services.planner.grounding import ground_constraints
 from services.planner.responses import plan_response
-from services.planner.tasks import UnknownTaskError, parse_task
 
 
 class SymbolicPlanner(PlannerBackend):
@@ -23,9 +23,9 @@ class SymbolicPlanner(PlannerBackend):
     async def plan(self, request: PlanRequest) -> PlanResponse:
         start = time.perf_counter()
         try:
-            task = parse_task(request.instruction)
-        except UnknownTaskError as exc:
-            raise ServiceError.bad_field("instruction", str(exc)) from exc
+            task = parse_goal(request.instruction)
+        except GoalError as exc:
+            raise ServiceError.bad_field("instruction", exc.reason) from exc
         try:
             decision = decide(task, replay(request.history), request.admissible_skills)
         except NoAdmissibleSkill as exc:

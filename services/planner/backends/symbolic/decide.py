@@ -11,10 +11,10 @@ every goal relation already achieved.
 from dataclasses import dataclass
 
 from language import Predicate, Skill, render_constraint
+from language.goals import Goal
 from services.planner.backends.symbolic.belief import Belief
 from services.planner.prompt import DONE
 from services.planner.skills import find_admissible, forward_skills
-from services.planner.tasks import Task
 
 NO_OBSTACLE = render_constraint(Predicate("obstacle_ahead", (), negated=True))
 
@@ -29,24 +29,24 @@ class Decision:
     constraints: list[str]
 
 
-def goals(task: Task) -> list[tuple[str, str, str]]:
+def goals(task: Goal) -> list[tuple[str, str, str]]:
     """Goal relations in the order they must be achieved."""
     if task.family == "stack_in_order":
         # D.2/D.3: the first block named stays on the table; each next one goes on the previous.
         return [("on", upper, lower) for lower, upper in zip(task.objects, task.objects[1:])]
     if task.family == "pick_place":
-        return [(task.extras.get("rel", "in"), task.objects[0], task.target or "fixture")]
+        return [(task.relation, task.objects[0], task.target)]
     if task.family in ("move_box", "prepare_food"):
         return [("on", obj, task.target or "plate") for obj in task.objects]
     return []
 
 
-def _first_unmet(task: Task, belief: Belief) -> tuple[str, str, str] | None:
+def _first_unmet(task: Goal, belief: Belief) -> tuple[str, str, str] | None:
     """The first goal not yet achieved, skipping objects the sim said no pose reaches (room)."""
     return next((g for g in goals(task) if not belief.holds(*g) and g[1] not in belief.unreachable), None)
 
 
-def _tabletop(task: Task, belief: Belief) -> Skill | None:
+def _tabletop(task: Goal, belief: Belief) -> Skill | None:
     goal = _first_unmet(task, belief)
     if goal is None:
         return Skill("place", obj=belief.holding, target="table") if belief.holding else None
@@ -58,7 +58,7 @@ def _tabletop(task: Task, belief: Belief) -> Skill | None:
     return Skill("pick", obj=obj)
 
 
-def _room_objects(task: Task, belief: Belief) -> Skill | None:
+def _room_objects(task: Goal, belief: Belief) -> Skill | None:
     """Fetch each object to its target. An object the sim said no pose reaches is skipped and,
     when only such objects remain, the plan ends (Done): re-trying "Go to" it cannot succeed and
     would only run the episode into its step limit; the sim's goal check reports the failure."""
@@ -107,7 +107,7 @@ def _obstacle_step(belief: Belief) -> Skill | str:
     return back
 
 
-def _forward(task: Task, admissible: list[str]) -> str:
+def _forward(task: Goal, admissible: list[str]) -> str:
     """D.2's plain "Go forward" (on past the finish line); else the walk of the task's distance."""
     options = forward_skills(admissible)
     if not options:
@@ -131,7 +131,7 @@ def _describe(skill: Skill) -> str:
     return " ".join(p for p in parts if p)
 
 
-def _constraints_after(task: Task, belief: Belief, skill: Skill) -> list[str]:
+def _constraints_after(task: Goal, belief: Belief, skill: Skill) -> list[str]:
     """The set written with this step: what the next step must not break (D, Table 10)."""
     if task.family == "obstacle_avoidance":
         return [NO_OBSTACLE] if skill.verb == "turn" else []
@@ -154,7 +154,7 @@ def _constraints_after(task: Task, belief: Belief, skill: Skill) -> list[str]:
     return out
 
 
-def decide(task: Task, belief: Belief, admissible: list[str]) -> Decision:
+def decide(task: Goal, belief: Belief, admissible: list[str]) -> Decision:
     """The next step (an admissible skill string or 'Done') and the constraints written with it."""
     if task.family == "obstacle_avoidance":
         planned = _obstacle_step(belief)
