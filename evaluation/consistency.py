@@ -34,7 +34,7 @@ from orchestrator.clients.wrapping import ForwardingSimSession
 from orchestrator.engine.episode import EpisodeServices
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from schemas.orchestrator import EpisodeResult, TaskCreate
-from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
+from schemas.planner import FullPlanRequest, FullPlanResponse, GroundRequest, GroundResponse, PlanRequest, PlanResponse
 from schemas.sim import (
     CheckResponse,
     SessionCreate,
@@ -107,6 +107,9 @@ class _ComparingPlanner:
 
     async def plan_full(self, request: FullPlanRequest) -> FullPlanResponse:
         return await self.tested.plan_full(request)
+
+    async def ground(self, request: GroundRequest) -> GroundResponse:
+        return await self.tested.ground(request)
 
 
 class _ComparingDetector:

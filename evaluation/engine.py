@@ -76,8 +76,10 @@ class InProcessStack:
     async def _episode(self, task: TaskCreate, emit, services) -> EpisodeResult:
         from orchestrator.clock import make_clock
         from orchestrator.engine import Episode
+        from orchestrator.grounding import ground_task, grounded_task
         from orchestrator.policies import make_policy
 
+        task = grounded_task(task, await ground_task(task, services.planner))  # a refusal: InstructionRefused
         episode = Episode(task, services, make_clock(task.clock), self.settings, policy=make_policy(task), emit=emit)
         return await episode.run()
 

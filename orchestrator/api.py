@@ -6,8 +6,10 @@ from typing import Annotated
 from fastapi import Header, Path, Query, Request, Response
 from fastapi.responses import FileResponse, StreamingResponse
 
+from orchestrator.clients import ServiceCallError
 from orchestrator.events import sse_format
 from orchestrator.films import task_video_path
+from orchestrator.grounding import InstructionRefused
 from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound, task_links
 from schemas.orchestrator import EXAMPLE_TASK_ID, TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
 from services.common.errors import ServiceError
@@ -47,13 +49,22 @@ async def _record(manager: TaskManager, task_id: str) -> TaskRecord:
     "/tasks",
     status_code=202,
     response_model=TaskAccepted,
-    responses=problems({429: "Too many queued tasks"}, "/v1/tasks"),
+    responses=problems(
+        {422: "Instruction not grounded", 429: "Too many queued tasks", 503: "Planner unavailable"}, "/v1/tasks"
+    ),
 )
 async def create_task(body: TaskCreate, request: Request, response: Response) -> TaskAccepted:
+    """Queue an episode. A given instruction is grounded in the task's goal first (the planner's
+    `POST /v1/ground`): one that states no goal of the task (an object the scene lacks, an ambiguous
+    order, another task) is refused with 422 naming `instruction` and the reason, before any episode."""
     try:
         record = await _manager(request).submit(body)
     except QueueFull as exc:
         raise ServiceError(429, "Too many queued tasks", str(exc)) from None
+    except InstructionRefused as exc:
+        raise ServiceError.bad_field("instruction", exc.reason, title="Instruction not grounded") from None
+    except ServiceCallError as exc:
+        raise ServiceError(503, "Planner unavailable", f"the instruction could not be grounded: {exc}") from None
     links = task_links(record.id, video=body.record_video)
     response.headers["Location"] = links["self"]
     return TaskAccepted(id=record.id, status=record.status, links=links)

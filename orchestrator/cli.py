@@ -118,8 +118,13 @@ def run_command(args: argparse.Namespace) -> int:
             video_format(args.video)  # a bad suffix fails before the episode runs
         except ValueError as exc:
             raise SystemExit(f"doremi run: --video: {exc}") from None
+    from orchestrator.grounding import InstructionRefused
+
     try:
         result = asyncio.run(_run(task, args))
+    except InstructionRefused as exc:
+        print(f"doremi run: {exc}", file=sys.stderr)
+        return 2
     except RuntimeError as exc:
         print(f"doremi run: {exc}", file=sys.stderr)
         if "detector" in str(exc).lower() and task.detector == "service":
@@ -138,6 +143,7 @@ async def _run(task, args):
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
     from orchestrator.engine import Episode
+    from orchestrator.grounding import ground_task, grounded_task
     from orchestrator.policies import make_policy
     from orchestrator.stack import needed_services, open_stack
     from orchestrator.transcript import Transcript
@@ -151,6 +157,7 @@ async def _run(task, args):
         planner_backend=args.planner_backend,
         detector_backend=args.detector_backend,
     ) as services:
+        task = grounded_task(task, await ground_task(task, services.planner))  # refused before any session
         emit = None if args.json else Transcript(sys.stdout)
         film = None
         if args.video:

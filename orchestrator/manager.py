@@ -18,6 +18,7 @@ from orchestrator.engine import Episode, EpisodeServices
 from orchestrator.events import EventBus
 from orchestrator.films import EpisodeFilm, prune_videos, task_video_path
 from orchestrator.frames import FrameRing, JudgedFrame
+from orchestrator.grounding import ground_task, grounded_task
 from orchestrator.policies import make_policy
 from orchestrator.store import TaskStore, utcnow
 from schemas.orchestrator import TaskCreate, TaskRecord
@@ -152,9 +153,14 @@ class TaskManager:
             log.info("closed %d sim session(s) of interrupted tasks", len(sessions))
 
     async def submit(self, request: TaskCreate) -> TaskRecord:
+        """Queue an episode. Its instruction is grounded first (``orchestrator/grounding.py``): one that
+        states no goal of the task raises ``InstructionRefused`` and nothing is queued."""
         if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
             raise QueueFull(f"{self.settings.max_queued_tasks} tasks are already queued (max_queued_tasks)")
-        record = TaskRecord(id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request)
+        grounding = await ground_task(request, self.services(request).planner)
+        record = TaskRecord(
+            id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request, grounding=grounding
+        )
         await self.store.insert_task(record)
         self.bus.channel(record.id).emit(
             "task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed}
@@ -225,7 +231,7 @@ class TaskManager:
                     return
                 record = await self._save(record.model_copy(update={"status": "running", "started_at": utcnow()}))
                 channel.emit("task_started", None, {})
-                request = record.request
+                request = grounded_task(record.request, record.grounding)
                 services, emit = self.services(request), self._noting_instruction(record.id, channel.emit)
                 ring = FrameRing(self.settings.frames_kept) if self.settings.frames_kept else None
                 if ring is not None:

@@ -24,7 +24,8 @@ CREATE TABLE IF NOT EXISTS tasks (
     ended_at TEXT,
     request TEXT NOT NULL,
     result TEXT,
-    error TEXT
+    error TEXT,
+    grounding TEXT
 );
 CREATE INDEX IF NOT EXISTS tasks_status ON tasks (status);
 CREATE TABLE IF NOT EXISTS events (
@@ -46,7 +47,7 @@ CREATE TABLE IF NOT EXISTS frames (
 );
 """
 
-_TASK_FIELDS = ("id", "status", "created_at", "started_at", "ended_at", "request", "result", "error")
+_TASK_FIELDS = ("id", "status", "created_at", "started_at", "ended_at", "request", "result", "error", "grounding")
 
 
 def utcnow() -> datetime:
@@ -74,6 +75,9 @@ class TaskStore:
         self._conn.execute("PRAGMA journal_mode=WAL")
         self._conn.execute("PRAGMA synchronous=NORMAL")
         self._conn.executescript(_SCHEMA)
+        columns = {row[1] for row in self._conn.execute("PRAGMA table_info(tasks)")}
+        if "grounding" not in columns:  # a store written before tasks kept their grounding
+            self._conn.execute("ALTER TABLE tasks ADD COLUMN grounding TEXT")
         self._conn.commit()
 
     async def close(self) -> None:
@@ -211,6 +215,7 @@ def _task_row(record: TaskRecord) -> tuple:
         record.request.model_dump_json(),
         record.result.model_dump_json() if record.result else None,
         record.error,
+        record.grounding.model_dump_json() if record.grounding else None,
     )
 
 
@@ -221,5 +226,6 @@ def _task_from_row(row: tuple) -> TaskRecord:
             **fields,
             "request": json.loads(fields["request"]),
             "result": json.loads(fields["result"]) if fields["result"] else None,
+            "grounding": json.loads(fields["grounding"]) if fields["grounding"] else None,
         }
     )

@@ -7,6 +7,7 @@ from pydantic import ConfigDict, Field
 
 from schemas.base import WireModel
 from schemas.confusion import Confusion
+from schemas.planner import GroundedGoal
 from schemas.sim import SimEvent
 from schemas.tasks import TaskSpec
 
@@ -118,6 +119,9 @@ class EpisodeResult(WireModel):
         default=0, description="Drops, pick failures, collapses and obstacles the sim reported."
     )
     ended_reason: str
+    goal: GroundedGoal | None = Field(
+        default=None, description="The goal of the session's instruction, which the sim judged success by."
+    )
     ground_truth: list[SimEvent] = Field(
         default_factory=list,
         description=(
@@ -146,6 +150,15 @@ class EpisodeEvent(WireModel):
     data: dict[str, Any] = Field(default_factory=dict)
 
 
+class Grounding(WireModel):
+    """What the instruction was grounded in before the episode (``POST /v1/ground`` of the planner)."""
+
+    instruction: str = Field(description="The goal's canonical instruction, which the sim and the planner were given.")
+    goal: GroundedGoal
+    grounded_by: Literal["rules", "model"]
+    backend: str = Field(description="The planner backend that grounded it.")
+
+
 class TaskRecord(WireModel):
     model_config = ConfigDict(json_schema_extra={"examples": [EXAMPLE_RECORD]})
 
@@ -155,6 +168,10 @@ class TaskRecord(WireModel):
     started_at: datetime | None = None
     ended_at: datetime | None = None
     request: TaskCreate
+    grounding: Grounding | None = Field(
+        default=None,
+        description="The goal the given instruction was grounded in (None: the sim wrote the instruction).",
+    )
     result: EpisodeResult | None = None
     error: str | None = None
 

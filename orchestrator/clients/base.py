@@ -74,12 +74,23 @@ CALLS_IN_FLIGHT: ContextVar[CallsInFlight | None] = ContextVar("calls_in_flight"
 class ServiceCallError(Exception):
     """A call to a service that failed for good (after the retries its policy allows)."""
 
-    def __init__(self, service: str, operation: str, detail: str, *, status: int | None = None) -> None:
+    def __init__(
+        self, service: str, operation: str, detail: str, *, status: int | None = None, problem: dict | None = None
+    ) -> None:
         super().__init__(f"{service} {operation} failed: {detail}")
         self.service = service
         self.operation = operation
         self.detail = detail
         self.status = status
+        self.problem = problem
+        """The service's problem JSON, when it answered one."""
+
+    def field_reason(self, field: str) -> str | None:
+        """The reason the service gave for ``field`` (its problem's ``errors``), if it named it."""
+        for error in (self.problem or {}).get("errors") or []:
+            if isinstance(error, dict) and error.get("field") == field:
+                return str(error.get("reason"))
+        return None
 
 
 def _problem_detail(response: httpx.Response) -> str:
@@ -91,6 +102,14 @@ def _problem_detail(response: httpx.Response) -> str:
         parts = [str(body.get(k)) for k in ("title", "detail") if body.get(k)]
         return f"HTTP {response.status_code}: {' - '.join(parts) or body}"
     return f"HTTP {response.status_code}: {body}"
+
+
+def _problem_body(response: httpx.Response) -> dict | None:
+    try:
+        body = response.json()
+    except ValueError:
+        return None
+    return body if isinstance(body, dict) else None
 
 
 class ServiceClient:
@@ -139,7 +158,11 @@ class ServiceClient:
                     return response
                 if response.status_code not in RETRYABLE_STATUS or not safe:
                     raise ServiceCallError(
-                        self.service, operation, _problem_detail(response), status=response.status_code
+                        self.service,
+                        operation,
+                        _problem_detail(response),
+                        status=response.status_code,
+                        problem=_problem_body(response),
                     )
                 failure = _problem_detail(response)
             if attempt >= self.retry.retries:

@@ -6,7 +6,7 @@ for ``hf`` on a CPU): without a timeout of its own (``ORCH_PLANNER_TIMEOUT_S`` u
 asks the planner once, from its ``/readyz`` ``plan_timeout_s``."""
 
 from orchestrator.clients.base import RetryPolicy, ServiceCallError, ServiceClient
-from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
+from schemas.planner import FullPlanRequest, FullPlanResponse, GroundRequest, GroundResponse, PlanRequest, PlanResponse
 
 FALLBACK_PLAN_TIMEOUT_S = 60.0
 """The timeout of one plan when neither the settings nor the planner's /readyz give one."""
@@ -55,3 +55,16 @@ class HttpPlannerClient(ServiceClient):
             json=request.model_dump(mode="json"),
         )
         return FullPlanResponse.model_validate(response.json())
+
+    async def ground(self, request: GroundRequest) -> GroundResponse:
+        """The goal an instruction states in a scene (``POST /v1/ground``); a 422 ``ServiceCallError``
+        names the reason (``field_reason("instruction")``) when it states none."""
+        response = await self.request(
+            "POST",
+            "/v1/ground",
+            operation="ground",
+            safe=True,
+            timeout_s=await self.plan_timeout_s(),
+            json=request.model_dump(mode="json"),
+        )
+        return GroundResponse.model_validate(response.json())

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
-from schemas.planner import FullPlanRequest, FullPlanResponse, PlanRequest, PlanResponse
+from schemas.planner import FullPlanRequest, FullPlanResponse, GroundRequest, GroundResponse, PlanRequest, PlanResponse
 from schemas.sim import (
     AbortResponse,
     CheckResponse,
@@ -40,9 +40,12 @@ class Frame:
 @runtime_checkable
 class PlannerClient(Protocol):
     """The LLM planner: the next step and its constraints (``plan``), or the whole plan at once
-    (``plan_full``, the open-loop baselines)."""
+    (``plan_full``, the open-loop baselines); before an episode, the goal its instruction states
+    (``ground``)."""
 
     async def plan(self, request: PlanRequest) -> PlanResponse: ...
+
+    async def ground(self, request: GroundRequest) -> GroundResponse: ...
 
     async def plan_full(self, request: FullPlanRequest) -> FullPlanResponse: ...
 

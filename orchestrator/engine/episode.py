@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from language import ConstraintParseError, parse_constraint
+from language.goals import GoalError, parse_goal, to_wire
 from orchestrator.clients import (
     CALLS_IN_FLIGHT,
     CallsInFlight,
@@ -27,7 +28,14 @@ from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
 from orchestrator.frames import FrameRing
 from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
-from schemas.planner import FullPlanRequest, FullPlanResponse, HistoryEntry, PlanRequest, PlanResponse
+from schemas.planner import (
+    FullPlanRequest,
+    FullPlanResponse,
+    GroundedGoal,
+    HistoryEntry,
+    PlanRequest,
+    PlanResponse,
+)
 from schemas.sim import SessionCreate, SkillStatus
 
 log = logging.getLogger("doremi.orchestrator.episode")
@@ -98,6 +106,7 @@ class Episode:
         self.observer: Observer | None = None
         self.step_context: StepContext | None = None  # what each step sees of the episode, once the session is open
         self.ended_reason = "not started"
+        self.goal: GroundedGoal | None = None  # the goal of the session's instruction, once it is open
         self.detector_warnings: list[str] = []
         self.detector_models: list[str] = []
         self.success = False
@@ -184,6 +193,10 @@ class Episode:
             self._ended = True
             return self.result()
         info = self.session.info
+        try:
+            self.goal = to_wire(parse_goal(info.instruction))
+        except GoalError:
+            self.goal = None  # a sim that wrote its own wording: the record goes without
         self.sim_time_s = self.start_sim_s = info.sim_time_s
         self.time_limit_s = self.spec.time_limit_s or self.settings.time_limit_for(info.scene) or info.time_limit_s
         self.wall_bound_s = self.wall_bound()
@@ -335,6 +348,7 @@ class Episode:
             detector_ticks=r.detector_ticks,
             misalignment_events=len(r.misalignments),
             ended_reason=self.ended_reason,
+            goal=self.goal,
             ground_truth=list(r.ground_truth),
             detector_warnings=list(self.detector_warnings),
             detector_models=list(self.detector_models),

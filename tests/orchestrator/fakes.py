@@ -4,7 +4,8 @@ the real services exist; reusable by other tests).
 - ``FakeSim``: a kinematic tabletop: blocks on the table, on each other or in the fixture; pick and
   place take fixed sim time and emit grasped/released; scripted drops/collapses (``drop_at_s``,
   ``collapse_at_s``) and a seeded random drop rate (``disturbances.drop_p``).
-- ``FakePlanner``: a belief-state stacker over the history (the paper's phrasing, D.2/D.3).
+- ``FakePlanner``: a belief-state stacker over the history (the paper's phrasing, D.2/D.3); it
+  grounds instructions with the planner's own paraphrase rules and checks.
 - ``FakeDetector``: answers from the fake sim's ground truth (the frame bytes name the session),
   optionally flipped by a ``lie(call_index, constraint)`` hook.
 """
@@ -29,8 +30,17 @@ from language import (
     render_constraint,
     satisfied_from_answer,
 )
+from language.goals import GoalError
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
-from schemas.planner import FullPlanRequest, FullPlanResponse, PlannedStep, PlanRequest, PlanResponse
+from schemas.planner import (
+    FullPlanRequest,
+    FullPlanResponse,
+    GroundRequest,
+    GroundResponse,
+    PlannedStep,
+    PlanRequest,
+    PlanResponse,
+)
 from schemas.sim import (
     AbortResponse,
     BodyPose,
@@ -48,6 +58,8 @@ from schemas.sim import (
     StepResponse,
 )
 from services.planner.constraint_sets import corrected_constraints, refusal_facts
+from services.planner.goal_grounding import ground_response, vocabulary_of
+from services.planner.paraphrase import ground_by_rules
 from services.sim.tasks.tabletop import TIME_LIMIT_S as TABLETOP_TIME_LIMIT_S
 
 PHYSICS_DT = 0.01
@@ -56,10 +68,9 @@ PLACE_S = 1.0
 COLOURS = ["blue", "red", "green", "yellow"]
 
 
-def _problem(status: int, title: str, detail: str) -> JSONResponse:
-    return JSONResponse(
-        {"title": title, "status": status, "detail": detail}, status_code=status, media_type="application/problem+json"
-    )
+def _problem(status: int, title: str, detail: str, errors: list[dict] | None = None) -> JSONResponse:
+    body = {"title": title, "status": status, "detail": detail, **({"errors": errors} if errors else {})}
+    return JSONResponse(body, status_code=status, media_type="application/problem+json")
 
 
 # ---------------------------------------------------------------------------------------------- sim
@@ -408,6 +419,7 @@ def _choose(order: list[str], fixture: bool, support: dict[str, str], held: str 
 class FakePlanner:
     def __init__(self, delay_s: float = 0.0) -> None:
         self.requests: list[PlanRequest] = []
+        self.grounded: list[GroundRequest] = []
         self.delay_s = delay_s
         self.app = FastAPI()
 
@@ -419,6 +431,20 @@ class FakePlanner:
             if self.delay_s:
                 await asyncio.sleep(self.delay_s)
             return plan_next(body)
+
+        @self.app.post("/v1/ground", response_model=None)
+        async def ground(body: GroundRequest) -> GroundResponse | JSONResponse:
+            import time
+
+            self.grounded.append(body)
+            try:
+                goal = ground_by_rules(body.instruction, vocabulary_of(body))
+                return ground_response(
+                    body, goal, backend="fake", model="fake", started=time.perf_counter(), grounded_by="rules"
+                )
+            except GoalError as exc:
+                errors = [{"field": "instruction", "reason": exc.reason}]
+                return _problem(422, "Instruction not grounded", f"instruction: {exc.reason}", errors)
 
         @self.app.post("/v1/plan/full")
         async def plan_full(body: FullPlanRequest) -> FullPlanResponse:
