@@ -48,12 +48,15 @@ class StepContext:
 
     def violation_raised(self, step_index: int, violation: ConstraintViolated, *, feedback_kind: str) -> float | None:
         """Time the detection and tell the world, before the abort goes out. ``feedback_kind`` is how
-        the planner hears of it: ``violation`` mid-skill, ``detector`` after the step ended."""
+        the planner hears of it: ``violation`` mid-skill, ``detector`` after the step ended. A false
+        alarm (the ground truth has the constraint holding) detects nothing: it has no detection time
+        and leaves the pending misalignments to the violation that does detect them."""
         try:
             objects = parse_constraint(violation.constraint).args
         except ConstraintParseError:
             objects = ()
-        detection = self.recorder.violation_raised(violation.sim_time_s, objects)
+        false_alarm = violation.truth is True
+        detection = None if false_alarm else self.recorder.violation_raised(violation.sim_time_s, objects)
         self.emit(
             "violation",
             violation.sim_time_s,

@@ -21,10 +21,17 @@ from orchestrator.clients import (
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine.context import EventSink, OwnEffect, StepContext
-from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable, StepLimitReached, TimeLimitReached
+from orchestrator.engine.errors import (
+    ConstraintViolated,
+    DetectorUnavailable,
+    NoAlternative,
+    StepLimitReached,
+    TimeLimitReached,
+)
 from orchestrator.engine.monitor import Monitor
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
+from orchestrator.engine.refusals import WORLD_EVENTS, RefusalMemory
 from orchestrator.engine.step import StepResult, StepRunner
 from orchestrator.frames import FrameRing
 from schemas.orchestrator import EpisodeResult, StepRecord, TaskCreate, Violation
@@ -97,6 +104,7 @@ class Episode:
         self.policy = policy
         self.recorder = EpisodeRecorder()
         self.history: list[HistoryEntry] = []
+        self.refusals = RefusalMemory()  # never the same refusal twice (engine/refusals.py)
         self.n_plans = 0
         self.n_planner_calls = 0
         self.sim_time_s = 0.0
@@ -267,6 +275,8 @@ class Episode:
             self.ended_reason = "time_limit"
         except StepLimitReached as exc:
             self.ended_reason = f"step_limit: {exc}"
+        except NoAlternative as exc:
+            self.ended_reason = f"no alternative: {exc}"
         except DetectorUnavailable as exc:
             self.ended_reason = f"detector unavailable: {exc}"
         except ServiceCallError as exc:
@@ -319,6 +329,10 @@ class Episode:
             return
         completed = self.ended_reason in ("done", "plan_complete")
         self.success = completed and state.goal_satisfied
+        if completed and not state.goal_satisfied:  # the policy's word never stands against the ground truth
+            self.ended_reason = (
+                f"goal unmet: the policy ended ({self.ended_reason}) with the goal unmet in the ground truth"
+            )
         self.emit("goal_checked", state.sim_time_s, {"goal_satisfied": state.goal_satisfied, "success": self.success})
 
     async def _close(self, within_s: float) -> None:
@@ -371,16 +385,29 @@ class Episode:
         return result
 
     async def plan(self) -> PlanResponse:
+        """The next step. Skills the sim refused in this state are not offered (engine/refusals.py);
+        when none is left, or the planner finds no step among the rest, :class:`NoAlternative`."""
         self._check_time()
         info = self.session.info
+        refused = self.refusals.refused_skills()
+        admissible = [s for s in info.admissible_skills if s not in refused]
+        if not admissible:
+            raise NoAlternative("every admissible skill was refused by the sim in this state")
         request = PlanRequest(
             instruction=info.instruction,
             scene=info.scene,
-            admissible_skills=info.admissible_skills,
+            admissible_skills=admissible,
             admissible_constraints=info.admissible_constraints,
             history=self.history[-128:],
         )
-        response = await self.think(self._planning(self.services.planner.plan(request)))
+        try:
+            response = await self.think(self._planning(self.services.planner.plan(request)))
+        except ServiceCallError as exc:
+            reason = exc.field_reason("admissible_skills") if exc.status == 422 and refused else None
+            if reason is None:
+                raise
+            refusals = "; ".join(r.describe() for r in self.refusals.since_change)
+            raise NoAlternative(f"{refusals}, and the planner has no other step ({reason})") from None
         self.n_planner_calls += 1
         if not response.done:
             self.n_plans += 1
@@ -430,6 +457,8 @@ class Episode:
         self.sim_time_s = response.sim_time_s
         for event in response.events:
             self.recorder.sim_event(event)
+            if event.kind in WORLD_EVENTS:
+                self.refusals.world_changed()
             if event.kind in ("grasped", "released") and on_event is not None:
                 on_event(event.kind, event.object)
             if event.kind not in ("skill_started",):
@@ -443,11 +472,15 @@ class Episode:
     async def execute(
         self, skill: str, monitor: list[str] | None = None, *, replan_at_s: float | None = None
     ) -> StepResult:
-        """Run one step (the monitor watches ``monitor`` while the policy monitors at all)."""
+        """Run one step (the monitor watches ``monitor`` while the policy monitors at all). A step that
+        would repeat a refusal of this state is not run: :class:`NoAlternative` (engine/refusals.py)."""
         self._check_time()
         index = len(self.recorder.steps) + 1
         if index > self.settings.max_steps:
             raise StepLimitReached(f"{self.settings.max_steps} steps (max_steps)")
+        monitored = list(monitor or []) if self.policy.monitors else []
+        if (barred := self.refusals.barred(skill, monitored)) is not None:
+            raise NoAlternative(f"{barred.describe()}, and the planner chose it again")
         deadline, kind = self.deadline_s, "time_limit"
         if replan_at_s is not None and replan_at_s < deadline:
             deadline, kind = replan_at_s, "replan"
@@ -465,6 +498,12 @@ class Episode:
         self._record_step(index, skill, runner.constraints, result)
         if result.outcome == "aborted_time_limit":
             raise TimeLimitReached()
+        if result.outcome == "succeeded":
+            self.refusals.world_changed()
+        elif result.outcome == "failed":
+            self.refusals.refused(skill, result.reason)
+        elif result.outcome == "aborted_violation" and result.violation is not None:
+            self.refusals.cancelled(skill, monitored, result.violation.constraint)
         return result
 
     def _record_step(self, index: int, skill: str, constraints: list[str], result: StepResult) -> None:

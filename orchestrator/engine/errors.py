@@ -34,5 +34,9 @@ class DetectorUnavailable(Exception):
     """Too many detector ticks in a row got no answer (the fault policy's last step)."""
 
 
+class NoAlternative(Exception):
+    """Every step the planner could take now was refused in this state (engine/refusals.py)."""
+
+
 class StepLimitReached(Exception):
     """The episode ran more steps than ``max_steps`` (a planner that keeps choosing refused skills)."""

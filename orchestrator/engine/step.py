@@ -34,6 +34,8 @@ class StepResult:
     detection_time_s: float | None = None
     own_effects: list[tuple[str, str]] = field(default_factory=list)
     """The running skill's own 'grasped'/'released' events (kind, object) before the step ended."""
+    refused_at_start: bool = False
+    """The sim refused the skill when asked to start it (nothing ran)."""
 
 
 class StepRunner:
@@ -89,6 +91,7 @@ class StepRunner:
                 started,
                 ctx.sim_time(),
                 reason=status.reason,
+                refused_at_start=status.state == "failed",
             )
 
         monitored = bool(self.constraints) and ctx.monitors

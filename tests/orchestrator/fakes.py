@@ -174,7 +174,16 @@ class FakeWorld:
 
 
 class FakeSim:
-    def __init__(self, *, drop_at_s: list[float] | None = None, collapse_at_s: list[float] | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        drop_at_s: list[float] | None = None,
+        collapse_at_s: list[float] | None = None,
+        refuse: dict[str, str] | None = None,
+    ) -> None:
+        """``refuse``: skills the sim refuses whenever they are asked to start, with the reason (as
+        the real sim refuses a block that no pose reaches)."""
+        self.refuse = refuse or {}
         self.drop_at_s = drop_at_s or []
         self.collapse_at_s = collapse_at_s or []
         self.worlds: dict[str, FakeWorld] = {}
@@ -237,6 +246,11 @@ class FakeSim:
             self.calls.append(f"skill:{body.skill}")
             if w.skill.state == "running":
                 return _problem(409, "Skill running", w.skill.skill)
+            if body.skill in self.refuse:
+                w.skill = SkillStatus(
+                    skill=body.skill, state="failed", started_at_s=w.t, ended_at_s=w.t, reason=self.refuse[body.skill]
+                )
+                return w.skill
             w.skill = SkillStatus(skill=body.skill, state="running", started_at_s=w.t)
             w.progress = 0.0
             w.emit("skill_started", body.skill)

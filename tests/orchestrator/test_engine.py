@@ -230,7 +230,9 @@ async def test_a_failed_skill_goes_into_the_history_with_the_sims_reason(fake_st
     assert [s.skill for s in result.steps[4:]] == ["Pick the green block", "Place the green block on the red block"]
 
 
-async def test_a_planner_that_keeps_choosing_refused_skills_hits_the_step_limit(fake_stack, settings):
+async def test_a_planner_that_keeps_choosing_a_refused_skill_is_stopped_with_the_reason(fake_stack, settings):
+    # never the same refusal twice: the refused place is not offered again, and choosing it anyway
+    # ends the episode with the reason instead of running into the step limit
     from schemas.planner import PlanResponse
 
     stack = fake_stack()
@@ -248,9 +250,11 @@ async def test_a_planner_that_keeps_choosing_refused_skills_hits_the_step_limit(
 
     stack.planner.app.router.routes.insert(0, stack.planner.app.router.routes.pop())
     _, result = await run_episode(stack_task(), stack.services(), settings.model_copy(update={"max_steps": 5}))
-    assert result.ended_reason.startswith("step_limit") and len(result.steps) == 5
-    assert all(s.outcome == "failed" for s in result.steps)
-    assert result.exec_time_s > 0  # every refusal cost a control cycle
+    assert [s.outcome for s in result.steps] == ["failed"]
+    assert result.ended_reason.startswith(
+        "no alternative: 'Place the red block on the blue block' was refused by the sim in this state ("
+    ) and result.ended_reason.endswith("and the planner chose it again")
+    assert result.exec_time_s > 0  # the refusal cost a control cycle
 
 
 async def test_each_step_is_monitored_with_the_active_set_of_the_plan_that_chose_it(fake_stack, settings):
