@@ -10,6 +10,7 @@ import sys
 
 from schemas.orchestrator import ClockName, DetectorMode, PolicyName
 from schemas.tasks import SCENE_OF_TASK
+from services.planner.cli import add_openai_arguments, planner_overrides
 
 POLICIES = list(PolicyName.__args__)
 CLOCKS = list(ClockName.__args__)
@@ -27,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             f"--{name}-url", default=os.environ.get(env), help=f"{name} URL (env {env}); in process when unset"
         )
     add_backend_arguments(s)
+    add_openai_arguments(s)
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
     p.add_argument(
         "--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): frames bordered green/red by verdict"
@@ -156,6 +158,7 @@ async def _run(task, args):
         include=needed_services(task.detector),
         planner_backend=args.planner_backend,
         detector_backend=args.detector_backend,
+        planner_settings=planner_overrides(args, None),
     ) as services:
         task = grounded_task(task, await ground_task(task, services.planner))  # refused before any session
         emit = None if args.json else Transcript(sys.stdout)

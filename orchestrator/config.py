@@ -72,7 +72,7 @@ class OrchestratorSettings(ServiceSettings):
         default=None,
         gt=0,
         description="Seconds one plan may take; unset: the planner's own (its /readyz plan_timeout_s: 10 s symbolic, "
-        "600 s hf on a CPU, 120 s hf on a GPU, twice PLANNER_OPENAI_TIMEOUT_S + 5 s openai). A timeout is not retried.",
+        "600 s hf on a CPU, 120 s hf on a GPU, PLANNER_OPENAI_TIMEOUT_S + 5 s openai). A timeout is not retried.",
     )
     detector_timeout_s: float = Field(default=5.0, gt=0, description="Seconds one detection may take.")
     sim_timeout_s: float = Field(default=10.0, gt=0, description="Seconds one sim call may take.")

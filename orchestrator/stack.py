@@ -88,11 +88,11 @@ def clients_over(http: Mapping[str, httpx.AsyncClient], policy: CallPolicy) -> E
     return EpisodeServices(**made)
 
 
-def service_app(name: str, backend: str | None = None) -> FastAPI:
+def service_app(name: str, backend: str | None = None, settings: Mapping[str, object] | None = None) -> FastAPI:
     """The service's own app with its default settings (``PLANNER_*`` ... from the environment),
-    ``backend`` overriding its backend (planner, detector). Imported here, when needed: a stack
-    given URLs never loads torch or MuJoCo."""
-    overrides = {"backend": backend} if backend else {}
+    ``backend`` overriding its backend (planner, detector) and ``settings`` other fields of its
+    settings. Imported here, when needed: a stack given URLs never loads torch or MuJoCo."""
+    overrides = {**(settings or {}), **({"backend": backend} if backend else {})}
     if name == "planner":
         from services.planner.config import PlannerSettings
         from services.planner.main import create_app
@@ -120,6 +120,7 @@ async def open_stack(
     include: Iterable[str] = SERVICES,
     planner_backend: str | None = None,
     detector_backend: str | None = None,
+    planner_settings: Mapping[str, object] | None = None,
     wait_ready: bool = True,
 ) -> AsyncIterator[EpisodeServices]:
     """``async with open_stack(settings, ...) as services``: the clients of the services in
@@ -127,9 +128,10 @@ async def open_stack(
 
     Each service is, first found: its URL in ``urls`` (a pooled ``httpx.AsyncClient``), its app in
     ``apps`` (e.g. a test double), or its own app (:func:`service_app`, with ``planner_backend`` /
-    ``detector_backend``). An in-process app's lifespan is entered and, with ``wait_ready``, its
-    backend load awaited (a failed load raises ``RuntimeError`` with the reason); pass
-    ``wait_ready=False`` for apps without the service kit's load.
+    ``detector_backend``, and ``planner_settings`` for an in-process planner's other settings). An
+    in-process app's lifespan is entered and, with ``wait_ready``, its backend load awaited (a
+    failed load raises ``RuntimeError`` with the reason); pass ``wait_ready=False`` for apps
+    without the service kit's load.
     """
     from services.common.testing import running_app
 
@@ -146,7 +148,8 @@ async def open_stack(
             if urls.get(name):
                 client = httpx.AsyncClient(base_url=urls[name], limits=POOL_LIMITS)
             else:
-                app = apps[name] if name in apps else service_app(name, backends.get(name))
+                own = planner_settings if name == "planner" else None
+                app = apps[name] if name in apps else service_app(name, backends.get(name), own)
                 client = running_app(app, base_url=f"http://{name}", wait_ready=wait_ready)
             http[name] = await exit_stack.enter_async_context(client)
         yield clients_over(http, CallPolicy.from_settings(settings))

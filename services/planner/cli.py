@@ -22,6 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan.add_argument("--instruction", required=True, help="e.g. 'Stack blocks in the order of blue, red, and green'")
     plan.add_argument("--history-file", type=Path, help="JSON list of history entries ({step, constraints, feedback})")
     plan.add_argument("--backend", help="planner backend (in-process only; default: PLANNER_BACKEND or symbolic)")
+    add_openai_arguments(plan)
     plan.add_argument("--scene", choices=["tabletop", "room"], help="default: the scene the instruction grounds in")
     plan.add_argument(
         "--skill", action="append", dest="skills", help="an admissible skill (repeat); default: the task's"
@@ -37,6 +38,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     plan.add_argument("--json", action="store_true", help="print the response as JSON")
     plan.set_defaults(func=plan_command)
+
+
+def add_openai_arguments(parser) -> None:
+    """The openai backend's endpoint and model, for a planner started in-process (``doremi plan``, ``doremi run``)."""
+    parser.add_argument(
+        "--openai-base-url", help="OpenAI-compatible API root of the openai backend (default: PLANNER_OPENAI_BASE_URL)"
+    )
+    parser.add_argument("--openai-model", help="model the openai backend asks for (default: PLANNER_OPENAI_MODEL)")
+
+
+def planner_overrides(args: argparse.Namespace, backend: str | None) -> dict:
+    """The ``PlannerSettings`` fields the flags set (the rest come from ``PLANNER_*``)."""
+    fields = {"backend": backend, "openai_base_url": args.openai_base_url, "openai_model": args.openai_model}
+    return {name: value for name, value in fields.items() if value is not None}
 
 
 class InstructionRefused(Exception):
@@ -106,8 +121,7 @@ async def _client(args: argparse.Namespace):
     from services.planner.config import PlannerSettings
     from services.planner.main import create_app
 
-    settings = PlannerSettings(backend=args.backend) if args.backend else PlannerSettings()
-    async with running_app(create_app(settings)) as client:
+    async with running_app(create_app(PlannerSettings(**planner_overrides(args, args.backend)))) as client:
         yield client
 
 

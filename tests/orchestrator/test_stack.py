@@ -128,3 +128,20 @@ async def test_the_http_clients_and_the_wrappers_satisfy_the_protocols(settings)
             session = await wrapper.create_session(spec)
             assert isinstance(session, SimSession)
             await session.close()
+
+
+def test_doremi_runs_openai_flags_set_the_in_process_planners_settings():
+    import argparse
+
+    from orchestrator.cli import register
+    from orchestrator.stack import service_app
+    from services.planner.cli import planner_overrides
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(
+        ["run", "--task", "pick_place", "--openai-base-url", "http://llm.test/v1", "--openai-model", "m-1"]
+    )
+    app = service_app("planner", "openai", planner_overrides(args, None))
+    assert app.state.settings.openai_base_url == "http://llm.test/v1" and app.state.settings.openai_model == "m-1"
+    assert app.state.settings.backend == "openai"

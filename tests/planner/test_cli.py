@@ -64,3 +64,25 @@ def test_a_colour_the_scene_lacks_exits_2_with_the_reason(capsys):
     assert run(["plan", "--instruction", "Stack blocks in the order of violet, red, and green"]) == 2
     out = capsys.readouterr().out
     assert "tabletop: the tabletop scene has no violet block" in out
+
+
+def test_the_openai_flags_reach_the_in_process_planner(capsys):
+    import respx
+    from httpx import Response
+
+    reply = {"choices": [{"message": {"role": "assistant", "content": "1. Pick the red block."}}]}
+    with respx.mock(assert_all_mocked=False, assert_all_called=False) as router:
+        chat = router.post("http://flags.test/v1/chat/completions").mock(return_value=Response(200, json=reply))
+        argv = [
+            "plan",
+            "--instruction",
+            D3_INSTRUCTION,
+            "--backend",
+            "openai",
+            "--openai-base-url",
+            "http://flags.test/v1",
+        ]
+        assert run([*argv, "--openai-model", "flag-model", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["step"] == "Pick the red block" and data["model"] == "flag-model"
+    assert json.loads(chat.calls[0].request.content)["model"] == "flag-model"

@@ -212,7 +212,7 @@ async def test_readyz_checks_that_the_endpoint_answers(models_endpoint):
         ready = await client.get("/readyz")
     assert ready.status_code == 200
     assert ready.json()["endpoint"] == models_endpoint and ready.json()["endpoint_answers"] is True
-    assert ready.json()["plan_timeout_s"] == 2 * 30.0 + 5.0
+    assert ready.json()["plan_timeout_s"] == 30.0 + 5.0, "one budget per plan, completions included, plus a margin"
 
 
 async def test_readyz_without_an_endpoint_is_503_saying_so():
@@ -225,3 +225,43 @@ async def test_readyz_without_an_endpoint_is_503_saying_so():
     assert ready.status_code == 503 and ready.headers["content-type"] == "application/problem+json"
     assert f"the openai endpoint does not answer: GET {base}/models" in ready.json()["detail"]
     assert ready.json()["extensions"] == {"load_failed": False}, "the endpoint may come up later"
+
+
+@pytest.mark.parametrize(
+    "reply",
+    [
+        "1. Pick the red block",
+        '"Pick the red block."',
+        "Step: Pick the red block.",
+        "Next step: Pick the red block, [Constraint: The robot is holding red block].",
+        "**Pick the red block**",
+        "- Pick the red block",
+        "Sure! Here is the next step:\n(5) Pick the red block, [Constraint: The robot is holding red block]",
+        "Step 5: \u201cPick the red block\u201d",
+    ],
+)
+def test_parse_reply_reads_the_usual_shapes_of_a_chat_reply(reply):
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
+    step, written = parse_reply(reply, skills, constraints)
+    assert step == "Pick the red block"
+    assert written in ([], ["The robot is holding red block"])
+
+
+async def test_a_retry_that_repeats_the_unusable_reply_is_a_502_saying_so(fake_llm):
+    llm = FakeLLM("Juggle the blocks.", "Juggle the blocks.")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502 and len(llm.requests) == 2
+    assert "repeated its unusable reply" in r.json()["detail"]
+
+
+async def test_no_retry_once_the_plans_budget_is_spent(fake_llm):
+    llm = FakeLLM("Juggle the blocks.", "Pick the red block")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_timeout_s=0.5))) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+        ready = (await client.get("/readyz")).json()
+    assert r.status_code == 502 and len(llm.requests) == 1, "a retry would overrun the plan's budget"
+    assert "budget is spent" in r.json()["detail"]
+    assert ready["plan_timeout_s"] == 0.5 + 5.0

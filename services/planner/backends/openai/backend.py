@@ -1,7 +1,15 @@
 """``openai``: any OpenAI-compatible ``/v1/chat/completions`` endpoint (GPT-4 as in paper 4.1,
 vLLM, llama.cpp, Ollama) at temperature 0; the reply is parsed and validated against the
-admissible skills and constraints, retried once with the error appended, else a 502 problem."""
+admissible skills and constraints, retried once with the error appended, else a 502 problem.
 
+One budget per plan: ``PLANNER_OPENAI_TIMEOUT_S`` bounds the whole plan, its completions
+included (the retry gets what is left), and the backend advertises it plus a margin as its
+``plan_timeout_s`` on ``/readyz``, which the orchestrator's plan timeout defaults to: the
+backend's budget always fits inside the orchestrator's. A 502 is a deterministic failure (at
+temperature 0 the same request gets the same reply), which the orchestrator never retries; a
+retry that gets the very reply it corrected says so in the problem."""
+
+import asyncio
 import time
 
 import httpx
@@ -13,6 +21,11 @@ from services.planner.backends.openai.replies import ReplyError, parse_reply
 from services.planner.config import PlannerSettings
 from services.planner.prompt import few_shot, header, render_task
 from services.planner.responses import plan_response
+
+PLAN_MARGIN_S = 5.0
+"""What ``plan_timeout_s`` adds to the plan's budget: the prompt, the parsing and the answer."""
+MIN_RETRY_S = 1.0
+"""The least budget left worth a retry; with less, the first reply's error is the answer."""
 
 ANSWER_FORMAT = (
     "Answer with one line: the next step, written exactly as one of the admissible skills (or Done), "
@@ -31,14 +44,23 @@ def user_message(request: PlanRequest) -> str:
     return f"{few_shot(request.scene)}\n\n{render_task(request.instruction, request.history)}"
 
 
+def _unusable(detail: str, reply: str) -> ServiceError:
+    return ServiceError(
+        502,
+        "Upstream LLM reply unusable",
+        f"{detail} (last reply: {reply[:200]!r})",
+        extensions={"reply": reply[:500]},
+    )
+
+
 class OpenAIPlanner(PlannerBackend):
     name = "openai"
 
     def __init__(self, settings: PlannerSettings) -> None:
         self.settings = settings
         self.model_id = settings.openai_model
-        # a plan may make two completions (the reply retried once with its error appended)
-        self.plan_timeout_s = 2 * settings.openai_timeout_s + 5.0
+        # one budget for the plan, both completions included (module docstring)
+        self.plan_timeout_s = settings.openai_timeout_s + PLAN_MARGIN_S
         headers = {}
         if settings.openai_api_key is not None:
             headers["Authorization"] = f"Bearer {settings.openai_api_key.get_secret_value()}"
@@ -46,7 +68,8 @@ class OpenAIPlanner(PlannerBackend):
             base_url=settings.openai_base_url, headers=headers, timeout=settings.openai_timeout_s
         )
 
-    async def _complete(self, messages: list[dict]) -> str:
+    async def _complete(self, messages: list[dict], deadline: float) -> str:
+        """One completion within what is left of the plan's budget (``deadline``, loop time)."""
         body = {
             "model": self.settings.openai_model,
             "messages": messages,
@@ -54,11 +77,16 @@ class OpenAIPlanner(PlannerBackend):
             "max_tokens": self.settings.openai_max_tokens,
         }
         where = f"{self.settings.openai_base_url}/chat/completions"
+        budget = self.settings.openai_timeout_s
+        left = deadline - asyncio.get_running_loop().time()
         try:
-            response = await self._client.post("/chat/completions", json=body)
-        except httpx.TimeoutException as exc:
+            async with asyncio.timeout(max(0.0, left)):
+                response = await self._client.post("/chat/completions", json=body, timeout=max(0.001, left))
+        except (httpx.TimeoutException, TimeoutError) as exc:
             raise ServiceError(
-                504, "Upstream LLM timed out", f"{where} gave no answer within {self.settings.openai_timeout_s} s"
+                504,
+                "Upstream LLM timed out",
+                f"{where} gave no answer within the plan's budget of {budget:g} s (PLANNER_OPENAI_TIMEOUT_S)",
             ) from exc
         except httpx.HTTPError as exc:
             raise ServiceError(502, "Upstream LLM unreachable", f"{where}: {type(exc).__name__}: {exc}") from exc
@@ -81,28 +109,28 @@ class OpenAIPlanner(PlannerBackend):
 
     async def plan(self, request: PlanRequest) -> PlanResponse:
         start = time.perf_counter()
+        deadline = asyncio.get_running_loop().time() + self.settings.openai_timeout_s
         messages = [
             {"role": "system", "content": system_message(request)},
             {"role": "user", "content": user_message(request)},
         ]
-        reply = await self._complete(messages)
+        reply = await self._complete(messages, deadline)
         try:
             step, constraints = parse_reply(reply, request.admissible_skills, request.admissible_constraints)
         except ReplyError as first:
+            if deadline - asyncio.get_running_loop().time() < MIN_RETRY_S:
+                raise _unusable(f"the reply did not parse: {first}, and the plan's budget is spent", reply) from first
             messages += [
                 {"role": "assistant", "content": reply},
                 {"role": "user", "content": f"That answer cannot be used: {first}. {ANSWER_FORMAT}"},
             ]
-            reply = await self._complete(messages)
+            retried = await self._complete(messages, deadline)
+            if retried.strip() == reply.strip():
+                raise _unusable(f"the model repeated its unusable reply when told why: {first}", reply) from first
             try:
-                step, constraints = parse_reply(reply, request.admissible_skills, request.admissible_constraints)
+                step, constraints = parse_reply(retried, request.admissible_skills, request.admissible_constraints)
             except ReplyError as second:
-                raise ServiceError(
-                    502,
-                    "Upstream LLM reply unusable",
-                    f"the reply did not parse twice: {first}; then {second} (last reply: {reply[:200]!r})",
-                    extensions={"reply": reply[:500]},
-                ) from second
+                raise _unusable(f"the reply did not parse twice: {first}; then {second}", retried) from second
         return plan_response(
             request,
             step,

@@ -8,8 +8,22 @@ from services.planner.grounding import ground_constraints
 from services.planner.prompt import DONE
 from services.planner.skills import ground_step
 
-_NUMBER = re.compile(r"^\s*\(\d+\)\s*")
+# What chat models put around the step: "(5) ", "1. ", "- ", "**...**", "Step: ", "Next step 5: ",
+# quotes, a trailing period. Stripped in turn until none is left.
+_DECORATION = re.compile(
+    r"^\s*(?:\(\d+\)|\d+\s*[.):]|[-*\u2022>]\s|(?:the\s+)?(?:next\s+)?(?:step|answer|action|plan)(?:\s*\d+)?\s*[:\-\u2013]|"
+    r"\*\*|__|`+|[\"'\u201c\u201d\u2018\u2019])\s*",
+    re.IGNORECASE,
+)
+_TRAILING = re.compile(r"(?:\s*(?:\*\*|__|`+|[\"'\u201c\u201d\u2018\u2019.,;:!]))+\s*$")
 _CONSTRAINT = re.compile(r"\[\s*constraints?\s*:(?P<body>[^\]]*)\]", re.IGNORECASE)
+
+
+def clean_step(text: str) -> str:
+    """'1. **Pick the blue block.**' → 'Pick the blue block' (numbering, labels, markup, quotes)."""
+    while (stripped := _TRAILING.sub("", _DECORATION.sub("", text, count=1))) != text:
+        text = stripped
+    return text.strip()
 
 
 class ReplyError(ValueError):
@@ -17,16 +31,23 @@ class ReplyError(ValueError):
 
 
 def parse_reply(reply: str, admissible_skills: list[str], admissible_constraints: list[str]) -> tuple[str, list[str]]:
-    """'(5) Pick the red block, [Constraint: The robot is holding red block]' → step, constraints."""
+    """'(5) Pick the red block, [Constraint: The robot is holding red block]' → step, constraints.
+
+    The usual shapes of a chat reply are read too: a numbered or bulleted line ("1. Pick the blue
+    block"), a label ("Step: ...", "Next step: ..."), quotes, markup and a trailing period; the
+    first line that names an admissible step is the answer (a model may open with "Sure!")."""
     lines = [line.strip() for line in reply.strip().splitlines() if line.strip()]
     if not lines:
         raise ReplyError("the reply is empty")
-    line = _NUMBER.sub("", lines[0])
-    match = _CONSTRAINT.search(line)
-    step_text = (line[: match.start()] if match else line.split("[")[0]).strip().rstrip(",.").strip()
-    step = ground_step(step_text, admissible_skills)
+    step, match, first_text = None, None, None
+    for line in lines:
+        match = _CONSTRAINT.search(line)
+        step_text = clean_step(line[: match.start()] if match else line.split("[")[0])
+        first_text = step_text if first_text is None else first_text
+        if step_text and (step := ground_step(step_text, admissible_skills)) is not None:
+            break
     if step is None:
-        raise ReplyError(f"the step {step_text!r} is not one of the admissible skills")
+        raise ReplyError(f"the step {first_text!r} is not one of the admissible skills")
     if step == DONE:
         return DONE, []
     texts = split_constraints(match.group("body")) if match else []
