@@ -33,6 +33,19 @@ EXAMPLE_RECORD = {
     "started_at": None,
     "ended_at": None,
     "request": {**EXAMPLE_TASK, "scene": "tabletop"},
+    "grounding": {
+        "instruction": "Stack blocks in the order of blue, red, and green",
+        "goal": {
+            "family": "stack_in_order",
+            "scene": "tabletop",
+            "objects": ["blue block", "red block", "green block"],
+            "target": None,
+            "source": None,
+            "distance_m": None,
+        },
+        "grounded_by": "rules",
+        "backend": "symbolic",
+    },
     "result": None,
     "error": None,
 }

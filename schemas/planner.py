@@ -133,6 +133,28 @@ class GroundRequest(WireModel):
 
 
 class GroundResponse(ModelWork):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "backend": "symbolic",
+                    "model": "symbolic-planner",
+                    "latency_ms": 0.4,
+                    "goal": {
+                        "family": "stack_in_order",
+                        "scene": "tabletop",
+                        "objects": ["blue block", "red block", "green block"],
+                        "target": None,
+                        "source": None,
+                        "distance_m": None,
+                    },
+                    "instruction": "Stack blocks in the order of blue, red, and green",
+                    "grounded_by": "rules",
+                }
+            ]
+        }
+    )
+
     goal: GroundedGoal
     instruction: str = Field(description="The goal's canonical instruction (the sim's wording).")
     grounded_by: Literal["rules", "model"] = Field(

@@ -1,5 +1,5 @@
-"""Grounding an instruction in a scene's goal (``POST /v1/ground``; docs/design.md "Grounding an
-instruction"): what every backend's answer passes before it is returned."""
+"""Grounding an instruction in a scene's goal (``POST /v1/ground``; docs/design.md
+"Grounding an instruction"): what every backend's answer passes before it is returned."""
 
 import time
 

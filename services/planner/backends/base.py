@@ -31,8 +31,9 @@ class PlannerBackend(ABC):
 
     async def ground(self, request: GroundRequest) -> GroundResponse:
         """The goal a free-form instruction states in the scene of ``request.objects`` and
-        ``request.places`` (``POST /v1/ground``, before an episode; docs/design.md "Grounding an
-        instruction"). Raises ``language.goals.GoalError`` with the reason when it states none.
+        ``request.places`` (``POST /v1/ground``, before an episode; docs/design.md
+        "Grounding an instruction"). Raises ``language.goals.GoalError`` with the reason when it
+        states none.
 
         This default grounds with the paraphrase rules (``services/planner/paraphrase.py``),
         ``grounded_by="rules"``. A backend with a language model overrides it: it decodes, constrained
