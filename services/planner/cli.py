@@ -54,7 +54,7 @@ def planner_overrides(args: argparse.Namespace, backend: str | None) -> dict:
     return {name: value for name, value in fields.items() if value is not None}
 
 
-class InstructionRefused(Exception):
+class NotGrounded(Exception):
     """The planner grounded the instruction in no scene's goal; the message says why."""
 
 
@@ -72,7 +72,7 @@ def ground_request(instruction: str, scene: str) -> dict:
 
 async def ground(client, instruction: str, scene: str | None) -> dict:
     """``POST /v1/ground`` in ``scene`` (else each scene in turn): the grounded goal and its
-    canonical instruction, or :class:`InstructionRefused` with the planner's reasons."""
+    canonical instruction, or :class:`NotGrounded` with the planner's reasons."""
     reasons = []
     for candidate in [scene] if scene else ["tabletop", "room"]:
         response = await client.post("/v1/ground", json=ground_request(instruction, candidate))
@@ -80,10 +80,10 @@ async def ground(client, instruction: str, scene: str | None) -> dict:
         if response.status_code == 200:
             return data
         if response.status_code != 422:
-            raise InstructionRefused(f"{response.status_code} {data.get('title')}: {data.get('detail')}")
+            raise NotGrounded(f"{response.status_code} {data.get('title')}: {data.get('detail')}")
         reason = data["errors"][0]["reason"] if data.get("errors") else data.get("detail")
         reasons.append(reason if scene else f"{candidate}: {reason}")
-    raise InstructionRefused(f"instruction not grounded: {'; '.join(reasons)}")
+    raise NotGrounded(f"instruction not grounded: {'; '.join(reasons)}")
 
 
 def build_body(args: argparse.Namespace, grounded: dict) -> dict:
@@ -155,10 +155,7 @@ def plan_command(args: argparse.Namespace) -> int:
 
     try:
         grounded, status, data = asyncio.run(_call(args))
-    except InstructionRefused as exc:
-        print(f"doremi plan: {exc}")
-        return 2
-    except (ValidationError, OSError, ValueError, RuntimeError) as exc:
+    except (NotGrounded, ValidationError, OSError, ValueError, RuntimeError) as exc:
         print(f"doremi plan: {exc}")
         return 2
     if status != 200:
