@@ -55,3 +55,30 @@ def test_a_cancelled_step_is_barred_only_with_the_same_monitored_set():
     assert memory.barred("Place the red block on the blue block", ["The robot is holding red block"]) is not None
     assert memory.barred("Place the red block on the blue block", []) is None, "re-planned with another set"
     assert memory.refused_skills() == set(), "a cancelled skill stays admissible"
+
+
+async def test_a_step_cancelled_by_a_violation_is_not_run_again_unchanged_in_the_same_state(fake_stack, settings):
+    from schemas.planner import PlanResponse
+
+    stack = fake_stack()
+
+    @stack.planner.app.post("/v1/plan", include_in_schema=False)
+    async def stubborn(body: dict) -> PlanResponse:  # noqa: ARG001
+        # monitored by a constraint that does not hold: the monitor cancels the pick before it grasps
+        return PlanResponse(
+            backend="fake",
+            model="fake",
+            latency_ms=0,
+            step="Pick the green block",
+            done=False,
+            constraints=[],
+            active_constraints=["The robot is holding red block"],
+        )
+
+    stack.planner.app.router.routes.insert(0, stack.planner.app.router.routes.pop())
+    _, result = await run_episode(stack_task(), stack.services(), settings)
+    assert [s.outcome for s in result.steps] == ["aborted_violation"]
+    assert result.ended_reason == (
+        "no alternative: 'Pick the green block' was cancelled in this state by a violation (constraint violated: "
+        "The robot is holding red block), and the planner chose it again"
+    )
