@@ -118,3 +118,21 @@ def test_an_old_store_without_groundings_still_opens(tmp_path):
 
     record = asyncio.run(read())
     assert record.error == "boom" and record.grounding is None
+
+
+async def test_a_planner_that_cannot_ground_now_is_a_503_and_nothing_is_queued(fake_stack, settings):
+    from fastapi.responses import JSONResponse
+
+    stack = fake_stack()
+
+    @stack.planner.app.post("/v1/ground", include_in_schema=False)
+    async def broken(body: dict) -> JSONResponse:  # noqa: ARG001
+        return JSONResponse({"title": "Internal error", "status": 500}, status_code=500)
+
+    stack.planner.app.router.routes.insert(0, stack.planner.app.router.routes.pop())
+    app = create_app(settings, services=lambda request: stack.services())
+    async with running_app(app) as client:
+        r = await client.post("/v1/tasks", json={"task": "stack_in_order", "instruction": PARAPHRASE})
+        assert r.status_code == 503 and r.json()["title"] == "Planner unavailable"
+        assert "could not be grounded" in r.json()["detail"]
+        assert (await client.get("/v1/tasks")).json()["tasks"] == []
