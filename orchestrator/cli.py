@@ -10,6 +10,7 @@ import sys
 
 from schemas.orchestrator import ClockName, DetectorMode, PolicyName
 from schemas.tasks import SCENE_OF_TASK
+from services.planner.cli import add_openai_arguments, planner_overrides
 
 POLICIES = list(PolicyName.__args__)
 CLOCKS = list(ClockName.__args__)
@@ -27,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             f"--{name}-url", default=os.environ.get(env), help=f"{name} URL (env {env}); in process when unset"
         )
     add_backend_arguments(s)
+    add_openai_arguments(s)
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the transcript")
     p.add_argument(
         "--video", metavar="PATH", help="write the episode's film (.mp4 or .gif): frames bordered green/red by verdict"
@@ -118,8 +120,13 @@ def run_command(args: argparse.Namespace) -> int:
             video_format(args.video)  # a bad suffix fails before the episode runs
         except ValueError as exc:
             raise SystemExit(f"doremi run: --video: {exc}") from None
+    from orchestrator.grounding import InstructionRefused
+
     try:
         result = asyncio.run(_run(task, args))
+    except InstructionRefused as exc:
+        print(f"doremi run: {exc}", file=sys.stderr)
+        return 2
     except RuntimeError as exc:
         print(f"doremi run: {exc}", file=sys.stderr)
         if "detector" in str(exc).lower() and task.detector == "service":
@@ -138,6 +145,7 @@ async def _run(task, args):
     from orchestrator.clock import make_clock
     from orchestrator.config import OrchestratorSettings
     from orchestrator.engine import Episode
+    from orchestrator.grounding import ground_task, grounded_task
     from orchestrator.policies import make_policy
     from orchestrator.stack import needed_services, open_stack
     from orchestrator.transcript import Transcript
@@ -150,7 +158,9 @@ async def _run(task, args):
         include=needed_services(task.detector),
         planner_backend=args.planner_backend,
         detector_backend=args.detector_backend,
+        planner_settings=planner_overrides(args, None),
     ) as services:
+        task = grounded_task(task, await ground_task(task, services.planner))  # refused before any session
         emit = None if args.json else Transcript(sys.stdout)
         film = None
         if args.video:

@@ -6,11 +6,12 @@ import httpx
 import pytest
 import respx
 
+from language.goals import parse_goal
 from services.common.testing import running_app
 from services.planner.backends.openai.replies import ReplyError, parse_reply
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
-from services.planner.tasks import parse_task, vocabulary
+from services.planner.tasks import vocabulary
 from tests.planner.conftest import D3_INSTRUCTION
 
 BASE = "http://llm.test/v1"
@@ -23,7 +24,7 @@ def settings(**overrides) -> PlannerSettings:
 
 
 def plan_body(history=()) -> dict:
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     return {
         "instruction": D3_INSTRUCTION,
         "scene": "tabletop",
@@ -137,7 +138,7 @@ async def test_full_plan_through_the_chat_endpoint(fake_llm):
 
 
 def test_parse_reply_grounds_loose_phrasing():
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     step, cons = parse_reply(
         "place red block on brown block, [Constraint: red block on brown block]\nbecause...", skills, constraints
     )
@@ -147,7 +148,7 @@ def test_parse_reply_grounds_loose_phrasing():
 
 
 def test_parse_reply_refuses_an_inadmissible_constraint():
-    skills, constraints = vocabulary(parse_task(D3_INSTRUCTION))
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
     with pytest.raises(ReplyError, match="not one of the admissible constraints"):
         parse_reply("Pick the red block, [Constraint: The robot is holding purple block]", skills, constraints)
     with pytest.raises(ReplyError, match="cannot parse constraint"):
@@ -211,7 +212,7 @@ async def test_readyz_checks_that_the_endpoint_answers(models_endpoint):
         ready = await client.get("/readyz")
     assert ready.status_code == 200
     assert ready.json()["endpoint"] == models_endpoint and ready.json()["endpoint_answers"] is True
-    assert ready.json()["plan_timeout_s"] == 2 * 30.0 + 5.0
+    assert ready.json()["plan_timeout_s"] == 30.0 + 5.0, "one budget per plan, completions included, plus a margin"
 
 
 async def test_readyz_without_an_endpoint_is_503_saying_so():
@@ -224,3 +225,43 @@ async def test_readyz_without_an_endpoint_is_503_saying_so():
     assert ready.status_code == 503 and ready.headers["content-type"] == "application/problem+json"
     assert f"the openai endpoint does not answer: GET {base}/models" in ready.json()["detail"]
     assert ready.json()["extensions"] == {"load_failed": False}, "the endpoint may come up later"
+
+
+@pytest.mark.parametrize(
+    "reply",
+    [
+        "1. Pick the red block",
+        '"Pick the red block."',
+        "Step: Pick the red block.",
+        "Next step: Pick the red block, [Constraint: The robot is holding red block].",
+        "**Pick the red block**",
+        "- Pick the red block",
+        "Sure! Here is the next step:\n(5) Pick the red block, [Constraint: The robot is holding red block]",
+        "Step 5: \u201cPick the red block\u201d",
+    ],
+)
+def test_parse_reply_reads_the_usual_shapes_of_a_chat_reply(reply):
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
+    step, written = parse_reply(reply, skills, constraints)
+    assert step == "Pick the red block"
+    assert written in ([], ["The robot is holding red block"])
+
+
+async def test_a_retry_that_repeats_the_unusable_reply_is_a_502_saying_so(fake_llm):
+    llm = FakeLLM("Juggle the blocks.", "Juggle the blocks.")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502 and len(llm.requests) == 2
+    assert "repeated its unusable reply" in r.json()["detail"]
+
+
+async def test_no_retry_once_the_plans_budget_is_spent(fake_llm):
+    llm = FakeLLM("Juggle the blocks.", "Pick the red block")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_timeout_s=0.5))) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+        ready = (await client.get("/readyz")).json()
+    assert r.status_code == 502 and len(llm.requests) == 1, "a retry would overrun the plan's budget"
+    assert "budget is spent" in r.json()["detail"]
+    assert ready["plan_timeout_s"] == 0.5 + 5.0
