@@ -36,11 +36,16 @@ def _manager(request: Request) -> TaskManager:
     return request.app.state.manager
 
 
-async def _record(manager: TaskManager, task_id: str) -> TaskRecord:
+async def _record(manager: TaskManager, task_id: str, request: Request) -> TaskRecord:
+    """The task, if the calling client submitted it: another client's task is "not found" to it."""
+    client = request.state.client
     try:
-        return await manager.get(task_id)
+        record = await manager.get(task_id)
     except TaskNotFound:
-        raise ServiceError(404, "Task not found", f"no task {task_id!r}") from None
+        record = None
+    if record is None or (client is not None and record.client != client):
+        raise ServiceError(404, "Task not found", f"no task {task_id!r}")
+    return record
 
 
 @router.post(
@@ -51,7 +56,7 @@ async def _record(manager: TaskManager, task_id: str) -> TaskRecord:
 )
 async def create_task(body: TaskCreate, request: Request, response: Response) -> TaskAccepted:
     try:
-        record = await _manager(request).submit(body)
+        record = await _manager(request).submit(body, request.state.client)
     except QueueFull as exc:
         raise ServiceError(429, "Too many queued tasks", str(exc)) from None
     links = task_links(record.id, video=body.record_video)
@@ -63,12 +68,12 @@ async def create_task(body: TaskCreate, request: Request, response: Response) ->
 async def list_tasks(
     request: Request, status: TaskStatus | None = None, limit: int = Query(default=100, ge=1, le=1000)
 ) -> TaskList:
-    return TaskList(tasks=await _manager(request).list(status, limit))
+    return TaskList(tasks=await _manager(request).list(status, limit, request.state.client))
 
 
 @router.get("/tasks/{task_id}", response_model=TaskRecord, responses=NOT_FOUND)
 async def get_task(task_id: TaskId, request: Request) -> TaskRecord:
-    return await _record(_manager(request), task_id)
+    return await _record(_manager(request), task_id, request)
 
 
 @router.delete(
@@ -78,7 +83,7 @@ async def get_task(task_id: TaskId, request: Request) -> TaskRecord:
 )
 async def cancel_task(task_id: TaskId, request: Request) -> TaskRecord:
     manager = _manager(request)
-    await _record(manager, task_id)
+    await _record(manager, task_id, request)
     try:
         return await manager.cancel(task_id)
     except TaskFinished as exc:
@@ -104,7 +109,7 @@ async def task_events(
     last_event_id: str | None = Header(default=None),
 ) -> StreamingResponse:
     manager = _manager(request)
-    await _record(manager, task_id)
+    await _record(manager, task_id, request)
     if last_event_id is not None:
         try:
             seq = int(last_event_id)
@@ -157,7 +162,7 @@ async def task_frame(
     """A frame the detector judged, as the sim sent it; its ``detector_tick`` event names it (``data.frame``).
     The last ``frames_kept`` of each episode are kept (orchestrator/frames.py)."""
     manager = _manager(request)
-    await _record(manager, task_id)
+    await _record(manager, task_id, request)
     judged = await manager.frame(task_id, frame)
     if judged is None:
         raise ServiceError(
@@ -185,7 +190,7 @@ async def task_frame(
 )
 async def task_video(task_id: TaskId, request: Request) -> FileResponse:
     """The episode's film (MP4): detector frames bordered green/red, captioned (Figures 11-12)."""
-    record = await _record(_manager(request), task_id)
+    record = await _record(_manager(request), task_id, request)
     if not record.request.record_video:
         raise ServiceError(404, "No video", f"task {task_id!r} was not submitted with record_video=true")
     path = task_video_path(request.app.state.settings, task_id)

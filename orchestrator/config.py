@@ -2,10 +2,11 @@
 
 from functools import lru_cache
 
-from pydantic import Field, model_validator
+from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import SettingsConfigDict
 
-from services.common.settings import ServiceSettings
+from services.common.auth import is_loopback, parse_entries, read_secret
+from services.common.settings import ServiceSettings, SettingsError
 
 
 class OrchestratorSettings(ServiceSettings):
@@ -92,11 +93,38 @@ class OrchestratorSettings(ServiceSettings):
         description="Detector ticks in a row without an answer after which the episode fails (fault policy).",
     )
 
+    service_token: SecretStr | None = Field(
+        default=None,
+        description="This orchestrator's 'client:token' entry in the planner's, detector's and sim's tokens lists; "
+        "its token goes with every call to them. Unset: calls carry none.",
+    )
+    service_token_file: str | None = Field(default=None, description="A secret file holding service_token.")
+
     @model_validator(mode="after")
     def _backoff_consistent(self) -> "OrchestratorSettings":
         if self.backoff_max_s < self.backoff_base_s:
             raise ValueError("backoff_max_s must be >= backoff_base_s")
         return self
+
+    @model_validator(mode="after")
+    def _token_beyond_loopback(self) -> "OrchestratorSettings":
+        # the task API holds every task's request, result, frames and films: off this machine only with a token
+        if not is_loopback(self.host) and self.tokens is None and self.tokens_file is None:
+            raise ValueError(
+                f"host {self.host!r} listens beyond loopback: set tokens or tokens_file (the clients' bearer tokens)"
+            )
+        return self
+
+    def service_bearer(self) -> str | None:
+        """The token of ``service_token`` (or ``service_token_file``) sent to the services, or None."""
+        inline = self.service_token.get_secret_value() if self.service_token is not None else None
+        text = read_secret(inline, self.service_token_file, "ORCH_SERVICE_TOKEN")
+        if text is None:
+            return None
+        entries = parse_entries(text, "ORCH_SERVICE_TOKEN")
+        if len(entries) != 1:
+            raise SettingsError(f"ORCH_SERVICE_TOKEN: holds {len(entries)} 'client:token' entries; give one")
+        return next(iter(entries.values()))
 
     def time_limit_for(self, scene: str) -> float | None:
         """The override of ``scene``'s episode limit, or None to take the sim's (SessionInfo.time_limit_s)."""

@@ -52,7 +52,7 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         manager = TaskManager(settings, store, bus, factory, EpisodeMetrics(app.state.metrics))
         app.state.manager = manager
         interrupted = await manager.recover()
-        return {"backend": "sqlite", "db_path": settings.db_path, "interrupted_on_start": len(interrupted)}
+        return {"backend": "sqlite", "interrupted_on_start": len(interrupted)}
 
     async def close(app: FastAPI) -> None:
         manager = getattr(app.state, "manager", None)

@@ -151,10 +151,11 @@ class TaskManager:
         else:
             log.info("closed %d sim session(s) of interrupted tasks", len(sessions))
 
-    async def submit(self, request: TaskCreate) -> TaskRecord:
+    async def submit(self, request: TaskCreate, client: str | None = None) -> TaskRecord:
+        """Queue an episode on behalf of ``client`` (its token's name; None without tokens)."""
         if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
             raise QueueFull(f"{self.settings.max_queued_tasks} tasks are already queued (max_queued_tasks)")
-        record = TaskRecord(id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request)
+        record = TaskRecord(id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request, client=client)
         await self.store.insert_task(record)
         self.bus.channel(record.id).emit(
             "task_queued", None, {"policy": request.policy, "task": request.task, "seed": request.seed}
@@ -173,8 +174,9 @@ class TaskManager:
             raise TaskNotFound(task_id)
         return record
 
-    async def list(self, status: str | None = None, limit: int = 100) -> list[TaskRecord]:
-        stored = {r.id: r for r in await self.store.list_tasks(status, limit)}
+    async def list(self, status: str | None = None, limit: int = 100, client: str | None = None) -> list[TaskRecord]:
+        """The newest tasks (of ``client`` only, unless None)."""
+        stored = {r.id: r for r in await self.store.list_tasks(status, limit, client)}
         for record in self.records.values():  # the live view is fresher than the store
             if record.id in stored:
                 stored[record.id] = record

@@ -10,7 +10,8 @@ deployment would). Every caller builds its stack here:
 - ``doremi eval`` (``evaluation/engine.py``): all in-process, one stack per worker process;
 - the tests: prebuilt fake apps (``apps=``), or ``clients_over`` on httpx clients they made.
 
-Every call of every client follows one fault policy, :class:`CallPolicy` — the per-service
+Every call carries the orchestrator's service token, if it has one (``ORCH_SERVICE_TOKEN``,
+services/common/auth.py). Every call of every client follows one fault policy, :class:`CallPolicy` — the per-service
 timeouts and the retries of ``OrchestratorSettings`` (orchestrator/README.md "Fault policy").
 
     async with open_stack(settings, urls={"sim": "http://127.0.0.1:8103"}) as services:
@@ -138,6 +139,8 @@ async def open_stack(
     wanted = set(include)
     if unknown := wanted - set(SERVICES):
         raise ValueError(f"unknown service(s) {', '.join(sorted(unknown))}; valid: {', '.join(SERVICES)}")
+    token = settings.service_bearer()
+    headers = {"Authorization": f"Bearer {token}"} if token else {}
     async with AsyncExitStack() as exit_stack:
         http: dict[str, httpx.AsyncClient] = {}
         for name in SERVICES:
@@ -149,4 +152,5 @@ async def open_stack(
                 app = apps[name] if name in apps else service_app(name, backends.get(name))
                 client = running_app(app, base_url=f"http://{name}", wait_ready=wait_ready)
             http[name] = await exit_stack.enter_async_context(client)
+            http[name].headers.update(headers)
         yield clients_over(http, CallPolicy.from_settings(settings))

@@ -24,7 +24,8 @@ CREATE TABLE IF NOT EXISTS tasks (
     ended_at TEXT,
     request TEXT NOT NULL,
     result TEXT,
-    error TEXT
+    error TEXT,
+    client TEXT
 );
 CREATE INDEX IF NOT EXISTS tasks_status ON tasks (status);
 CREATE TABLE IF NOT EXISTS events (
@@ -46,7 +47,7 @@ CREATE TABLE IF NOT EXISTS frames (
 );
 """
 
-_TASK_FIELDS = ("id", "status", "created_at", "started_at", "ended_at", "request", "result", "error")
+_TASK_FIELDS = ("id", "status", "created_at", "started_at", "ended_at", "request", "result", "error", "client")
 
 
 def utcnow() -> datetime:
@@ -74,6 +75,9 @@ class TaskStore:
         self._conn.execute("PRAGMA journal_mode=WAL")
         self._conn.execute("PRAGMA synchronous=NORMAL")
         self._conn.executescript(_SCHEMA)
+        columns = {row[1] for row in self._conn.execute("PRAGMA table_info(tasks)")}
+        if "client" not in columns:  # a database written before tasks were bound to their clients
+            self._conn.execute("ALTER TABLE tasks ADD COLUMN client TEXT")
         self._conn.commit()
 
     async def close(self) -> None:
@@ -104,17 +108,16 @@ class TaskStore:
         rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE id = ?", (task_id,))
         return _task_from_row(rows[0]) if rows else None
 
-    async def list_tasks(self, status: str | None = None, limit: int = 100) -> list[TaskRecord]:
-        if status:
-            rows = await self._run(
-                self._query,
-                f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE status = ? ORDER BY created_at DESC LIMIT ?",
-                (status, limit),
-            )
-        else:
-            rows = await self._run(
-                self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks ORDER BY created_at DESC LIMIT ?", (limit,)
-            )
+    async def list_tasks(
+        self, status: str | None = None, limit: int = 100, client: str | None = None
+    ) -> list[TaskRecord]:
+        """The newest tasks, of one status and of one client (None: any)."""
+        rows = await self._run(
+            self._query,
+            f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE (?1 IS NULL OR status = ?1) "
+            "AND (?2 IS NULL OR client = ?2) ORDER BY created_at DESC LIMIT ?3",
+            (status, client, limit),
+        )
         return [_task_from_row(r) for r in rows]
 
     async def tasks_with_status(self, status: str) -> list[TaskRecord]:
@@ -211,6 +214,7 @@ def _task_row(record: TaskRecord) -> tuple:
         record.request.model_dump_json(),
         record.result.model_dump_json() if record.result else None,
         record.error,
+        record.client,
     )
 
 

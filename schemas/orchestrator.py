@@ -34,6 +34,7 @@ EXAMPLE_RECORD = {
     "request": {**EXAMPLE_TASK, "scene": "tabletop"},
     "result": None,
     "error": None,
+    "client": "operator",
 }
 StepOutcome = Literal["succeeded", "failed", "aborted_violation", "aborted_replan", "aborted_time_limit", "cancelled"]
 
@@ -157,6 +158,11 @@ class TaskRecord(WireModel):
     request: TaskCreate
     result: EpisodeResult | None = None
     error: str | None = None
+    client: str | None = Field(
+        default=None,
+        description="The client that submitted it (its token's name, ORCH_TOKENS); only it sees the task. "
+        "None when the orchestrator asks for no token.",
+    )
 
 
 class TaskAccepted(WireModel):

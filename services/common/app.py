@@ -18,6 +18,9 @@ from fastapi import APIRouter, FastAPI
 from fastapi_offline import FastAPIOffline
 from pydantic import BaseModel
 
+from starlette.middleware.trustedhost import TrustedHostMiddleware
+
+from services.common.auth import credentials_of, trusted_hosts_of
 from services.common.errors import install_problem_handlers
 from services.common.health import health_router
 from services.common.limits import BodySizeLimitMiddleware
@@ -95,12 +98,14 @@ def build_app(
     app.state.service_name = service_name
     app.state.check = check
     app.state.settings = settings
+    app.state.credentials = credentials_of(settings)
     app.state.ready = False
     app.state.metrics = ServiceMetrics(service_name)
     install_problem_handlers(app)
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
     app.add_middleware(BodySizeLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     app.add_middleware(RequestLogMiddleware)
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=trusted_hosts_of(settings))
     app.include_router(health_router())
     app.include_router(metrics_router())
     for router in routers:

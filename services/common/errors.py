@@ -1,5 +1,6 @@
 """One error type per service, mapped to RFC 9457 problem JSON in one place."""
 
+import logging
 from collections.abc import Sequence
 from typing import Any
 
@@ -10,6 +11,8 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from schemas.problem import PROBLEM_MEDIA_TYPE, FieldError, Problem
+
+log = logging.getLogger("doremi.service")
 
 
 class ServiceError(Exception):
@@ -27,8 +30,10 @@ class ServiceError(Exception):
         errors: Sequence[FieldError] = (),
         type_: str = "about:blank",
         extensions: dict[str, Any] | None = None,
+        headers: dict[str, str] | None = None,
     ) -> None:
         super().__init__(detail or title)
+        self.headers = headers
         self.status = status
         self.title = title
         self.detail = detail
@@ -108,16 +113,19 @@ def install_problem_handlers(app: FastAPI) -> None:
                 instance=request.url.path,
                 errors=exc.errors,
                 extensions=exc.extensions,
-            )
+            ),
+            headers=exc.headers,
         )
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+        # the exception's text can hold paths and internals: it goes to the service's log, not to the client
+        log.error("%s %s failed", request.method, request.url.path, exc_info=exc)
         return problem_response(
             Problem(
                 title="Internal server error",
                 status=500,
-                detail=f"{type(exc).__name__}: {exc}",
+                detail="the service failed on this request; its log has the error",
                 instance=request.url.path,
             )
         )

@@ -6,6 +6,8 @@ route can answer, as the kit serves them:
 
 - 413 (body over ``max_body_bytes``), 415 (a body of another media type) and 422 (validation)
   for a route with a body; 422 for a route with parameters;
+- 401 without a token the service accepts, when it has a list of them
+  (:func:`services.common.auth.authenticate`, every ``/v1`` route);
 - 503 while the backend loads (:func:`require_ready`, every ``/v1`` route);
 - the route's own, given as ``responses=problems({404: "Session not found"})``.
 """
@@ -17,11 +19,13 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.routing import APIRoute
 
 from schemas.problem import PROBLEM_MEDIA_TYPE, FieldError, Problem
+from services.common.auth import authenticate
 from services.common.errors import ServiceError
 
 PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
 
 KIT_TITLES = {
+    401: "Unauthorized",
     413: "Request body too large",
     415: "Unsupported media type",
     422: "Request validation failed",
@@ -85,6 +89,8 @@ class ServiceRoute(APIRoute):
             kit |= {413: KIT_TITLES[413], 415: KIT_TITLES[415], 422: KIT_TITLES[422]}
         elif has_params:
             kit[422] = KIT_TITLES[422]
+        if any(d.dependency is authenticate for d in self.dependencies):
+            kit[401] = KIT_TITLES[401]
         if any(d.dependency is require_ready for d in self.dependencies):
             kit[503] = KIT_TITLES[503]
         params = self.dependant.query_params or self.dependant.header_params or self.dependant.path_params
@@ -118,6 +124,7 @@ class ServiceRoute(APIRoute):
 
 
 def service_router(prefix: str = "/v1", *, ready: bool = True) -> APIRouter:
-    """A router of :class:`ServiceRoute` whose routes wait for the backend (503 until it is loaded)."""
-    dependencies = [Depends(require_ready)] if ready else []
+    """A router of :class:`ServiceRoute` whose routes ask for a token (when the service has a list)
+    and wait for the backend (503 until it is loaded)."""
+    dependencies = [Depends(authenticate)] + ([Depends(require_ready)] if ready else [])
     return APIRouter(prefix=prefix, dependencies=dependencies, route_class=ServiceRoute)

@@ -3,7 +3,7 @@
 import re
 from typing import Any, Self
 
-from pydantic import Field, ValidationError
+from pydantic import Field, SecretStr, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -21,6 +21,17 @@ class ServiceSettings(BaseSettings):
     port: int = Field(default=8100, ge=1, le=65535)
     max_body_bytes: int = Field(default=1_048_576, ge=1024, description="Larger request bodies get a 413 problem.")
     threads: int = Field(default=1, ge=1, le=256, description="torch/BLAS/OpenMP/llvmpipe threads of this process.")
+    tokens: SecretStr | None = Field(
+        default=None,
+        description="Clients the /v1 routes accept: 'client:token' entries separated by commas or newlines (a token "
+        "of 16 characters or more); unset, with no tokens_file: no token is asked for.",
+    )
+    tokens_file: str | None = Field(default=None, description="A secret file of 'client:token' entries, one a line.")
+    trusted_hosts: str = Field(
+        default="*",
+        description="Host header values served, comma-separated ('*.example.org' matches subdomains; '*': any); "
+        "a request for another host gets a 400.",
+    )
     log_level: str = Field(
         default="info",
         pattern="^(critical|error|warning|info|debug|trace)$",

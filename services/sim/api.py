@@ -56,7 +56,7 @@ def _metrics(request: Request) -> SimMetrics:
 
 def _session(session_id: str, request: Request) -> Session:
     try:
-        return _manager(request).get(session_id)
+        return _manager(request).get(session_id, request.state.client)
     except SessionNotFound:
         raise ServiceError(404, "Session not found", f"no session {session_id!r}") from None
 
@@ -85,7 +85,7 @@ async def reap_expired(app) -> list[str]:
 async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
     await reap_expired(request.app)
     try:
-        session = await asyncio.to_thread(_manager(request).create, body)
+        session = await asyncio.to_thread(_manager(request).create, body, request.state.client)
     except TooManySessions as exc:
         raise ServiceError(429, "Too many sessions", str(exc)) from None
     except UnknownBackendError as exc:
@@ -98,7 +98,7 @@ async def create_session(body: SessionCreate, request: Request) -> SessionInfo:
 
 @router.get("/sessions", response_model=SessionList)
 async def list_sessions(request: Request) -> SessionList:
-    return SessionList(sessions=_manager(request).ids())
+    return SessionList(sessions=_manager(request).ids(request.state.client))
 
 
 @router.get("/sessions/{session_id}", response_model=SessionInfo, responses=NOT_FOUND)
@@ -196,7 +196,7 @@ async def check(session_id: SessionId, body: CheckRequest, request: Request) -> 
 )
 async def close_session(session_id: SessionId, request: Request) -> Response:
     try:
-        await asyncio.to_thread(_manager(request).remove, session_id)
+        await asyncio.to_thread(_manager(request).remove, session_id, request.state.client)
     except SessionNotFound:
         raise ServiceError(404, "Session not found", f"no session {session_id!r}") from None
     _metrics(request).closed()

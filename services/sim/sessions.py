@@ -25,10 +25,12 @@ class SessionManager:
     def __init__(self, settings: SimSettings) -> None:
         self.settings = settings
         self._sessions: dict[str, Session] = {}
+        self._owners: dict[str, str | None] = {}  # session id → the client that opened it
         self._lock = threading.Lock()
 
-    def create(self, spec: TaskSpec) -> Session:
-        """Build the scene (blocking: call off the event loop); raises SceneError for a bad spec."""
+    def create(self, spec: TaskSpec, owner: str | None = None) -> Session:
+        """Build the scene (blocking: call off the event loop); raises SceneError for a bad spec.
+        The session is ``owner``'s (the client's token name; None without tokens): only it may use it."""
         with self._lock:
             if len(self._sessions) >= self.settings.max_sessions:
                 raise TooManySessions(
@@ -43,11 +45,16 @@ class SessionManager:
                     f"{len(self._sessions)} sessions are open (max_sessions={self.settings.max_sessions})"
                 )
             self._sessions[session.id] = session
+            self._owners[session.id] = owner
         return session
 
-    def get(self, session_id: str) -> Session:
+    def _owned(self, session_id: str, owner: str | None) -> bool:
+        return session_id in self._sessions and self._owners.get(session_id) == owner
+
+    def get(self, session_id: str, owner: str | None = None) -> Session:
+        """``owner``'s session; another client's is not found (its id tells that client nothing)."""
         with self._lock:
-            session = self._sessions.get(session_id)
+            session = self._sessions.get(session_id) if self._owned(session_id, owner) else None
         if session is None:
             raise SessionNotFound(session_id)
         session.touch()
@@ -61,18 +68,22 @@ class SessionManager:
             stale = [s for s in self._sessions.values() if s.last_used < deadline]
             for session in stale:
                 del self._sessions[session.id]
+                self._owners.pop(session.id, None)
         for session in stale:
             log.warning("closing session %s: its lease of %.0f s ran out", session.id, self.settings.session_lease_s)
             session.close()
         return [s.id for s in stale]
 
-    def ids(self) -> list[str]:
+    def ids(self, owner: str | None = None) -> list[str]:
+        """The ids of ``owner``'s open sessions."""
         with self._lock:
-            return list(self._sessions)
+            return [sid for sid in self._sessions if self._owners.get(sid) == owner]
 
-    def remove(self, session_id: str) -> Session:
+    def remove(self, session_id: str, owner: str | None = None) -> Session:
         with self._lock:
-            session = self._sessions.pop(session_id, None)
+            session = self._sessions.pop(session_id, None) if self._owned(session_id, owner) else None
+            if session is not None:
+                del self._owners[session_id]
         if session is None:
             raise SessionNotFound(session_id)
         session.close()
@@ -80,7 +91,7 @@ class SessionManager:
 
     def close_all(self) -> list[str]:
         with self._lock:
-            sessions, self._sessions = list(self._sessions.values()), {}
+            sessions, self._sessions, self._owners = list(self._sessions.values()), {}, {}
         for session in sessions:
             session.close()
         return [s.id for s in sessions]
