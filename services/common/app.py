@@ -17,7 +17,6 @@ from typing import Any
 from fastapi import APIRouter, FastAPI
 from fastapi_offline import FastAPIOffline
 from pydantic import BaseModel
-
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from services.common.auth import credentials_of, trusted_hosts_of

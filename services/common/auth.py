@@ -15,6 +15,7 @@ The orchestrator calls the other services with its own entry of their lists
 import hmac
 import ipaddress
 from pathlib import Path
+from typing import Annotated
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -94,7 +95,7 @@ def is_loopback(host: str) -> bool:
 
 
 async def authenticate(
-    request: Request, credentials: HTTPAuthorizationCredentials | None = Depends(bearer)
+    request: Request, credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
 ) -> str | None:
     """FastAPI dependency of every ``/v1`` route: the calling client's name (None without tokens),
     also put on ``request.state.client``; a 401 problem for a missing or unknown token."""
