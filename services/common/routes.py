@@ -4,8 +4,9 @@ Each service's ``/v1`` routes come from :func:`service_router`, whose :class:`Se
 documents in the OpenAPI document every problem (``application/problem+json``, RFC 9457) the
 route can answer, as the kit serves them:
 
-- 413 (body over ``max_body_bytes``), 415 (a body of another media type) and 422 (validation)
-  for a route with a body; 422 for a route with parameters;
+- 400 (a body that cannot be parsed, e.g. not UTF-8), 413 (body over ``max_body_bytes``), 415 (a
+  body of another media type) and 422 (validation) for a route with a body; 422 for a route with
+  parameters;
 - 401 without a token the service accepts, when it has a list of them
   (:func:`services.common.auth.authenticate`, every ``/v1`` route);
 - 503 while the backend loads (:func:`require_ready`, every ``/v1`` route);
@@ -25,6 +26,7 @@ from services.common.errors import ServiceError
 PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
 
 KIT_TITLES = {
+    400: "Malformed request body",
     401: "Unauthorized",
     413: "Request body too large",
     415: "Unsupported media type",
@@ -86,7 +88,7 @@ class ServiceRoute(APIRoute):
         has_params = bool(self.dependant.query_params or self.dependant.path_params or self.dependant.header_params)
         kit = {}
         if has_body:
-            kit |= {413: KIT_TITLES[413], 415: KIT_TITLES[415], 422: KIT_TITLES[422]}
+            kit |= {400: KIT_TITLES[400], 413: KIT_TITLES[413], 415: KIT_TITLES[415], 422: KIT_TITLES[422]}
         elif has_params:
             kit[422] = KIT_TITLES[422]
         if any(d.dependency is authenticate for d in self.dependencies):
