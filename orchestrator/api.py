@@ -8,7 +8,7 @@ from fastapi.responses import FileResponse, StreamingResponse
 
 from orchestrator.events import sse_format
 from orchestrator.films import task_video_path
-from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound, task_links
+from orchestrator.manager import HintRefused, QueueFull, TaskFinished, TaskManager, TaskNotFound, task_links
 from schemas.orchestrator import EXAMPLE_TASK_ID, TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
 from services.common.errors import ServiceError
 from services.common.routes import problems, service_router
@@ -26,6 +26,21 @@ EVENTS_EXAMPLE = (
     '"sim_time_s": null, "wall_time": "2026-12-17T11:00:00Z", "data": {"policy": "doremi", "task": "stack_in_order", '
     '"seed": 3}}\n\n'
 )
+
+SSE_EVENT = {
+    "description": "One server-sent event (the stream is a sequence of them; ': keep-alive' comments carry none).",
+    "type": "object",
+    "required": ["id", "event", "data"],
+    "properties": {
+        "id": {"type": "string", "pattern": "^[0-9]+$", "description": "The event's seq."},
+        "event": {"type": "string", "description": "The event's kind."},
+        "data": {
+            "type": "string",
+            "contentMediaType": "application/json",
+            "contentSchema": {"$ref": "#/components/schemas/EpisodeEvent"},
+        },
+    },
+}
 
 
 class EventStreamResponse(StreamingResponse):
@@ -55,8 +70,15 @@ async def _record(manager: TaskManager, task_id: str, request: Request) -> TaskR
     responses=problems({429: "Too many queued tasks"}, "/v1/tasks"),
 )
 async def create_task(body: TaskCreate, request: Request, response: Response) -> TaskAccepted:
+    manager = _manager(request)
     try:
-        record = await _manager(request).submit(body, request.state.client)
+        await manager.check_hints(body)
+    except HintRefused as exc:
+        if not exc.checkable:
+            raise ServiceError(503, "Service not ready", str(exc)) from None
+        raise ServiceError.bad_field(exc.field, exc.reason) from None
+    try:
+        record = await manager.submit(body, request.state.client)
     except QueueFull as exc:
         raise ServiceError(429, "Too many queued tasks", str(exc)) from None
     links = task_links(record.id, video=body.record_video)
@@ -97,7 +119,7 @@ async def cancel_task(task_id: TaskId, request: Request) -> TaskRecord:
         200: {
             "description": "Server-sent events: one per episode event (`id` its seq, `event` its kind, `data` the "
             "EpisodeEvent as JSON), ': keep-alive' comments, closed after `task_ended`.",
-            "content": {"text/event-stream": {"schema": {"type": "string"}, "example": EVENTS_EXAMPLE}},
+            "content": {"text/event-stream": {"schema": SSE_EVENT, "example": EVENTS_EXAMPLE}},
         },
         **problems({400: "Invalid request", 404: "Task not found"}, f"{TASK}/events"),
     },
