@@ -84,6 +84,16 @@ class EpisodeMetrics:
             self.detection_time.labels(self.service).observe(detection)
 
 
+class HintRefused(Exception):
+    """A task's backend hint this orchestrator cannot honour: ``field`` and why."""
+
+    def __init__(self, field: str, reason: str, *, checkable: bool = True) -> None:
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
+        self.checkable = checkable
+
+
 class TaskManager:
     def __init__(
         self,
@@ -150,6 +160,31 @@ class TaskManager:
             log.warning("closing %d sim session(s) of interrupted tasks timed out", len(sessions))
         else:
             log.info("closed %d sim session(s) of interrupted tasks", len(sessions))
+
+    async def check_hints(self, request: TaskCreate) -> None:
+        """Honour a task's ``backends`` hints or refuse them (:class:`HintRefused`). Each service loads
+        one backend (``PLANNER_BACKEND``, ``DETECTOR_BACKEND``) and cannot switch per request, so a
+        hint is honoured when it names the backend the service runs, and refused otherwise."""
+        hints = {"planner": request.backends.planner, "detector": request.backends.detector}
+        if hints["detector"] and request.detector == "oracle":
+            raise HintRefused("body.backends.detector", "a detector='oracle' episode asks no detector")
+        services = None
+        for name, wanted in hints.items():
+            if not wanted:
+                continue
+            services = services or self.services(request)
+            service = getattr(services, name)
+            if service is None:
+                raise HintRefused(f"body.backends.{name}", f"this orchestrator has no {name}")
+            running = await service.backend()
+            if running is None:
+                raise HintRefused(f"body.backends.{name}", f"the {name} cannot say its backend now", checkable=False)
+            if running != wanted:
+                raise HintRefused(
+                    f"body.backends.{name}",
+                    f"the {name} runs the {running!r} backend and cannot switch per task; leave the hint out or "
+                    f"ask for {running!r} (the backend is chosen when the {name} starts: {name.upper()}_BACKEND)",
+                )
 
     async def submit(self, request: TaskCreate, client: str | None = None) -> TaskRecord:
         """Queue an episode on behalf of ``client`` (its token's name; None without tokens)."""

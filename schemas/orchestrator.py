@@ -40,7 +40,9 @@ StepOutcome = Literal["succeeded", "failed", "aborted_violation", "aborted_repla
 
 
 class BackendHints(WireModel):
-    """Optional per-task backend choices, passed to services that support per-request switching."""
+    """The backends a task asks for. The orchestrator honours a hint that names the backend its
+    planner or detector runs and refuses any other with a 422 (a service loads one backend when it
+    starts); ``doremi eval`` starts in-process services with the backends its jobs name."""
 
     planner: str | None = None
     detector: str | None = None

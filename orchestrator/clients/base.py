@@ -104,6 +104,15 @@ class ServiceClient:
         self.retry = retry
         self.retries_done = 0
 
+    async def backend(self) -> str | None:
+        """The backend the service runs (its /readyz ``backend``), or None when it cannot say now."""
+        try:
+            response = await self.request("GET", "/readyz", operation="readyz", safe=True)
+            backend = response.json().get("backend")
+        except (ServiceCallError, ValueError, AttributeError):
+            return None
+        return backend if isinstance(backend, str) else None
+
     async def request(
         self, method: str, path: str, *, operation: str, safe: bool, timeout_s: float | None = None, **kwargs: Any
     ) -> httpx.Response:

@@ -1,0 +1,31 @@
+"""A task's ``backends`` hints on the real planner: honoured when they name the backend it runs,
+refused with a 422 naming the field otherwise (a service loads one backend when it starts)."""
+
+from orchestrator.main import create_app
+from orchestrator.stack import open_stack
+from services.common.testing import running_app
+
+TASK = {
+    "task": "stack_in_order",
+    "instruction": "Stack blocks in the order of blue, red, and green",
+    "detector": "oracle",
+}
+
+
+async def test_a_hint_naming_the_running_backend_is_honoured_and_another_refused(settings):
+    async with open_stack(settings, include=["planner", "sim"]) as services:
+        app = create_app(settings, services=lambda request: services)
+        async with running_app(app) as client:
+            honoured = await client.post("/v1/tasks", json={**TASK, "backends": {"planner": "symbolic"}})
+            other = await client.post("/v1/tasks", json={**TASK, "backends": {"planner": "hf"}})
+            detector = await client.post("/v1/tasks", json={**TASK, "backends": {"detector": "compact"}})
+            listed = (await client.get("/v1/tasks")).json()["tasks"]
+    assert honoured.status_code == 202, honoured.text
+    assert other.status_code == 422 and detector.status_code == 422
+    assert other.headers["content-type"] == "application/problem+json"
+    [error] = other.json()["errors"]
+    assert error["field"] == "body.backends.planner"
+    assert "'symbolic'" in error["reason"] and "PLANNER_BACKEND" in error["reason"]
+    assert detector.json()["errors"][0]["field"] == "body.backends.detector"
+    assert "oracle" in detector.json()["errors"][0]["reason"]
+    assert [t["id"] for t in listed] == [honoured.json()["id"]]  # a refused task is not stored
