@@ -3,6 +3,12 @@
 #   PLANNER_BACKEND=hf PLANNER_HF_MODEL=lmsys/vicuna-13b-v1.5 DETECTOR_BACKEND=blip2 docker compose up
 # Ports, commands and variables here must agree with the Settings classes
 # (tests/foundation/test_compose.py checks that).
+#
+# Security (docs/design.md "Security"): only the orchestrator is published, on 127.0.0.1 unless
+# DOREMI_PUBLISH_HOST says otherwise; the planner, detector and sim sit on an internal network.
+# Tokens come from two secret files (never committed; scripts/make-secrets.sh writes fresh ones):
+#   secrets/orchestrator_tokens  the task API's clients, 'client:token' a line (ORCH_TOKENS_FILE)
+#   secrets/service_tokens       'orchestrator:token': the services accept it, the orchestrator sends it
 name: doremi
 
 x-image: &image
@@ -19,10 +25,12 @@ services:
     environment:
       PLANNER_HOST: 0.0.0.0
       PLANNER_PORT: "8101"
+      PLANNER_TOKENS_FILE: /run/secrets/service_tokens
+      PLANNER_TRUSTED_HOSTS: planner,127.0.0.1
       PLANNER_BACKEND: ${PLANNER_BACKEND:-symbolic}
       PLANNER_THREADS: ${PLANNER_THREADS:-1}
-    ports:
-      - "8101:8101"
+    networks: [internal]
+    secrets: [service_tokens]
     volumes:
       - model-cache:/cache
     healthcheck:
@@ -46,10 +54,12 @@ services:
     environment:
       DETECTOR_HOST: 0.0.0.0
       DETECTOR_PORT: "8102"
+      DETECTOR_TOKENS_FILE: /run/secrets/service_tokens
+      DETECTOR_TRUSTED_HOSTS: detector,127.0.0.1
       DETECTOR_BACKEND: ${DETECTOR_BACKEND:-compact}
       DETECTOR_THREADS: ${DETECTOR_THREADS:-1}
-    ports:
-      - "8102:8102"
+    networks: [internal]
+    secrets: [service_tokens]
     volumes:
       - model-cache:/cache
     healthcheck:
@@ -73,10 +83,12 @@ services:
     environment:
       SIM_HOST: 0.0.0.0
       SIM_PORT: "8103"
+      SIM_TOKENS_FILE: /run/secrets/service_tokens
+      SIM_TRUSTED_HOSTS: sim,127.0.0.1
       SIM_THREADS: ${SIM_THREADS:-1}
       MUJOCO_GL: ${MUJOCO_GL:-osmesa}
-    ports:
-      - "8103:8103"
+    networks: [internal]
+    secrets: [service_tokens]
     healthcheck:
       test: ["CMD", "python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8103/readyz').status != 200)"]
       interval: 5s
@@ -94,8 +106,13 @@ services:
       ORCH_DETECTOR_URL: http://detector:8102
       ORCH_SIM_URL: http://sim:8103
       ORCH_DB_PATH: /data/doremi.sqlite3
+      ORCH_TOKENS_FILE: /run/secrets/orchestrator_tokens
+      ORCH_SERVICE_TOKEN_FILE: /run/secrets/service_tokens
+      ORCH_TRUSTED_HOSTS: ${ORCH_TRUSTED_HOSTS:-localhost,127.0.0.1}
     ports:
-      - "8100:8100"
+      - "${DOREMI_PUBLISH_HOST:-127.0.0.1}:8100:8100"
+    networks: [internal, public]
+    secrets: [orchestrator_tokens, service_tokens]
     volumes:
       - orchestrator-data:/data
     depends_on:
@@ -115,3 +132,15 @@ services:
 volumes:
   orchestrator-data:
   model-cache:
+
+networks:
+  # No route off the host: the planner's openai backend needs one (add `public` to its networks).
+  internal:
+    internal: true
+  public:
+
+secrets:
+  orchestrator_tokens:
+    file: ./secrets/orchestrator_tokens
+  service_tokens:
+    file: ./secrets/service_tokens

@@ -11,6 +11,7 @@ import pytest
 from pydantic_settings import BaseSettings
 
 from doremi.services import SERVICES
+from services.common.auth import credentials_of
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPOSE_FILE = ROOT / "docker-compose.yml"
@@ -82,8 +83,9 @@ def test_command_port_and_env_agree_with_settings(config, service):
     assert fields["port"].default == spec.default_port
     assert settings_cls.model_config["env_prefix"] == spec.env_prefix
 
-    published = {int(p["target"]) for p in svc.get("ports", [])}
-    assert published == {port}
+    published = {(p.get("host_ip"), int(p["target"])) for p in svc.get("ports", [])}
+    # only the orchestrator is reachable from outside, and by default from this host alone
+    assert published == ({("127.0.0.1", port)} if service == "orchestrator" else set())
     for name, _value in env.items():
         if name == "MUJOCO_GL":
             continue
@@ -119,3 +121,39 @@ def test_orchestrator_waits_for_healthy_services_and_keeps_its_database(config):
         assert orch["environment"][f"ORCH_{name.upper()}_URL"] == f"http://{name}:{SERVICES[name].default_port}"
     db_dir = str(Path(orch["environment"]["ORCH_DB_PATH"]).parent)
     assert any(v["type"] == "volume" and v["target"] == db_dir for v in orch["volumes"])
+
+
+def test_only_the_orchestrator_leaves_the_internal_network_and_every_service_asks_for_tokens(config):
+    assert config["networks"]["internal"]["internal"] is True
+    for name, svc in config["services"].items():
+        prefix = SERVICES[name].env_prefix
+        env = svc["environment"]
+        assert set(svc["networks"]) == ({"internal", "public"} if name == "orchestrator" else {"internal"})
+        secret = "orchestrator_tokens" if name == "orchestrator" else "service_tokens"
+        assert env[f"{prefix}TOKENS_FILE"] == f"/run/secrets/{secret}"
+        assert secret in {s["source"] for s in svc["secrets"]}
+        assert "127.0.0.1" in env[f"{prefix}TRUSTED_HOSTS"].split(",")  # the health check's host
+    assert config["services"]["orchestrator"]["environment"]["ORCH_SERVICE_TOKEN_FILE"] == "/run/secrets/service_tokens"
+    assert set(config["secrets"]) == {"orchestrator_tokens", "service_tokens"}
+
+
+def test_make_secrets_writes_tokens_the_settings_accept(tmp_path):
+    root = tmp_path / "repo"
+    (root / "scripts").mkdir(parents=True)
+    script = root / "scripts" / "make-secrets.sh"
+    script.write_text((ROOT / "scripts" / "make-secrets.sh").read_text())
+    result = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=30)
+    assert result.returncode == 0, result.stderr
+    orchestrator = (root / "secrets" / "orchestrator_tokens").read_text()
+    service = (root / "secrets" / "service_tokens").read_text()
+    assert orchestrator.split(":", 1)[1].strip() in result.stdout
+    assert (root / "secrets" / "service_tokens").stat().st_mode & 0o077 == 0
+    clients = credentials_of(_settings_class("sim")(tokens_file=str(root / "secrets" / "service_tokens")))
+    assert clients.client(service.split(":", 1)[1].strip()) == "orchestrator"
+    orch = _settings_class("orchestrator")(
+        host="0.0.0.0",
+        tokens_file=str(root / "secrets" / "orchestrator_tokens"),
+        service_token_file=str(root / "secrets" / "service_tokens"),
+    )
+    assert orch.service_bearer() == service.split(":", 1)[1].strip()
+    assert credentials_of(orch).client(orchestrator.split(":", 1)[1].strip()) == "operator"
