@@ -3,7 +3,7 @@
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, StrictBool
 
 from schemas.base import WireModel
 from schemas.confusion import Confusion
@@ -68,7 +68,7 @@ class TaskCreate(TaskSpec):
         description="Default: the sim's limit for the scene (its session info's time_limit_s).",
     )
     backends: BackendHints = Field(default_factory=BackendHints)
-    record_video: bool = Field(
+    record_video: StrictBool = Field(
         default=False,
         description=(
             "Film the episode (the detector's frames bordered green/red, Figures 11-12); "

@@ -2,7 +2,7 @@
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, StrictBool, model_validator
 
 from schemas.base import WireModel
 
@@ -65,7 +65,7 @@ class TaskParams(WireModel):
     finish_distance_m: float | None = Field(
         default=None, ge=1.0, le=30.0, description="obstacle_avoidance: distance of the finish line."
     )
-    unseen: bool = Field(
+    unseen: StrictBool = Field(
         default=False, description="Use the unseen object set and random backgrounds (B.4), where the scene has them."
     )
 
