@@ -119,3 +119,13 @@ async def test_every_service_names_the_bad_field_or_limit(service, tmp_path):
     _assert_problem(extra_field_response, (422,), extra_field)
     _assert_problem(oversized, (413,), "body")
     assert "max_body_bytes=65536" in oversized.json()["errors"][0]["reason"]
+
+
+@pytest.mark.parametrize("value", [0, 1, "true"])
+async def test_a_boolean_field_takes_only_a_json_boolean(value, tmp_path):
+    task = {**TASK, "instruction": "Stack blocks in the order of blue, red, and green"}
+    async with running_app(_orchestrator(tmp_path)) as orchestrator, running_app(_sim()) as sim:
+        filmed = await _post(orchestrator, "/v1/tasks", "json", {**task, "record_video": value})
+        unseen = await _post(sim, "/v1/sessions", "json", {**TASK, "params": {"unseen": value}})
+    _assert_problem(filmed, (422,), "body.record_video")
+    _assert_problem(unseen, (422,), "body.params.unseen")
