@@ -111,7 +111,7 @@ class OrchestratorSettings(ServiceSettings):
         # the task API holds every task's request, result, frames and films: off this machine only with a token
         if not is_loopback(self.host) and self.tokens is None and self.tokens_file is None:
             raise ValueError(
-                f"host {self.host!r} listens beyond loopback: set tokens or tokens_file (the clients' bearer tokens)"
+                f"host {self.host!r} listens beyond loopback: set tokens or tokens_file (its clients' bearer secrets)"
             )
         return self
 

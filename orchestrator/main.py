@@ -34,6 +34,7 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
     """``services`` gives each task its clients (tests); by default one stack on the configured
     URLs (``ORCH_PLANNER_URL`` ...) serves every task, opened on start-up and closed on shutdown."""
     settings = settings or get_settings()
+    settings.service_bearer()  # an unreadable or malformed ORCH_SERVICE_TOKEN stops the start, naming it
 
     async def load(app: FastAPI) -> dict:
         store = TaskStore(settings.db_path)

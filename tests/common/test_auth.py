@@ -134,3 +134,10 @@ async def test_a_crash_answers_500_without_the_exception_text(caplog):
     assert crashed.headers["content-type"] == "application/problem+json"
     assert "secret" not in crashed.text and "RuntimeError" not in crashed.text
     assert "/secret/path/weights.bin" in caplog.text  # ... it went to the service's log instead
+
+
+def test_an_unreadable_service_token_stops_the_orchestrator_naming_it(tmp_path):
+    from orchestrator.main import create_app
+
+    with pytest.raises(SettingsError, match="ORCH_SERVICE_TOKEN_FILE=.*cannot read it"):
+        create_app(OrchestratorSettings(db_path=":memory:", service_token_file=str(tmp_path / "missing")))
