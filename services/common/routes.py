@@ -35,8 +35,9 @@ KIT_TITLES = {
 }
 
 
-def require_ready(request: Request) -> None:
-    """FastAPI dependency: 503 problem until the backend is loaded."""
+async def require_ready(request: Request) -> None:
+    """FastAPI dependency: 503 problem until the backend is loaded (async: a plain function would
+    be run on the thread pool, a thread hop on every request)."""
     state = request.app.state
     if not getattr(state, "ready", False):
         raise ServiceError(503, "Service not ready", getattr(state, "not_ready_reason", None) or "backend is loading")
