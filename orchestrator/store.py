@@ -1,7 +1,11 @@
 """SQLite persistence of tasks, episode results and the event log (the embedded default).
 
-One connection, used only from one worker thread: every statement runs off the event loop and
-all of them are serialised, so no two writers ever meet. WAL journaling keeps readers cheap.
+Writes go through one connection used only from one worker thread: they run off the event loop
+and are serialised, so no two writers ever meet. The API's point reads (a task, the task list, a
+frame: indexed lookups of well under a millisecond) run on a second, read-only connection on the
+event loop itself: WAL journaling lets them read the last commit without waiting for a writer,
+and under load a hop to a busy worker thread cost them hundreds of milliseconds
+(``benchmarks/api_load.py``). Long reads (an event log's replay, recovery) stay on the worker.
 """
 
 import asyncio
@@ -59,6 +63,7 @@ class TaskStore:
         self.path = path
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="orchestrator-sqlite")
         self._conn: sqlite3.Connection | None = None
+        self._reader: sqlite3.Connection | None = None  # used on the event loop's thread only
 
     async def _run(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
@@ -79,8 +84,16 @@ class TaskStore:
         if "client" not in columns:  # a database written before tasks were bound to their clients
             self._conn.execute("ALTER TABLE tasks ADD COLUMN client TEXT")
         self._conn.commit()
+        if self.path == ":memory:":  # one database per connection: the reader is the writer's
+            self._reader = self._conn
+        else:
+            self._reader = sqlite3.connect(self.path, check_same_thread=False)
+            self._reader.execute("PRAGMA query_only=ON")
 
     async def close(self) -> None:
+        if self._reader is not None and self._reader is not self._conn:
+            self._reader.close()
+        self._reader = None
         if self._conn is not None:
             await self._run(self._conn.close)
             self._conn = None
@@ -105,15 +118,14 @@ class TaskStore:
         )
 
     async def get_task(self, task_id: str) -> TaskRecord | None:
-        rows = await self._run(self._query, f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE id = ?", (task_id,))
+        rows = self._read(f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE id = ?", (task_id,))
         return _task_from_row(rows[0]) if rows else None
 
     async def list_tasks(
         self, status: str | None = None, limit: int = 100, client: str | None = None
     ) -> list[TaskRecord]:
         """The newest tasks, of one status and of one client (None: any)."""
-        rows = await self._run(
-            self._query,
+        rows = self._read(
             f"SELECT {', '.join(_TASK_FIELDS)} FROM tasks WHERE (?1 IS NULL OR status = ?1) "
             "AND (?2 IS NULL OR client = ?2) ORDER BY created_at DESC LIMIT ?3",
             (status, client, limit),
@@ -179,12 +191,15 @@ class TaskStore:
         )
 
     async def frame(self, task_id: str, index: int) -> JudgedFrame | None:
-        rows = await self._run(
-            self._query,
+        rows = self._read(
             "SELECT frame, sim_time_s, media_type, image FROM frames WHERE task_id = ? AND frame = ?",
             (task_id, index),
         )
         return JudgedFrame(rows[0][0], rows[0][1], rows[0][2], bytes(rows[0][3])) if rows else None
+
+    def _read(self, sql: str, params: tuple) -> list[tuple[Any, ...]]:
+        """A point read on the event loop (the read-only connection); see the module's docstring."""
+        return self._reader.execute(sql, params).fetchall()
 
     # -- in the worker thread ----------------------------------------------------------------
 
