@@ -7,7 +7,8 @@ errors (any transport error or non-2xx answer), the CPU the orchestrator process
 spent per request (the orchestrator's includes its episodes' work meanwhile), and whether the
 episodes were still running at the end of the load.
 
-    .venv/bin/python benchmarks/api_load.py [--requests 2000] [--concurrency 32] [--episodes 2] [--token T]
+    .venv/bin/python benchmarks/api_load.py [--requests 2000] [--concurrency 32] [--episodes 2] \\
+        [--warmup-ticks 10] [--token T]
 
 With ``--token`` the orchestrator asks for a bearer token (ORCH_TOKENS) and every GET sends it.
 """
@@ -40,15 +41,19 @@ TASK = {
 }
 
 
-async def judged_frame(client: httpx.AsyncClient, task_id: str) -> int:
-    """A frame the detector judged in the task (its first ``detector_tick``'s), kept in its ring."""
+async def judged_frame(client: httpx.AsyncClient, task_id: str, ticks: int) -> int:
+    """A frame the detector judged in the task, once it has judged ``ticks`` of them (the load starts on
+    episodes in their stride, past the detector's first, slower forwards)."""
+    seen = 0
     async with asyncio.timeout(120), client.stream("GET", f"/v1/tasks/{task_id}/events") as events:
         async for line in events.aiter_lines():
             if line.startswith("data:"):
                 event = json.loads(line[5:])
                 if event["kind"] == "detector_tick" and "frame" in event["data"]:
-                    return event["data"]["frame"]
-    raise RuntimeError(f"task {task_id} ended before a detector tick")
+                    seen += 1
+                    if seen >= ticks:
+                        return event["data"]["frame"]
+    raise RuntimeError(f"task {task_id} ended after {seen} detector ticks")
 
 
 class Connection:
@@ -85,9 +90,9 @@ class Connection:
             await self.writer.wait_closed()
 
 
-async def load(base: str, headers: dict, task_ids: list[str], n: int, concurrency: int, pid: int) -> dict:
+async def load(base: str, headers: dict, task_ids: list[str], n: int, concurrency: int, pid: int, ticks: int) -> dict:
     async with httpx.AsyncClient(base_url=base, headers=headers, timeout=30) as client:
-        frames = {task_id: await judged_frame(client, task_id) for task_id in task_ids}
+        frames = {task_id: await judged_frame(client, task_id, ticks) for task_id in task_ids}
     paths = ["/v1/tasks", "/healthz"]
     for task_id in task_ids:
         paths += [f"/v1/tasks/{task_id}", f"/v1/tasks/{task_id}/frames/{frames[task_id]}"]
@@ -150,6 +155,7 @@ def main() -> None:
     parser.add_argument("--requests", type=int, default=2000)
     parser.add_argument("--concurrency", type=int, default=32)
     parser.add_argument("--episodes", type=int, default=2)
+    parser.add_argument("--warmup-ticks", type=int, default=10, help="detector ticks of each episode before the load")
     parser.add_argument("--token", default=None, help="run the orchestrator with this token (client 'bench')")
     args = parser.parse_args()
 
@@ -184,7 +190,7 @@ def main() -> None:
             assert time.monotonic() < deadline, f"the episodes did not start: {statuses()}"
             time.sleep(0.2)
         load_before = os.getloadavg()
-        result = asyncio.run(load(base, headers, ids, args.requests, args.concurrency, pid))
+        result = asyncio.run(load(base, headers, ids, args.requests, args.concurrency, pid, args.warmup_ticks))
         load_ended = datetime.now(UTC)
         records = [httpx.get(f"{base}/v1/tasks/{i}", headers=headers, timeout=30).json() for i in ids]
         after = [r["status"] for r in records]
