@@ -2,11 +2,14 @@
 process) and a real headless Chromium driven by selenium. Skipped only where Chromium or its
 driver is not installed (``scripts/setup.sh`` installs both when run as root, as CI does)."""
 
+import os
 import shutil
 import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -23,16 +26,18 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-@pytest.fixture(scope="session")
-def orchestrator_url(tmp_path_factory):
+@contextmanager
+def serving(tmp_path_factory, name: str, env: dict[str, str] | None = None) -> Iterator[str]:
+    """``tests/browser/serve_dashboard.py`` on a free port, ``env`` added to its environment; its URL."""
     port = free_port()
-    db = tmp_path_factory.mktemp("orchestrator") / "orchestrator.sqlite3"
-    log = (tmp_path_factory.getbasetemp() / "orchestrator.log").open("w")
+    db = tmp_path_factory.mktemp(name) / "orchestrator.sqlite3"
+    log = (tmp_path_factory.getbasetemp() / f"{name}.log").open("w")
     process = subprocess.Popen(
         [sys.executable, "-m", "tests.browser.serve_dashboard", str(port), str(db)],
         cwd=REPO,
         stdout=log,
         stderr=subprocess.STDOUT,
+        env={**os.environ, **(env or {})},
     )
     url = f"http://127.0.0.1:{port}"
     try:
@@ -56,6 +61,12 @@ def orchestrator_url(tmp_path_factory):
         except subprocess.TimeoutExpired:
             process.kill()
         log.close()
+
+
+@pytest.fixture(scope="session")
+def orchestrator_url(tmp_path_factory):
+    with serving(tmp_path_factory, "orchestrator") as url:
+        yield url
 
 
 @pytest.fixture(scope="session")
