@@ -26,6 +26,7 @@ from pathlib import Path
 import httpx
 
 from doremi.services import SERVICES, START_ORDER
+from services.common.auth import is_loopback
 from services.common.serve import CANNOT_START
 
 DEFAULT_STATE_DIR = Path(".doremi")
@@ -64,6 +65,10 @@ def free_port(host: str = "127.0.0.1") -> int:
         return sock.getsockname()[1]
 
 
+LOOPBACK_HOSTS = "127.0.0.1,localhost"
+"""The Host values a service started on loopback serves (unless its ``*_TRUSTED_HOSTS`` says otherwise)."""
+
+
 def service_urls(host: str, ports: Mapping[str, int]) -> dict[str, str]:
     return {name: f"http://{host}:{port}" for name, port in ports.items()}
 
@@ -78,6 +83,8 @@ def _service_env(name: str, host: str, ports: Mapping[str, int], extra_env: Mapp
         env.setdefault(var, threads)
     env[f"{spec.env_prefix}HOST"] = host
     env[f"{spec.env_prefix}PORT"] = str(ports[name])
+    if is_loopback(host):  # a web page's DNS rebinding reaches loopback too: serve loopback names only
+        env.setdefault(f"{spec.env_prefix}TRUSTED_HOSTS", LOOPBACK_HOSTS)
     if name == "orchestrator":
         for other in ("planner", "detector", "sim"):
             if other in ports:

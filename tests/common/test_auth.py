@@ -141,3 +141,13 @@ def test_an_unreadable_service_token_stops_the_orchestrator_naming_it(tmp_path):
 
     with pytest.raises(SettingsError, match="ORCH_SERVICE_TOKEN_FILE=.*cannot read it"):
         create_app(OrchestratorSettings(db_path=":memory:", service_token_file=str(tmp_path / "missing")))
+
+
+def test_the_launcher_serves_only_loopback_names_on_loopback(monkeypatch):
+    from doremi.launcher import _service_env
+
+    monkeypatch.delenv("SIM_TRUSTED_HOSTS", raising=False)
+    assert _service_env("sim", "127.0.0.1", {"sim": 8103}, None)["SIM_TRUSTED_HOSTS"] == "127.0.0.1,localhost"
+    assert "SIM_TRUSTED_HOSTS" not in _service_env("sim", "0.0.0.0", {"sim": 8103}, None)
+    monkeypatch.setenv("SIM_TRUSTED_HOSTS", "sim.lan")
+    assert _service_env("sim", "127.0.0.1", {"sim": 8103}, None)["SIM_TRUSTED_HOSTS"] == "sim.lan"
