@@ -77,7 +77,7 @@ def _schema(url: str):
 
 def _run(url: str, service: str, ids: dict[str, str] | None = None) -> None:
     """``EXAMPLES[service]`` requests, valid and invalid, spread over every operation of the document;
-    with ``ids``, a third of the valid ones name those (a live session, a running task), not random ids."""
+    with ``ids``, a third of them are valid requests naming those (a live session, a running task)."""
     schema = _schema(url)
     strategies = [schema.as_strategy(GenerationMode.POSITIVE), schema.as_strategy(GenerationMode.NEGATIVE)]
     if ids:
