@@ -10,7 +10,7 @@ from orchestrator.clients import ServiceCallError
 from orchestrator.events import sse_format
 from orchestrator.films import task_video_path
 from orchestrator.grounding import InstructionRefused
-from orchestrator.manager import QueueFull, TaskFinished, TaskManager, TaskNotFound, task_links
+from orchestrator.manager import HintRefused, QueueFull, TaskFinished, TaskManager, TaskNotFound, task_links
 from schemas.orchestrator import EXAMPLE_TASK_ID, TaskAccepted, TaskCreate, TaskList, TaskRecord, TaskStatus
 from services.common.errors import ServiceError
 from services.common.routes import problems, service_router
@@ -29,6 +29,21 @@ EVENTS_EXAMPLE = (
     '"seed": 3}}\n\n'
 )
 
+SSE_EVENT = {
+    "description": "One server-sent event (the stream is a sequence of them; ': keep-alive' comments carry none).",
+    "type": "object",
+    "required": ["id", "event", "data"],
+    "properties": {
+        "id": {"type": "string", "pattern": "^[0-9]+$", "description": "The event's seq."},
+        "event": {"type": "string", "description": "The event's kind."},
+        "data": {
+            "type": "string",
+            "contentMediaType": "application/json",
+            "contentSchema": {"$ref": "#/components/schemas/EpisodeEvent"},
+        },
+    },
+}
+
 
 class EventStreamResponse(StreamingResponse):
     media_type = "text/event-stream"
@@ -38,11 +53,16 @@ def _manager(request: Request) -> TaskManager:
     return request.app.state.manager
 
 
-async def _record(manager: TaskManager, task_id: str) -> TaskRecord:
+async def _record(manager: TaskManager, task_id: str, request: Request) -> TaskRecord:
+    """The task, if the calling client submitted it: another client's task is "not found" to it."""
+    client = request.state.client
     try:
-        return await manager.get(task_id)
+        record = await manager.get(task_id)
     except TaskNotFound:
-        raise ServiceError(404, "Task not found", f"no task {task_id!r}") from None
+        record = None
+    if record is None or (client is not None and record.client != client):
+        raise ServiceError(404, "Task not found", f"no task {task_id!r}")
+    return record
 
 
 @router.post(
@@ -57,8 +77,15 @@ async def create_task(body: TaskCreate, request: Request, response: Response) ->
     """Queue an episode. A given instruction is grounded in the task's goal first (the planner's
     `POST /v1/ground`): one that states no goal of the task (an object the scene lacks, an ambiguous
     order, another task) is refused with 422 naming `instruction` and the reason, before any episode."""
+    manager = _manager(request)
     try:
-        record = await _manager(request).submit(body)
+        await manager.check_hints(body)
+    except HintRefused as exc:
+        if not exc.checkable:
+            raise ServiceError(503, "Service not ready", str(exc)) from None
+        raise ServiceError.bad_field(exc.field, exc.reason) from None
+    try:
+        record = await manager.submit(body, request.state.client)
     except QueueFull as exc:
         raise ServiceError(429, "Too many queued tasks", str(exc)) from None
     except InstructionRefused as exc:
@@ -74,12 +101,12 @@ async def create_task(body: TaskCreate, request: Request, response: Response) ->
 async def list_tasks(
     request: Request, status: TaskStatus | None = None, limit: int = Query(default=100, ge=1, le=1000)
 ) -> TaskList:
-    return TaskList(tasks=await _manager(request).list(status, limit))
+    return TaskList(tasks=await _manager(request).list(status, limit, request.state.client))
 
 
 @router.get("/tasks/{task_id}", response_model=TaskRecord, responses=NOT_FOUND)
 async def get_task(task_id: TaskId, request: Request) -> TaskRecord:
-    return await _record(_manager(request), task_id)
+    return await _record(_manager(request), task_id, request)
 
 
 @router.delete(
@@ -89,7 +116,7 @@ async def get_task(task_id: TaskId, request: Request) -> TaskRecord:
 )
 async def cancel_task(task_id: TaskId, request: Request) -> TaskRecord:
     manager = _manager(request)
-    await _record(manager, task_id)
+    await _record(manager, task_id, request)
     try:
         return await manager.cancel(task_id)
     except TaskFinished as exc:
@@ -103,7 +130,7 @@ async def cancel_task(task_id: TaskId, request: Request) -> TaskRecord:
         200: {
             "description": "Server-sent events: one per episode event (`id` its seq, `event` its kind, `data` the "
             "EpisodeEvent as JSON), ': keep-alive' comments, closed after `task_ended`.",
-            "content": {"text/event-stream": {"schema": {"type": "string"}, "example": EVENTS_EXAMPLE}},
+            "content": {"text/event-stream": {"schema": SSE_EVENT, "example": EVENTS_EXAMPLE}},
         },
         **problems({400: "Invalid request", 404: "Task not found"}, f"{TASK}/events"),
     },
@@ -115,7 +142,7 @@ async def task_events(
     last_event_id: str | None = Header(default=None),
 ) -> StreamingResponse:
     manager = _manager(request)
-    await _record(manager, task_id)
+    await _record(manager, task_id, request)
     if last_event_id is not None:
         try:
             seq = int(last_event_id)
@@ -168,7 +195,7 @@ async def task_frame(
     """A frame the detector judged, as the sim sent it; its ``detector_tick`` event names it (``data.frame``).
     The last ``frames_kept`` of each episode are kept (orchestrator/frames.py)."""
     manager = _manager(request)
-    await _record(manager, task_id)
+    await _record(manager, task_id, request)
     judged = await manager.frame(task_id, frame)
     if judged is None:
         raise ServiceError(
@@ -196,7 +223,7 @@ async def task_frame(
 )
 async def task_video(task_id: TaskId, request: Request) -> FileResponse:
     """The episode's film (MP4): detector frames bordered green/red, captioned (Figures 11-12)."""
-    record = await _record(_manager(request), task_id)
+    record = await _record(_manager(request), task_id, request)
     if not record.request.record_video:
         raise ServiceError(404, "No video", f"task {task_id!r} was not submitted with record_video=true")
     path = task_video_path(request.app.state.settings, task_id)

@@ -34,6 +34,7 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
     """``services`` gives each task its clients (tests); by default one stack on the configured
     URLs (``ORCH_PLANNER_URL`` ...) serves every task, opened on start-up and closed on shutdown."""
     settings = settings or get_settings()
+    settings.service_bearer()  # an unreadable or malformed ORCH_SERVICE_TOKEN stops the start, naming it
 
     async def load(app: FastAPI) -> dict:
         store = TaskStore(settings.db_path)
@@ -52,7 +53,7 @@ def create_app(settings: OrchestratorSettings | None = None, services: ServicesF
         manager = TaskManager(settings, store, bus, factory, EpisodeMetrics(app.state.metrics))
         app.state.manager = manager
         interrupted = await manager.recover()
-        return {"backend": "sqlite", "db_path": settings.db_path, "interrupted_on_start": len(interrupted)}
+        return {"backend": "sqlite", "interrupted_on_start": len(interrupted)}
 
     async def close(app: FastAPI) -> None:
         manager = getattr(app.state, "manager", None)

@@ -85,6 +85,16 @@ class EpisodeMetrics:
             self.detection_time.labels(self.service).observe(detection)
 
 
+class HintRefused(Exception):
+    """A task's backend hint this orchestrator cannot honour: ``field`` and why."""
+
+    def __init__(self, field: str, reason: str, *, checkable: bool = True) -> None:
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
+        self.checkable = checkable
+
+
 class TaskManager:
     def __init__(
         self,
@@ -152,14 +162,44 @@ class TaskManager:
         else:
             log.info("closed %d sim session(s) of interrupted tasks", len(sessions))
 
-    async def submit(self, request: TaskCreate) -> TaskRecord:
-        """Queue an episode. Its instruction is grounded first (``orchestrator/grounding.py``): one that
+    async def check_hints(self, request: TaskCreate) -> None:
+        """Honour a task's ``backends`` hints or refuse them (:class:`HintRefused`). Each service loads
+        one backend (``PLANNER_BACKEND``, ``DETECTOR_BACKEND``) and cannot switch per request, so a
+        hint is honoured when it names the backend the service runs, and refused otherwise."""
+        hints = {"planner": request.backends.planner, "detector": request.backends.detector}
+        if hints["detector"] and request.detector == "oracle":
+            raise HintRefused("body.backends.detector", "a detector='oracle' episode asks no detector")
+        services = None
+        for name, wanted in hints.items():
+            if not wanted:
+                continue
+            services = services or self.services(request)
+            service = getattr(services, name)
+            if service is None:
+                raise HintRefused(f"body.backends.{name}", f"this orchestrator has no {name}")
+            running = await service.backend()
+            if running is None:
+                raise HintRefused(f"body.backends.{name}", f"the {name} cannot say its backend now", checkable=False)
+            if running != wanted:
+                raise HintRefused(
+                    f"body.backends.{name}",
+                    f"the {name} runs the {running!r} backend and cannot switch per task; leave the hint out or "
+                    f"ask for {running!r} (the backend is chosen when the {name} starts: {name.upper()}_BACKEND)",
+                )
+
+    async def submit(self, request: TaskCreate, client: str | None = None) -> TaskRecord:
+        """Queue an episode on behalf of ``client`` (its token's name; None without tokens). Its instruction is grounded first (``orchestrator/grounding.py``): one that
         states no goal of the task raises ``InstructionRefused`` and nothing is queued."""
         if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
             raise QueueFull(f"{self.settings.max_queued_tasks} tasks are already queued (max_queued_tasks)")
         grounding = await ground_task(request, self.services(request).planner)
         record = TaskRecord(
-            id=uuid.uuid4().hex, status="queued", created_at=utcnow(), request=request, grounding=grounding
+            id=uuid.uuid4().hex,
+            status="queued",
+            created_at=utcnow(),
+            request=request,
+            grounding=grounding,
+            client=client,
         )
         await self.store.insert_task(record)
         self.bus.channel(record.id).emit(
@@ -179,8 +219,9 @@ class TaskManager:
             raise TaskNotFound(task_id)
         return record
 
-    async def list(self, status: str | None = None, limit: int = 100) -> list[TaskRecord]:
-        stored = {r.id: r for r in await self.store.list_tasks(status, limit)}
+    async def list(self, status: str | None = None, limit: int = 100, client: str | None = None) -> list[TaskRecord]:
+        """The newest tasks (of ``client`` only, unless None)."""
+        stored = {r.id: r for r in await self.store.list_tasks(status, limit, client)}
         for record in self.records.values():  # the live view is fresher than the store
             if record.id in stored:
                 stored[record.id] = record

@@ -3,7 +3,7 @@
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, StrictBool
 
 from schemas.base import WireModel
 from schemas.confusion import Confusion
@@ -48,12 +48,15 @@ EXAMPLE_RECORD = {
     },
     "result": None,
     "error": None,
+    "client": "operator",
 }
 StepOutcome = Literal["succeeded", "failed", "aborted_violation", "aborted_replan", "aborted_time_limit", "cancelled"]
 
 
 class BackendHints(WireModel):
-    """Optional per-task backend choices, passed to services that support per-request switching."""
+    """The backends a task asks for. The orchestrator honours a hint that names the backend its
+    planner or detector runs and refuses any other with a 422 (a service loads one backend when it
+    starts); ``doremi eval`` starts in-process services with the backends its jobs name."""
 
     planner: str | None = None
     detector: str | None = None
@@ -79,7 +82,7 @@ class TaskCreate(TaskSpec):
         description="Default: the sim's limit for the scene (its session info's time_limit_s).",
     )
     backends: BackendHints = Field(default_factory=BackendHints)
-    record_video: bool = Field(
+    record_video: StrictBool = Field(
         default=False,
         description=(
             "Film the episode (the detector's frames bordered green/red, Figures 11-12); "
@@ -187,6 +190,11 @@ class TaskRecord(WireModel):
     )
     result: EpisodeResult | None = None
     error: str | None = None
+    client: str | None = Field(
+        default=None,
+        description="The client that submitted it (its token's name, ORCH_TOKENS); only it sees the task. "
+        "None when the orchestrator asks for no token.",
+    )
 
 
 class TaskAccepted(WireModel):
