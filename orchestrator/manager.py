@@ -188,8 +188,9 @@ class TaskManager:
                 )
 
     async def submit(self, request: TaskCreate, client: str | None = None) -> TaskRecord:
-        """Queue an episode on behalf of ``client`` (its token's name; None without tokens). Its instruction is grounded first (``orchestrator/grounding.py``): one that
-        states no goal of the task raises ``InstructionRefused`` and nothing is queued."""
+        """Queue an episode on behalf of ``client`` (its token's name; None without tokens). Its
+        instruction is grounded first (``orchestrator/grounding.py``): one that states no goal of the
+        task raises ``InstructionRefused`` and nothing is queued."""
         if sum(1 for r in self.records.values() if r.status == "queued") >= self.settings.max_queued_tasks:
             raise QueueFull(f"{self.settings.max_queued_tasks} tasks are already queued (max_queued_tasks)")
         grounding = await ground_task(request, self.services(request).planner)
