@@ -27,6 +27,7 @@ class ServiceError(Exception):
         errors: Sequence[FieldError] = (),
         type_: str = "about:blank",
         extensions: dict[str, Any] | None = None,
+        headers: dict[str, str] | None = None,
     ) -> None:
         super().__init__(detail or title)
         self.status = status
@@ -35,6 +36,7 @@ class ServiceError(Exception):
         self.errors = list(errors)
         self.type = type_
         self.extensions = extensions or {}
+        self.headers = headers  # e.g. Retry-After on a 503
 
     @classmethod
     def bad_field(cls, field: str, reason: str, *, status: int = 422, title: str = "Invalid request") -> "ServiceError":
@@ -108,7 +110,8 @@ def install_problem_handlers(app: FastAPI) -> None:
                 instance=request.url.path,
                 errors=exc.errors,
                 extensions=exc.extensions,
-            )
+            ),
+            headers=exc.headers,
         )
 
     @app.exception_handler(Exception)

@@ -60,6 +60,20 @@ class DetectorSettings(ServiceSettings):
         description="A constraint is reported violated when P(violated) >= this (operating_point.py). "
         "Default: the operating point saved with the compact weights, else 0.5 (the symmetric yes/no rule).",
     )
+    batch_window_ms: float = Field(
+        default=5.0,
+        ge=0.0,
+        le=1000.0,
+        description="How long the oldest waiting frame waits for others to share its forward (0: none; frames "
+        "that queued while a forward ran still share the next).",
+    )
+    max_batch: int = Field(default=16, ge=1, le=256, description="Frames one forward answers at most (1: no batching).")
+    max_queue: int = Field(
+        default=64,
+        ge=1,
+        le=10_000,
+        description="Frames that may wait; beyond them a request gets a 503 with Retry-After.",
+    )
     describe_threshold: float = Field(
         default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this."
     )

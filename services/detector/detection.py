@@ -2,8 +2,9 @@
 
 Frames are decoded and forwards run off the event loop (``/healthz`` and the other requests are
 answered meanwhile); forwards one at a time: the backend's thread pool is sized by ``threads``,
-and two concurrent forwards on it would only slow each other down. A frame whose header declares
-more than ``max_frame_pixels`` is refused before it is decoded.
+and two concurrent forwards on it would only slow each other down. The frames of requests that
+arrive together share one forward (``batching.py``). A frame whose header declares more than
+``max_frame_pixels`` is refused before it is decoded.
 """
 
 import asyncio
@@ -13,6 +14,7 @@ import time
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from services.common.errors import ServiceError
 from services.detector.backends.base import DetectorBackend
+from services.detector.batching import BatchMetrics, DetectionBatcher
 from services.detector.compact.image import FrameShapeError
 from services.detector.config import DetectorSettings
 from services.detector.frames import decode_frame
@@ -23,10 +25,20 @@ log = logging.getLogger("doremi.detector")
 
 
 class Detector:
-    def __init__(self, backend: DetectorBackend, settings: DetectorSettings) -> None:
+    def __init__(
+        self, backend: DetectorBackend, settings: DetectorSettings, metrics: BatchMetrics | None = None
+    ) -> None:
         self.backend = backend
         self.settings = settings
         self._lock = asyncio.Lock()
+        self.batcher = DetectionBatcher(
+            backend,
+            window_s=settings.batch_window_ms / 1000.0,
+            max_batch=settings.max_batch,
+            max_queue=settings.max_queue,
+            lock=self._lock,
+            metrics=metrics,
+        )
         self._warned_scenes: set[str] = set()
 
     @property
@@ -64,8 +76,7 @@ class Detector:
         )
         start = time.perf_counter()
         image = await asyncio.to_thread(self._decode, frame)
-        async with self._lock:
-            p_yes = await asyncio.to_thread(self.backend.answer, image, [q.question for q in posed])
+        p_yes = await self.batcher.answer(image, [q.question for q in posed])
         latency_ms = (time.perf_counter() - start) * 1000.0
         answers = []
         confidence = self.violation_confidence

@@ -7,6 +7,7 @@ from fastapi import FastAPI
 from schemas.detector import DescribeRequest, DetectRequest
 from services.common.app import build_app
 from services.detector.api import router
+from services.detector.batching import BatchMetrics
 from services.detector.config import DetectorSettings, get_settings
 from services.detector.detection import Detector
 from services.detector.registry import REGISTRY
@@ -25,7 +26,7 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         factory = REGISTRY.resolve(settings.backend)
         backend = await asyncio.to_thread(factory, settings)
         app.state.backend = backend
-        app.state.detector = Detector(backend, settings)
+        app.state.detector = Detector(backend, settings, BatchMetrics(app.state.metrics))
         return {
             "backend": backend.name,
             "model": backend.model_id,
@@ -35,6 +36,9 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         }
 
     async def close(app: FastAPI) -> None:
+        detector = getattr(app.state, "detector", None)
+        if detector is not None:
+            await detector.batcher.close()
         backend = getattr(app.state, "backend", None)
         if backend is not None:
             await asyncio.to_thread(backend.close)

@@ -65,8 +65,8 @@ class FixedBackend(DetectorBackend):
 
     name, model_id, violation_confidence = "fixed", "fixed-0.2", 0.9
 
-    def preprocess(self, image, questions):
-        return questions
+    def preprocess(self, frames):
+        return [q for _, questions in frames for q in questions]
 
     def forward(self, inputs):
         return inputs

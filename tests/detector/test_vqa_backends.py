@@ -109,8 +109,8 @@ def test_lora_step_save_reload_merged_and_unmerged_agree(checkpoints, key, tmp_p
     assert not any("lora_" in n for n, _ in merged.model.named_parameters())
     np.testing.assert_allclose(merged.answer(frame(9), QUESTIONS), trained, atol=1e-5)
     np.testing.assert_allclose(unmerged.answer(frame(9), QUESTIONS), trained, atol=1e-5)
-    merged_logits = merged.forward(merged.preprocess(frame(9), QUESTIONS))
-    unmerged_logits = unmerged.forward(unmerged.preprocess(frame(9), QUESTIONS))
+    merged_logits = merged.forward(merged.preprocess([(frame(9), QUESTIONS)]))
+    unmerged_logits = unmerged.forward(unmerged.preprocess([(frame(9), QUESTIONS)]))
     torch.testing.assert_close(merged_logits, unmerged_logits, atol=1e-4, rtol=1e-4)
     assert not np.allclose(trained, base, atol=1e-4), "the adapter must change the answers"
 

@@ -1,8 +1,11 @@
 """The interface every detector backend implements.
 
-A detection is three steps, as in transformers pipelines: ``preprocess`` (the frame and the
-questions → model inputs, the image prepared once), ``forward`` (one batched forward over every
-question of the frame) and ``postprocess`` (raw outputs → one P('yes') per question).
+A detection is three steps, as in transformers pipelines, over a batch of frames each with its
+own questions (one frame for a lone request; several when the service batches requests that
+arrived together, ``batching.py``): ``preprocess`` (the frames stacked, each prepared once, and
+every question with the index of its frame), ``forward`` (one batched forward over all the
+questions of all the frames) and ``postprocess`` (raw outputs → one P('yes') per question, frame
+by frame in order).
 """
 
 from abc import ABC, abstractmethod
@@ -10,8 +13,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import torch
 
 from language import Predicate, question_for
+
+FrameQuestions = tuple[np.ndarray, Sequence[str]]
+"""A frame (H×W×3 uint8 RGB) and the questions asked of it ('Question: ... Answer:', paper 4.3)."""
 
 
 class DetectorBackend(ABC):
@@ -28,23 +35,33 @@ class DetectorBackend(ABC):
     violation_confidence: float | None = None
 
     @abstractmethod
-    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> Any:
-        """``image`` is H×W×3 uint8 RGB; ``questions`` read 'Question: ... Answer:' (paper 4.3)."""
+    def preprocess(self, frames: Sequence[FrameQuestions]) -> Any:
+        """The frames stacked (each image prepared once) and their questions, each kept with its frame."""
 
     @abstractmethod
     def forward(self, inputs: Any) -> Any:
-        """One batched forward over all questions of the frame."""
+        """One batched forward over all questions of all the frames."""
 
     @abstractmethod
     def postprocess(self, outputs: Any) -> list[float]:
-        """P('yes') per question, in the order of the questions."""
+        """P('yes') per question: the first frame's questions in order, then the next frame's."""
 
     def check_frame(self, image: np.ndarray) -> None:
         """Raise FrameShapeError (compact/image.py) for a frame this model cannot read; any frame by default."""
 
+    def answer_frames(self, frames: Sequence[FrameQuestions]) -> list[list[float]]:
+        """P('yes') per question of each frame, in one forward; blocking, so the service calls it off
+        the event loop."""
+        flat = self.postprocess(self.forward(self.preprocess(frames)))
+        answers, start = [], 0
+        for _, questions in frames:
+            answers.append(flat[start : start + len(questions)])
+            start += len(questions)
+        return answers
+
     def answer(self, image: np.ndarray, questions: Sequence[str]) -> list[float]:
-        """P('yes') per question; blocking, so the service calls it off the event loop."""
-        return self.postprocess(self.forward(self.preprocess(image, questions)))
+        """P('yes') per question of one frame."""
+        return self.answer_frames([(image, questions)])[0]
 
     def describe(self, image: np.ndarray, objects: Sequence[str], threshold: float) -> str:
         """An open-ended scene description for the Inner Monologue baseline (paper 5.1).
@@ -87,3 +104,8 @@ def describe_fact(p: Predicate) -> str:
     if p.name == "holding":
         return f"The robot is holding the {p.args[0]}."
     return f"The {p.args[0]} is {p.name} the {p.args[1]}."
+
+
+def frame_index(frames: Sequence[FrameQuestions]) -> torch.Tensor:
+    """[n] long: for each question of the batch, the index of its frame."""
+    return torch.tensor([i for i, (_, questions) in enumerate(frames) for _ in questions], dtype=torch.long)

@@ -8,12 +8,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from services.detector.backends.base import DetectorBackend
+from services.detector.backends.base import DetectorBackend, FrameQuestions, frame_index
 from services.detector.compact.grounding import question_colours
 from services.detector.compact.image import frame_tensor, split_views
 from services.detector.compact.model import load_compact
 from services.detector.compact.text import QuestionEncoder
 from services.detector.config import DetectorSettings
+
+CompactInputs = tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]
+"""Frames [b, 3·views, S, S], question embeddings [n, 3 × 384], colours [n, 2], frame of each question [n]."""
 
 
 class CompactDetector(DetectorBackend):
@@ -32,23 +35,24 @@ class CompactDetector(DetectorBackend):
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
 
-    def preprocess(
-        self, image: np.ndarray, questions: Sequence[str]
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def preprocess(self, frames: Sequence[FrameQuestions]) -> CompactInputs:
+        """The frames as one tensor; every question's (cached) embedding, colours and frame."""
         config = self.model.config
+        questions = [q for _, qs in frames for q in qs]
         return (
-            frame_tensor([image], self.image_size, config.crop, config.views),
+            frame_tensor([image for image, _ in frames], self.image_size, config.crop, config.views),
             self.encoder(questions),
             question_colours(questions),
+            frame_index(frames),
         )
 
     def check_frame(self, image: np.ndarray) -> None:
         split_views(image, self.model.config.views)
 
-    def forward(self, inputs: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
-        images, text, colours = inputs
+    def forward(self, inputs: CompactInputs) -> torch.Tensor:
+        images, text, colours, index = inputs
         with torch.inference_mode():
-            return self.model.answer_logits(self.model.encode_image(images), text, colours)
+            return self.model.answer_logits(self.model.encode_image(images), text, colours, index)
 
     def postprocess(self, outputs: torch.Tensor) -> list[float]:
         return torch.sigmoid(outputs).tolist()

@@ -1,8 +1,9 @@
 """BLIP-2, InstructBLIP and BLIP-1 VQA as constraint detectors (paper 4.3; VLM ablation, Table 5).
 
-All constraints of a frame go through one batched forward with the image encoded once: the
-vision tower runs on one image and its features are expanded over the questions. The answer
-is read from the next-token logits of 'yes' and 'no' after "Question: ... Answer:".
+All constraints of a batch of frames go through one batched forward with each image encoded
+once: the vision tower runs on the stacked frames and each frame's features are repeated over
+its own questions. The answer is read from the next-token logits of 'yes' and 'no' after
+"Question: ... Answer:".
 """
 
 from collections.abc import Sequence
@@ -13,7 +14,7 @@ import torch
 import transformers
 from PIL import Image
 
-from services.detector.backends.base import DetectorBackend
+from services.detector.backends.base import DetectorBackend, FrameQuestions, frame_index
 from services.detector.backends.vqa.lora import load_lora
 from services.detector.backends.vqa.torch_device import check_device, resolve_dtype
 from services.detector.backends.vqa.yes_no import answer_tokens, p_yes
@@ -54,12 +55,19 @@ class VqaDetector(DetectorBackend):
 
     # -- pipeline steps ------------------------------------------------------------------------
 
-    def preprocess(self, image: np.ndarray, questions: Sequence[str]) -> dict[str, Any]:
-        return {"pixel_values": self.pixel_values([image]), "text": self.encode_text(questions)}
+    def preprocess(self, frames: Sequence[FrameQuestions]) -> dict[str, Any]:
+        return {
+            "pixel_values": self.pixel_values([image for image, _ in frames]),
+            "text": self.encode_text([q for _, questions in frames for q in questions]),
+            "frame_index": frame_index(frames).to(self.device),
+        }
 
     def forward(self, inputs: dict[str, Any]) -> torch.Tensor:
         with torch.inference_mode():
-            return self.next_token_logits(self.encode_image(inputs["pixel_values"]), inputs["text"])
+            state = self.encode_image(inputs["pixel_values"])
+            if state.shape[0] > 1:  # several frames: each question reads its own frame's features
+                state = state[inputs["frame_index"]]
+            return self.next_token_logits(state, inputs["text"])
 
     def postprocess(self, outputs: torch.Tensor) -> list[float]:
         return p_yes(outputs, self.tokens).tolist()
@@ -106,7 +114,8 @@ class VqaDetector(DetectorBackend):
         raise NotImplementedError
 
     def next_token_logits(self, image_state: torch.Tensor, text: dict[str, torch.Tensor]) -> torch.Tensor:
-        """[batch, vocab] logits of the first answer token; ``image_state`` of batch 1 is shared by all questions."""
+        """[batch, vocab] logits of the first answer token; ``image_state`` of batch 1 is shared by all questions,
+        else it has one row per question."""
         raise NotImplementedError
 
 
