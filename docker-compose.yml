@@ -40,7 +40,7 @@ services:
     #           count: 1
     #           capabilities: [gpu]
 
-  detector:
+  detector: &detector
     <<: *image
     command: ["python", "-m", "services.common.serve", "services.detector.main:app_factory"]
     environment:
@@ -67,6 +67,12 @@ services:
     #           count: 1
     #           capabilities: [gpu]
 
+  # A second replica of the detector (same image and settings, no published port): the orchestrator
+  # spreads the monitors' requests over the healthy ones (ORCH_DETECTOR_URL lists both). Add more the same way.
+  detector-2:
+    <<: *detector
+    ports: []
+
   sim:
     <<: *image
     command: ["python", "-m", "services.common.serve", "services.sim.main:app_factory"]
@@ -91,7 +97,7 @@ services:
       ORCH_HOST: 0.0.0.0
       ORCH_PORT: "8100"
       ORCH_PLANNER_URL: http://planner:8101
-      ORCH_DETECTOR_URL: http://detector:8102
+      ORCH_DETECTOR_URL: http://detector:8102,http://detector-2:8102
       ORCH_SIM_URL: http://sim:8103
       ORCH_DB_PATH: /data/doremi.sqlite3
     ports:
@@ -102,6 +108,8 @@ services:
       planner:
         condition: service_healthy
       detector:
+        condition: service_healthy
+      detector-2:
         condition: service_healthy
       sim:
         condition: service_healthy

@@ -12,8 +12,16 @@ class OrchestratorSettings(ServiceSettings):
     model_config = SettingsConfigDict(env_prefix="ORCH_", extra="forbid", validate_default=True)
 
     port: int = Field(default=8100, ge=1, le=65535)
-    planner_url: str = Field(default="http://127.0.0.1:8101", description="Base URL of the planner service.")
-    detector_url: str = Field(default="http://127.0.0.1:8102", description="Base URL of the detector service.")
+    planner_url: str = Field(
+        default="http://127.0.0.1:8101",
+        description="Base URL of the planner service, or several comma-separated: replicas, requests spread over "
+        "the healthy ones.",
+    )
+    detector_url: str = Field(
+        default="http://127.0.0.1:8102",
+        description="Base URL of the detector service, or several comma-separated: replicas, requests spread over "
+        "the healthy ones.",
+    )
     sim_url: str = Field(default="http://127.0.0.1:8103", description="Base URL of the sim service.")
     db_path: str = Field(
         default=".doremi/orchestrator.sqlite3",
@@ -85,6 +93,12 @@ class OrchestratorSettings(ServiceSettings):
     )
     backoff_base_s: float = Field(default=0.05, ge=0, description="First retry delay; doubles each retry.")
     backoff_max_s: float = Field(default=1.0, ge=0, description="Cap of one retry delay.")
+    replica_cooldown_s: float = Field(
+        default=2.0,
+        gt=0,
+        le=600,
+        description="A replica whose connection failed is skipped this long, then tried again.",
+    )
     max_consecutive_missed_ticks: int = Field(
         default=5,
         ge=1,

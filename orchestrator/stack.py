@@ -26,6 +26,7 @@ import httpx
 from fastapi import FastAPI
 
 from orchestrator.clients import HttpDetectorClient, HttpPlannerClient, HttpSimClient, RetryPolicy
+from orchestrator.clients.replicas import ReplicaTransport, split_urls
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine.episode import EpisodeServices
 
@@ -39,6 +40,9 @@ SERVICES: tuple[ServiceName, ...] = ("planner", "sim", "detector")
 POOL_LIMITS = httpx.Limits(max_connections=64, max_keepalive_connections=32)
 
 _CLIENTS = {"planner": HttpPlannerClient, "detector": HttpDetectorClient, "sim": HttpSimClient}
+
+# The services that may run as several replicas (stateless); a sim session lives in one process.
+REPLICATED: tuple[ServiceName, ...] = ("planner", "detector")
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,18 @@ def needed_services(detector_mode: str) -> tuple[ServiceName, ...]:
 def configured_urls(settings: OrchestratorSettings) -> dict[str, str]:
     """The service URLs of the settings (``ORCH_PLANNER_URL`` ...), as ``open_stack`` takes them."""
     return {"planner": settings.planner_url, "detector": settings.detector_url, "sim": settings.sim_url}
+
+
+def url_client(name: str, url: str, settings: OrchestratorSettings) -> httpx.AsyncClient:
+    """A pooled client of the service at ``url``; several comma-separated URLs of the planner or the
+    detector are its replicas, requests spread over the healthy ones (``clients/replicas.py``)."""
+    urls = split_urls(url)
+    if len(urls) == 1:
+        return httpx.AsyncClient(base_url=urls[0], limits=POOL_LIMITS)
+    if name not in REPLICATED:
+        raise ValueError(f"the {name} takes one URL, got {len(urls)}: only {' and '.join(REPLICATED)} have replicas")
+    transport = ReplicaTransport(urls, limits=POOL_LIMITS, cooldown_s=settings.replica_cooldown_s)
+    return httpx.AsyncClient(base_url=f"http://{name}", transport=transport)
 
 
 def clients_over(http: Mapping[str, httpx.AsyncClient], policy: CallPolicy) -> EpisodeServices:
@@ -144,7 +160,7 @@ async def open_stack(
             if name not in wanted:
                 continue
             if urls.get(name):
-                client = httpx.AsyncClient(base_url=urls[name], limits=POOL_LIMITS)
+                client = url_client(name, urls[name], settings)
             else:
                 app = apps[name] if name in apps else service_app(name, backends.get(name))
                 client = running_app(app, base_url=f"http://{name}", wait_ready=wait_ready)

@@ -4,7 +4,10 @@ Retry policy (the fault policy of the orchestrator): only what is safe and worth
 
 - a refused connection (the request never left) is retried for every call;
 - a *safe* call (idempotent: planning, detection, frames, state, checks, abort, close) is also
-  retried after a dropped connection or a 503 answer (the service is loading or overloaded);
+  retried after a dropped connection or a 503 answer (the service is loading);
+- an *overloaded* answer (a 503 problem of type :data:`OVERLOADED`, with ``Retry-After``: the
+  detector's queue is full) is never retried: a retry would only add to the queue; the call
+  fails at once and a monitor counts the tick missed (never a pass);
 - an *unsafe* call (it changes the world: create a session, start a skill, step the sim) is
   retried only when the connection could not be opened;
 - a timeout is never retried: the timeout is the whole budget of the call (a plan that took
@@ -27,6 +30,7 @@ import httpx
 log = logging.getLogger("doremi.orchestrator.clients")
 
 RETRYABLE_STATUS = frozenset({503})
+OVERLOADED = "https://doremi.dev/problems/overloaded"
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,17 @@ class ServiceCallError(Exception):
         self.operation = operation
         self.detail = detail
         self.status = status
+
+
+def _overloaded(response: httpx.Response) -> bool:
+    """A 503 that sheds load (the service's queue is full), not one of a service still loading."""
+    if response.status_code != 503:
+        return False
+    try:
+        body = response.json()
+    except ValueError:
+        return False
+    return isinstance(body, dict) and body.get("type") == OVERLOADED
 
 
 def _problem_detail(response: httpx.Response) -> str:
@@ -137,7 +152,7 @@ class ServiceClient:
             else:
                 if response.status_code < 400:
                     return response
-                if response.status_code not in RETRYABLE_STATUS or not safe:
+                if response.status_code not in RETRYABLE_STATUS or not safe or _overloaded(response):
                     raise ServiceCallError(
                         self.service, operation, _problem_detail(response), status=response.status_code
                     )

@@ -63,8 +63,17 @@ def test_the_validator_rejects_a_broken_file(tmp_path):
     assert "ghost" in result.stderr
 
 
-def test_the_same_four_services_as_the_launcher(config):
-    assert set(config["services"]) == set(SERVICES)
+# Replicas of a stateless service: the service's definition, under another name, without a published port.
+REPLICAS = {"detector-2": "detector"}
+
+
+def test_the_same_four_services_as_the_launcher_and_detector_replicas(config):
+    assert set(config["services"]) == set(SERVICES) | set(REPLICAS)
+    for replica, service in REPLICAS.items():
+        spec, original = config["services"][replica], config["services"][service]
+        assert spec["command"] == original["command"] and spec["environment"] == original["environment"]
+        assert not spec.get("ports"), "a replica is reached by the orchestrator, not from the host"
+        assert spec["healthcheck"]["test"] == original["healthcheck"]["test"]
 
 
 @pytest.mark.parametrize("service", sorted(SERVICES))
@@ -112,10 +121,13 @@ def test_orchestrator_waits_for_healthy_services_and_keeps_its_database(config):
     assert {name: dep["condition"] for name, dep in orch["depends_on"].items()} == {
         "planner": "service_healthy",
         "detector": "service_healthy",
+        "detector-2": "service_healthy",
         "sim": "service_healthy",
     }
     for name in ("planner", "detector", "sim"):
         assert config["services"][name]["healthcheck"]["test"]
-        assert orch["environment"][f"ORCH_{name.upper()}_URL"] == f"http://{name}:{SERVICES[name].default_port}"
+        replicas = [name, *(r for r, s in REPLICAS.items() if s == name)]
+        urls = ",".join(f"http://{r}:{SERVICES[name].default_port}" for r in replicas)
+        assert orch["environment"][f"ORCH_{name.upper()}_URL"] == urls
     db_dir = str(Path(orch["environment"]["ORCH_DB_PATH"]).parent)
     assert any(v["type"] == "volume" and v["target"] == db_dir for v in orch["volumes"])

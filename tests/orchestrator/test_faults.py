@@ -2,6 +2,7 @@
 
 import httpx
 
+from orchestrator.clients.base import OVERLOADED
 from orchestrator.stack import CallPolicy, clients_over
 from tests.orchestrator.conftest import FAST_RETRY, FaultyService, run_episode, stack_task
 from tests.orchestrator.fakes import FakeSim
@@ -103,6 +104,26 @@ async def test_detector_missed_ticks_are_counted_logged_and_never_pass(fake_stac
     missed = [e for e in events if e[0] == "detector_tick_missed"]
     assert len(missed) == 2 and "after 2 retries" in missed[0][2]["reason"]
     assert result.success
+
+
+async def test_an_overloaded_detector_is_not_retried_and_its_tick_is_missed_never_passed(fake_stack, settings):
+    # the detector's queue is full at the tick after the drop: that tick is missed at once (a retry
+    # would only add to the queue), the streak of "no" is neither reset nor advanced by it
+    events = []
+    stack = fake_stack(sim=FakeSim(drop_at_s=[1.1]))
+    svc, clients = faulty_detector(stack)
+    overloaded = httpx.Response(
+        503,
+        headers={"Retry-After": "1"},
+        json={"type": OVERLOADED, "title": "Detector overloaded", "status": 503, "detail": "64 frames are waiting"},
+    )
+    svc.fail("POST", "/v1/detect", *["pass"] * 6, overloaded)
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings, events)
+    assert clients["detector"].retries_done == 0
+    assert result.missed_ticks == 1
+    missed = [e for e in events if e[0] == "detector_tick_missed"]
+    assert len(missed) == 1 and "Detector overloaded" in missed[0][2]["reason"]
+    assert len(result.violations) == 1 and result.success
 
 
 async def test_detector_down_fails_the_episode(fake_stack, settings):
