@@ -106,6 +106,28 @@ class OrchestratorSettings(ServiceSettings):
         description="Detector ticks in a row without an answer after which the episode fails (fault policy).",
     )
 
+    max_missed_tick_share: float = Field(
+        default=0.1,
+        ge=0.0,
+        le=1.0,
+        description="An episode whose missed detector ticks pass this share of its ticks ends failed ('monitored "
+        "blind'), mid-way once 20 ticks are counted, else when it ends; 1: never.",
+    )
+    realtime_capacity: int | None = Field(
+        default=None,
+        ge=1,
+        le=10_000,
+        description="Realtime episodes with a detector run at once at most (the rest stay queued); unset: measured "
+        "from the detector's /readyz frames_per_s × its replicas × Δt × detector_utilisation.",
+    )
+    detector_utilisation: float = Field(
+        default=0.5,
+        gt=0.0,
+        le=1.0,
+        description="Share of the detector's measured forward throughput the realtime capacity may use (the rest: "
+        "HTTP, frame decoding, jitter).",
+    )
+
     @model_validator(mode="after")
     def _backoff_consistent(self) -> "OrchestratorSettings":
         if self.backoff_max_s < self.backoff_base_s:

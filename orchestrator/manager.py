@@ -12,6 +12,7 @@ import logging
 import uuid
 from collections.abc import Callable
 
+from orchestrator.admission import RealtimeAdmission
 from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine import Episode, EpisodeServices
@@ -99,6 +100,7 @@ class TaskManager:
         self.bus = bus
         self.services = services
         self.slots = asyncio.Semaphore(settings.max_concurrent_episodes)
+        self.admission = RealtimeAdmission(settings)  # realtime episodes within the detector's throughput
         self.running: dict[str, asyncio.Task] = {}
         self.records: dict[str, TaskRecord] = {}
         self.frames: dict[str, FrameRing] = {}  # of the running episodes; stored when each ends
@@ -219,7 +221,7 @@ class TaskManager:
         film: EpisodeFilm | None = None
         requeued = False
         try:
-            async with self.slots:
+            async with self.admission.slot(record.request, self._frames_per_s(record.request)), self.slots:
                 if self._stopping:
                     requeued = True  # the service is stopping: it stays queued and runs after the restart
                     return
@@ -312,6 +314,13 @@ class TaskManager:
             self.bus.release(record.id)
             self.running.pop(record.id, None)
             self.records.pop(record.id, None)
+
+    def _frames_per_s(self, request: TaskCreate):
+        async def ask() -> float | None:
+            detector = self.services(request).detector
+            return await detector.frames_per_s() if detector is not None else None
+
+        return ask
 
     async def _store_frames(self, task_id: str) -> None:
         ring = self.frames.get(task_id)

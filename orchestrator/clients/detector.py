@@ -8,14 +8,23 @@ from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, D
 class HttpDetectorClient(ServiceClient):
     service = "detector"
 
-    async def camera(self) -> str | None:
-        """The camera the detector's model reads (its /readyz 'camera'); None when it names none or cannot say."""
+    async def _ready(self, key: str):
+        """One value of the detector's /readyz; None when it is not there or the detector cannot say."""
         try:
             response = await self.request("GET", "/readyz", operation="readyz", safe=True)
-            camera = response.json().get("camera")
+            return response.json().get(key)
         except (ServiceCallError, ValueError, AttributeError):
             return None
+
+    async def camera(self) -> str | None:
+        """The camera the detector's model reads (its /readyz 'camera'); None when it names none or cannot say."""
+        camera = await self._ready("camera")
         return camera if isinstance(camera, str) and camera else None
+
+    async def frames_per_s(self) -> float | None:
+        """Frames per second of the detector's batched forward, measured at its load (/readyz 'frames_per_s')."""
+        value = await self._ready("frames_per_s")
+        return float(value) if isinstance(value, int | float) and value > 0 else None
 
     async def detect(self, frame: bytes, request: DetectRequest, *, media_type: str = "image/jpeg") -> DetectResponse:
         response = await self.request(

@@ -49,10 +49,13 @@ class PlannerClient(Protocol):
 
 @runtime_checkable
 class DetectorClient(Protocol):
-    """The VLM detector: yes/no per constraint on a frame, a scene description, and the camera its
-    model reads (None when it names none)."""
+    """The VLM detector: yes/no per constraint on a frame, a scene description, the camera its
+    model reads (None when it names none) and the frames per second its forward answers (None
+    when it does not say)."""
 
     async def camera(self) -> str | None: ...
+
+    async def frames_per_s(self) -> float | None: ...
 
     async def detect(
         self, frame: bytes, request: DetectRequest, *, media_type: str = "image/jpeg"

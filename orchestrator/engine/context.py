@@ -44,6 +44,8 @@ class StepContext:
     ensemble_k: int
     """Consecutive "no" answers that make a violation (B.4, C.1)."""
     max_consecutive_missed_ticks: int
+    max_missed_tick_share: float
+    """Missed ticks beyond this share of the episode's ticks end it failed (monitored blind otherwise)."""
     task_id: str
 
     def violation_raised(self, step_index: int, violation: ConstraintViolated, *, feedback_kind: str) -> float | None:

@@ -20,8 +20,14 @@ from orchestrator.clients import (
 from orchestrator.clock import SIM_TIME_EPS_S, Clock
 from orchestrator.config import OrchestratorSettings
 from orchestrator.engine.context import EventSink, OwnEffect, StepContext
-from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable, StepLimitReached, TimeLimitReached
-from orchestrator.engine.monitor import Monitor
+from orchestrator.engine.errors import (
+    ConstraintViolated,
+    DetectorUnavailable,
+    MonitoredBlind,
+    StepLimitReached,
+    TimeLimitReached,
+)
+from orchestrator.engine.monitor import Monitor, blind_reason
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.step import StepResult, StepRunner
@@ -256,6 +262,8 @@ class Episode:
             self.ended_reason = f"step_limit: {exc}"
         except DetectorUnavailable as exc:
             self.ended_reason = f"detector unavailable: {exc}"
+        except MonitoredBlind as exc:
+            self.ended_reason = f"monitored blind: {exc}"
         except ServiceCallError as exc:
             self.ended_reason = f"{exc.service} failure: {exc}"
         if not self.ended_reason.startswith("sim failure"):
@@ -294,6 +302,7 @@ class Episode:
             detector_period_s=self.spec.detector_period_s,
             ensemble_k=self.spec.ensemble_k,
             max_consecutive_missed_ticks=self.settings.max_consecutive_missed_ticks,
+            max_missed_tick_share=self.settings.max_missed_tick_share,
             task_id=self.task_id,
         )
 
@@ -305,6 +314,9 @@ class Episode:
             self.ended_reason = f"sim failure: {exc}"
             return
         completed = self.ended_reason in ("done", "plan_complete")
+        blind = blind_reason(self.recorder, self.settings.max_missed_tick_share)
+        if completed and blind is not None:  # it ended by itself, but mostly unwatched
+            self.ended_reason, completed = f"monitored blind: {blind}", False
         self.success = completed and state.goal_satisfied
         self.emit("goal_checked", state.sim_time_s, {"goal_satisfied": state.goal_satisfied, "success": self.success})
 

@@ -34,5 +34,10 @@ class DetectorUnavailable(Exception):
     """Too many detector ticks in a row got no answer (the fault policy's last step)."""
 
 
+class MonitoredBlind(Exception):
+    """More of the episode's detector ticks were missed than ``max_missed_tick_share`` allows: its
+    outcome would be judged on a world the monitor mostly did not see (an overloaded detector)."""
+
+
 class StepLimitReached(Exception):
     """The episode ran more steps than ``max_steps`` (a planner that keeps choosing refused skills)."""

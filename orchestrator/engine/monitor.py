@@ -8,6 +8,9 @@ counted, and after ``max_consecutive_missed_ticks`` misses in a row the episode 
 the previous tick got no answer are unanswered too; in the realtime clock a tick whose frame or
 answer is still outstanding after that many tick periods fails the episode at once, naming the
 service waited on (a hung detector or sim: docs/design.md "Failure and resource bounds").
+Once :data:`SHARE_MIN_TICKS` ticks have been counted, missed ticks beyond
+``max_missed_tick_share`` of them end the episode failed (:class:`MonitoredBlind`) instead of
+letting it go on unmonitored; the episode checks the share once more when it ends.
 
 Monitoring a running step (:meth:`Monitor.run`, paced by the step's clock, docs/design.md
 "Clocks") and checking "Done" with the robot idle (:meth:`Monitor.verify`) share one tick,
@@ -20,10 +23,26 @@ import logging
 from orchestrator.clients import CALLS_IN_FLIGHT, ServiceCallError
 from orchestrator.clock import Pacer
 from orchestrator.engine.context import StepContext
-from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable
+from orchestrator.engine.errors import ConstraintViolated, DetectorUnavailable, MonitoredBlind
 from orchestrator.engine.observe import Answer, Observation
 
 log = logging.getLogger("doremi.orchestrator.monitor")
+
+SHARE_MIN_TICKS = 20
+"""Ticks (4 s at Δt = 0.2 s) counted before the missed share can end an episode mid-way: one early
+miss is not yet a share."""
+
+
+def blind_reason(recorder, max_share: float) -> str | None:
+    """Why the episode counts as monitored blind, or None while its missed share is within ``max_share``."""
+    share = recorder.missed_share()
+    if share <= max_share:
+        return None
+    total = recorder.missed_ticks + recorder.detector_ticks
+    return (
+        f"{recorder.missed_ticks} of {total} detector ticks missed ({share:.0%}), more than "
+        f"max_missed_tick_share={max_share:g}: the detector could not keep up"
+    )
 
 
 class Monitor:
@@ -185,3 +204,7 @@ class Monitor:
             raise DetectorUnavailable(
                 f"{recorder.consecutive_missed} detector ticks in a row got no answer; last: {reason}"
             )
+        if recorder.missed_ticks + recorder.detector_ticks >= SHARE_MIN_TICKS:
+            blind = blind_reason(recorder, ctx.max_missed_tick_share)
+            if blind is not None:
+                raise MonitoredBlind(blind)

@@ -30,6 +30,11 @@ class EpisodeRecorder:
     consecutive_missed: int = 0  # across steps: the fault policy's counter
     detector_ticks: int = 0
 
+    def missed_share(self) -> float:
+        """Missed ticks over all ticks of the episode (0 before the first)."""
+        total = self.missed_ticks + self.detector_ticks
+        return self.missed_ticks / total if total else 0.0
+
     def label(self, detected_satisfied: bool, truly_satisfied: bool) -> None:
         """C.3: positive = the constraint holds. TP: no violation, correctly; TN: a violation, correctly."""
         self.confusion.add(detected_satisfied, truly_satisfied)

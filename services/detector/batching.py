@@ -177,3 +177,27 @@ class DetectionBatcher:
         for waiting, p_yes in zip(batch, answers, strict=True):
             if not waiting.future.done():
                 waiting.future.set_result(p_yes)
+
+
+PROBE_QUESTIONS = (
+    "Question: Is the robot holding the red block? Answer:",
+    "Question: Is the red block on the blue block? Answer:",
+    "Question: Is the blue block on the green block? Answer:",
+)
+"""What a stacking monitor asks of a frame (three constraints), for the throughput probe."""
+
+
+def measure_frames_per_s(backend: DetectorBackend, batch: int, *, size: int = 224, repeats: int = 3) -> float:
+    """Frames per second of the backend's batched forward at ``batch`` frames of ``size`` px with three
+    questions each (the best of ``repeats`` after a warm-up): what ``/readyz`` reports as
+    ``frames_per_s``, from which the orchestrator sizes its realtime admission."""
+    views = len(backend.camera.split("+")) if backend.camera else 1
+    rng = np.random.default_rng(0)
+    frames = [(rng.integers(0, 256, (size, size * views, 3), dtype=np.uint8), PROBE_QUESTIONS) for _ in range(batch)]
+    backend.answer_frames(frames)
+    best = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        backend.answer_frames(frames)
+        best = min(best, time.perf_counter() - start)
+    return batch / best

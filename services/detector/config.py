@@ -74,6 +74,11 @@ class DetectorSettings(ServiceSettings):
         le=10_000,
         description="Frames that may wait; beyond them a request gets a 503 with Retry-After.",
     )
+    throughput_probe: bool = Field(
+        default=True,
+        description="At load, time forwards of max_batch frames and report frames_per_s on /readyz (the "
+        "orchestrator's realtime admission reads it); turn off for a backend slow to load on this device.",
+    )
     describe_threshold: float = Field(
         default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this."
     )

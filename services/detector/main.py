@@ -7,7 +7,7 @@ from fastapi import FastAPI
 from schemas.detector import DescribeRequest, DetectRequest
 from services.common.app import build_app
 from services.detector.api import router
-from services.detector.batching import BatchMetrics
+from services.detector.batching import BatchMetrics, measure_frames_per_s
 from services.detector.config import DetectorSettings, get_settings
 from services.detector.detection import Detector
 from services.detector.registry import REGISTRY
@@ -27,7 +27,12 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         backend = await asyncio.to_thread(factory, settings)
         app.state.backend = backend
         app.state.detector = Detector(backend, settings, BatchMetrics(app.state.metrics))
+        probed = {}
+        if settings.throughput_probe:
+            frames_per_s = await asyncio.to_thread(measure_frames_per_s, backend, settings.max_batch)
+            probed = {"frames_per_s": round(frames_per_s, 1), "max_batch": settings.max_batch}
         return {
+            **probed,
             "backend": backend.name,
             "model": backend.model_id,
             "trained_scene": backend.trained_scene,

@@ -113,6 +113,8 @@ async def test_requests_arriving_together_share_a_forward_and_keep_their_own_ans
     async with running_app(create_app(batching)) as client:
         together = await asyncio.gather(*(post(client, i, c) for i, c in enumerate(CONSTRAINTS * 2)))
         metrics = (await client.get("/metrics")).text
+        ready = (await client.get("/readyz")).json()
+    assert ready["frames_per_s"] > 0 and ready["max_batch"] == 16, "the throughput probe the orchestrator admits by"
     for response, want in zip(together, alone):
         assert response.status_code == 200, response.text
         got = response.json()

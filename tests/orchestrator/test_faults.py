@@ -126,6 +126,26 @@ async def test_an_overloaded_detector_is_not_retried_and_its_tick_is_missed_neve
     assert len(result.violations) == 1 and result.success
 
 
+async def test_an_episode_missing_a_third_of_its_ticks_ends_failed_as_monitored_blind(fake_stack, settings):
+    # never two misses in a row (far from max_consecutive_missed_ticks), but a third of the ticks unseen
+    stack = fake_stack()
+    svc, clients = faulty_detector(stack)
+    overloaded = httpx.Response(503, headers={"Retry-After": "1"}, json={"type": OVERLOADED, "status": 503})
+    svc.fail("POST", "/v1/detect", *(["pass", "pass", overloaded] * 100))
+    _, result = await run_episode(stack_task(), stack.services(**clients), settings)
+    assert not result.success
+    assert result.ended_reason.startswith("monitored blind"), result.ended_reason
+    assert "max_missed_tick_share=0.1" in result.ended_reason
+    assert result.missed_ticks / (result.missed_ticks + result.detector_ticks) > 0.1
+    # the same misses under a share that allows them: the episode succeeds
+    stack = fake_stack()
+    svc, clients = faulty_detector(stack)
+    svc.fail("POST", "/v1/detect", *(["pass", "pass", overloaded] * 100))
+    lenient = settings.model_copy(update={"max_missed_tick_share": 0.5})
+    _, result = await run_episode(stack_task(), stack.services(**clients), lenient)
+    assert result.success and result.missed_ticks > 0, result.ended_reason
+
+
 async def test_detector_down_fails_the_episode(fake_stack, settings):
     # the first call (the pick's end check, robot idle) goes through; the detector then goes down
     # while the place (0.8 s, four ticks) runs monitored: three misses fail the episode and the
