@@ -140,30 +140,38 @@ class RayUnavailable(RuntimeError):
 def _run_ray(
     jobs: Sequence[EpisodeJob], factory: str, kwargs: dict, address: str, progress: Progress | None
 ) -> list[EpisodeRecord]:
+    """The jobs on the Ray cluster at ``address``: an actor pool of up to one actor per CPU of the
+    cluster, each actor one worker as in the local pool (``_init_worker``: its own runner, one
+    thread), results in the order of the jobs. The project must be importable on every node (the
+    same version installed there); the driver passes on only ``MUJOCO_GL``."""
     try:
         import ray
         from ray.util import ActorPool
     except ImportError as exc:
         raise RayUnavailable(
-            f"--ray-address {address} needs Ray, which is not installed (pip install 'ray[default]')"
+            f"--ray-address {address} needs Ray, which is not installed (pip install -e '.[ray]')"
         ) from exc
-    ray.init(address=address, ignore_reinit_error=True)
+    env = {"OMP_NUM_THREADS": "1", **{k: os.environ[k] for k in ("MUJOCO_GL",) if k in os.environ}}
+    ray.init(address=address, runtime_env={"env_vars": env}, log_to_driver=False)
+    try:
 
-    @ray.remote
-    class _Worker:
-        def __init__(self) -> None:
-            self.runner = load_factory(factory)(**kwargs)
+        @ray.remote
+        class _Worker:
+            def __init__(self) -> None:
+                _init_worker(factory, kwargs)
 
-        def run(self, job: EpisodeJob) -> EpisodeRecord:
-            return run_one(self.runner, job)
+            def run(self, job: EpisodeJob) -> EpisodeRecord:
+                return _run_in_worker(job)
 
-    size = max(1, min(len(jobs), int(ray.cluster_resources().get("CPU", 1))))
-    pool = ActorPool([_Worker.remote() for _ in range(size)])
-    records: list[EpisodeRecord] = []
-    started = time.monotonic()
-    for i, record in enumerate(pool.map(lambda actor, job: actor.run.remote(job), jobs)):
-        records.append(record)
-        if progress:
-            progress(i + 1, len(jobs), record)
-    log.info("ray sweep of %d episodes took %.1f s", len(jobs), time.monotonic() - started)
-    return records
+        size = max(1, min(len(jobs), int(ray.cluster_resources().get("CPU", 1))))
+        pool = ActorPool([_Worker.remote() for _ in range(size)])
+        records: list[EpisodeRecord] = []
+        started = time.monotonic()
+        for i, record in enumerate(pool.map(lambda actor, job: actor.run.remote(job), jobs)):
+            records.append(record)
+            if progress:
+                progress(i + 1, len(jobs), record)
+        log.info("ray sweep of %d episodes on %d actors took %.1f s", len(jobs), size, time.monotonic() - started)
+        return records
+    finally:
+        ray.shutdown()
