@@ -1,8 +1,9 @@
 """Episodes per detector core: how many realtime monitors one detector core answers at Δt = 0.2 s.
 
 The committed compact detector runs as a real service process (uvicorn on loopback) pinned to one
-CPU core with one thread, once with batching (``DETECTOR_MAX_BATCH=16``, window 5 ms) and once
-without (``DETECTOR_MAX_BATCH=1``). For N = 1, 2, 4, ... this process then runs N monitors at once,
+CPU core with one thread, one with batching (``DETECTOR_MAX_BATCH=16``, window 5 ms) and one
+without (``DETECTOR_MAX_BATCH=1``), both up at once on the same core and loaded in turn. For
+N = 1, 2, 4, ... this process then runs N monitors at once against each,
 each what a realtime DoReMi stacking episode's monitor sends: one real tabletop frame (JPEG, 224 px,
 its own scene) with three constraints every Δt = 0.2 s on absolute deadlines, the phases of the N
 monitors spread at random over the period (episodes start when they start). As in the realtime
@@ -11,7 +12,9 @@ the deadlines that passed while a tick waited for its answer are missed ticks, a
 the detector refused (503). Tick jitter is |Δ lateness| of a monitor's consecutive ticks, as
 ``benchmarks/orchestrator_realtime.py`` computes it.
 
-An N is *held* with zero missed ticks and a jitter p99 ≤ 20 ms. The sim, the planner and the
+An N is *held* with zero missed ticks and a jitter p99 ≤ 20 ms. Beside it, the detector process's
+own CPU time per answered frame (``/proc/PID/stat``), which a shared machine's load does not
+inflate, and the episodes a dedicated core would answer at that cost (Δt / CPU per frame). The sim, the planner and the
 orchestrator's own work are not in the loop: this measures the detector core, which is what
 admission control (``orchestrator/admission.py``) sizes.
 
@@ -126,7 +129,13 @@ async def monitor(client, frame: bytes, constraints: list[str], phase_s: float, 
         k += 1 + max(0, passed)
 
 
-async def run_count(url: str, frames: list, n: int, seconds: float, rng: random.Random) -> dict:
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (/proc/PID/stat), in seconds."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def run_count(url: str, pid: int, frames: list, n: int, seconds: float, rng: random.Random) -> dict:
     out = {"ticks": 0, "missed": 0, "lateness": [], "jitter": [], "latency": []}
     limits = httpx.Limits(max_connections=n + 4, max_keepalive_connections=n + 4)
     async with httpx.AsyncClient(base_url=url, limits=limits, timeout=5.0) as client:
@@ -137,13 +146,16 @@ async def run_count(url: str, frames: list, n: int, seconds: float, rng: random.
                 data={"request": json.dumps({"constraints": constraints})},
             )
         t0 = time.perf_counter() + 0.1
+        cpu_before = cpu_seconds(pid)
         await asyncio.gather(
             *(
                 monitor(client, *frames[i % len(frames)], rng.uniform(0, PERIOD_S), t0, t0 + seconds, out)
                 for i in range(n)
             )
         )
+        cpu = cpu_seconds(pid) - cpu_before
     jitter_p99 = percentile(out["jitter"], 0.99) * 1000
+    answered = len(out["latency"])
     return {
         "episodes": n,
         "ticks": out["ticks"],
@@ -155,6 +167,9 @@ async def run_count(url: str, frames: list, n: int, seconds: float, rng: random.
         "answer_ms_p50": round(percentile(out["latency"], 0.5) * 1000, 2),
         "answer_ms_p99": round(percentile(out["latency"], 0.99) * 1000, 2),
         "held": out["missed"] == 0 and jitter_p99 <= JITTER_P99_MAX_MS,
+        # the detector's own CPU per answered frame, whatever share of the core the machine left it
+        "detector_cpu_ms_per_frame": round(cpu / answered * 1000, 2) if answered else None,
+        "episodes_per_dedicated_core": round(1.0 / (cpu / answered) * PERIOD_S, 1) if answered and cpu else None,
     }
 
 
@@ -170,26 +185,32 @@ def main() -> None:
 
     counts = [int(c) for c in args.counts.split(",")]
     frames = [(encode_frame(rgb, "jpeg", 90), constraints) for rgb, constraints in stacking_frames(max(counts))]
-    summary = {}
     log_dir = ROOT / ".doremi" / "bench"
     log_dir.mkdir(parents=True, exist_ok=True)
-    for name in args.configs.split(","):
-        process, url = start_detector(args.core, CONFIGS[name], log_dir / f"detector-{name.replace(' ', '-')}.log")
-        try:
-            ready = httpx.get(f"{url}/readyz").json()
+    names = args.configs.split(",")
+    # Both detectors up at once on the same core, taking turns N by N: the idle one costs nothing,
+    # and a shared machine's changing load falls on both alike.
+    detectors = {}
+    try:
+        for name in names:
+            log_path = log_dir / f"detector-{name.replace(' ', '-')}.log"
+            detectors[name] = start_detector(args.core, CONFIGS[name], log_path)
+            ready = httpx.get(f"{detectors[name][1]}/readyz").json()
             print(json.dumps({"config": name, "frames_per_s_at_load": ready.get("frames_per_s")}), flush=True)
-            rng = random.Random(0)
-            rows = []
-            for n in counts:
-                row = {"config": name, **asyncio.run(run_count(url, frames, n, args.seconds, rng))}
+        rng = random.Random(0)
+        rows: dict[str, list[dict]] = {name: [] for name in names}
+        for n in counts:
+            for name in names:
+                process, url = detectors[name]
+                row = {"config": name, **asyncio.run(run_count(url, process.pid, frames, n, args.seconds, rng))}
                 row["load_average_1m"] = round(os.getloadavg()[0], 2)
-                rows.append(row)
+                rows[name].append(row)
                 print(json.dumps(row), flush=True)
-            held = [r["episodes"] for r in rows if r["held"]]
-            summary[name] = {"held": max(held) if held else 0, "rows": rows}
-        finally:
+    finally:
+        for process, _ in detectors.values():
             process.terminate()
             process.wait(20)
+    summary = {name: {"held": max([r["episodes"] for r in rows[name] if r["held"]], default=0)} for name in names}
     print(
         json.dumps(
             {

@@ -137,6 +137,9 @@ class _ComparingDetector:
     async def camera(self) -> str | None:
         return await self.inner.camera()
 
+    async def frames_per_s(self) -> float | None:
+        return await self.inner.frames_per_s()
+
 
 class _ComparingSession(ForwardingSimSession):
     """Ground-truth judging (oracle mode): the sim's check of both constraint sets, same instant.
