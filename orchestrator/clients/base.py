@@ -86,7 +86,7 @@ class ServiceCallError(Exception):
         self.status = status
 
 
-def _overloaded(response: httpx.Response) -> bool:
+def is_overloaded(response: httpx.Response) -> bool:
     """A 503 that sheds load (the service's queue is full), not one of a service still loading."""
     if response.status_code != 503:
         return False
@@ -152,7 +152,7 @@ class ServiceClient:
             else:
                 if response.status_code < 400:
                     return response
-                if response.status_code not in RETRYABLE_STATUS or not safe or _overloaded(response):
+                if response.status_code not in RETRYABLE_STATUS or not safe or is_overloaded(response):
                     raise ServiceCallError(
                         self.service, operation, _problem_detail(response), status=response.status_code
                     )

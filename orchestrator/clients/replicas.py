@@ -9,7 +9,11 @@ until a connection to it fails, and is tried again once its cool-down is over):
   next replica at once, within the same call;
 - a connection that drops mid-request (the replica died while answering) marks it down and
   fails the attempt; the client's fault policy (``base.py``) retries a safe call, which the next
-  healthy replica answers. So one replica dying mid-episode costs a monitor at most one tick.
+  healthy replica answers. So one replica dying mid-episode costs a monitor at most one tick;
+- an *overloaded* answer (a 503 problem of type ``OVERLOADED``: the replica's queue is full, it
+  refused the request before doing any of it) goes to the next replica within the same call; the
+  last replica's answer is the call's, and the overloaded replica stays in turn (it sheds load, it
+  is not down).
 
 Only stateless services take replicas: a sim session lives in one sim process.
 """
@@ -20,6 +24,8 @@ import time
 from dataclasses import dataclass
 
 import httpx
+
+from orchestrator.clients.base import is_overloaded
 
 log = logging.getLogger("doremi.orchestrator.replicas")
 
@@ -67,10 +73,16 @@ class ReplicaTransport(httpx.AsyncBaseTransport):
 
     async def handle_async_request(self, request: httpx.Request) -> httpx.Response:
         refused: Exception | None = None
-        for replica in self._order():
+        order = self._order()
+        for i, replica in enumerate(order):
             routed = _routed(request, replica.url)
             try:
-                return await self.transport.handle_async_request(routed)
+                response = await self.transport.handle_async_request(routed)
+                if response.status_code == 503 and i < len(order) - 1:
+                    await response.aread()
+                    if is_overloaded(response):
+                        continue  # refused before any work: another replica may take it
+                return response
             except (httpx.ConnectError, httpx.ConnectTimeout) as exc:
                 self._mark_down(replica, exc)  # never sent: the next replica may answer it
                 refused = exc

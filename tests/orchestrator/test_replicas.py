@@ -1,10 +1,13 @@
 """Detector replicas: requests spread over two real detector processes; one killed mid-episode costs
 at most a missed tick, the episode goes on through the other."""
 
+import time
+
 import httpx
 import pytest
 
 from doremi.launcher import free_port, spawn, stop, wait_ready
+from orchestrator.clients.base import OVERLOADED
 from orchestrator.clients.replicas import ReplicaTransport, split_urls
 from orchestrator.clock import make_clock
 from orchestrator.config import OrchestratorSettings
@@ -81,6 +84,30 @@ async def test_a_refused_replica_is_skipped_within_the_call_and_while_it_cools_d
             assert (await client.get("/v1/x?y=1")).status_code == 200
     assert calls == ["http://live:1/v1/x?y=1"] * 4, "every call answered by the live replica, none lost"
     assert refusing.refused == 1, "the refused replica is not tried again while it cools down"
+
+
+async def test_an_overloaded_replica_hands_the_call_to_the_next_and_stays_in_turn():
+    overloaded = {"type": OVERLOADED, "title": "Detector overloaded", "status": 503}
+    calls = []
+
+    def answer(request: httpx.Request) -> httpx.Response:
+        calls.append(request.url.host)
+        if request.url.host == "busy":
+            return httpx.Response(503, headers={"Retry-After": "1"}, json=overloaded)
+        return httpx.Response(200, json={"ok": True})
+
+    transport = ReplicaTransport(["http://busy:1", "http://free:1"], limits=httpx.Limits(), cooldown_s=60.0)
+    transport.transport = httpx.MockTransport(answer)
+    async with httpx.AsyncClient(base_url="http://detector", transport=transport) as client:
+        answers = [(await client.post("/v1/detect", content=b"frame")).status_code for _ in range(4)]
+    assert answers == [200] * 4
+    assert calls == ["busy", "free", "free", "busy", "free", "free"], "busy keeps its turn and hands each call on"
+    assert all(r.healthy(time.monotonic()) for r in transport.replicas), "shedding load is not being down"
+    # every replica overloaded: the call gets the last one's 503 (the monitor counts a missed tick)
+    transport = ReplicaTransport(["http://busy:1", "http://busy:2"], limits=httpx.Limits(), cooldown_s=60.0)
+    transport.transport = httpx.MockTransport(answer)
+    async with httpx.AsyncClient(base_url="http://detector", transport=transport) as client:
+        assert (await client.post("/v1/detect", content=b"frame")).status_code == 503
 
 
 class _RefusingThen(httpx.AsyncBaseTransport):
