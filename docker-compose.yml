@@ -48,7 +48,7 @@ services:
     #           count: 1
     #           capabilities: [gpu]
 
-  detector:
+  detector: &detector
     <<: *image
     command: ["python", "-m", "services.common.serve", "services.detector.main:app_factory"]
     environment:
@@ -77,6 +77,12 @@ services:
     #           count: 1
     #           capabilities: [gpu]
 
+  # A second replica of the detector (same image and settings, no published port): the orchestrator
+  # spreads the monitors' requests over the healthy ones (ORCH_DETECTOR_URL lists both). Add more the same way.
+  detector-2:
+    <<: *detector
+    ports: []
+
   sim:
     <<: *image
     command: ["python", "-m", "services.common.serve", "services.sim.main:app_factory"]
@@ -103,7 +109,7 @@ services:
       ORCH_HOST: 0.0.0.0
       ORCH_PORT: "8100"
       ORCH_PLANNER_URL: http://planner:8101
-      ORCH_DETECTOR_URL: http://detector:8102
+      ORCH_DETECTOR_URL: http://detector:8102,http://detector-2:8102
       ORCH_SIM_URL: http://sim:8103
       ORCH_DB_PATH: /data/doremi.sqlite3
       ORCH_TOKENS_FILE: /run/secrets/orchestrator_tokens
@@ -119,6 +125,8 @@ services:
       planner:
         condition: service_healthy
       detector:
+        condition: service_healthy
+      detector-2:
         condition: service_healthy
       sim:
         condition: service_healthy

@@ -13,8 +13,16 @@ class OrchestratorSettings(ServiceSettings):
     model_config = SettingsConfigDict(env_prefix="ORCH_", extra="forbid", validate_default=True)
 
     port: int = Field(default=8100, ge=1, le=65535)
-    planner_url: str = Field(default="http://127.0.0.1:8101", description="Base URL of the planner service.")
-    detector_url: str = Field(default="http://127.0.0.1:8102", description="Base URL of the detector service.")
+    planner_url: str = Field(
+        default="http://127.0.0.1:8101",
+        description="Base URL of the planner service, or several comma-separated: replicas, requests spread over "
+        "the healthy ones.",
+    )
+    detector_url: str = Field(
+        default="http://127.0.0.1:8102",
+        description="Base URL of the detector service, or several comma-separated: replicas, requests spread over "
+        "the healthy ones.",
+    )
     sim_url: str = Field(default="http://127.0.0.1:8103", description="Base URL of the sim service.")
     db_path: str = Field(
         default=".doremi/orchestrator.sqlite3",
@@ -86,6 +94,12 @@ class OrchestratorSettings(ServiceSettings):
     )
     backoff_base_s: float = Field(default=0.05, ge=0, description="First retry delay; doubles each retry.")
     backoff_max_s: float = Field(default=1.0, ge=0, description="Cap of one retry delay.")
+    replica_cooldown_s: float = Field(
+        default=2.0,
+        gt=0,
+        le=600,
+        description="A replica whose connection failed is skipped this long, then tried again.",
+    )
     max_consecutive_missed_ticks: int = Field(
         default=5,
         ge=1,
@@ -99,6 +113,27 @@ class OrchestratorSettings(ServiceSettings):
         "its token goes with every call to them. Unset: calls carry none.",
     )
     service_token_file: str | None = Field(default=None, description="A secret file holding service_token.")
+    max_missed_tick_share: float = Field(
+        default=0.1,
+        ge=0.0,
+        le=1.0,
+        description="An episode whose missed detector ticks pass this share of its ticks ends failed ('monitored "
+        "blind'), mid-way once 20 ticks are counted, else when it ends; 1: never.",
+    )
+    realtime_capacity: int | None = Field(
+        default=None,
+        ge=1,
+        le=10_000,
+        description="Realtime episodes with a detector run at once at most (the rest stay queued); unset: measured "
+        "from the detector's /readyz frames_per_s × its replicas × Δt × detector_utilisation.",
+    )
+    detector_utilisation: float = Field(
+        default=0.5,
+        gt=0.0,
+        le=1.0,
+        description="Share of the detector's measured forward throughput the realtime capacity may use (the rest: "
+        "HTTP, frame decoding, jitter).",
+    )
 
     @model_validator(mode="after")
     def _backoff_consistent(self) -> "OrchestratorSettings":

@@ -24,11 +24,12 @@ from orchestrator.engine.context import EventSink, OwnEffect, StepContext
 from orchestrator.engine.errors import (
     ConstraintViolated,
     DetectorUnavailable,
+    MonitoredBlind,
     NoAlternative,
     StepLimitReached,
     TimeLimitReached,
 )
-from orchestrator.engine.monitor import Monitor
+from orchestrator.engine.monitor import Monitor, blind_reason
 from orchestrator.engine.observe import AUTO_CAMERA, Observer, choose_camera
 from orchestrator.engine.recorder import EpisodeRecorder
 from orchestrator.engine.refusals import WORLD_EVENTS, RefusalMemory
@@ -279,6 +280,8 @@ class Episode:
             self.ended_reason = f"no alternative: {exc}"
         except DetectorUnavailable as exc:
             self.ended_reason = f"detector unavailable: {exc}"
+        except MonitoredBlind as exc:
+            self.ended_reason = f"monitored blind: {exc}"
         except ServiceCallError as exc:
             self.ended_reason = f"{exc.service} failure: {exc}"
         if not self.ended_reason.startswith("sim failure"):
@@ -317,6 +320,7 @@ class Episode:
             detector_period_s=self.spec.detector_period_s,
             ensemble_k=self.spec.ensemble_k,
             max_consecutive_missed_ticks=self.settings.max_consecutive_missed_ticks,
+            max_missed_tick_share=self.settings.max_missed_tick_share,
             task_id=self.task_id,
         )
 
@@ -328,6 +332,9 @@ class Episode:
             self.ended_reason = f"sim failure: {exc}"
             return
         completed = self.ended_reason in ("done", "plan_complete")
+        blind = blind_reason(self.recorder, self.settings.max_missed_tick_share)
+        if completed and blind is not None:  # it ended by itself, but mostly unwatched
+            self.ended_reason, completed = f"monitored blind: {blind}", False
         self.success = completed and state.goal_satisfied
         if completed and not state.goal_satisfied:  # the policy's word never stands against the ground truth
             self.ended_reason = (

@@ -38,5 +38,10 @@ class NoAlternative(Exception):
     """Every step the planner could take now was refused in this state (engine/refusals.py)."""
 
 
+class MonitoredBlind(Exception):
+    """More of the episode's detector ticks were missed than ``max_missed_tick_share`` allows: its
+    outcome would be judged on a world the monitor mostly did not see (an overloaded detector)."""
+
+
 class StepLimitReached(Exception):
     """The episode ran more steps than ``max_steps`` (a planner that keeps choosing refused skills)."""

@@ -40,6 +40,7 @@ class ServiceError(Exception):
         self.errors = list(errors)
         self.type = type_
         self.extensions = extensions or {}
+        self.headers = headers  # e.g. Retry-After on a 503
 
     @classmethod
     def bad_field(cls, field: str, reason: str, *, status: int = 422, title: str = "Invalid request") -> "ServiceError":

@@ -7,6 +7,7 @@ from fastapi import FastAPI
 from schemas.detector import DescribeRequest, DetectRequest
 from services.common.app import build_app
 from services.detector.api import router
+from services.detector.batching import BatchMetrics, measure_frames_per_s
 from services.detector.config import DetectorSettings, get_settings
 from services.detector.detection import Detector
 from services.detector.registry import REGISTRY
@@ -25,8 +26,13 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         factory = REGISTRY.resolve(settings.backend)
         backend = await asyncio.to_thread(factory, settings)
         app.state.backend = backend
-        app.state.detector = Detector(backend, settings)
+        app.state.detector = Detector(backend, settings, BatchMetrics(app.state.metrics))
+        probed = {}
+        if settings.throughput_probe:
+            frames_per_s = await asyncio.to_thread(measure_frames_per_s, backend, settings.max_batch)
+            probed = {"frames_per_s": round(frames_per_s, 1), "max_batch": settings.max_batch}
         return {
+            **probed,
             "backend": backend.name,
             "model": backend.model_id,
             "trained_scene": backend.trained_scene,
@@ -35,6 +41,9 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         }
 
     async def close(app: FastAPI) -> None:
+        detector = getattr(app.state, "detector", None)
+        if detector is not None:
+            await detector.batcher.close()
         backend = getattr(app.state, "backend", None)
         if backend is not None:
             await asyncio.to_thread(backend.close)
