@@ -29,6 +29,7 @@ def context(recorder: EpisodeRecorder, events: list) -> StepContext:
         detector_period_s=0.2,
         ensemble_k=2,
         max_consecutive_missed_ticks=3,
+        max_missed_tick_share=1.0,
         task_id="t",
     )
 
