@@ -1,0 +1,204 @@
+"""``doremi planner dataset``: planning and grounding examples from the symbolic expert.
+
+Planning states: the symbolic planner runs each task family's episodes in ``world.World`` with
+disturbances drawn per episode (none, or drops, place noise, collapses, pick failures, obstacles,
+false alarms and unreachable objects at random rates), and every request it answers is one state,
+labelled with its step and constraint set; the states right after a misalignment (a violation, a
+detector report, a refused skill, a failed success check) are marked. Grounding examples: free
+phrasings of a goal with the scene's candidate canonical goals.
+
+The splits never share an episode seed, held-out objects (block colours, box colours, foods,
+distances) appear only in ``test``, and each split has its own phrasing templates and rewritings
+(``phrasings.TEMPLATE_SPLITS``). Everything is drawn from string-seeded generators and written
+sorted, so every machine writes the same bytes; the manifest records each file's SHA-256.
+"""
+
+import asyncio
+import hashlib
+import json
+import random
+from dataclasses import dataclass
+from pathlib import Path
+
+from schemas.planner import HistoryEntry, PlanRequest
+from services.planner.backends.symbolic import SymbolicPlanner
+from services.planner.config import PlannerSettings
+from services.planner.learned.phrasings import Goal, candidate_goals, canonical, phrasings
+from services.planner.learned.world import Disturbances, World
+from services.planner.tasks import parse_task, vocabulary
+
+SPLITS = ("train", "val", "test")
+FAMILIES = ("stack_in_order", "pick_place", "move_box", "prepare_food", "obstacle_avoidance")
+DEFAULT_DIR = Path(".cache/planner/dataset")
+
+# Objects per split: "test" adds held-out ones, and each test goal names at least one of them.
+BLOCKS = ["red", "green", "blue", "yellow", "orange", "brown", "pink"]
+HELD_OUT_BLOCKS = ["purple", "cyan", "gray", "teal", "navy"]
+BOXES = ["red", "yellow", "orange", "green"]
+HELD_OUT_BOXES = ["blue", "purple"]
+FOODS = ["apple", "green apple", "strawberry", "banana", "lemon", "orange"]
+HELD_OUT_FOODS = ["carrot", "pear", "corn", "peach"]
+DISTANCES = [8.0, 10.0, 11.0, 13.0, 14.0, 16.0]
+HELD_OUT_DISTANCES = [9.0, 12.0, 15.0]
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """Episodes per family and grounding examples per split."""
+
+    episodes: dict[str, int]
+    grounding: dict[str, int]
+    max_steps: int = 24
+
+
+DEFAULT_SIZES = Sizes(
+    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 3000, "val": 300, "test": 500}
+)
+
+
+def _pool(split: str, seen: list, held_out: list) -> tuple[list, list]:
+    """(objects the split may use, objects of which a test goal must name one)."""
+    return (seen + held_out, held_out) if split == "test" else (seen, [])
+
+
+def draw_goal(family: str, split: str, rng: random.Random) -> Goal:
+    if family in ("stack_in_order", "pick_place"):
+        pool, must = _pool(split, BLOCKS, HELD_OUT_BLOCKS)
+        k = rng.choice([2, 3, 3, 3, 4, 5]) if family == "stack_in_order" else 1
+        colours = rng.sample(pool, k)
+        if must and not set(colours) & set(must):
+            colours[rng.randrange(k)] = rng.choice(must)
+        return family, tuple(f"{c} block" for c in colours), None
+    if family == "move_box":
+        pool, must = _pool(split, BOXES, HELD_OUT_BOXES)
+        return family, (f"{rng.choice(must or pool)} box",), None
+    if family == "prepare_food":
+        pool, must = _pool(split, FOODS, HELD_OUT_FOODS)
+        foods = rng.sample(pool, rng.randint(1, 4))
+        if must and not set(foods) & set(must):
+            foods[rng.randrange(len(foods))] = rng.choice(must)
+        return family, tuple(foods), None
+    pool, must = _pool(split, DISTANCES, HELD_OUT_DISTANCES)
+    return family, (), rng.choice(must or pool)
+
+
+def _after_kind(entry: HistoryEntry | None) -> str | None:
+    """What misaligned in the last step, if anything: violation, detector, refused or failed_check."""
+    if entry is None:
+        return None
+    for f in entry.feedback:
+        if f.kind in ("violation", "detector"):
+            return f.kind
+        if f.kind == "success" and f.text.strip().lower().startswith("no"):
+            return "refused" if "," in f.text else "failed_check"
+    return None
+
+
+async def episode(goal: Goal, rng: random.Random, max_steps: int) -> list[dict]:
+    planner = SymbolicPlanner(PlannerSettings(backend="symbolic"))
+    instruction = canonical(goal)
+    task = parse_task(instruction)
+    skills, constraints = vocabulary(task)
+    level = 0.0 if rng.random() < 0.1 else rng.uniform(0.6, 1.6)
+    world = World(task, rng, Disturbances.draw(rng, level), "success" if rng.random() < 0.3 else "doremi")
+    history: list[HistoryEntry] = []
+    states = []
+    for _ in range(max_steps):
+        request = PlanRequest(
+            instruction=instruction,
+            scene=task.scene,
+            admissible_skills=skills,
+            admissible_constraints=constraints,
+            history=list(history),
+        )
+        answer = await planner.plan(request)
+        after = _after_kind(history[-1] if history else None)
+        states.append(
+            {
+                "family": task.family,
+                "after": after,
+                "request": request.model_dump(),
+                "step": answer.step,
+                "constraints": answer.constraints,
+            }
+        )
+        if answer.done:
+            break
+        feedback = world.step(answer.step, answer.active_constraints)
+        history.append(HistoryEntry(step=answer.step, constraints=answer.constraints, feedback=feedback))
+    return states
+
+
+def scene_candidates(goal: Goal, split: str, rng: random.Random) -> list[str]:
+    """The canonical goals of a scene that holds the goal's objects and a few distractors."""
+    family, objects, distance = goal
+    if family in ("stack_in_order", "pick_place"):
+        pool, _ = _pool(split, BLOCKS, HELD_OUT_BLOCKS)
+        blocks = [o.removesuffix(" block") for o in objects]
+        extra = [c for c in pool if c not in blocks]
+        blocks += rng.sample(extra, max(0, min(len(extra), rng.randint(3, 4) - len(blocks))))
+        rng.shuffle(blocks)
+        found = {"blocks": [f"{b} block" for b in blocks]}
+        return [canonical(g) for g in candidate_goals(found, [])]
+    boxes_pool, _ = _pool(split, BOXES, HELD_OUT_BOXES)
+    foods_pool, _ = _pool(split, FOODS, HELD_OUT_FOODS)
+    dist_pool, _ = _pool(split, DISTANCES, HELD_OUT_DISTANCES)
+    boxes = [o.removesuffix(" box") for o in objects] if family == "move_box" else []
+    boxes += rng.sample([b for b in boxes_pool if b not in boxes], 2 - len(boxes) + rng.randint(0, 1))
+    foods = list(objects) if family == "prepare_food" else []
+    foods += rng.sample([f for f in foods_pool if f not in foods], max(0, rng.randint(2, 4) - len(foods)))
+    distances = [distance] if distance is not None else []
+    distances += rng.sample([d for d in dist_pool if d not in distances], 2)
+    found = {"boxes": [f"{b} box" for b in sorted(boxes)], "foods": sorted(foods)}
+    return [canonical(g) for g in candidate_goals(found, sorted(distances))]
+
+
+def grounding_examples(split: str, count: int) -> list[dict]:
+    out = []
+    for i in range(count):
+        rng = random.Random(f"ground:{split}:{i}")
+        family = FAMILIES[i % len(FAMILIES)]
+        goal = draw_goal(family, split, rng)
+        candidates = scene_candidates(goal, split, rng)
+        (text,) = phrasings(goal, split, rng, 1)
+        out.append({"family": family, "instruction": text, "canonical": canonical(goal), "candidates": candidates})
+    return out
+
+
+async def planning_states(split: str, per_family: int, max_steps: int) -> list[dict]:
+    out = []
+    for family in FAMILIES:
+        for i in range(per_family):
+            rng = random.Random(f"plan:{split}:{family}:{i}")
+            for state in await episode(draw_goal(family, split, rng), rng, max_steps):
+                out.append({"episode": f"{family}:{i}", **state})
+    return out
+
+
+def _write(path: Path, rows: list[dict]) -> str:
+    data = "".join(json.dumps(r, sort_keys=True) + "\n" for r in rows).encode()
+    path.write_bytes(data)
+    return hashlib.sha256(data).hexdigest()
+
+
+def build(folder: Path = DEFAULT_DIR, sizes: Sizes = DEFAULT_SIZES) -> dict:
+    """Write ``plan-<split>.jsonl``, ``ground-<split>.jsonl`` and ``manifest.json``; return the manifest."""
+    folder.mkdir(parents=True, exist_ok=True)
+    manifest: dict = {"files": {}}
+    for split in SPLITS:
+        plans = asyncio.run(planning_states(split, sizes.episodes[split], sizes.max_steps))
+        grounds = grounding_examples(split, sizes.grounding[split])
+        for name, rows in ((f"plan-{split}.jsonl", plans), (f"ground-{split}.jsonl", grounds)):
+            manifest["files"][name] = {"rows": len(rows), "sha256": _write(folder / name, rows)}
+        manifest["files"][f"plan-{split}.jsonl"]["after_misalignment"] = sum(r["after"] is not None for r in plans)
+    digest = hashlib.sha256()
+    for name in sorted(manifest["files"]):
+        digest.update(f"{name}:{manifest['files'][name]['sha256']}\n".encode())
+    manifest["sha256"] = digest.hexdigest()
+    (folder / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return manifest
+
+
+def load(folder: Path, kind: str, split: str) -> list[dict]:
+    path = folder / f"{kind}-{split}.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]

@@ -1,0 +1,199 @@
+"""Free-form phrasings of each task's goal, and the candidate canonical goals of a scene.
+
+The canonical instruction is the sim's wording of a task (``services/sim/tasks``; a test keeps
+the two equal). Every family has templates that say the same goal differently; each template
+belongs to one split (``TEMPLATE_SPLITS``), so held-out phrasings are never seen in training.
+Rewritings (politeness, case, punctuation) are applied on top, also split.
+"""
+
+import itertools
+import random
+from collections.abc import Callable
+
+Goal = tuple[str, tuple[str, ...], float | None]
+"""(family, ordered objects, distance in m): what an instruction asks for."""
+
+
+def _listing(names: list[str], joiner: str = "and") -> str:
+    if len(names) == 1:
+        return names[0]
+    if len(names) == 2:
+        return f"{names[0]} {joiner} {names[1]}"
+    return ", ".join(names[:-1]) + f", {joiner} {names[-1]}"
+
+
+def canonical(goal: Goal) -> str:
+    """The sim's instruction for a goal: 'Stack blocks in the order of blue, red, and green'."""
+    family, objects, distance = goal
+    names = list(objects)
+    if family == "stack_in_order":
+        colours = [o.removesuffix(" block") for o in names]
+        listed = f"{colours[0]} and {colours[1]}" if len(colours) == 2 else _listing(colours)
+        return f"Stack blocks in the order of {listed}"
+    if family == "pick_place":
+        return f"Pick the {names[0]} and place it in the fixture"
+    if family == "obstacle_avoidance":
+        return f"Reach the finish line which is {distance:g}m in front of you"
+    if family == "move_box":
+        return f"Move the {names[0]} from place A to place B"
+    listed = names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
+    return f"Put the {listed} on the plate"
+
+
+def _stack(colours: list[str]) -> list[Callable[[], str]]:
+    c = colours
+    pairs = ", then ".join(f"the {upper} block on the {lower} block" for lower, upper in zip(c, c[1:]))
+    middle = ", then ".join(c[1:-1])
+    return [
+        lambda: f"Stack the blocks so that {c[0]} is at the bottom, then {', then '.join(c[1:-1] + [c[-1]])} on top",
+        lambda: f"Put {pairs}",
+        lambda: "stack " + " ".join(c),
+        lambda: (
+            f"Build a tower with {c[0]} at the bottom"
+            + (f", {middle} in the middle" if middle else "")
+            + f" and {c[-1]} on top"
+        ),
+        lambda: f"Make a stack: {', '.join(c)}, from bottom to top",
+        lambda: f"I want a stack of the {_listing(c)} blocks, {c[0]} lowest and {c[-1]} highest",
+        lambda: f"{' on top of '.join(reversed(c))}",
+        lambda: f"Pile up the blocks in this order: {', '.join(c)}",
+        lambda: f"Place {pairs.replace(' block', '')}",
+        lambda: f"Can you stack {_listing(c)} with the {c[0]} one at the base",
+        lambda: f"Starting with {c[0]} on the table, stack {', then '.join(c[1:])} on it",
+        lambda: (
+            f"Order the blocks into a stack, bottom {c[0]}, top {c[-1]}" + (f", {middle} between" if middle else "")
+        ),
+    ]
+
+
+def _pick_place(obj: str) -> list[Callable[[], str]]:
+    colour = obj.removesuffix(" block")
+    return [
+        lambda: f"Put the {obj} in the fixture",
+        lambda: f"Place the {colour} one into the fixture",
+        lambda: f"pick {colour} put in fixture",
+        lambda: f"Move the {obj} into the fixture",
+        lambda: f"Grab the {obj} and drop it into the fixture",
+        lambda: f"The {obj} belongs in the fixture",
+        lambda: f"Pick up the {colour} block and put it into the fixture",
+        lambda: f"Get the {colour} cube into the fixture",
+        lambda: f"Could you put {colour} in the fixture",
+        lambda: f"Fixture: the {obj}",
+        lambda: f"Take the {obj} and set it inside the fixture",
+        lambda: f"I need the {colour} block placed in the fixture",
+    ]
+
+
+def _finish(distance: float) -> list[Callable[[], str]]:
+    d = f"{distance:g}"
+    return [
+        lambda: f"Walk to the finish line {d} m ahead",
+        lambda: f"Go {d} meters forward to the finish line",
+        lambda: f"reach finish {d}m",
+        lambda: f"The finish line is {d} metres in front of you, get there",
+        lambda: f"Get to the finish line, {d}m straight ahead",
+        lambda: f"Head for the finish line which lies {d} m ahead of you",
+        lambda: f"Make your way to the finish {d} meters away in front",
+        lambda: f"Cross the finish line {d} metres ahead",
+        lambda: f"Move forward {d}m until you reach the finish line",
+        lambda: f"Finish line: {d} m in front. Go",
+        lambda: f"Travel {d} meters ahead to the finish line, avoiding obstacles",
+        lambda: f"Reach the line {d}m in front of you",
+    ]
+
+
+def _move_box(obj: str) -> list[Callable[[], str]]:
+    colour = obj.removesuffix(" box")
+    return [
+        lambda: f"Bring the {obj} from place A to place B",
+        lambda: f"Take the {colour} box to place B",
+        lambda: f"move {colour} box to B",
+        lambda: f"Carry the {obj} over to place B",
+        lambda: f"The {obj} at place A should go to place B",
+        lambda: f"Relocate the {colour} box from A to B",
+        lambda: f"Pick up the {obj} at place A and put it on place B",
+        lambda: f"Get the {colour} box onto place B",
+        lambda: f"Could you move the {colour} one from place A to place B",
+        lambda: f"Transfer the {obj} to place B",
+        lambda: f"Deliver the {obj} to place B",
+        lambda: f"{colour} box: place A to place B",
+    ]
+
+
+def _foods(foods: list[str]) -> list[Callable[[], str]]:
+    listed = _listing(foods)
+    return [
+        lambda: f"Place the {listed} on the plate",
+        lambda: f"Bring the {listed} to the plate",
+        lambda: f"plate: {' '.join(foods)}",
+        lambda: f"Collect the {listed} onto the plate",
+        lambda: f"Put {listed} on the plate, in that order",
+        lambda: f"Serve the {listed} on the plate",
+        lambda: f"Get the {listed} and put them on the plate",
+        lambda: f"I'd like the {listed} on the plate",
+        lambda: f"Move the {listed} onto the plate",
+        lambda: f"Load the plate with the {listed}",
+        lambda: f"First the {foods[0]}" + "".join(f", then the {f}" for f in foods[1:]) + ", all on the plate",
+        lambda: f"Fetch the {listed} for the plate",
+    ]
+
+
+TEMPLATES = {
+    "stack_in_order": _stack,
+    "pick_place": _pick_place,
+    "obstacle_avoidance": _finish,
+    "move_box": _move_box,
+    "prepare_food": _foods,
+}
+# Template index -> split: 0-7 train, 8-9 val, 10-11 test (every family has 12).
+TEMPLATE_SPLITS = ["train"] * 8 + ["val"] * 2 + ["test"] * 2
+
+_REWRITES: list[tuple[str, Callable[[str], str]]] = [
+    ("train", lambda s: s),
+    ("train", lambda s: s + "."),
+    ("train", lambda s: s + ", please"),
+    ("train", lambda s: "Please " + s[0].lower() + s[1:]),
+    ("train", lambda s: s.lower()),
+    ("train", lambda s: "Robot, " + s[0].lower() + s[1:] + "."),
+    ("val", lambda s: s.upper()),
+    ("val", lambda s: "Could you " + s[0].lower() + s[1:] + "?"),
+    ("test", lambda s: s + " please!"),
+    ("test", lambda s: "Hey, " + s[0].lower() + s[1:] + ", thanks"),
+]
+
+
+def goal_args(goal: Goal) -> list:
+    family, objects, distance = goal
+    if family == "stack_in_order":
+        return [[o.removesuffix(" block") for o in objects]]
+    if family == "obstacle_avoidance":
+        return [distance]
+    if family == "prepare_food":
+        return [list(objects)]
+    return [objects[0]]
+
+
+def phrasings(goal: Goal, split: str, rng: random.Random, count: int) -> list[str]:
+    """``count`` phrasings of ``goal`` from the templates and rewritings of ``split`` (the canonical
+    instruction is among the training phrasings)."""
+    family = goal[0]
+    templates = [t for t, s in zip(TEMPLATES[family](*goal_args(goal)), TEMPLATE_SPLITS) if s == split]
+    rewrites = [r for s, r in _REWRITES if s == split]
+    base = [t() for t in templates] + ([canonical(goal)] if split == "train" else [])
+    return [" ".join(rng.choice(rewrites)(rng.choice(base)).split()) for _ in range(count)]
+
+
+def candidate_goals(family_objects: dict[str, list[str]], distances: list[float]) -> list[Goal]:
+    """Every goal a scene's objects allow, per family: the stack orders of its blocks (2 or more),
+    a pick-place per block, a move per box, the ordered food lists, a walk per distance."""
+    goals: list[Goal] = []
+    blocks = family_objects.get("blocks", [])
+    for k in range(2, len(blocks) + 1):
+        goals += [("stack_in_order", order, None) for order in itertools.permutations(blocks, k)]
+    goals += [("pick_place", (b,), None) for b in blocks]
+    goals += [("move_box", (b,), None) for b in family_objects.get("boxes", [])]
+    foods = family_objects.get("foods", [])
+    for k in range(1, len(foods) + 1):
+        goals += [("prepare_food", order, None) for order in itertools.permutations(foods, k)]
+    goals += [("obstacle_avoidance", (), d) for d in distances]
+    return goals

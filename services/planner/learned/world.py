@@ -1,0 +1,214 @@
+"""A ground-truth world per task family that runs planned steps with the sim's disturbances.
+
+It stands in for a sim episode when planning states are generated in bulk: it tracks what holds
+(what the robot holds, what stands on what, where the robot is, which way it faces), applies each
+step with the disturbances of paper 5.1 and 5.2 drawn from the episode's rates (a drop while
+carrying, place noise that makes a block fall off, a stack that collapses, a pick that grasps
+nothing, an obstacle that appears, a detector that reports a violation that did not happen) and
+answers with the feedback an episode's planner is sent for it, in the sim's and the
+orchestrator's wording (``orchestrator/policies/feedback.py``): ``[Constraint violation: ...]``
+for the monitor stopping a skill, ``[Detector: ...]`` for a step-end check, ``[Success: no, <the
+sim's reason>]`` for a refused skill and ``[Success: no]`` for a failed success check.
+"""
+
+import random
+from dataclasses import dataclass, field
+
+from language import Predicate, Skill, display_name, render_constraint
+from schemas.planner import Feedback
+from services.planner.constraint_sets import try_parse
+from services.planner.skills import try_parse_skill
+from services.planner.tasks import Task
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """Per-step probabilities of each disturbance in one episode."""
+
+    drop: float = 0.0
+    place_noise: float = 0.0
+    collapse: float = 0.0
+    pick_failure: float = 0.0
+    obstacle: float = 0.0
+    false_alarm: float = 0.0
+    unreachable: float = 0.0
+
+    @classmethod
+    def draw(cls, rng: random.Random, level: float) -> "Disturbances":
+        """Rates scaled by ``level`` (0: none), each disturbance on or off at random."""
+        on = lambda high: round(rng.uniform(0.3, 1.0) * high * level, 3) if rng.random() < 0.7 else 0.0  # noqa: E731
+        return cls(on(0.35), on(0.3), on(0.2), on(0.3), on(0.6), on(0.15), on(0.3))
+
+
+def _negated(p: Predicate) -> str:
+    return render_constraint(Predicate(p.name, p.args, not p.negated))
+
+
+def _holding(obj: str, negated: bool = False) -> str:
+    return render_constraint(Predicate("holding", (obj,), negated))
+
+
+@dataclass
+class World:
+    """What holds now; ``step`` applies one planned skill and returns its feedback."""
+
+    task: Task
+    rng: random.Random
+    rates: Disturbances
+    check_style: str = "doremi"
+    """"doremi": step-end checks as [Detector: ...]; "success": a failed check as [Success: no]."""
+    held: str | None = None
+    support: dict[str, str] = field(default_factory=dict)
+    """Tabletop: block -> what it stands on (a block, "table", "fixture"). Room: object -> place."""
+    near: str | None = None
+    unreachable: set[str] = field(default_factory=set)
+    heading: int = 0
+    walked: bool = False
+    missed: str | None = None
+    """A block a pick failed to grasp without anyone noticing yet (found by the next step's monitor)."""
+
+    def __post_init__(self) -> None:
+        if self.task.scene == "tabletop" or self.task.family != "obstacle_avoidance":
+            home = "table"
+            self.support = {obj: home for obj in self.task.objects}
+            if self.task.family == "move_box":
+                self.support = {obj: self.task.extras["source"] for obj in self.task.objects}
+
+    def chance(self, p: float) -> bool:
+        return p > 0 and self.rng.random() < p
+
+    # -- the feedback kinds ------------------------------------------------------------------
+    @staticmethod
+    def refused(reason: str) -> list[Feedback]:
+        return [Feedback(kind="success", text=f"no, {reason}")]
+
+    def failed_check(self, text: str) -> list[Feedback]:
+        """A step-end check that found the step's effect missing."""
+        if self.check_style == "success":
+            return [Feedback(kind="success", text="no")]
+        return [Feedback(kind="detector", text=text)]
+
+    def false_alarm(self, monitored: list[str]) -> list[Feedback] | None:
+        """The detector reports a monitored constraint violated although it holds: the skill stops."""
+        facts = [p for p in map(try_parse, monitored) if p is not None and p.name != "obstacle_ahead"]
+        if not facts or not self.chance(self.rates.false_alarm):
+            return None
+        return [Feedback(kind="violation", text=_negated(self.rng.choice(facts)))]
+
+    # -- stepping ----------------------------------------------------------------------------
+    def step(self, text: str, monitored: list[str]) -> list[Feedback]:
+        skill = try_parse_skill(text)
+        if skill is None:
+            return []
+        if self.task.family == "obstacle_avoidance":
+            return self._walk(skill)
+        if skill.verb in ("pick", "place") and (alarm := self.false_alarm(monitored)) is not None:
+            return alarm
+        if self.task.scene == "tabletop":
+            return self._pick(skill) if skill.verb == "pick" else self._place(skill)
+        return self._room(skill)
+
+    def _on_top_of(self, obj: str) -> str | None:
+        return next((b for b, s in self.support.items() if s == obj), None)
+
+    def _fall(self, obj: str) -> None:
+        """A block falls to the table, and what stood on it with it."""
+        above = self._on_top_of(obj)
+        self.support[obj] = "table"
+        if above is not None:
+            self._fall(above)
+
+    def _pick(self, skill: Skill) -> list[Feedback]:
+        obj = skill.obj or ""
+        if self.held is not None:
+            return self.refused(f"the robot is already holding the {self.held}")
+        if (above := self._on_top_of(obj)) is not None:
+            return self.refused(f"the {above} is on the {obj}")
+        if self.chance(self.rates.pick_failure):
+            way = self.rng.random()
+            if way < 0.35:
+                self.missed = obj
+                return []
+            return self.failed_check(_holding(obj, negated=True))
+        self.held, self.support[obj] = obj, "hand"
+        return []
+
+    def _place(self, skill: Skill) -> list[Feedback]:
+        obj, target = skill.obj or "", skill.target or "table"
+        if self.held != obj:
+            if self.missed == obj:
+                self.missed = None
+                return [Feedback(kind="violation", text=_holding(obj, negated=True))]
+            return self.refused(
+                f"the robot is not holding the {obj}" + (f" (it holds the {self.held})" if self.held else "")
+            )
+        if target == "fixture" and (blocker := self._on_top_of("fixture")) is not None:
+            return self.refused(f"the fixture is occupied by the {blocker}")
+        if self.chance(self.rates.drop):
+            self.held = None
+            self.support[obj] = "table"
+            return [Feedback(kind="violation", text=_holding(obj, negated=True))]
+        self.held = None
+        self.support[obj] = target
+        rel = "in" if target == "fixture" else "on"
+        lower = self.support.get(target)
+        if target not in ("table", "fixture") and lower not in (None, "hand") and self.chance(self.rates.collapse):
+            self._fall(target)
+            return [Feedback(kind="detector", text=_negated(Predicate("on", (target, lower))))]
+        if target != "table" and self.chance(self.rates.place_noise):
+            self._fall(obj)
+            return self.failed_check(_negated(Predicate(rel, (obj, target))))
+        return []
+
+    def _room(self, skill: Skill) -> list[Feedback]:
+        if skill.verb == "go_to":
+            target = skill.target or ""
+            if target in self.unreachable:
+                return self.refused(
+                    f"the {target} lies on the floor where the arm cannot reach it from anywhere the robot can stand"
+                )
+            if self.held is not None and self.chance(self.rates.drop):
+                return self._drop_here()
+            self.near = target
+            return []
+        if skill.verb == "pick":
+            obj = skill.obj or ""
+            if self.held is not None:
+                return self.refused(f"the robot is already holding the {self.held}")
+            if self.near != obj:
+                return self.refused(f"the {obj} is out of the arm's reach from here")
+            if self.chance(self.rates.pick_failure):
+                return self.failed_check(_holding(obj, negated=True))
+            self.held, self.support[obj] = obj, "hand"
+            return []
+        if skill.verb == "place":
+            obj, target = skill.obj or "", skill.target or ""
+            if self.held != obj:
+                return self.refused(
+                    f"the robot is not holding the {obj}" + (f" (it holds the {self.held})" if self.held else "")
+                )
+            if self.near != target:
+                return self.refused(f"the {display_name(target)} is out of the arm's reach from here")
+            if self.chance(self.rates.drop):
+                return self._drop_here()
+            self.held, self.support[obj] = None, target
+            return []
+        return []
+
+    def _drop_here(self) -> list[Feedback]:
+        obj = self.held or ""
+        self.held, self.support[obj], self.near = None, "floor", obj
+        if self.chance(self.rates.unreachable):
+            self.unreachable.add(obj)
+        return [Feedback(kind="violation", text=_holding(obj, negated=True))]
+
+    def _walk(self, skill: Skill) -> list[Feedback]:
+        if skill.verb == "turn":
+            self.heading += 1 if skill.direction == "right" else -1
+            return []
+        if skill.verb == "go_forward":
+            blocked = self.rates.obstacle if self.heading == 0 else self.rates.obstacle / 2
+            if self.chance(blocked):
+                return [Feedback(kind="violation", text="There is an obstacle in the front")]
+            self.walked = True
+        return []
