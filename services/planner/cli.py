@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     plan.add_argument("--json", action="store_true", help="print the response as JSON")
     plan.set_defaults(func=plan_command)
+    from services.planner.learned.cli import register as register_learned
+
+    register_learned(subparsers)
 
 
 def build_body(args: argparse.Namespace) -> dict:

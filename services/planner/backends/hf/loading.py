@@ -117,3 +117,50 @@ def load_model(settings: PlannerSettings):
         model.to(settings.hf_device)
     model.eval()
     return model, tokenizer, source.model_id
+
+
+def keep_layers(model, layers: list[int]) -> None:
+    """Keep only these decoder layers, in order (a fine-tuned planner may run a pruned stack: the
+    first layers and the last, healed by its adapter); the cache numbering follows."""
+    kept = [model.model.layers[i] for i in layers]
+    for index, layer in enumerate(kept):
+        layer.self_attn.layer_idx = index
+    import torch
+
+    model.model.layers = torch.nn.ModuleList(kept)
+    model.config.num_hidden_layers = len(kept)
+    if getattr(model.config, "layer_types", None):
+        model.config.layer_types = [model.config.layer_types[i] for i in layers]
+
+
+PACKAGED_ADAPTER = Path(__file__).resolve().parents[2] / "learned" / "adapter"
+"""The committed LoRA adapter of the learned planner (trained on SmolLM2 as packaged)."""
+
+
+def adapter_folder(settings: PlannerSettings) -> Path | None:
+    """The adapter the settings ask for: ``auto`` is the committed one when the base model is the
+    one it was trained on (SmolLM2 as packaged), ``none`` none, anything else a folder."""
+    if settings.hf_adapter == "none":
+        return None
+    if settings.hf_adapter == "auto":
+        found = (PACKAGED_ADAPTER / "adapter_config.json").is_file()
+        return PACKAGED_ADAPTER if found and settings.hf_model == PACKAGED_SMOLLM2 else None
+    folder = Path(settings.hf_adapter)
+    if not (folder / "adapter_config.json").is_file():
+        raise ModelLoadError(f"hf_adapter {settings.hf_adapter!r} holds no adapter_config.json")
+    return folder
+
+
+def load_adapter(model, folder: Path):
+    """(model with the adapter merged in, its training record); the record's layers are kept."""
+    import json
+
+    from peft import PeftModel
+
+    record = json.loads((folder / "training.json").read_text()) if (folder / "training.json").is_file() else {}
+    layers = record.get("layers")
+    if layers and len(layers) != model.config.num_hidden_layers:
+        keep_layers(model, layers)
+    merged = PeftModel.from_pretrained(model, str(folder)).merge_and_unload()
+    merged.eval()
+    return merged, record

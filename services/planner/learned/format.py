@@ -1,0 +1,115 @@
+"""The short prompt the fine-tuned planner reads (tens of tokens, not the D.2 few-shot prompt).
+
+    Task: <canonical instruction>.
+    (1) <step> [V: <violation>] [D: <detector report>] [S: <success answer>]
+    ...
+    State: <what the history says holds now>
+    Next: <step> [<constraint>, <constraint>]
+
+The task line and the history entries only ever grow, so a planner keeps them as a KV cache and
+runs only the newest entry each call; the state and ``Next:`` lines are recomputed per call. The
+state is the belief replayed from the history by the planner's shared reading of feedback
+(``backends/symbolic/belief.py``): what the robot holds, what stands on what, where it is, which
+way it faces. Every piece is tokenised on its own and the pieces are concatenated, so the tokens a
+model was trained on are exactly those the planner feeds it.
+
+Grounding examples read ``Instruction: <free-form text>`` then ``Goal:`` and the canonical
+instruction, ended by the end-of-sequence token.
+"""
+
+from functools import lru_cache
+
+from schemas.planner import HistoryEntry, PlanRequest
+from services.planner.backends.symbolic.belief import Belief, replay
+from services.planner.prompt import DONE
+
+LABELS = {"violation": "V", "detector": "D", "success": "S", "scene": "Scene"}
+
+
+def task_line(instruction: str) -> str:
+    return f"Task: {instruction.strip().rstrip('.')}."
+
+
+def entry_line(number: int, entry: HistoryEntry) -> str:
+    feedback = "".join(f" [{LABELS[f.kind]}: {f.text}]" for f in entry.feedback)
+    return f"\n({number}) {entry.step}{feedback}"
+
+
+def describe(belief: Belief, obstacle_course: bool) -> str:
+    parts = [f"holding {belief.holding}" if belief.holding else "hand empty"]
+    parts += [f"{x} {rel} {y}" for (rel, x, y), held in sorted(belief.relations.items()) if held]
+    if belief.near:
+        parts.append(f"near {belief.near}")
+    parts += [f"unreachable {obj}" for obj in sorted(belief.unreachable)]
+    if obstacle_course:
+        parts.append(f"heading {belief.heading:+d}")
+        if belief.last_step is not None:
+            parts.append(f"last {belief.last_step.verb}" + (" blocked" if belief.last_interrupted else ""))
+    return "; ".join(parts)
+
+
+def state_line(request: PlanRequest) -> str:
+    obstacle_course = any(s.lower().startswith("go forward") for s in request.admissible_skills)
+    return f"\nState: {describe(replay(request.history), obstacle_course)}\nNext:"
+
+
+def step_text(step: str) -> str:
+    return f" {step}"
+
+
+def grounding_prompt(instruction: str) -> str:
+    return f"Instruction: {' '.join(instruction.split())}\nGoal:"
+
+
+class Pieces:
+    """Token ids of every piece, each tokenised on its own (cached: the same texts recur)."""
+
+    def __init__(self, tokenizer) -> None:
+        self.tokenizer = tokenizer
+        self.ids = lru_cache(maxsize=65536)(self._ids)
+        self.open = self.ids(" [")
+        self.separator = self.ids(",")
+        self.end = self.ids("]")
+        eos = tokenizer.eos_token_id
+        self.eos = [eos if eos is not None else 0]
+
+    def _ids(self, text: str) -> tuple[int, ...]:
+        return tuple(self.tokenizer(text, add_special_tokens=False)["input_ids"])
+
+    def history(self, request: PlanRequest) -> list[int]:
+        out = list(self.ids(task_line(request.instruction)))
+        for n, entry in enumerate(request.history, start=1):
+            out += self.ids(entry_line(n, entry))
+        return out
+
+    def step(self, step: str) -> list[int]:
+        return list(self.ids(step_text(step)))
+
+    def phrase(self, phrase: str) -> list[int]:
+        return list(self.ids(f" {phrase}"))
+
+    def constraints(self, constraints: list[str]) -> list[int]:
+        out = list(self.open)
+        for i, phrase in enumerate(constraints):
+            out += (list(self.separator) if i else []) + self.phrase(phrase)
+        return out + list(self.end)
+
+    def answer(self, step: str, constraints: list[str]) -> list[int]:
+        return self.step(step) + ([] if step == DONE else self.constraints(constraints))
+
+    def plan_example(self, request: PlanRequest, step: str, constraints: list[str]) -> tuple[list[int], list[int]]:
+        """(prompt ids, answer ids) of one planning state."""
+        return self.history(request) + list(self.ids(state_line(request))), self.answer(step, constraints)
+
+    def grounding_example(self, instruction: str, canonical: str) -> tuple[list[int], list[int]]:
+        return list(self.ids(grounding_prompt(instruction))), self.candidate(canonical)
+
+    def candidate(self, canonical: str) -> list[int]:
+        return list(self.ids(f" {canonical}")) + self.eos
+
+
+def prompt_text(request: PlanRequest) -> str:
+    """The whole short prompt as text (what ``include_prompt`` shows)."""
+    lines = [task_line(request.instruction)]
+    lines += [entry_line(n, e) for n, e in enumerate(request.history, start=1)]
+    return "".join(lines) + state_line(request)
