@@ -1,6 +1,10 @@
 """``hf``: any transformers causal LM plans by SayCan scoring and writes constraints by
 constrained decoding (paper 4.1, 4.2; Vicuna-13B in the paper, SmolLM2-135M offline here).
 
+With a LoRA adapter (the committed one by default for SmolLM2, ``hf_adapter``) the fine-tuned
+model reads the short prompt and plans from its per-episode KV cache (``learned.py``). Without
+one, the base model plans zero-shot from the paper's prompt:
+
 1. The prompt (D.2 header + few-shot examples + the task's history) runs once. The header and
    examples are the same for every call of a scene, so their KV cache is kept across calls.
 2. Every admissible skill (and "Done") is scored by the summed log-probability of its tokens
@@ -18,6 +22,7 @@ from schemas.planner import CandidateScore, PlanRequest, PlanResponse
 from services.planner.backends.base import PlannerBackend
 from services.planner.config import PlannerSettings
 from services.planner.grounding import phrase_conflicts
+from services.planner.learned.format import prompt_text
 from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.responses import plan_response
 
@@ -25,17 +30,29 @@ from services.planner.responses import plan_response
 # model on a GPU in seconds; plans of concurrent episodes queue behind one model lock.
 CPU_PLAN_TIMEOUT_S = 600.0
 ACCELERATOR_PLAN_TIMEOUT_S = 120.0
+# The fine-tuned planner's calls run a few tens of tokens whatever the history (docs/benchmarks.md).
+FINE_TUNED_PLAN_TIMEOUT_S = 30.0
 
 
 class HFPlanner(PlannerBackend):
     name = "hf"
 
     def __init__(self, settings: PlannerSettings) -> None:
-        from services.planner.backends.hf.loading import load_model
+        from services.planner.backends.hf.learned import LearnedPlanning
+        from services.planner.backends.hf.loading import adapter_folder, load_adapter, load_model
 
         self.settings = settings
         self.model, self.tokenizer, self.model_id = load_model(settings)
         self.plan_timeout_s = CPU_PLAN_TIMEOUT_S if settings.hf_device == "cpu" else ACCELERATOR_PLAN_TIMEOUT_S
+        folder = adapter_folder(settings)
+        self.fine_tuned = folder is not None
+        if folder is not None:
+            self.model, _ = load_adapter(self.model, folder)
+            self.model_id = f"{self.model_id}+{folder.name}"
+            self.plan_timeout_s = FINE_TUNED_PLAN_TIMEOUT_S
+        self.learned = LearnedPlanning(
+            self.model, self.tokenizer, settings.hf_max_constraints, settings.hf_max_constraint_tokens
+        )
         self._lock = threading.Lock()
         self._static: dict[str, object] = {}
         self._separator = self._ids(",")
@@ -86,8 +103,27 @@ class HFPlanner(PlannerBackend):
         limits = DecodeLimits(self.settings.hf_max_constraints, self.settings.hf_max_constraint_tokens)
         return decode_constraints(self.model, state, trie, self._separator, self._end, limits)
 
+    def ground_instruction(self, instruction: str, candidates: list[str]) -> tuple[str, float]:
+        """The candidate canonical instruction a free-form one means, with the model's probability of it."""
+        with self._lock:
+            return self.learned.ground_instruction(instruction, candidates)
+
     def _plan_sync(self, request: PlanRequest) -> PlanResponse:
         start = time.perf_counter()
+        if self.fine_tuned:
+            with self._lock:
+                step, constraints, scored = self.learned.plan(request)
+            return plan_response(
+                request,
+                step,
+                constraints,
+                backend=self.name,
+                model=self.model_id,
+                started=start,
+                scores=[CandidateScore(skill=s, logprob=lp) for s, lp in scored],
+                prompt=prompt_text(request) if self.settings.include_prompt else None,
+                include_prompt=self.settings.include_prompt,
+            )
         with self._lock:
             state = self.prompt_state(request)
             scored = self.score(request, state)
@@ -109,3 +145,4 @@ class HFPlanner(PlannerBackend):
 
     async def close(self) -> None:
         self._static.clear()
+        self.learned.episodes.clear()

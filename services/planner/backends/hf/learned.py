@@ -1,0 +1,130 @@
+"""Planning and grounding with the fine-tuned planner's short prompt (``services/planner/learned/format.py``).
+
+One call:
+
+1. the episode's task line and history come from its KV cache, extended by the newest entry
+   only (``episodes.py``);
+2. the state line and ``Next:`` run after it;
+3. the admissible skills and ``Done`` are scored in one pass over their token trie, normalised
+   over the trie's choices (``trie.py``); the step is the best;
+4. the constraint set is decoded greedily, constrained to the admissible phrases, with a draft
+   verified in the same pass (``constrained.decode_drafted``): the set monitored now, changed by
+   the chosen skill's own effect (a pick adds holding its object, a place trades it for the
+   placement), which is what a step usually writes (paper D, Table 10);
+5. the cache is cropped back to the history, ready for the next call of the episode.
+
+``Tokens`` counts what each call ran through the model, so the work per call can be checked
+to stay flat as the history grows.
+"""
+
+from dataclasses import dataclass
+
+import torch
+
+from language import Predicate, render_constraint
+from schemas.planner import PlanRequest
+from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_drafted
+from services.planner.backends.hf.episodes import EpisodeCaches, extend
+from services.planner.backends.hf.trie import TokenTrie, greedy, score_trie
+from services.planner.constraint_sets import corrected_constraints, try_parse
+from services.planner.grounding import phrase_conflicts
+from services.planner.learned.format import Pieces, grounding_prompt, state_line
+from services.planner.prompt import DONE
+from services.planner.skills import try_parse_skill
+
+
+@dataclass
+class Tokens:
+    history: int = 0
+    state: int = 0
+    skills: int = 0
+    constraints: int = 0
+
+    @property
+    def total(self) -> int:
+        return self.history + self.state + self.skills + self.constraints
+
+
+def draft_constraints(step: str, active: list[str], scene: str) -> list[str]:
+    """The set monitored now, changed by the step's own effect (a guess the decoder checks)."""
+    skill = try_parse_skill(step)
+    facts = [p for p in map(try_parse, active) if p is not None]
+    if skill is None or skill.obj is None or skill.verb not in ("pick", "place"):
+        return active
+    held = Predicate("holding", (skill.obj,))
+    if skill.verb == "pick":
+        keep = [p for p in facts if p.name != "holding" and not (p.name in ("on", "in") and p.args[0] == skill.obj)]
+        return [render_constraint(p) for p in [held, *keep]]
+    keep = [p for p in facts if p != held]
+    if scene == "tabletop" and skill.target:
+        keep.append(Predicate("in" if skill.target == "fixture" else "on", (skill.obj, skill.target)))
+    return [render_constraint(p) for p in keep]
+
+
+class LearnedPlanning:
+    def __init__(self, model, tokenizer, max_constraints: int, max_constraint_tokens: int, episodes: int = 8) -> None:
+        self.model = model
+        self.pieces = Pieces(tokenizer)
+        self.episodes = EpisodeCaches(episodes)
+        self.limits = DecodeLimits(max_constraints, max_constraint_tokens)
+        self.last = Tokens()
+
+    def plan(self, request: PlanRequest) -> tuple[str, list[str], list[tuple[str, float]]]:
+        """(step, constraint set, each candidate's log-probability)."""
+        tokens = Tokens()
+        history = self.pieces.history(request)
+        prompt, tokens.history = self.episodes.state_for(self.model, history)
+        try:
+            state_ids = list(self.pieces.ids(state_line(request)))
+            state = extend(self.model, prompt, state_ids)
+            tokens.state = len(state_ids)
+            skills = [s for s in dict.fromkeys(request.admissible_skills) if s != DONE] + [DONE]
+            trie = TokenTrie([self._candidate(s) for s in skills])
+            scores = score_trie(self.model, state, trie, "trie")
+            tokens.skills = len(trie.needed("trie"))
+            step = skills[max(range(len(skills)), key=scores.__getitem__)]
+            constraints: list[str] = []
+            if step != DONE:
+                constraints, tokens.constraints = self._constraints(request, state, step)
+        finally:
+            grown = prompt.cache.get_seq_length() - len(history)
+            if grown:
+                prompt.cache.crop(-grown)
+        self.last = tokens
+        return step, constraints, list(zip(skills, scores))
+
+    def _candidate(self, skill: str) -> list[int]:
+        """A skill's tokens, ended by the list's opening (so "Go forward" is no prefix of "Go forward 15m")."""
+        return self.pieces.step(skill) + ([] if skill == DONE else list(self.pieces.open[:1]))
+
+    def _constraints(self, request: PlanRequest, state, step: str) -> tuple[list[str], int]:
+        phrases = list(dict.fromkeys(request.admissible_constraints))
+        if not phrases or self.limits.max_items == 0:
+            return [], 0
+        trie = PhraseTrie(phrases, [self.pieces.phrase(p) for p in phrases], phrase_conflicts(phrases))
+        index = {p: i for i, p in enumerate(phrases)}
+        draft: list[int] = []
+        used: set[int] = set()
+        active = corrected_constraints(request.instruction, request.history)
+        for phrase in draft_constraints(step, active, request.scene)[: self.limits.max_items]:
+            i = index.get(phrase)
+            if i is None or i in used:
+                continue
+            draft += (list(self.pieces.separator) if used else []) + self.pieces.phrase(phrase)
+            used |= {i} | trie.conflicts[i]
+        draft += list(self.pieces.end)
+        lead = self.pieces.step(step) + list(self.pieces.open)
+        return decode_drafted(
+            self.model, state, lead, trie, list(self.pieces.separator), list(self.pieces.end), self.limits, draft
+        )
+
+    @torch.inference_mode()
+    def ground_instruction(self, instruction: str, candidates: list[str]) -> tuple[str, float]:
+        """The candidate canonical instruction a free-form one means, and the model's probability
+        of it under decoding constrained to the candidates (low: the caller may refuse)."""
+        unique = list(dict.fromkeys(candidates))
+        if not unique:
+            raise ValueError("no candidate instructions to ground to")
+        prompt = extend(self.model, None, list(self.pieces.ids(grounding_prompt(instruction))))
+        index, probability = greedy(self.model, prompt, TokenTrie([self.pieces.candidate(c) for c in unique]))
+        return unique[index], probability

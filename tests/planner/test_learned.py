@@ -1,0 +1,252 @@
+"""The learned planner: its dataset, trie scoring, the per-episode KV cache, drafted decoding and a
+trained adapter, on a tiny random causal LM built here (the real loading, LoRA and scoring code)."""
+
+import json
+
+import pytest
+import torch
+
+from doremi.cli import build_parser
+from schemas.planner import Feedback, HistoryEntry, PlanRequest
+from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints, decode_drafted
+from services.planner.backends.hf.episodes import extend
+from services.planner.backends.hf.scoring import score_without_cache
+from services.planner.backends.hf.trie import TokenTrie, greedy, score_trie
+from services.planner.config import PlannerSettings
+from services.planner.grounding import phrase_conflicts
+from services.planner.learned import dataset, phrasings
+from services.planner.learned.format import Pieces
+from services.planner.tasks import parse_task, vocabulary
+from tests.planner.tiny_lm import build_tiny_lm
+
+SMALL = dataset.Sizes(episodes={"train": 3, "val": 2, "test": 3}, grounding={"train": 20, "val": 5, "test": 10})
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    from services.planner.backends.hf.loading import load_model
+
+    folder = build_tiny_lm(tmp_path_factory.mktemp("tiny-lm"))
+    model, tokenizer, _ = load_model(PlannerSettings(backend="hf", hf_model=str(folder)))
+    return folder, model, tokenizer
+
+
+@pytest.fixture(scope="module")
+def small_data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("data")
+    return folder, dataset.build(folder, SMALL)
+
+
+def test_the_dataset_is_the_same_bytes_every_time(small_data, tmp_path):
+    _, manifest = small_data
+    assert dataset.build(tmp_path, SMALL) == manifest
+    assert len(manifest["sha256"]) == 64
+
+
+def test_the_dataset_covers_every_family_and_misalignment_and_holds_out_test_objects_and_phrasings(small_data):
+    folder, _ = small_data
+    train = dataset.load(folder, "plan", "train")
+    test = dataset.load(folder, "plan", "test")
+    assert {r["family"] for r in train} == set(dataset.FAMILIES)
+    kinds = {r["after"] for r in train + test}
+    assert {"violation", "detector", "refused", "failed_check"} <= kinds
+    held_out = [f"{c} block" for c in dataset.HELD_OUT_BLOCKS] + [f"{c} box" for c in dataset.HELD_OUT_BOXES]
+    held_out = set(held_out + dataset.HELD_OUT_FOODS + dataset.HELD_OUT_DISTANCES)
+
+    def named(row) -> set:
+        task = parse_task(row["request"]["instruction"])
+        return set(task.objects) | {task.distance_m}
+
+    assert all(named(row) & held_out for row in test)
+    assert not any(named(row) & held_out for row in train)
+    train_texts = {r["instruction"] for r in dataset.load(folder, "ground", "train")}
+    for row in dataset.load(folder, "ground", "test"):
+        assert row["instruction"] not in train_texts
+        assert row["canonical"] in row["candidates"]
+
+
+def test_canonical_goals_are_the_sims_instructions():
+    from services.sim.tasks.room import finish_instruction, food_instruction, move_box_instruction
+    from services.sim.tasks.tabletop import pick_place_instruction, stack_instruction
+
+    assert phrasings.canonical(("stack_in_order", ("blue block", "red block"), None)) == stack_instruction(
+        ["blue", "red"]
+    )
+    assert phrasings.canonical(("stack_in_order", ("a block", "b block", "c block"), None)) == stack_instruction(
+        ["a", "b", "c"]
+    )
+    assert phrasings.canonical(("pick_place", ("red block",), None)) == pick_place_instruction("red")
+    assert phrasings.canonical(("obstacle_avoidance", (), 12.0)) == finish_instruction(12.0)
+    assert phrasings.canonical(("move_box", ("red box",), None)) == move_box_instruction("red")
+    assert phrasings.canonical(("prepare_food", ("apple", "lemon", "pear"), None)) == food_instruction(
+        ["apple", "lemon", "pear"]
+    )
+
+
+def _candidates(tokenizer, texts):
+    return [tokenizer(t, add_special_tokens=False)["input_ids"] for t in texts]
+
+
+SKILLS = [" Pick the red block,", " Pick the green block,", " Place the red block on the green block,", " Done."]
+
+
+def test_trie_scores_equal_whole_sequence_scores(tiny):
+    _, model, tokenizer = tiny
+    prompt = tokenizer("Task: Stack blocks in the order of green and red. (1)", add_special_tokens=False)["input_ids"]
+    candidates = _candidates(tokenizer, SKILLS)
+    expected = score_without_cache(model, prompt, candidates, tokenizer.pad_token_id)
+    got = score_trie(model, extend(model, None, prompt), TokenTrie(candidates), "vocab")
+    assert got == pytest.approx(expected, abs=1e-4)
+
+
+def test_trie_normalised_scores_equal_constrained_decoding_probabilities(tiny):
+    _, model, tokenizer = tiny
+    prompt = tokenizer("Task: Put the apple on the plate. (1)", add_special_tokens=False)["input_ids"]
+    candidates = _candidates(tokenizer, SKILLS + [" Pick the red block, now,"])
+    trie = TokenTrie(candidates)
+    terminator = tokenizer(" [", add_special_tokens=False)["input_ids"][0]
+    got = score_trie(model, extend(model, None, prompt), trie, "trie", terminator=terminator)
+    with torch.no_grad():
+        for cand, score in zip(candidates, got):
+            total = 0.0
+            for i in range(len(cand) + 1):
+                prefix = cand[:i]
+                children = sorted({c[i] for c in candidates if len(c) > i and c[:i] == prefix})
+                ends = i > 0 and any(c == prefix for c in candidates)
+                allowed = children + ([terminator] if ends and children else [])
+                if i == len(cand) and not children:
+                    break
+                token = cand[i] if i < len(cand) else terminator
+                if len(allowed) > 1:
+                    logits = model(input_ids=torch.tensor([prompt + prefix])).logits[0, -1]
+                    total += float(torch.log_softmax(logits[allowed], dim=-1)[allowed.index(token)])
+            assert score == pytest.approx(total, abs=1e-4)
+    assert sum(torch.tensor(got).exp()) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_greedy_trie_decoding_returns_the_most_probable_candidate_when_choices_are_independent(tiny):
+    _, model, tokenizer = tiny
+    prompt = extend(
+        model, None, tokenizer("Instruction: stack red green\nGoal:", add_special_tokens=False)["input_ids"]
+    )
+    texts = [" Stack blocks in the order of red and green", " Pick the red block and place it in the fixture"]
+    candidates = [ids + [tokenizer.eos_token_id] for ids in _candidates(tokenizer, texts)]
+    index, probability = greedy(model, prompt, TokenTrie(candidates))
+    scores = score_trie(model, prompt, TokenTrie(candidates), "trie")
+    assert index == max(range(2), key=scores.__getitem__)
+    assert probability == pytest.approx(float(torch.tensor(scores[index]).exp()), rel=1e-4)
+    assert prompt.cache.get_seq_length() == prompt.length
+
+
+def _phrase_trie(pieces, phrases):
+    return PhraseTrie(phrases, [pieces.phrase(p) for p in phrases], phrase_conflicts(phrases))
+
+
+@pytest.mark.parametrize(
+    "draft_phrases", [[], ["The robot is holding red block"], ["The red block is on the blue block"]]
+)
+def test_drafted_decoding_equals_greedy_decoding_whatever_the_draft(tiny, draft_phrases):
+    _, model, tokenizer = tiny
+    pieces = Pieces(tokenizer)
+    _, phrases = vocabulary(parse_task("Stack blocks in the order of blue, red, and green"))
+    trie = _phrase_trie(pieces, phrases)
+    limits = DecodeLimits(3, 60)
+    prompt_ids = list(pieces.ids("Task: Stack blocks in the order of blue, red, and green.\nState: hand empty\nNext:"))
+    lead = pieces.step("Pick the red block") + list(pieces.open)
+    reference = decode_constraints(
+        model, extend(model, None, prompt_ids + lead), trie, list(pieces.separator), list(pieces.end), limits
+    )
+    draft = pieces.constraints(draft_phrases)[len(pieces.open) :]
+    state = extend(model, None, prompt_ids)
+    got, fed = decode_drafted(model, state, lead, trie, list(pieces.separator), list(pieces.end), limits, draft)
+    assert got == reference
+    assert fed >= len(lead)
+
+
+def _episode(length: int) -> list[HistoryEntry]:
+    steps = ["Pick the red block", "Place the red block on the blue block"]
+    out = []
+    for i in range(length):
+        feedback = [Feedback(kind="violation", text="The robot is not holding red block")] if i % 5 == 3 else []
+        out.append(HistoryEntry(step=steps[i % 2], feedback=feedback))
+    return out
+
+
+def _request(history) -> PlanRequest:
+    instruction = "Stack blocks in the order of blue, red, and green"
+    skills, constraints = vocabulary(parse_task(instruction))
+    return PlanRequest(
+        instruction=instruction,
+        scene="tabletop",
+        admissible_skills=skills,
+        admissible_constraints=constraints,
+        history=history,
+    )
+
+
+def test_each_call_runs_only_the_newest_history_entry_and_answers_as_without_the_cache(tiny):
+    from services.planner.backends.hf.learned import LearnedPlanning
+
+    _, model, tokenizer = tiny
+    cached = LearnedPlanning(model, tokenizer, 4, 96)
+    history = _episode(20)
+    per_call = []
+    for n in range(len(history) + 1):
+        request = _request(history[:n])
+        answer = cached.plan(request)
+        fresh = LearnedPlanning(model, tokenizer, 4, 96).plan(request)
+        assert answer[:2] == fresh[:2]
+        assert [s for s, _ in answer[2]] == [s for s, _ in fresh[2]]
+        assert [lp for _, lp in answer[2]] == pytest.approx([lp for _, lp in fresh[2]], abs=1e-3)
+        tokens = cached.last
+        newest = (
+            len(cached.pieces.history(request)) - len(cached.pieces.history(_request(history[: n - 1]))) if n else None
+        )
+        assert tokens.history == (newest if n else len(cached.pieces.history(request)))
+        per_call.append(tokens.total - tokens.history)
+    # Work beside the newest entry does not grow with the history (the state line varies a little).
+    assert max(per_call[10:]) <= max(per_call[:10]) + 8
+    assert len(cached.episodes) == 1
+
+
+def test_a_trained_adapter_plans_and_grounds_through_the_backend(tiny, small_data, tmp_path):
+    from services.planner.backends.hf import HFPlanner
+
+    folder, _, _ = tiny
+    data, manifest = small_data
+    args = build_parser().parse_args(
+        [
+            "planner",
+            "train",
+            "--data",
+            str(data),
+            "--out",
+            str(tmp_path),
+            "--model",
+            str(folder),
+            "--steps",
+            "3",
+            "--batch",
+            "4",
+            "--max-plan",
+            "12",
+            "--max-ground",
+            "8",
+            "--top-layers",
+            "1",
+            "--layers",
+            "2",
+        ]
+    )
+    record = args.func(args) == 0 and json.loads((tmp_path / "training.json").read_text())
+    assert record["dataset_sha256"] == manifest["sha256"] and record["steps"] == 3
+    assert (tmp_path / "adapter_model.safetensors").is_file()
+    planner = HFPlanner(PlannerSettings(backend="hf", hf_model=str(folder), hf_adapter=str(tmp_path)))
+    assert planner.fine_tuned and planner.model_id.endswith(tmp_path.name)
+    request = _request(_episode(3))
+    step, constraints, scores = planner.learned.plan(request)
+    assert step in request.admissible_skills + ["Done"]
+    assert set(constraints) <= set(request.admissible_constraints)
+    candidates = ["Stack blocks in the order of blue and red", "Pick the red block and place it in the fixture"]
+    goal, probability = planner.ground_instruction("put red in the fixture please", candidates)
+    assert goal in candidates and 0.0 < probability <= 1.0
