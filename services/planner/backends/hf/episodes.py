@@ -37,18 +37,25 @@ class EpisodeCaches:
     def __len__(self) -> int:
         return len(self._entries)
 
-    def state_for(self, model, ids: list[int]) -> tuple[PrefixState, int]:
-        """The prompt state after ``ids`` and how many tokens had to be run for it."""
+    def take(self, ids: list[int]) -> tuple[PrefixState | None, int]:
+        """The cached state of the longest prefix of ``ids`` (taken out: the caller extends it and
+        puts it back) and that prefix's length."""
         key = tuple(ids)
         best = max((k for k in self._entries if len(k) <= len(key) and key[: len(k)] == k), key=len, default=None)
-        state = self._entries.pop(best) if best is not None else None
-        done = len(best) if best is not None else 0
-        if done < len(key):
-            state = extend(model, state, list(key[done:]))
-        self._entries[key] = state
+        return (self._entries.pop(best), len(best)) if best is not None else (None, 0)
+
+    def put(self, ids: list[int], state: PrefixState) -> None:
+        self._entries[tuple(ids)] = state
         while len(self._entries) > self.capacity:
             self._entries.popitem(last=False)
-        return state, len(key) - done
+
+    def state_for(self, model, ids: list[int]) -> tuple[PrefixState, int]:
+        """The prompt state after ``ids`` and how many tokens had to be run for it."""
+        state, done = self.take(ids)
+        if done < len(ids) or state is None:
+            state = extend(model, state, list(ids[done:]))
+        self.put(ids, state)
+        return state, len(ids) - done
 
     def clear(self) -> None:
         self._entries.clear()

@@ -2,16 +2,15 @@
 
 One call:
 
-1. the episode's task line and history come from its KV cache, extended by the newest entry
-   only (``episodes.py``);
-2. the state line and ``Next:`` run after it;
-3. the admissible skills and ``Done`` are scored in one pass over their token trie, normalised
-   over the trie's choices (``trie.py``); the step is the best;
-4. the constraint set is decoded greedily, constrained to the admissible phrases, with a draft
+1. the episode's task line and history come from its KV cache (``episodes.py``);
+2. one forward pass runs the newest history entry, the state line with ``Next:`` and the token
+   trie of the admissible skills and ``Done`` (``trie.py``): every skill is scored, normalised over
+   the trie's choices, and the step is the best; the newest entry stays in the cache;
+3. the constraint set is decoded greedily, constrained to the admissible phrases, with a draft
    verified in the same pass (``constrained.decode_drafted``): the set monitored now, changed by
    the chosen skill's own effect (a pick adds holding its object, a place trades it for the
    placement), which is what a step usually writes (paper D, Table 10);
-5. the cache is cropped back to the history, ready for the next call of the episode.
+4. the cache is cropped back to the history, ready for the next call of the episode.
 
 ``Tokens`` counts what each call ran through the model, so the work per call can be checked
 to stay flat as the history grows.
@@ -25,7 +24,8 @@ from language import Predicate, render_constraint
 from schemas.planner import PlanRequest
 from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_drafted
 from services.planner.backends.hf.episodes import EpisodeCaches, extend
-from services.planner.backends.hf.trie import TokenTrie, greedy, score_trie
+from services.planner.backends.hf.scoring import PrefixState
+from services.planner.backends.hf.trie import TokenTrie, causal_lm, greedy, scores_from, tree_forward
 from services.planner.constraint_sets import corrected_constraints, try_parse
 from services.planner.grounding import phrase_conflicts
 from services.planner.learned.format import Pieces, grounding_prompt, state_line
@@ -69,27 +69,47 @@ class LearnedPlanning:
         self.limits = DecodeLimits(max_constraints, max_constraint_tokens)
         self.last = Tokens()
 
+    @torch.inference_mode()
     def plan(self, request: PlanRequest) -> tuple[str, list[str], list[tuple[str, float]]]:
         """(step, constraint set, each candidate's log-probability)."""
         tokens = Tokens()
         history = self.pieces.history(request)
-        prompt, tokens.history = self.episodes.state_for(self.model, history)
+        cached, done = self.episodes.take(history)
+        reused = done
+        if cached is None:  # a new episode: its task line (at least one token) starts the cache
+            cached, done = extend(self.model, None, history[:1]), 1
+        new = history[done:]
+        state_ids = list(self.pieces.ids(state_line(request)))
+        lead = new + state_ids
+        skills = [s for s in dict.fromkeys(request.admissible_skills) if s != DONE] + [DONE]
+        trie = TokenTrie([lead + self._candidate(s) for s in skills])
+        fed = trie.needed("trie")
         try:
-            state_ids = list(self.pieces.ids(state_line(request)))
-            state = extend(self.model, prompt, state_ids)
-            tokens.state = len(state_ids)
-            skills = [s for s in dict.fromkeys(request.admissible_skills) if s != DONE] + [DONE]
-            trie = TokenTrie([self._candidate(s) for s in skills])
-            scores = score_trie(self.model, state, trie, "trie")
-            tokens.skills = len(trie.needed("trie"))
+            hidden = tree_forward(self.model, cached, trie, fed, keep=len(lead))
+        except BaseException:
+            if (extra := cached.cache.get_seq_length() - done) > 0:
+                cached.cache.crop(-extra)
+            self.episodes.put(history[:done], cached)
+            raise
+        scores = scores_from(self.model, cached, trie, fed, hidden, "trie")
+        after_history = (
+            torch.log_softmax(causal_lm(self.model).lm_head(hidden[len(new) - 1]).float(), dim=-1)
+            if new
+            else cached.next_logprobs
+        )
+        prompt = PrefixState(cached.cache, after_history, len(history))
+        tokens.history, tokens.state, tokens.skills = len(history) - reused, len(state_ids), len(fed) - len(lead)
+        try:
             step = skills[max(range(len(skills)), key=scores.__getitem__)]
             constraints: list[str] = []
             if step != DONE:
+                state = PrefixState(cached.cache, after_history, len(history) + len(state_ids))
                 constraints, tokens.constraints = self._constraints(request, state, step)
         finally:
             grown = prompt.cache.get_seq_length() - len(history)
             if grown:
                 prompt.cache.crop(-grown)
+            self.episodes.put(history, prompt)
         self.last = tokens
         return step, constraints, list(zip(skills, scores))
 

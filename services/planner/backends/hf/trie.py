@@ -80,8 +80,10 @@ def causal_lm(model):
 
 
 @torch.inference_mode()
-def tree_forward(model, prefix: PrefixState, trie: TokenTrie, fed: list[int]) -> torch.Tensor:
-    """Final hidden states of the ``fed`` nodes, run in one pass after the prompt (cache cropped back)."""
+def tree_forward(model, prefix: PrefixState, trie: TokenTrie, fed: list[int], keep: int = 0) -> torch.Tensor:
+    """Final hidden states of the ``fed`` nodes, run in one pass after the prompt. The cache is
+    cropped back to the prompt and the first ``keep`` fed nodes (a chain every candidate starts
+    with: tokens the caller wants to stay in the cache)."""
     causal = causal_lm(model)
     device = model.device
     index = {node: row for row, node in enumerate(fed)}
@@ -104,7 +106,8 @@ def tree_forward(model, prefix: PrefixState, trie: TokenTrie, fed: list[int]) ->
             use_cache=True,
         )
     finally:
-        prefix.cache.crop(-n)
+        if n > keep:
+            prefix.cache.crop(-(n - keep))
     return out.last_hidden_state[0]
 
 
@@ -135,6 +138,20 @@ def score_trie(
     candidate ends here" where one candidate is a prefix of another (trie normalisation only)."""
     fed = trie.needed(normalise)
     hidden = tree_forward(model, prefix, trie, fed) if fed else None
+    return scores_from(model, prefix, trie, fed, hidden, normalise, terminator)
+
+
+@torch.inference_mode()
+def scores_from(
+    model,
+    prefix: PrefixState,
+    trie: TokenTrie,
+    fed: list[int],
+    hidden: torch.Tensor | None,
+    normalise: str = "trie",
+    terminator: int | None = None,
+) -> list[float]:
+    """``score_trie``'s scores from the hidden states ``tree_forward`` gave for ``fed``."""
     row = {node: i for i, node in enumerate(fed)}
 
     def after(node: int) -> tuple[list[int] | None, torch.Tensor]:
