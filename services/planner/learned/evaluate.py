@@ -136,7 +136,7 @@ def summary(metrics: dict) -> str:
             f"step agreement {metrics['step_agreement']:.2%}  constraint-set agreement "
             f"{metrics['constraint_set_agreement']:.2%}",
             f"after a misalignment: step {after['step_agreement']}  constraint set {after['constraint_set_agreement']}",
-            f"grounding: {g['accuracy']} of {g['instructions']} held-out phrasings (median p {g['median_probability']})",
+            f"grounding: {g['accuracy']} of {g['instructions']} phrasings (median p {g['median_probability']})",
             f"planning latency p50 {lat['p50_s']} s  p95 {lat['p95_s']} s; grounding p50 {g['latency']['p50_s']} s",
         ]
     )
