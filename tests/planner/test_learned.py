@@ -250,3 +250,20 @@ def test_a_trained_adapter_plans_and_grounds_through_the_backend(tiny, small_dat
     candidates = ["Stack blocks in the order of blue and red", "Pick the red block and place it in the fixture"]
     goal, probability = planner.ground_instruction("put red in the fixture please", candidates)
     assert goal in candidates and 0.0 < probability <= 1.0
+
+
+def test_an_adapter_folder_without_an_adapter_is_refused_at_start_naming_the_setting(tiny, tmp_path):
+    from services.planner.backends.hf import HFPlanner
+    from services.planner.backends.hf.loading import ModelLoadError
+
+    folder, _, _ = tiny
+    with pytest.raises(ModelLoadError, match="hf_adapter"):
+        HFPlanner(PlannerSettings(backend="hf", hf_model=str(folder), hf_adapter=str(tmp_path)))
+
+
+def test_auto_uses_the_committed_adapter_only_on_the_model_it_was_trained_on(tiny):
+    from services.planner.backends.hf.loading import adapter_folder
+
+    folder, _, _ = tiny
+    assert adapter_folder(PlannerSettings(backend="hf", hf_model=str(folder))) is None
+    assert adapter_folder(PlannerSettings(backend="hf", hf_adapter="none")) is None
