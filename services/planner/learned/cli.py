@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--model", default=PACKAGED_SMOLLM2, help="base model (hf_model setting)")
     train.add_argument("--max-plan", type=int, default=2400, help="planning states used at most")
     train.add_argument("--max-ground", type=int, default=600, help="grounding examples used at most")
+    train.add_argument(
+        "--after-share", type=float, default=0.5, help="most of the planning states right after a misalignment"
+    )
     train.add_argument("--epochs", type=int, default=1)
     train.add_argument("--batch", type=int, default=8)
     train.add_argument("--lr", type=float, default=1e-3)

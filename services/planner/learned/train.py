@@ -41,9 +41,12 @@ def target_regex(first_layer: int, last_layer: int, modules: tuple[str, ...] = T
     return rf".*layers\.({layers})\.(self_attn|mlp)\.({'|'.join(modules)})"
 
 
-def examples(pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground: int, seed: int) -> list[tuple]:
-    """(prompt ids, answer ids) pairs: unique planning states (every one after a misalignment,
-    then the others at random up to ``max_plan``) and grounding examples; shuffled."""
+def examples(
+    pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground: int, seed: int, after_share: float = 0.5
+) -> list[tuple]:
+    """(prompt ids, answer ids) pairs: up to ``max_plan`` unique planning states, at most
+    ``after_share`` of them right after a misalignment (the rest the others; 1.0: those after a
+    misalignment first, then the others), and grounding examples; shuffled."""
     rng = random.Random(f"train-sample:{seed}")
     from schemas.planner import PlanRequest
 
@@ -57,7 +60,8 @@ def examples(pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground
     others = [k for k, a in seen.items() if not a]
     rng.shuffle(after)
     rng.shuffle(others)
-    plans = (after + others)[:max_plan]
+    quota = max_plan - min(len(others), int(round(max_plan * (1 - after_share))))
+    plans = (after[:quota] + others)[:max_plan]
     grounds = []
     for row in dataset.load(folder, "ground", split)[:max_ground]:
         grounds.append(tuple(map(tuple, pieces.grounding_example(row["instruction"], row["canonical"]))))
@@ -103,7 +107,7 @@ def train(args) -> dict:
     keep_layers(model, kept)
     pieces = Pieces(tokenizer)
     manifest = json.loads((args.data / "manifest.json").read_text())
-    rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed)
+    rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed, args.after_share)
     layers = len(kept)
     config = LoraConfig(
         r=args.rank,
@@ -126,7 +130,7 @@ def train(args) -> dict:
     losses: list[float] = []
     start = time.perf_counter()
     bar = tqdm(total=total, desc="LoRA steps", unit="step", file=sys.stderr, mininterval=5)
-    step = 0
+    step = seen = 0
     for _ in range(args.epochs):
         for ids, labels, mask in batches(rows, args.batch, pad):
             if step >= total:
@@ -138,7 +142,7 @@ def train(args) -> dict:
             schedule.step()
             optimiser.zero_grad(set_to_none=True)
             losses.append(float(loss.detach()))
-            step += 1
+            step, seen = step + 1, seen + ids.shape[0]
             bar.update(1)
             bar.set_postfix(loss=f"{sum(losses[-20:]) / len(losses[-20:]):.4f}")
             if args.budget_min and time.perf_counter() - start > args.budget_min * 60:
@@ -155,6 +159,8 @@ def train(args) -> dict:
         "samples": {"plan": sum(r[0] == "plan" for r in rows), "ground": sum(r[0] == "ground" for r in rows)},
         "layers": kept,
         "lora": {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)},
+        "samples_seen": seen,
+        "after_share": args.after_share,
         "epochs": args.epochs,
         "batch": args.batch,
         "lr": args.lr,
