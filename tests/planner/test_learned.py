@@ -11,11 +11,11 @@ from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints, decode_drafted
 from services.planner.backends.hf.episodes import extend
 from services.planner.backends.hf.scoring import score_without_cache
+from services.planner.backends.hf.short_prompt import Pieces
 from services.planner.backends.hf.trie import TokenTrie, greedy, score_trie
 from services.planner.config import PlannerSettings
 from services.planner.grounding import phrase_conflicts
 from services.planner.learned import dataset, phrasings
-from services.planner.learned.format import Pieces
 from services.planner.tasks import parse_task, vocabulary
 from tests.planner.tiny_lm import build_tiny_lm
 

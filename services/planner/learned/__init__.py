@@ -6,8 +6,8 @@
 - ``phrasings.py``: free-form phrasings of each goal and the candidate canonical goals of a scene;
 - ``dataset.py``: ``doremi planner dataset``: planning and grounding examples, split by seed,
   objects and phrasing, with a checksum;
-- ``format.py``: the short prompt the adapter reads (goal, compact history, state);
-- ``train.py``: ``doremi planner train`` (LoRA, one CPU thread); ``evaluate.py``: ``doremi planner eval``.
+- ``train.py``: ``doremi planner train`` (LoRA, one CPU thread, on the short prompt of
+  ``backends/hf/short_prompt.py``); ``evaluate.py``: ``doremi planner eval``.
 
 The committed adapter lives in ``adapter/`` with the JSON record of how it was trained.
 """

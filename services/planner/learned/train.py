@@ -13,8 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from services.planner.backends.hf.short_prompt import Pieces
 from services.planner.learned import dataset
-from services.planner.learned.format import Pieces
 
 TARGET_MODULES = ("q_proj", "v_proj", "o_proj", "down_proj")
 

@@ -20,9 +20,9 @@ import time
 
 from schemas.planner import CandidateScore, PlanRequest, PlanResponse
 from services.planner.backends.base import PlannerBackend
+from services.planner.backends.hf.short_prompt import prompt_text
 from services.planner.config import PlannerSettings
 from services.planner.grounding import phrase_conflicts
-from services.planner.learned.format import prompt_text
 from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.responses import plan_response
 

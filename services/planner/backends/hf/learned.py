@@ -1,4 +1,4 @@
-"""Planning and grounding with the fine-tuned planner's short prompt (``services/planner/learned/format.py``).
+"""Planning and grounding with the fine-tuned planner's short prompt (``short_prompt.py``).
 
 One call:
 
@@ -25,10 +25,10 @@ from schemas.planner import PlanRequest
 from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_drafted
 from services.planner.backends.hf.episodes import EpisodeCaches, extend
 from services.planner.backends.hf.scoring import PrefixState
+from services.planner.backends.hf.short_prompt import Pieces, grounding_prompt, state_line
 from services.planner.backends.hf.trie import TokenTrie, causal_lm, greedy, scores_from, tree_forward
 from services.planner.constraint_sets import corrected_constraints, try_parse
 from services.planner.grounding import phrase_conflicts
-from services.planner.learned.format import Pieces, grounding_prompt, state_line
 from services.planner.prompt import DONE
 from services.planner.skills import try_parse_skill
 
