@@ -60,6 +60,11 @@ class DetectorSettings(ServiceSettings):
         description="A constraint is reported violated when P(violated) >= this (operating_point.py). "
         "Default: the operating point saved with the compact weights, else 0.5 (the symmetric yes/no rule).",
     )
+    allow_untrained_scene: bool = Field(
+        default=False,
+        description="Answer frames of a scene the compact weights were not trained on (with a warning) instead of "
+        "refusing them with a 422 naming 'scene'.",
+    )
     describe_threshold: float = Field(
         default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this."
     )

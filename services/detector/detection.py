@@ -35,7 +35,8 @@ class Detector:
         return effective(self.settings.violation_confidence, self.backend.violation_confidence)
 
     def _scene_warnings(self, scene: str | None) -> list[str]:
-        """A model trained on one scene's frames answers another's without any evidence it can."""
+        """A model trained on one scene's frames has no evidence it can answer another's: such a request is
+        refused (422 naming 'scene'), or, with ``allow_untrained_scene``, answered with a warning."""
         trained = self.backend.trained_scene
         if scene is None or trained is None or scene == trained:
             return []
@@ -43,6 +44,10 @@ class Detector:
             f"model {self.backend.model_id} was trained on {trained} frames only; "
             f"its answers on {scene} frames are untested"
         )
+        if not self.settings.allow_untrained_scene:
+            raise ServiceError.bad_field(
+                "scene", f"{warning}: refused (DETECTOR_ALLOW_UNTRAINED_SCENE=true answers them anyway)"
+            )
         if scene not in self._warned_scenes:
             self._warned_scenes.add(scene)
             log.warning("%s", warning)
@@ -62,6 +67,7 @@ class Detector:
             max_constraints=self.settings.max_constraints,
             max_chars=self.settings.max_constraint_chars,
         )
+        warnings = self._scene_warnings(request.scene)
         start = time.perf_counter()
         image = await asyncio.to_thread(self._decode, frame)
         async with self._lock:
@@ -87,10 +93,11 @@ class Detector:
             latency_ms=latency_ms,
             answers=answers,
             violation_confidence=confidence,
-            warnings=self._scene_warnings(request.scene),
+            warnings=warnings,
         )
 
     async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
+        warnings = self._scene_warnings(request.scene)
         start = time.perf_counter()
         image = await asyncio.to_thread(self._decode, frame)
         async with self._lock:
@@ -103,5 +110,5 @@ class Detector:
             model=self.backend.model_id,
             latency_ms=latency_ms,
             description=text,
-            warnings=self._scene_warnings(request.scene),
+            warnings=warnings,
         )

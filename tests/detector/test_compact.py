@@ -112,8 +112,9 @@ def test_save_and_load_round_trip_is_exact(tmp_path):
         load_compact(tmp_path / "missing")
 
 
-async def test_a_request_for_another_scene_than_the_weights_were_trained_on_is_warned(tmp_path, encoder, caplog):
+async def test_a_request_for_another_scene_than_the_weights_were_trained_on_is_refused(tmp_path, encoder, caplog):
     from schemas.detector import DescribeRequest, DetectRequest
+    from services.common.errors import ServiceError
     from services.detector.detection import Detector
     from services.detector.frames import encode_frame
 
@@ -124,14 +125,26 @@ async def test_a_request_for_another_scene_than_the_weights_were_trained_on_is_w
     assert detector.backend.trained_scene == "tabletop"
     frame = encode_frame(synthetic_frame(np.random.default_rng(0), "red"), "png")
     constraints = ["The robot is holding the red block"]
+    for ask in (
+        detector.detect(frame, DetectRequest(constraints=constraints, scene="room")),
+        detector.describe(frame, DescribeRequest(objects=["red block"], scene="room")),
+    ):
+        with pytest.raises(ServiceError) as refused:
+            await ask
+        assert refused.value.status == 422 and refused.value.errors[0].field == "scene"
+        assert "tabletop-only was trained on tabletop frames only" in refused.value.detail
+        assert "DETECTOR_ALLOW_UNTRAINED_SCENE" in refused.value.detail
+    for scene in ("tabletop", None):
+        assert (await detector.detect(frame, DetectRequest(constraints=constraints, scene=scene))).warnings == []
+
+    allowed = DetectorSettings(backend="compact", model=str(tmp_path), allow_untrained_scene=True)
+    detector = Detector(CompactDetector(allowed, encoder=encoder), allowed)
     with caplog.at_level("WARNING", logger="doremi.detector"):
         room = [await detector.detect(frame, DetectRequest(constraints=constraints, scene="room")) for _ in range(2)]
         described = await detector.describe(frame, DescribeRequest(objects=["red block"], scene="room"))
     assert room[0].warnings == room[1].warnings == described.warnings
     assert "tabletop-only was trained on tabletop frames only" in room[0].warnings[0] and "room" in room[0].warnings[0]
     assert sum("tabletop-only" in r.getMessage() for r in caplog.records) == 1, "logged once per scene, not per frame"
-    for scene in ("tabletop", None):
-        assert (await detector.detect(frame, DetectRequest(constraints=constraints, scene=scene))).warnings == []
 
 
 def test_describe_writes_the_positive_answers_of_a_question_bank(trained, encoder):

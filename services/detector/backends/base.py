@@ -18,7 +18,7 @@ class DetectorBackend(ABC):
     name: str
     model_id: str
     # The one scene whose frames the model was trained on (compact weights record it); None for a
-    # general-purpose VLM. A request for another scene gets a warning (detection.py).
+    # general-purpose VLM. A request for another scene is refused unless allowed (detection.py).
     trained_scene: str | None = None
     # The sim camera (or '+'-joined views) whose frames the model reads; None: any single view.
     # /readyz reports it and the orchestrator's frame_camera 'auto' follows it.
