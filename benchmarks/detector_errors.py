@@ -4,7 +4,7 @@ Labels flip between two frames when a block leaves the suction cup or lands; que
 near such a change are ambiguous by construction. This splits a split's errors into those near
 a change and those far from one, and lists the far ones (the model's real mistakes).
 
-    .venv/bin/python benchmarks/detector_errors.py [--data data/detector] [--split test] \
+    .venv/bin/python benchmarks/detector_errors.py [--data services/detector/splits/tabletop] [--split test] \
         [--model services/detector/weights]
 """
 
@@ -29,7 +29,7 @@ BUCKETS = ((0.21, "≤ 0.2 s"), (0.61, "≤ 0.6 s"), (float("inf"), "> 0.6 s"))
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=ROOT / "data" / "detector")
+    ap.add_argument("--data", type=Path, default=ROOT / "services" / "detector" / "splits" / "tabletop")
     ap.add_argument("--split", default="test")
     ap.add_argument("--model", type=Path, default=DEFAULT_COMPACT_WEIGHTS)
     ap.add_argument(

@@ -143,7 +143,9 @@ def main() -> int:
     parser.add_argument("--backends", default="compact,blip2-tiny")
     parser.add_argument("--core", type=int, default=0, help="CPU core the server is pinned to")
     parser.add_argument("--model", default=None, help="compact weights folder (default: the committed ones)")
-    parser.add_argument("--frames", type=Path, default=ROOT / "data" / "detector" / "frames" / "test")
+    parser.add_argument(
+        "--frames", type=Path, default=ROOT / "services" / "detector" / "splits" / "tabletop" / "frames" / "test"
+    )
     args = parser.parse_args()
     frames = sample_frames(64, args.frames)
     results = []

@@ -4,7 +4,7 @@ A constraint counts as violated when P(violated) >= c (services/detector/operati
 The point the weights run at is chosen on val (``doremi detector calibrate``); this shows what
 the other splits would have given at each c, to report beside it, never to choose by.
 
-    .venv/bin/python benchmarks/detector_operating_points.py [--data data/detector] \
+    .venv/bin/python benchmarks/detector_operating_points.py [--data services/detector/splits/tabletop] \
         [--model services/detector/weights] [--splits val,test,unseen] \
         [--points 0.5,0.6,0.7,0.8,0.87,0.9,0.95]
 """
@@ -27,7 +27,7 @@ from services.detector.training.evaluate import labelled, score_split  # noqa: E
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=ROOT / "data" / "detector")
+    ap.add_argument("--data", type=Path, default=ROOT / "services" / "detector" / "splits" / "tabletop")
     ap.add_argument("--model", type=Path, default=DEFAULT_COMPACT_WEIGHTS)
     ap.add_argument("--splits", default="val,test,unseen")
     ap.add_argument("--points", default="0.5,0.6,0.7,0.8,0.87,0.9,0.95")

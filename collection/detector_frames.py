@@ -25,9 +25,11 @@ from pathlib import Path
 import cv2
 
 from collection.phrasing import constraint_text
+from collection.randomise import randomise_appearance
 from language import Predicate, normalize_name, question_for
 from schemas.sim import StepResponse, missing_cameras, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
+from services.detector.dataset.checksums import write_checksums
 from services.detector.dataset.format import SPLITS, LabelledRow, write_rows
 from services.sim.runner import FRAME_PERIOD_S, open_session, run_episode
 from services.sim.session import Session
@@ -68,6 +70,9 @@ class CollectConfig:
     negated_fraction: float = 0.25
     seed: int = 0
     time_limit_s: float | None = None  # default: the scene's episode limit (SessionInfo.time_limit_s)
+    # Of the training episodes, this fraction is rendered with random backgrounds, lights and a jittered
+    # camera (collection/randomise.py); val, test and unseen never are.
+    randomised_train_fraction: float = 0.5
 
 
 def disturbances_for(scene: str, rng: random.Random) -> Disturbances:
@@ -156,6 +161,9 @@ def collect_episode(
     if unknown:
         session.close()
         raise ValueError(f"camera {unknown[0]!r} is not one of the {spec.scene} scene's: {', '.join(scene.cameras)}")
+    episode_rng = random.Random(f"appearance-{spec.seed}")  # the episode's own draw: the same on every run
+    if split == "train" and episode_rng.random() < config.randomised_train_fraction:
+        randomise_appearance(scene.model, view_cameras(view), episode_rng)
     renderers = [
         (c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in view_cameras(view)
     ]
@@ -233,6 +241,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
         for spec in specs:
             rows += collect_episode(recipe, spec, config, root, split, rng)
         write_rows(root, split, rows)
+        checksum = write_checksums(root, (split,))[split]
         yes = sum(r.answer_yes for r in rows)
         meta["splits"][split] = {
             "episodes": len(specs),
@@ -242,6 +251,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
             "satisfied": sum(r.satisfied for r in rows),
             "seeds": [s.seed for s in specs[:1]] + [s.seed for s in specs[-1:]],
             "seconds": round(time.perf_counter() - start, 1),
+            "frames_sha256": checksum["frames_sha256"],
         }
         log.info("%s: %s", split, meta["splits"][split])
     meta["config"] = {

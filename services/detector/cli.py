@@ -13,9 +13,11 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from services.detector.dataset.checksums import COMMITTED_SPLITS
 from services.detector.dataset.format import SPLITS
 
 DEFAULT_DATA = Path("data/detector")
+EVAL_DATA = COMMITTED_SPLITS / "tabletop"  # committed, checksummed (dataset/checksums.py)
 TABLETOP_CROP = "0.14,0.06,0.80,0.90"
 DEFAULT_CHANNELS = {"object": (24, 48, 48), "film": (16, 32, 48)}
 COMPACT_RECIPE = (
@@ -87,7 +89,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=Path("services/detector/weights"),
         help="compact weights folder (default: %(default)s)",
     )
-    cal.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    cal.add_argument(
+        "--data",
+        type=Path,
+        default=EVAL_DATA,
+        help="dataset folder (default: the committed splits, services/detector/splits/tabletop)",
+    )
     cal.add_argument("--split", choices=[s for s in SPLITS if s != "test"], default="val")
     cal.add_argument("--target-tpr", type=float, default=None, help="default: 0.98 (operating_point.py)")
     cal.add_argument("--target-tnr", type=float, default=None, help="default: 0.95")
@@ -120,7 +127,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         dest="splits",
         help="split to score; repeat for several (default: test)",
     )
-    ev.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ev.add_argument(
+        "--data",
+        type=Path,
+        default=EVAL_DATA,
+        help="dataset folder (default: the committed val, test and unseen splits, services/detector/splits/tabletop, "
+        "verified by their "
+        "checksums; a split missing from another folder is collected there first)",
+    )
     ev.add_argument("--backend", default="compact")
     ev.add_argument("--model", default=None)
     ev.add_argument("--lora-adapter", type=Path, default=None)
@@ -201,7 +215,8 @@ def _calibrate(args: argparse.Namespace) -> int:
     from services.detector.training.calibrate import calibrate
 
     limit_threads(args.threads)
-    point = calibrate(
+    point = _verified(
+        calibrate,
         args.model,
         args.data,
         args.split,
@@ -250,6 +265,7 @@ def _finetune(args: argparse.Namespace) -> int:
 def _eval(args: argparse.Namespace) -> int:
     from services.common.threads import limit_threads
     from services.detector.config import DetectorSettings
+    from services.detector.dataset.checksums import verify_split
     from services.detector.dataset.format import has_split
     from services.detector.registry import REGISTRY
     from services.detector.training.evaluate import evaluate
@@ -257,12 +273,19 @@ def _eval(args: argparse.Namespace) -> int:
     limit_threads(args.threads)
     splits = list(dict.fromkeys(args.splits or ["test"]))
     missing = [s for s in splits if not has_split(args.data, s)]
+    if missing and args.data.resolve().is_relative_to(COMMITTED_SPLITS):  # the committed splits are never added to
+        raise SystemExit(
+            f"split(s) {', '.join(missing)} are not among the committed splits in {args.data}: "
+            "collect them into a folder of your own (doremi dataset collect --out DIR) and pass --data DIR"
+        )
     if missing:  # a split that is not on disk yet is collected first
         if _split_collector is None:
             raise SystemExit(f"split(s) {', '.join(missing)} missing in {args.data}: run doremi dataset collect")
         print(f"collecting missing split(s) {', '.join(missing)} into {args.data}", file=sys.stderr)
         on_disk = _data_meta(args.data).get("config", {})  # the same scene and camera as the splits there
         _split_collector(args.data, on_disk, tuple(missing), args.collect_episodes)
+    for split in splits:  # before any model is loaded: a split that differs is refused at once
+        _verified(verify_split, args.data, split)
     settings = DetectorSettings(
         backend=args.backend,
         model=args.model,
@@ -273,13 +296,26 @@ def _eval(args: argparse.Namespace) -> int:
         threads=args.threads,
     )
     backend = REGISTRY.resolve(args.backend)(settings)
-    reports = [evaluate(backend, args.data, split, violation_confidence=args.violation_confidence) for split in splits]
+    reports = [
+        _verified(evaluate, backend, args.data, split, violation_confidence=args.violation_confidence)
+        for split in splits
+    ]
     if args.json:
         print(json.dumps(reports if len(reports) > 1 else reports[0], indent=2))
     else:
         for report in reports:
             print(format_report(report))
     return 0
+
+
+def _verified(score, *args, **kwargs):
+    """``score(*args, **kwargs)``, a split that differs from its recorded checksums turned into a clear exit."""
+    from services.detector.dataset.checksums import SplitMismatch
+
+    try:
+        return score(*args, **kwargs)
+    except SplitMismatch as exc:
+        raise SystemExit(str(exc)) from None
 
 
 def format_report(report: dict) -> str:

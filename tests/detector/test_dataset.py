@@ -244,3 +244,45 @@ def test_cli_train_saves_uncalibrated_weights_when_val_cannot_choose_a_point(
         assert doremi(["detector", "train", "--data", str(root), "--out", str(tmp_path / "w"), "--threads", "1"]) == 0
     assert json.loads(capsys.readouterr().out)["operating_point"] is None
     assert any("uncalibrated (the service will use 0.5)" in r.getMessage() for r in caplog.records)
+
+
+def test_collection_is_deterministic_and_eval_refuses_a_split_that_differs_from_its_checksums(tmp_path, capsys):
+    from services.detector.dataset.checksums import SplitMismatch, read_checksums, split_checksum, verify_split
+
+    config = CollectConfig(episodes={"train": 2, "test": 1}, time_limit_s=2.0, randomised_train_fraction=1.0)
+    first, second = tmp_path / "first", tmp_path / "second"
+    collect(first, config, ("train", "test"))
+    collect(second, config, ("train", "test"))
+    assert read_checksums(first) == read_checksums(second), "the same seeds give the same frames, byte for byte"
+    assert read_checksums(first)["test"] == split_checksum(first, "test") and verify_split(first, "test")
+    assert verify_split(first, "val") is False, "a split without recorded checksums is not claimed verified"
+
+    frame = sorted((first / "frames" / "test").iterdir())[0]
+    image = cv2.imread(str(frame))
+    image[0, 0] = 255 - image[0, 0]
+    cv2.imwrite(str(frame), image)
+    with pytest.raises(SplitMismatch, match="frames_sha256"):
+        verify_split(first, "test")
+    with pytest.raises(SystemExit, match="not the one checksums.json records"):
+        doremi(["detector", "eval", "--split", "test", "--data", str(first)])
+
+
+def test_randomised_training_episodes_change_only_the_rendering(tmp_path):
+    plain, randomised = tmp_path / "plain", tmp_path / "randomised"
+    for root, fraction in ((plain, 0.0), (randomised, 1.0)):
+        collect(
+            root, CollectConfig(episodes={"train": 1}, time_limit_s=2.0, randomised_train_fraction=fraction), ("train",)
+        )
+    rows = [[(r.frame, r.predicate, r.answer_yes) for r in read_split(root, "train")] for root in (plain, randomised)]
+    assert rows[0] == rows[1], "the same episode and labels: only rendering fields of the model change"
+    frame = rows[0][0][0]
+    a, b = (cv2.imread(str(root / frame)).astype(int) for root in (plain, randomised))
+    assert abs(a - b).mean() > 10, "background, light and camera differ"
+
+
+def test_the_committed_evaluation_splits_match_their_checksums():
+    from services.detector.dataset.checksums import COMMITTED_SPLITS, read_checksums, verify_split
+
+    root = COMMITTED_SPLITS / "tabletop"
+    assert set(read_checksums(root)) == {"val", "test", "unseen"}
+    assert all(verify_split(root, split) for split in ("val", "test", "unseen"))

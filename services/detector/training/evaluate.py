@@ -9,12 +9,17 @@ from pathlib import Path
 
 from schemas.confusion import Confusion
 from services.detector.backends.base import DetectorBackend
+from services.detector.dataset.checksums import read_checksums, verify_split
 from services.detector.dataset.format import LabelledRow, iter_frames, load_frames, read_split
 from services.detector.operating_point import Scored, effective, is_violated
 
 
 def score_split(backend: DetectorBackend, root: Path, split: str) -> tuple[list[tuple[LabelledRow, float]], int, float]:
-    """(row, P('yes')) for every question of the split, its frame count and the seconds it took."""
+    """(row, P('yes')) for every question of the split, its frame count and the seconds it took.
+
+    A split whose checksums ``root`` records is verified first (dataset/checksums.py): a split that
+    differs from them raises SplitMismatch rather than give a figure nobody else would get."""
+    verify_split(root, split)
     rows = read_split(root, split)
     frames = load_frames(root, rows)
     scored: list[tuple[LabelledRow, float]] = []
@@ -40,6 +45,8 @@ def evaluate(backend: DetectorBackend, root: Path, split: str, violation_confide
         by_predicate[row.predicate.split("(")[0]].add(predicted, row.satisfied)
     return {
         "split": split,
+        "data": str(root),
+        "checksums_verified": split in read_checksums(root),
         "backend": backend.name,
         "model": backend.model_id,
         "violation_confidence": violation_confidence,
