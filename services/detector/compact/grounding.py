@@ -5,9 +5,9 @@ and 'blue block' to nearly the same vector, and trained that way the colour prot
 to one grey (docs/benchmarks.md, Detector). So the colour of each object a question names is
 read from the words, as any VLM knows it: a lexicon of colour terms with their standard sRGB
 values (CSS Color Module Level 4 named colours). The model maps those values into the rendered
-colour space with one learnt affine transform shared by all colours and nothing learnt per
-colour, so a colour never seen in training (the unseen split, B.4) is found the way a trained
-one is: from its lexicon value.
+colour space with one learnt affine transform shared by all colours, plus a small learnt
+correction per colour it has seen in training; a colour never seen in training (the unseen
+split, B.4) still gets the shared transform of its lexicon value.
 """
 
 from collections.abc import Sequence
