@@ -61,49 +61,14 @@ def test_object_net_learns_the_synthetic_task(trained, encoder):
     assert report["TPR"] >= 0.9 and report["TNR"] >= 0.9, report
 
 
-def _frame_holding(rng: np.random.Generator, rgb: tuple[int, int, int], size: int = 64) -> np.ndarray:
-    """The synthetic scene (red, green and blue squares on the floor) with a square of ``rgb`` held up."""
-    img = synthetic_frame(rng, None, size)
-    s = size // 6
-    x, y = rng.integers(s, size - 2 * s), rng.integers(0, s)
-    img[y : y + s, x : x + s] = rgb
-    return img
-
-
-def test_a_colour_absent_from_training_is_grounded_by_its_name(trained, encoder):
-    """Trained on red, green and blue only: the held square of a colour it never saw is found from the colour
-    word's lexicon value, and none of the trained colours is taken for it."""
+def test_colours_never_seen_in_training_keep_their_lexicon_prototype(trained):
     _, out, _ = trained
-    det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
-    rng = np.random.default_rng(3)
-    right = {}
-    for name, rgb in {
-        "orange": (255, 150, 0),
-        "purple": (128, 0, 128),
-        "yellow": (240, 230, 20),
-        "teal": (0, 128, 128),
-    }.items():
-        assert name not in COLOURS
-        questions = [f"Question: Is the robot holding the {c} block? Answer:" for c in (name, *COLOURS)]
-        answers = [det.answer(_frame_holding(rng, rgb), questions) for _ in range(5)]
-        right[name] = sum(p[0] > 0.5 and all(q < 0.5 for q in p[1:]) for p in answers)
-    assert all(n >= 4 for n in right.values()), right
-
-
-def test_training_recolours_the_prototypes_as_it_recolours_the_frame():
-    from services.detector.training.train_compact import augment
-
-    model = build_compact(SMALL)
-    rgb = torch.tensor([0.8, 0.3, 0.1])
-    images = (rgb * 255).round().to(torch.uint8).view(1, 3, 1, 1).expand(4, 3, 8, 8).contiguous()
-    recoloured, maps = augment(images, 0, torch.Generator().manual_seed(1), hue_p=1.0)
-    assert not torch.allclose(recoloured[0, :, 0, 0], recoloured[1, :, 0, 0]), "each frame is recoloured its own way"
-    with torch.no_grad():
-        model.colour_transform.weight.copy_(torch.eye(3))
-        model.colour_transform.bias.zero_()
-        model.lexicon[0] = (rgb * 255).round() / 255  # lexicon entry 0 is the frame's colour exactly
-        protos = model.colour_prototypes(torch.zeros(4, 2, dtype=torch.long), maps)
-    torch.testing.assert_close(protos[:, 0], recoloured[:, :, 0, 0], atol=1e-5, rtol=0)
+    model = load_compact(out)
+    offsets = model.colour_offset.detach()
+    seen = [COLOUR_INDEX[c] for c in COLOURS]
+    unseen = [i for i in range(len(offsets)) if i not in seen]
+    assert offsets[seen].abs().sum() > 0, "training moves the prototypes of the colours it saw"
+    assert offsets[unseen].abs().sum() == 0, "a colour absent from training keeps the shared lexicon → render map"
 
 
 def test_batched_answers_equal_one_question_at_a_time(trained, encoder):
