@@ -71,6 +71,25 @@ def test_colours_never_seen_in_training_keep_their_lexicon_prototype(trained):
     assert offsets[unseen].abs().sum() == 0, "a colour absent from training keeps the shared lexicon → render map"
 
 
+def test_training_recolours_the_prototypes_as_it_recolours_the_frame():
+    from services.detector.training.train_compact import augment
+
+    model = build_compact(SMALL)
+    rgb = torch.tensor([0.8, 0.3, 0.1])
+    images = (rgb * 255).round().to(torch.uint8).view(1, 3, 1, 1).expand(4, 3, 8, 8).contiguous()
+    recoloured, maps = augment(images, 0, torch.Generator().manual_seed(1), hue_p=1.0)
+    assert not torch.allclose(recoloured[0, :, 0, 0], recoloured[1, :, 0, 0]), "each frame is recoloured its own way"
+    with torch.no_grad():
+        model.colour_transform.weight.copy_(torch.eye(3))
+        model.colour_transform.bias.zero_()
+        model.colour_offset[0] = torch.tensor([0.05, -0.02, 0.01])
+        model.lexicon[0] = (rgb * 255).round() / 255 - model.colour_offset[
+            0
+        ]  # entry 0's prototype is the frame's colour
+        protos = model.colour_prototypes(torch.zeros(4, 2, dtype=torch.long), maps)
+    torch.testing.assert_close(protos[:, 0], recoloured[:, :, 0, 0], atol=1e-5, rtol=0)
+
+
 def test_batched_answers_equal_one_question_at_a_time(trained, encoder):
     _, out, _ = trained
     det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)

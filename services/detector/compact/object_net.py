@@ -9,7 +9,9 @@ objects explicit:
 1. a small dilated CNN encodes the frame once (every question of the frame shares it);
 2. each object the question names gets a soft mask: the similarity of every pixel to the
    object's colour (compact/grounding.py), gated by a learnt per-pixel objectness, so the blue
-   arm does not count as the blue block;
+   arm does not count as the blue block. Training may recolour whole frames at random (a hue
+   rotation and a gain, ``colour_map``) and moves the prototypes with them, so the rest of the
+   network learns to follow the mask, not the palette;
 3. per object: the CNN features under its mask (the dilated receptive field sees what is around
    it: the suction tool above it, a block under it, the fixture's frame), its centroid, spread
    and visible area;
@@ -99,10 +101,14 @@ class ObjectNet(nn.Module):
         packed = torch.cat([nn.functional.pixel_unshuffle(views, self.downsample), features], dim=1)
         return packed.reshape(b, -1, *packed.shape[2:])
 
-    def colour_prototypes(self, colours: torch.Tensor) -> torch.Tensor:
-        """[n, 2] lexicon indices (NO_COLOUR = -1 for none) → [n, 2, 3] rendered-colour prototypes."""
+    def colour_prototypes(self, colours: torch.Tensor, colour_map: torch.Tensor | None = None) -> torch.Tensor:
+        """[n, 2] lexicon indices (NO_COLOUR = -1 for none) → [n, 2, 3] rendered-colour prototypes; with
+        ``colour_map`` ([n, 3, 4], the affine recolouring of each question's frame), recoloured the same way."""
         idx = colours.clamp(min=0)
-        return self.colour_transform(self.lexicon[idx]) + self.colour_offset[idx]
+        protos = self.colour_transform(self.lexicon[idx]) + self.colour_offset[idx]
+        if colour_map is not None:
+            protos = (protos @ colour_map[:, :, :3].transpose(1, 2) + colour_map[:, None, :, 3]).clamp(0.0, 1.0)
+        return protos
 
     def answer_logits(
         self,
@@ -110,10 +116,12 @@ class ObjectNet(nn.Module):
         text: torch.Tensor,
         colours: torch.Tensor | None = None,
         frame_index: torch.Tensor | None = None,
+        colour_map: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Packed features of the frames (encode_image), [n, 3 × 384] question embeddings, [n, 2] colour
         indices of subject and object (compact/grounding.py) and the frame of each question (default:
-        all of one frame, or one frame per question) → [n] logits of 'yes'."""
+        all of one frame, or one frame per question) → [n] logits of 'yes'. ``colour_map`` ([frames, 3, 4]):
+        how training recoloured each frame (train_compact.augment), applied to the prototypes too."""
         if colours is None:
             raise ValueError("ObjectNet needs each question's colours (compact.grounding.question_colours)")
         n = text.shape[0]
@@ -121,10 +129,13 @@ class ObjectNet(nn.Module):
             frame_index = torch.zeros(n, dtype=torch.long) if features.shape[0] == 1 else torch.arange(n)
         per_view = features.chunk(self.config.views, dim=1)
         question = self.text((text - self.text_mean) / self.text_std)
-        described = [self._describe_view(view, colours, frame_index) for view in per_view]
+        question_map = colour_map[frame_index] if colour_map is not None else None
+        described = [self._describe_view(view, colours, frame_index, question_map) for view in per_view]
         return self.head(torch.cat([question, *described], dim=1)).squeeze(1)
 
-    def _describe_view(self, features: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor) -> torch.Tensor:
+    def _describe_view(
+        self, features: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor, colour_map: torch.Tensor | None
+    ) -> torch.Tensor:
         """One view's packed features → per question [n, 2·(C + 5) + 2 + 2·C]: both objects' descriptors,
         their offset and the view's pooled features."""
         k = 3 * self.downsample**2
@@ -132,7 +143,7 @@ class ObjectNet(nn.Module):
         _, c, h, w = per_frame.shape
         objectness = torch.sigmoid(self.objectness(per_frame)).view(-1, 1, h * w)[frame_index]  # [n, 1, hw]
         feats = per_frame.reshape(-1, c, h * w)[frame_index]  # [n, c, hw]
-        masks = self._colour_masks(features[:, :k], colours, frame_index)  # [n, 2, hw]
+        masks = self._colour_masks(features[:, :k], colours, frame_index, colour_map)  # [n, 2, hw]
         masks = masks * objectness * (colours >= 0).to(feats.dtype)[:, :, None]
         area = masks.sum(-1, keepdim=True)  # [n, 2, 1]
         attn = masks / (area + _EPS)
@@ -146,13 +157,17 @@ class ObjectNet(nn.Module):
         return torch.cat([objects.flatten(1), offset, pooled], dim=1)
 
     def _colour_masks(
-        self, packed_frames: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor
+        self,
+        packed_frames: torch.Tensor,
+        colours: torch.Tensor,
+        frame_index: torch.Tensor,
+        colour_map: torch.Tensor | None,
     ) -> torch.Tensor:
         """Similarity of every full-resolution pixel to each object's colour, area-averaged to the feature grid."""
         frames = nn.functional.pixel_shuffle(packed_frames, self.downsample)  # [b, 3, S, S]
         b, _, s, _ = frames.shape
         pixels = frames.reshape(b, 3, s * s)[frame_index]  # [n, 3, S²]
-        protos = self.colour_prototypes(colours)  # [n, 2, 3]
+        protos = self.colour_prototypes(colours, colour_map)  # [n, 2, 3]
         dist = (
             pixels.square().sum(1, keepdim=True) - 2 * torch.bmm(protos, pixels) + protos.square().sum(-1, keepdim=True)
         )

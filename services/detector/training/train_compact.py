@@ -33,6 +33,7 @@ class TrainRecipe:
     lr: float = 2e-3
     weight_decay: float = 1e-4
     shift_px: int = 4
+    hue_p: float = 0.5  # of the frames, this many recoloured by a random hue rotation (augment)
     seed: int = 0
     threads: int = 2
 
@@ -93,17 +94,65 @@ def _some(rows: torch.Tensor, k: int, gen: torch.Generator) -> torch.Tensor:
     return rows[torch.randperm(len(rows), generator=gen)[:k]]
 
 
-def augment(images: torch.Tensor, shift: int, gen: torch.Generator) -> torch.Tensor:
-    """uint8 [n, 3, S, S] → float [0, 1], randomly shifted by up to ``shift`` px, brightness/contrast jitter."""
+def colour_maps(n: int, gen: torch.Generator, hue_p: float) -> torch.Tensor:
+    """[n, 3, 4] random affine recolourings x → M x + t of RGB in [0, 1]: with probability ``hue_p`` a hue
+    rotation by any angle (about the grey axis), always a saturation scale, a gain and an offset. A hue
+    rotation turns the seen palette and table into colours no episode had; the prototypes follow the
+    same map (ObjectNet.colour_prototypes), so what is learnt is "where the named colour is", whatever it is."""
+    axis = torch.full((3,), 1.0 / 3**0.5)
+    cross = torch.tensor([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    outer = torch.outer(axis, axis)
+    theta = (torch.rand(n, generator=gen) * 2 - 1) * torch.pi
+    theta = torch.where(torch.rand(n, generator=gen) < hue_p, theta, torch.zeros(n))
+    cos, sin = theta.cos()[:, None, None], theta.sin()[:, None, None]
+    rotation = cos * torch.eye(3) + sin * cross + (1 - cos) * outer
+    saturation = 0.7 + 0.5 * torch.rand(n, 1, 1, generator=gen)
+    grey = saturation * torch.eye(3) + (1 - saturation) * torch.full((3, 3), 1.0 / 3)
+    gain = 1.0 + (torch.rand(n, 1, 1, generator=gen) - 0.5) * 0.5
+    offset = (torch.rand(n, 1, 1, generator=gen) - 0.5) * 0.1
+    return torch.cat([gain * rotation @ grey, offset.expand(n, 3, 1)], dim=2)
+
+
+def augment(
+    images: torch.Tensor, shift: int, gen: torch.Generator, hue_p: float = 0.5
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """uint8 [n, 3·V, S, S] → (float [0, 1], randomly shifted by up to ``shift`` px and recoloured by
+    :func:`colour_maps`, the same map for every view of a frame; the [n, 3, 4] maps)."""
     x = images.float().div_(255.0)
-    n, _, s, _ = x.shape
+    n, c, s, _ = x.shape
     if shift:
         padded = torch.nn.functional.pad(x, (shift, shift, shift, shift), mode="replicate")
         dx, dy = torch.randint(0, 2 * shift + 1, (2,), generator=gen).tolist()
         x = padded[:, :, dy : dy + s, dx : dx + s]
-    gain = 1.0 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.3
-    bias = (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.1
-    return (x * gain + bias).clamp_(0.0, 1.0)
+    maps = colour_maps(n, gen, hue_p)
+    views = x.reshape(n, c // 3, 3, s * s)
+    recoloured = torch.einsum("nij,nvjp->nvip", maps[:, :, :3], views) + maps[:, None, :, 3:]
+    return recoloured.reshape(n, c, s, s).clamp_(0.0, 1.0), maps
+
+
+class Progress:
+    """A progress line with the time left, about every 2 % of the steps (a training run is planned to fit)."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.done, self.start = total, 0, time.perf_counter()
+        self.every = max(1, total // 50)
+
+    def step(self, what: str) -> None:
+        self.done += 1
+        if self.done % self.every and self.done != self.total:
+            return
+        elapsed = time.perf_counter() - self.start
+        left = elapsed / self.done * (self.total - self.done)
+        log.info(
+            "%s  step %d/%d (%d%%)  %.2f s/step  ETA %d min %02d s",
+            what,
+            self.done,
+            self.total,
+            100 * self.done // self.total,
+            elapsed / self.done,
+            left // 60,
+            left % 60,
+        )
 
 
 @torch.inference_mode()
@@ -164,6 +213,8 @@ def train(
     best = (-1.0, None, 0)
     history = []
     rows_of_frame = _rows_by_frame(train_data.frame_index, len(train_data.images))
+    hue_p = recipe.hue_p if config.architecture == "object" else 0.0  # only ObjectNet's prototypes follow a hue
+    progress = Progress(recipe.epochs * steps_per_epoch)
     for epoch in range(recipe.epochs):
         model.train()
         order = torch.randperm(len(train_data.images), generator=gen)
@@ -174,10 +225,12 @@ def train(
             if len(rows) == 0:
                 continue
             local = {f: j for j, f in enumerate(frames.tolist())}
-            features = model.encode_image(augment(train_data.images[frames], recipe.shift_px, gen))  # once per frame
+            images, maps = augment(train_data.images[frames], recipe.shift_px, gen, hue_p)
+            features = model.encode_image(images)  # once per frame
             frame_of_row = torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])
+            recoloured = {"colour_map": maps} if config.architecture == "object" else {}
             logits = model.answer_logits(
-                features, train_data.text[rows], train_data.colours[rows], frame_index=frame_of_row
+                features, train_data.text[rows], train_data.colours[rows], frame_index=frame_of_row, **recoloured
             )
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
                 logits, train_data.labels[rows], weight=train_data.weights[rows]
@@ -188,6 +241,7 @@ def train(
             schedule.step()
             total += loss.item() * len(rows)
             seen += len(rows)
+            progress.step(f"epoch {epoch + 1}/{recipe.epochs} loss {total / max(1, seen):.4f}")
         val_acc = balanced_accuracy(predict(model, val_data), val_data.labels)
         history.append(
             {"epoch": epoch + 1, "loss": round(total / max(1, seen), 4), "val_balanced_accuracy": round(val_acc, 4)}
