@@ -79,6 +79,11 @@ class DetectorSettings(ServiceSettings):
         description="At load, time forwards of max_batch frames and report frames_per_s on /readyz (the "
         "orchestrator's realtime admission reads it); turn off for a backend slow to load on this device.",
     )
+    allow_untrained_scene: bool = Field(
+        default=False,
+        description="Answer frames of a scene the compact weights were not trained on (with a warning) instead of "
+        "refusing them with a 422 naming 'scene'.",
+    )
     describe_threshold: float = Field(
         default=0.5, gt=0.0, lt=1.0, description="/v1/describe (compact) writes a fact when p_yes >= this."
     )
