@@ -246,6 +246,11 @@ def mentions(instruction: str, vocabulary: SceneVocabulary) -> list[Mention]:
             found.append(Mention(at, name, known))
             text = text[:at] + " " * len(needle) + text[at + len(needle) :]
 
+    if re.search(r" place [ab] ", text):  # boxes go between places: 'the orange one' is the box, not the fruit
+        for obj in vocabulary.objects:
+            if obj.endswith(" box"):
+                take(obj, obj, True)
+                take(obj.removesuffix(" box"), obj, True)
     for obj in sorted(vocabulary.objects, key=len, reverse=True):
         take(obj, obj, True)
         take(obj + "s", obj, True)

@@ -13,8 +13,8 @@ reason. Whatever the rules answer still passes ``language.goals.check_grounding`
 
 import re
 
-from language.goals import FOODS, Goal, GoalError, Mention, goal_of, mentions, parse_goal
-from language.scenes import PLACE_A, PLACE_B, SceneVocabulary
+from language.goals import FOODS, Goal, GoalError, Mention, check_goal, goal_of, mentions, parse_goal
+from language.scenes import PLACE_A, PLACE_B, SceneVocabulary, scene_vocabulary
 
 _POLITE_HEAD = re.compile(
     r"^(?:please|kindly|now|ok(?:ay)?|robot|could you|can you|would you|will you|i want you to|"
@@ -70,8 +70,10 @@ def ground_by_rules(instruction: str, vocabulary: SceneVocabulary) -> Goal:
     text = clean(instruction)
     if not text:
         raise GoalError("the instruction is empty")
-    try:
-        return parse_goal(text)
+    try:  # canonical wording naming objects its task's scene can have ('the yellow one': the rules below)
+        goal = parse_goal(text)
+        check_goal(goal, scene_vocabulary(goal.scene))
+        return goal
     except GoalError:
         pass
     found = mentions(text, vocabulary)

@@ -35,6 +35,8 @@ PARAPHRASES = [
     ("Please bring the green apple and the strawberry to the plate", goal_of("prepare_food", ("green apple", "strawberry"))),  # noqa: E501
     ("Move the red box to place B", goal_of("move_box", ("red box",))),
     ("Carry the blue box from place A over to place B, please", goal_of("move_box", ("blue box",))),
+    ("Could you move the yellow one from place A to place B?", goal_of("move_box", ("yellow box",))),
+    ("Move the orange one from place A to place B", goal_of("move_box", ("orange box",))),  # the box, not the fruit
     ("Walk to the finish line 12 m ahead", goal_of("obstacle_avoidance", distance_m=12.0)),
     ("Reach the finish line, which is 10 meters in front of you.", goal_of("obstacle_avoidance", distance_m=10.0)),
 ]  # fmt: skip
