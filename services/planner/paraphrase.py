@@ -70,12 +70,21 @@ def ground_by_rules(instruction: str, vocabulary: SceneVocabulary) -> Goal:
     text = clean(instruction)
     if not text:
         raise GoalError("the instruction is empty")
-    try:  # canonical wording naming objects its task's scene can have ('the yellow one': the rules below)
+    try:
         goal = parse_goal(text)
+    except GoalError:
+        return _ground_free_form(text, vocabulary)
+    try:  # canonical wording, naming objects its task's scene can have
         check_goal(goal, scene_vocabulary(goal.scene))
         return goal
-    except GoalError:
-        pass
+    except GoalError as canonical_error:  # 'move the yellow one from place A to place B': the rules read it
+        try:
+            return _ground_free_form(text, vocabulary)
+        except GoalError:
+            raise canonical_error from None
+
+
+def _ground_free_form(text: str, vocabulary: SceneVocabulary) -> Goal:
     found = mentions(text, vocabulary)
     unknown = [m.name for m in found if not m.known]
     if unknown:

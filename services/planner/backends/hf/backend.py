@@ -110,25 +110,15 @@ class HFPlanner(PlannerBackend):
 
     def _plan_sync(self, request: PlanRequest) -> PlanResponse:
         start = time.perf_counter()
-        if self.fine_tuned:
-            with self._lock:
-                step, constraints, scored = self.learned.plan(request)
-            return plan_response(
-                request,
-                step,
-                constraints,
-                backend=self.name,
-                model=self.model_id,
-                started=start,
-                scores=[CandidateScore(skill=s, logprob=lp) for s, lp in scored],
-                prompt=prompt_text(request) if self.settings.include_prompt else None,
-                include_prompt=self.settings.include_prompt,
-            )
         with self._lock:
-            state = self.prompt_state(request)
-            scored = self.score(request, state)
-            step, _, step_ids = max(scored, key=lambda item: item[1])
-            constraints = [] if step == DONE else self.constraints(request, state, step_ids)
+            if self.fine_tuned:  # the short prompt on the episode's KV cache (backends/hf/learned.py)
+                step, constraints, scored = self.learned.plan(request)
+            else:  # zero-shot: the paper's D.2 prompt
+                state = self.prompt_state(request)
+                scored_ids = self.score(request, state)
+                step, _, step_ids = max(scored_ids, key=lambda item: item[1])
+                constraints = [] if step == DONE else self.constraints(request, state, step_ids)
+                scored = [(s, lp) for s, lp, _ in scored_ids]
         return plan_response(
             request,
             step,
@@ -136,7 +126,8 @@ class HFPlanner(PlannerBackend):
             backend=self.name,
             model=self.model_id,
             started=start,
-            scores=[CandidateScore(skill=s, logprob=lp) for s, lp, _ in scored],
+            scores=[CandidateScore(skill=s, logprob=lp) for s, lp in scored],
+            prompt=prompt_text(request) if self.fine_tuned and self.settings.include_prompt else None,
             include_prompt=self.settings.include_prompt,
         )
 
