@@ -11,6 +11,7 @@ An episode that raises is recorded with its error and counted as a failure, neve
 
 import importlib
 import logging
+import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -124,7 +125,12 @@ def _run_pool(
     jobs: Sequence[EpisodeJob], workers: int, factory: str, kwargs: dict, progress: Progress | None
 ) -> list[EpisodeRecord]:
     records: list[EpisodeRecord | None] = [None] * len(jobs)
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(factory, kwargs)) as pool:
+    # spawned, not forked: a fork copies the caller's executors without their threads, so a worker of a
+    # process that had run threads (a test session, a notebook) could wait forever on one of them
+    spawn = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=spawn, initializer=_init_worker, initargs=(factory, kwargs)
+    ) as pool:
         futures = {pool.submit(_run_in_worker, job): i for i, job in enumerate(jobs)}
         for done, future in enumerate(as_completed(futures), start=1):
             records[futures[future]] = future.result()
