@@ -51,7 +51,7 @@ services:
   detector: &detector
     <<: *image
     command: ["python", "-m", "services.common.serve", "services.detector.main:app_factory"]
-    environment:
+    environment: &detector-env
       DETECTOR_HOST: 0.0.0.0
       DETECTOR_PORT: "8102"
       DETECTOR_TOKENS_FILE: /run/secrets/service_tokens
@@ -81,6 +81,9 @@ services:
   # spreads the monitors' requests over the healthy ones (ORCH_DETECTOR_URL lists both). Add more the same way.
   detector-2:
     <<: *detector
+    environment:
+      <<: *detector-env
+      DETECTOR_TRUSTED_HOSTS: detector-2,127.0.0.1
     ports: []
 
   sim:

@@ -241,7 +241,10 @@ def mentions(instruction: str, vocabulary: SceneVocabulary) -> list[Mention]:
 
     def take(phrase: str, name: str, known: bool) -> None:
         nonlocal text
-        needle = f" {phrase} "
+        words = _NON_WORD.sub(" ", phrase.lower()).split()
+        if not words:  # a name with no word in it ('', ' '): nothing to find, and no end to finding it
+            return
+        needle = f" {' '.join(words)} "
         while (at := text.find(needle)) >= 0:
             found.append(Mention(at, name, known))
             text = text[:at] + " " * len(needle) + text[at + len(needle) :]

@@ -1,6 +1,6 @@
 """Planner service contract (paper 4.1, 4.2, appendix D)."""
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import ConfigDict, Field
 
@@ -106,6 +106,10 @@ class GroundedGoal(WireModel):
     distance_m: float | None = Field(default=None, description="Obstacle course: the finish line's distance.")
 
 
+# An object's or place's name: at least one letter or digit ('red block', 'place A').
+ObjectName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"[A-Za-z0-9]")]
+
+
 class GroundRequest(WireModel):
     """``POST /v1/ground``: a free-form instruction → the goal it means in a scene, before an episode."""
 
@@ -126,10 +130,10 @@ class GroundRequest(WireModel):
     instruction: str = Field(min_length=1, max_length=500)
     scene: SceneName
     task: TaskName | None = Field(default=None, description="The task family the instruction must ask for.")
-    objects: list[str] = Field(
+    objects: list[ObjectName] = Field(
         min_length=1, max_length=256, description="Every object a session of the scene can contain."
     )
-    places: list[str] = Field(default_factory=list, max_length=16, description="The scene's places.")
+    places: list[ObjectName] = Field(default_factory=list, max_length=16, description="The scene's places.")
 
 
 class GroundResponse(ModelWork):

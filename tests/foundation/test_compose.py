@@ -72,7 +72,12 @@ def test_the_same_four_services_as_the_launcher_and_detector_replicas(config):
     assert set(config["services"]) == set(SERVICES) | set(REPLICAS)
     for replica, service in REPLICAS.items():
         spec, original = config["services"][replica], config["services"][service]
-        assert spec["command"] == original["command"] and spec["environment"] == original["environment"]
+        assert spec["command"] == original["command"]
+        # the same settings, but for the host name it is called by (trusted hosts)
+        trusted = next(k for k in original["environment"] if k.endswith("TRUSTED_HOSTS"))
+        assert {k: v for k, v in spec["environment"].items() if k != trusted} == {
+            k: v for k, v in original["environment"].items() if k != trusted
+        }
         assert not spec.get("ports"), "a replica is reached by the orchestrator, not from the host"
         assert spec["healthcheck"]["test"] == original["healthcheck"]["test"]
 
@@ -138,13 +143,15 @@ def test_orchestrator_waits_for_healthy_services_and_keeps_its_database(config):
 def test_only_the_orchestrator_leaves_the_internal_network_and_every_service_asks_for_tokens(config):
     assert config["networks"]["internal"]["internal"] is True
     for name, svc in config["services"].items():
-        prefix = SERVICES[name].env_prefix
+        prefix = SERVICES[REPLICAS.get(name, name)].env_prefix
         env = svc["environment"]
         assert set(svc["networks"]) == ({"internal", "public"} if name == "orchestrator" else {"internal"})
         secret = "orchestrator_tokens" if name == "orchestrator" else "service_tokens"
         assert env[f"{prefix}TOKENS_FILE"] == f"/run/secrets/{secret}"
         assert secret in {s["source"] for s in svc["secrets"]}
         assert "127.0.0.1" in env[f"{prefix}TRUSTED_HOSTS"].split(",")  # the health check's host
+        if name != "orchestrator":  # the host name the orchestrator calls it by
+            assert name in env[f"{prefix}TRUSTED_HOSTS"].split(","), (name, env[f"{prefix}TRUSTED_HOSTS"])
     assert config["services"]["orchestrator"]["environment"]["ORCH_SERVICE_TOKEN_FILE"] == "/run/secrets/service_tokens"
     assert set(config["secrets"]) == {"orchestrator_tokens", "service_tokens"}
 

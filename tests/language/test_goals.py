@@ -59,3 +59,12 @@ def test_mentions_read_full_names_before_colours_and_flag_unknown_words():
         ("grape", False),
     ]
     assert [m.name for m in mentions("stack blue red green", TABLETOP)] == ["blue block", "red block", "green block"]
+
+
+def test_a_name_with_no_word_in_it_is_never_found_and_never_hangs_the_search():
+    from language.goals import mentions
+    from language.scenes import SceneVocabulary
+
+    vocabulary = SceneVocabulary("tabletop", ("", " ", "-", "red block"), ("fixture",))
+    found = mentions("put the red block in the fixture", vocabulary)
+    assert [m.name for m in found] == ["red block"]
