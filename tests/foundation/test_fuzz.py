@@ -49,6 +49,19 @@ enabled = false
 """
 
 
+@pytest.fixture(scope="module", autouse=True)
+def subnormal_floats():
+    """Hypothesis generates subnormal floats, which a process-wide flush-to-zero forbids; the hf
+    planner sets one for its speed (``torch.set_flush_denormal``) in whatever process loads it, so
+    a test session that ran the planner tests first must have it undone here."""
+    import sys
+
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_flush_denormal(False)
+    yield
+
+
 @pytest.fixture(scope="module")
 def services(tmp_path_factory):
     tokens = f"fuzzer:{TOKEN},orchestrator:{SERVICE_TOKEN}"
