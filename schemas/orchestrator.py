@@ -7,7 +7,7 @@ from pydantic import ConfigDict, Field, StrictBool
 
 from schemas.base import WireModel
 from schemas.confusion import Confusion
-from schemas.planner import GroundedGoal
+from schemas.planner import EXAMPLE_GOAL, GroundedGoal
 from schemas.sim import SimEvent
 from schemas.tasks import TaskSpec
 
@@ -35,14 +35,7 @@ EXAMPLE_RECORD = {
     "request": {**EXAMPLE_TASK, "scene": "tabletop"},
     "grounding": {
         "instruction": "Stack blocks in the order of blue, red, and green",
-        "goal": {
-            "family": "stack_in_order",
-            "scene": "tabletop",
-            "objects": ["blue block", "red block", "green block"],
-            "target": None,
-            "source": None,
-            "distance_m": None,
-        },
+        "goal": EXAMPLE_GOAL,
         "grounded_by": "rules",
         "backend": "symbolic",
     },

@@ -106,6 +106,16 @@ class GroundedGoal(WireModel):
     distance_m: float | None = Field(default=None, description="Obstacle course: the finish line's distance.")
 
 
+# The goal of the README's instruction, "Stack blocks in the order of blue, red, and green" (examples).
+EXAMPLE_GOAL = {
+    "family": "stack_in_order",
+    "scene": "tabletop",
+    "objects": ["blue block", "red block", "green block"],
+    "target": None,
+    "source": None,
+    "distance_m": None,
+}
+
 # An object's or place's name: at least one letter or digit ('red block', 'place A').
 ObjectName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"[A-Za-z0-9]")]
 
@@ -144,14 +154,7 @@ class GroundResponse(ModelWork):
                     "backend": "symbolic",
                     "model": "symbolic-planner",
                     "latency_ms": 0.4,
-                    "goal": {
-                        "family": "stack_in_order",
-                        "scene": "tabletop",
-                        "objects": ["blue block", "red block", "green block"],
-                        "target": None,
-                        "source": None,
-                        "distance_m": None,
-                    },
+                    "goal": EXAMPLE_GOAL,
                     "instruction": "Stack blocks in the order of blue, red, and green",
                     "grounded_by": "rules",
                 }
