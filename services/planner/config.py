@@ -46,6 +46,17 @@ class PlannerSettings(ServiceSettings):
     openai_api_key: SecretStr | None = None
     openai_timeout_s: float = Field(default=30.0, gt=0, le=600)
     openai_max_tokens: int = Field(default=128, ge=8, le=4096)
+    openai_prompt: Literal["d2", "short"] = Field(
+        default="d2",
+        description="'d2': the paper's D.2 prompt as chat messages; 'short': the fine-tuned planner's short prompt "
+        "as a text completion (/completions), for a server that serves that model (its LoRA adapter merged in).",
+    )
+    openai_structured: Literal["auto", "json_schema", "none"] = Field(
+        default="auto",
+        description="Constrained output (D.2 prompt): 'json_schema' sends a JSON schema of the admissible steps and "
+        "constraints (response_format) and fails if the server refuses it; 'auto' sends it and falls back to free "
+        "text when the server refuses it; 'none' asks for free text.",
+    )
 
     @field_validator("backend")
     @classmethod
