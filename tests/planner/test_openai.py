@@ -265,3 +265,157 @@ async def test_no_retry_once_the_plans_budget_is_spent(fake_llm):
     assert r.status_code == 502 and len(llm.requests) == 1, "a retry would overrun the plan's budget"
     assert "budget is spent" in r.json()["detail"]
     assert ready["plan_timeout_s"] == 0.5 + 5.0
+
+
+def completion(text: str) -> httpx.Response:
+    return httpx.Response(200, json={"choices": [{"index": 0, "text": text, "finish_reason": "stop"}]})
+
+
+async def test_a_json_schema_of_the_admissible_sets_is_sent_and_its_json_reply_read(fake_llm):
+    llm = FakeLLM('{"step": "Pick the red block", "constraints": ["The robot is holding red block"]}')
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 200, r.text
+    assert r.json()["step"] == "Pick the red block" and r.json()["constraints"] == ["The robot is holding red block"]
+    sent = llm.requests[0]["response_format"]
+    assert sent["type"] == "json_schema" and sent["json_schema"]["strict"] is True
+    schema = sent["json_schema"]["schema"]
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
+    assert schema["properties"]["step"]["enum"] == [*skills, "Done"]
+    assert schema["properties"]["constraints"]["items"]["enum"] == constraints
+    assert schema["required"] == ["step", "constraints"] and schema["additionalProperties"] is False
+
+
+async def test_a_json_reply_outside_the_admissible_sets_is_refused(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(
+        side_effect=FakeLLM(
+            '{"step": "Juggle", "constraints": []}',
+            '{"step": "Pick the red block", "constraints": ["The robot is holding purple block"]}',
+        )
+    )
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502 and r.json()["title"] == "Upstream LLM reply unusable"
+    assert "'Juggle' is not one of the admissible skills" in r.json()["detail"]
+    assert "purple block" in r.json()["detail"] and r.json()["extensions"]["completions"] == 2
+
+
+async def test_auto_falls_back_to_free_text_when_the_server_refuses_the_schema(fake_llm):
+    refusal = httpx.Response(422, json={"detail": "Unexpected fields in the request: {'response_format'}"})
+    llm = FakeLLM(refusal, "Pick the red block", "Place the red block on the brown block")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        first = await client.post("/v1/plan", json=plan_body())
+        second = await client.post("/v1/plan", json=plan_body())
+    assert first.status_code == 200 and first.json()["step"] == "Pick the red block"
+    assert second.status_code == 200 and second.json()["step"] == "Place the red block on the brown block"
+    assert ["response_format" in sent for sent in llm.requests] == [True, False, False], "refused once, then free text"
+
+
+async def test_json_schema_mode_says_so_when_the_server_refuses_it(fake_llm):
+    llm = FakeLLM(httpx.Response(400, json={"error": "unknown field response_format"}))
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_structured="json_schema"))) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502 and len(llm.requests) == 1
+    assert "PLANNER_OPENAI_STRUCTURED=json_schema" in r.json()["detail"]
+    assert r.json()["extensions"]["upstream_status"] == 400
+
+
+async def test_none_mode_sends_no_schema(fake_llm):
+    llm = FakeLLM("Pick the red block")
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_structured="none"))) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 200 and "response_format" not in llm.requests[0]
+
+
+async def test_the_short_prompt_is_the_fine_tuned_planners_as_a_text_completion(fake_llm, d3_history):
+    from schemas.planner import PlanRequest
+    from services.planner.backends.hf.short_prompt import prompt_text
+
+    llm = FakeLLM(completion(" Pick the red block [The robot is holding red block]"))
+    route = fake_llm.post(f"{BASE}/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_prompt="short"))) as client:
+        r = await client.post("/v1/plan", json=plan_body(d3_history))
+    assert r.status_code == 200, r.text
+    assert r.json()["step"] == "Pick the red block" and r.json()["constraints"] == ["The robot is holding red block"]
+    sent = llm.requests[0]
+    assert sent["prompt"] == prompt_text(PlanRequest.model_validate(plan_body(d3_history)))
+    assert sent["prompt"].endswith("\nNext:") and sent["stop"] == ["\n"] and sent["temperature"] == 0
+    assert route.call_count == 1
+
+
+async def test_an_unusable_short_answer_is_a_502_without_a_retry(fake_llm):
+    llm = FakeLLM(completion(" Juggle the blocks [The robot is holding red block]"))
+    fake_llm.post(f"{BASE}/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_prompt="short"))) as client:
+        r = await client.post("/v1/plan", json=plan_body())
+    assert r.status_code == 502 and len(llm.requests) == 1, "the same prompt at temperature 0 gives the same answer"
+    assert r.json()["extensions"]["completions"] == 1 and "'Juggle the blocks'" in r.json()["detail"]
+
+
+@pytest.mark.parametrize(
+    ("reply", "expected"),
+    [
+        (" Done", ("Done", [])),
+        (" Pick the red block []", ("Pick the red block", [])),
+        (
+            " Place the red block on the brown block [The red block is on the brown block, The robot is not holding"
+            " red block]\n(6) Pick",
+            (
+                "Place the red block on the brown block",
+                ["The red block is on the brown block", "The robot is not holding red block"],
+            ),
+        ),
+    ],
+)
+def test_parse_short_answer(reply, expected):
+    from services.planner.backends.openai.replies import parse_short_answer
+
+    skills, constraints = vocabulary(parse_goal(D3_INSTRUCTION))
+    assert parse_short_answer(reply, skills, constraints) == expected
+
+
+def ground_body(instruction: str, task: str | None = "pick_place") -> dict:
+    from language.scenes import scene_vocabulary
+
+    tabletop = scene_vocabulary("tabletop")
+    return {
+        "instruction": instruction,
+        "scene": "tabletop",
+        "task": task,
+        "objects": list(tabletop.objects),
+        "places": list(tabletop.places),
+    }
+
+
+async def test_ground_asks_the_model_to_choose_among_the_candidates(fake_llm):
+    llm = FakeLLM('{"instruction": "Pick the blue block and place it in the fixture"}')
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/ground", json=ground_body("Could you drop the blue one into the fixture?"))
+    assert r.status_code == 200, r.text
+    assert r.json()["grounded_by"] == "model" and r.json()["backend"] == "openai"
+    assert r.json()["instruction"] == "Pick the blue block and place it in the fixture"
+    schema = llm.requests[0]["response_format"]["json_schema"]["schema"]
+    assert schema["properties"]["instruction"]["enum"] == ["Pick the blue block and place it in the fixture"]
+
+
+async def test_ground_through_the_model_obeys_the_shared_mention_check(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(
+        side_effect=FakeLLM("Pick the red block and place it in the fixture.")
+    )
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
+    assert r.status_code == 422 and r.json()["title"] == "Instruction not grounded"
+    assert "names the blue block, which the goal" in r.json()["errors"][0]["reason"]
+
+
+async def test_a_grounding_reply_that_names_no_goal_is_a_502(fake_llm):
+    fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=FakeLLM("I like blue."))
+    async with running_app(create_app(settings())) as client:
+        r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
+    assert r.status_code == 502 and r.json()["title"] == "Upstream LLM reply unusable"
+    assert "names no goal" in r.json()["detail"]
