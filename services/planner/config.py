@@ -51,6 +51,11 @@ class PlannerSettings(ServiceSettings):
         description="'d2': the paper's D.2 prompt as chat messages; 'short': the fine-tuned planner's short prompt "
         "as a text completion (/completions), for a server that serves that model (its LoRA adapter merged in).",
     )
+    openai_ground: Literal["rules", "model"] = Field(
+        default="rules",
+        description="POST /v1/ground: 'rules' (the paraphrase rules, as for every backend) or 'model' (the model "
+        "names one of the scene's candidate canonical instructions); either answer passes the same check.",
+    )
     openai_structured: Literal["auto", "json_schema", "none"] = Field(
         default="auto",
         description="Constrained output (D.2 prompt): 'json_schema' sends a JSON schema of the admissible steps and "

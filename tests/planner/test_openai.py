@@ -394,7 +394,7 @@ def ground_body(instruction: str, task: str | None = "pick_place") -> dict:
 async def test_ground_asks_the_model_to_choose_among_the_candidates(fake_llm):
     llm = FakeLLM('{"instruction": "Pick the blue block and place it in the fixture"}')
     fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=llm)
-    async with running_app(create_app(settings())) as client:
+    async with running_app(create_app(settings(openai_ground="model"))) as client:
         r = await client.post("/v1/ground", json=ground_body("Could you drop the blue one into the fixture?"))
     assert r.status_code == 200, r.text
     assert r.json()["grounded_by"] == "model" and r.json()["backend"] == "openai"
@@ -407,7 +407,7 @@ async def test_ground_through_the_model_obeys_the_shared_mention_check(fake_llm)
     fake_llm.post(f"{BASE}/chat/completions").mock(
         side_effect=FakeLLM("Pick the red block and place it in the fixture.")
     )
-    async with running_app(create_app(settings())) as client:
+    async with running_app(create_app(settings(openai_ground="model"))) as client:
         r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
     assert r.status_code == 422 and r.json()["title"] == "Instruction not grounded"
     assert "names the blue block, which the goal" in r.json()["errors"][0]["reason"]
@@ -415,7 +415,15 @@ async def test_ground_through_the_model_obeys_the_shared_mention_check(fake_llm)
 
 async def test_a_grounding_reply_that_names_no_goal_is_a_502(fake_llm):
     fake_llm.post(f"{BASE}/chat/completions").mock(side_effect=FakeLLM("I like blue."))
-    async with running_app(create_app(settings())) as client:
+    async with running_app(create_app(settings(openai_ground="model"))) as client:
         r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
     assert r.status_code == 502 and r.json()["title"] == "Upstream LLM reply unusable"
     assert "names no goal" in r.json()["detail"]
+
+
+async def test_ground_by_the_rules_asks_no_model_by_default():
+    with respx.mock(assert_all_mocked=False, assert_all_called=False) as router:
+        route = router.post(f"{BASE}/chat/completions").mock(side_effect=FakeLLM())
+        async with running_app(create_app(settings())) as client:
+            r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
+    assert r.status_code == 200 and r.json()["grounded_by"] == "rules" and route.call_count == 0

@@ -90,7 +90,7 @@ async def test_short_prompt_plan_through_transformers_serve_is_never_retried(ser
 
 async def test_ground_through_transformers_serve_is_checked_or_refused(server):
     before = server.completions()
-    async with running_app(create_app(settings(server))) as client:
+    async with running_app(create_app(settings(server, openai_ground="model"))) as client:
         r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
     assert server.completions() - before == 1
     if r.status_code == 200:

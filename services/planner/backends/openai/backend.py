@@ -109,10 +109,13 @@ class OpenAIPlanner(PlannerBackend):
                 raise _unusable(f"the reply did not parse twice: {first}; then {second}", retried, budget) from second
 
     async def ground(self, request: GroundRequest) -> GroundResponse:
-        """The model names one of the scene's candidate canonical instructions (``candidates.py``:
-        over the objects the instruction mentions, or all the scene's); ``parse_goal`` reads it, and
-        the route's shared check (``goal_grounding.checked``) then holds it to the instruction's
-        mentions, as every backend's grounding is held. A reply that reads as no goal is a 502."""
+        """With ``PLANNER_OPENAI_GROUND=model``, the model names one of the scene's candidate
+        canonical instructions (``candidates.py``: over the objects the instruction mentions, or all
+        the scene's); ``parse_goal`` reads it, and the route's shared check (``goal_grounding.checked``)
+        then holds it to the instruction's mentions, as every backend's grounding is held. A reply
+        that reads as no goal is a 502. With ``rules`` (the default), the paraphrase rules ground."""
+        if self.settings.openai_ground == "rules":
+            return await super().ground(request)
         start = time.perf_counter()
         vocabulary = vocabulary_of(request)
         named = [m.name for m in mentions(request.instruction, vocabulary) if m.known]
