@@ -1,4 +1,4 @@
-"""``doremi planner dataset | train | eval``: the learned planner's data, training and evaluation."""
+"""``doremi planner dataset | train | eval | export``: the learned planner's data, training and evaluation."""
 
 import argparse
 import json
@@ -50,6 +50,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--json", action="store_true", help="print the metrics as JSON")
     evaluate.set_defaults(func=eval_command)
 
+    export = commands.add_parser("export", help="the base model with the adapter merged in, for a server to serve")
+    export.add_argument("--out", type=Path, required=True, help="the folder to write (config, weights, tokenizer)")
+    export.set_defaults(func=export_command)
+
 
 def _one_thread() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -80,4 +84,12 @@ def eval_command(args: argparse.Namespace) -> int:
 
     metrics = evaluate(args)
     print(json.dumps(metrics, indent=2) if args.json else summary(metrics))
+    return 0
+
+
+def export_command(args: argparse.Namespace) -> int:
+    _one_thread()
+    from services.planner.learned.export import export_merged
+
+    print(json.dumps(export_merged(args.out), indent=2))
     return 0
