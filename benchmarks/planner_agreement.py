@@ -93,8 +93,9 @@ def build(settings):
     return REGISTRY.resolve(settings.backend)(settings)
 
 
-async def plan_all(planner, states: list[State]) -> tuple[list[tuple[str, list[str]] | str], list[float]]:
-    """Each state's (step, constraints), or the title of the problem it got instead; latencies."""
+async def plan_all(planner, states: list[State], examples: list[str] | None = None):
+    """Each state's (step, constraints), or the title of the problem it got instead; latencies.
+    The first problems' details go into ``examples``."""
     from services.common.errors import ServiceError
 
     answers, latency = [], []
@@ -105,6 +106,8 @@ async def plan_all(planner, states: list[State]) -> tuple[list[tuple[str, list[s
             answers.append((answer.step, list(answer.constraints)))
         except ServiceError as exc:
             answers.append(f"{exc.status} {exc.title}")
+            if examples is not None and len(examples) < 8:
+                examples.append(f"{exc.status} {exc.title}: {exc.detail}")
         latency.append(time.perf_counter() - start)
         if i % 10 == 0 or i == len(states):
             print(f"  {planner.name}: {i}/{len(states)} states, {sum(latency):.0f} s", file=sys.stderr, flush=True)
@@ -178,6 +181,7 @@ def print_table(result: dict) -> None:
     print(f"\n{result['backend']} latency per plan: p50 {lat['p50']} s, p95 {lat['p95']} s, max {lat['max']} s")
     if result["problems"]:
         print("problems instead of plans: " + ", ".join(f"{n}× {t}" for t, n in result["problems"].items()))
+        print("\n".join(f"  {example[:300]}" for example in result["problem_examples"]))
     agreed = every["plan_vs_reference"] if every["plan_vs_reference"] is not None else every["step_vs_reference"]
     print(
         f"usable {every['usable']:.1%} (target {TARGET_USABLE:.0%}), agreement with {result['reference']} "
@@ -195,11 +199,18 @@ async def run(args) -> dict:
         reference, _ = await plan_all(ref_planner, states)
         await ref_planner.close()
     planner = build(planner_settings(args, args.backend))
-    answers, latency = await plan_all(planner, states)
+    examples: list[str] = []
+    answers, latency = await plan_all(planner, states, examples)
     model = planner.model_id
     await planner.close()
     result = report(states, answers, reference, latency)
-    return {"backend": args.backend, "model": model, "reference": args.reference, **result}
+    return {
+        "backend": args.backend,
+        "model": model,
+        "reference": args.reference,
+        **result,
+        "problem_examples": examples,
+    }
 
 
 def main() -> int:

@@ -3,9 +3,9 @@
 OpenAI's ``response_format`` of type ``json_schema`` names a JSON schema the reply must follow;
 here its enums are the admissible skills (and ``Done``), the admissible constraint phrases and, when
 grounding, the candidate canonical instructions, so a server that honours it can only answer a
-usable plan. Who honours it (services/planner/README.md "Constrained output"): OpenAI's
-structured-output models, vLLM (its structured-output backends read ``response_format``), the
-llama.cpp server (it compiles the schema to a grammar), SGLang and Ollama. ``transformers serve``
+usable plan. Who honours it (services/planner/README.md "The openai backend"): OpenAI's
+structured-output models, vLLM (its structured-output engine reads ``response_format``) and the
+llama.cpp server (it compiles the schema to a grammar). ``transformers serve``
 accepts the field and ignores it with a warning: the reply is free text, which ``replies.py`` reads
 as well. A server that refuses the field answers 400 or 422; under ``auto`` the backend then sends
 the request again without it and keeps to free text (``backend.py``).
