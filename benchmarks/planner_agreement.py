@@ -24,6 +24,7 @@ import argparse
 import asyncio
 import json
 import os
+import signal
 import statistics
 import sys
 import tempfile
@@ -93,13 +94,17 @@ def build(settings):
     return REGISTRY.resolve(settings.backend)(settings)
 
 
-async def plan_all(planner, states: list[State], examples: list[str] | None = None):
+async def plan_all(planner, states: list[State], examples: list[str] | None = None, until: float | None = None):
     """Each state's (step, constraints), or the title of the problem it got instead; latencies.
-    The first problems' details go into ``examples``."""
+    The first problems' details go into ``examples``; no state is started after ``until``
+    (``time.monotonic()``), so fewer answers than states may come back."""
     from services.common.errors import ServiceError
 
     answers, latency = [], []
     for i, state in enumerate(states, start=1):
+        if until is not None and time.monotonic() > until:
+            print(f"  {planner.name}: budget spent after {i - 1} states", file=sys.stderr, flush=True)
+            break
         start = time.perf_counter()
         try:
             answer = await planner.plan(state.request)
@@ -200,10 +205,11 @@ async def run(args) -> dict:
         await ref_planner.close()
     planner = build(planner_settings(args, args.backend))
     examples: list[str] = []
-    answers, latency = await plan_all(planner, states, examples)
+    until = args.started + args.budget_s if args.budget_s else None
+    answers, latency = await plan_all(planner, states, examples, until)
     model = planner.model_id
     await planner.close()
-    result = report(states, answers, reference, latency)
+    result = report(states[: len(answers)], answers, reference[: len(answers)], latency)
     return {
         "backend": args.backend,
         "model": model,
@@ -237,7 +243,12 @@ def main() -> int:
     )
     parser.add_argument("--server-threads", type=int, default=1)
     parser.add_argument("--json", type=Path, help="also write the result as JSON here")
+    parser.add_argument(
+        "--budget-s", type=float, default=0, help="start no state of the backend under test after this (0: none)"
+    )
     args = parser.parse_args()
+    args.started = time.monotonic()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a killed run still stops its server
 
     import torch
 
