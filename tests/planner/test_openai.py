@@ -427,3 +427,14 @@ async def test_ground_by_the_rules_asks_no_model_by_default():
         async with running_app(create_app(settings())) as client:
             r = await client.post("/v1/ground", json=ground_body("Put the blue block in the fixture"))
     assert r.status_code == 200 and r.json()["grounded_by"] == "rules" and route.call_count == 0
+
+
+async def test_ground_with_the_short_prompt_reads_the_fine_tuned_planners_goal_line(fake_llm):
+    llm = FakeLLM(completion(" Pick the blue block and place it in the fixture"))
+    fake_llm.post(f"{BASE}/completions").mock(side_effect=llm)
+    async with running_app(create_app(settings(openai_prompt="short", openai_ground="model"))) as client:
+        r = await client.post("/v1/ground", json=ground_body("Could you drop the blue one into the fixture?"))
+    assert r.status_code == 200, r.text
+    assert r.json()["grounded_by"] == "model"
+    assert r.json()["instruction"] == "Pick the blue block and place it in the fixture"
+    assert llm.requests[0]["prompt"] == "Instruction: Could you drop the blue one into the fixture?\nGoal:"
