@@ -14,6 +14,7 @@ The orchestrator calls the other services with its own entry of their lists
 
 import hmac
 import ipaddress
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -82,6 +83,19 @@ def read_secret(value: str | None, file: str | None, variable: str) -> str | Non
         return Path(file).read_text()
     except OSError as exc:
         raise SettingsError(f"{variable}_FILE={file!r}: cannot read it ({exc.strerror})") from None
+
+
+CLIENT_TOKEN_ENV = "DOREMI_TOKEN"
+
+
+def client_headers(environ: dict[str, str] | None = None) -> dict[str, str]:
+    """The ``Authorization`` header a command-line client sends to a service it was pointed at
+    (``--planner-url``, ``--sim-url``): the token of ``DOREMI_TOKEN`` or the file named by
+    ``DOREMI_TOKEN_FILE``; none when neither is set (a service without a token list)."""
+    environ = os.environ if environ is None else environ
+    token = read_secret(environ.get(CLIENT_TOKEN_ENV), environ.get(f"{CLIENT_TOKEN_ENV}_FILE"), CLIENT_TOKEN_ENV)
+    token = token.strip() if token else ""
+    return {"Authorization": f"Bearer {token}"} if token else {}
 
 
 def is_loopback(host: str) -> bool:

@@ -117,7 +117,9 @@ async def _client(args: argparse.Namespace):
     import httpx
 
     if args.planner_url:
-        async with httpx.AsyncClient(base_url=args.planner_url, timeout=600) as client:
+        from services.common.auth import client_headers
+
+        async with httpx.AsyncClient(base_url=args.planner_url, timeout=600, headers=client_headers()) as client:
             yield client
         return
     from services.common.testing import running_app

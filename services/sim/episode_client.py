@@ -123,7 +123,9 @@ Episode = Callable[..., Awaitable[dict[str, Any]]]
 async def against_service(episode: Episode, spec: TaskSpec, sim_url: str | None, **kw: Any) -> dict[str, Any]:
     """Run ``episode(client, spec, **kw)`` against ``sim_url`` if given, else an in-process sim service."""
     if sim_url:
-        async with httpx.AsyncClient(base_url=sim_url, timeout=30.0) as client:
+        from services.common.auth import client_headers
+
+        async with httpx.AsyncClient(base_url=sim_url, timeout=30.0, headers=client_headers()) as client:
             return await episode(client, spec, **kw)
     from services.common.testing import running_app
     from services.sim.config import SimSettings
