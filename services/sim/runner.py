@@ -12,9 +12,10 @@ detector's Δt, paper 4.3) and after each step
   skills run to their end (open loop, as SayCan).
 
 The episode ends when the expert has nothing left to do, at the scene's time limit (the one the
-sim publishes as ``SessionInfo.time_limit_s``) or, with ``end_on_collision``, at a collision:
-the task is lost (5.2.1). Same seed, same calls, same episode. ``services.sim.demo`` runs the
-same loop through the sim's HTTP API.
+sim publishes as ``SessionInfo.time_limit_s``), when it proposes again the skill that just failed
+at once with no sim time since (an object it cannot reach: retrying would never end) or, with
+``end_on_collision``, at a collision: the task is lost (5.2.1). Same seed, same calls, same
+episode. ``services.sim.demo`` runs the same loop through the sim's HTTP API.
 """
 
 from collections.abc import Callable
@@ -72,10 +73,12 @@ def run_episode(
     expert = expert or expert_for(session.info())
     limit = time_limit_s or session.scene.time_limit_s
     record = EpisodeRecord(False, session.sim_time)
+    stuck: tuple[str, float] | None = None  # a skill that failed without sim time passing, and when
     while session.sim_time < limit and not (end_on_collision and record.collided):
         step = expert.next_step(session.state())
-        if step is None:
+        if step is None or stuck == (step.skill, session.sim_time):
             break
+        started_at = session.sim_time
         status = session.start_skill(step.skill)
         while status.state == "running" and session.sim_time < limit:
             response = session.step(period_s)
@@ -89,6 +92,7 @@ def run_episode(
                     status = session.abort().skill
         expert.observe(step.skill, status.state)
         record.skills.append(skill_record(step.skill, status))
+        stuck = (step.skill, started_at) if status.state == "failed" and session.sim_time == started_at else None
     final = session.state()
     record.success = final.goal_satisfied and not record.collided
     record.sim_time_s = final.sim_time_s

@@ -63,3 +63,21 @@ def test_five_unseen_foods_on_random_backgrounds_fit_the_90_s_limit():
     records = [_episode("prepare_food", seed, params=foods) for seed in range(3)]
     assert all(r.success for r in records), [r.skills[-3:] for r in records if not r.success]
     assert max(r.sim_time_s for r in records) < 90.0
+
+
+def test_an_episode_whose_expert_retries_a_skill_that_fails_at_once_ends():
+    """A food dropped under a table cannot be reached: 'Go to' it fails without sim time passing, and
+    the expert proposes it again; the episode ends there (it used to spin forever at one instant)."""
+    from schemas.tasks import Disturbances, TaskSpec
+    from services.sim.runner import open_session
+
+    spec = TaskSpec(
+        scene="room",
+        task="prepare_food",
+        seed=100002,
+        disturbances=Disturbances(drop_p=0.2, pick_failure_p=0.1, obstacle_density=0.3),
+    )
+    record = run_episode(open_session(spec), monitor=False, end_on_collision=False)
+    last = record.skills[-1]
+    assert last["state"] == "failed" and "cannot lift it out" in last["reason"]
+    assert record.sim_time_s < 90.0 and not record.success
