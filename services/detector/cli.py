@@ -66,6 +66,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         + "; ".join(f"{k} {','.join(map(str, v))}" for k, v in DEFAULT_CHANNELS.items())
         + ")",
     )
+    train.add_argument(
+        "--object-words",
+        action="store_true",
+        help="ObjectNet: ground object words by the colour a person names for them ('apple' → red; "
+        "compact/grounding.py OBJECT_COLOURS), as the room's foods are named; default: colour words only",
+    )
+    train.add_argument(
+        "--name", default="doremi-compact", help="the model's name, as /readyz and every answer report it"
+    )
     train.add_argument("--lr", type=float, default=2e-3)
     train.add_argument(
         "--init",
@@ -162,6 +171,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _train(args: argparse.Namespace) -> int:
     from schemas.sim import view_cameras
     from services.detector.compact.config import CompactConfig
+    from services.detector.compact.grounding import OBJECT_COLOURS
     from services.detector.training.calibrate import calibrate
     from services.detector.training.train_compact import TrainRecipe, train
 
@@ -172,6 +182,8 @@ def _train(args: argparse.Namespace) -> int:
         else COMPACT_RECIPE
     )
     crop = tuple(float(v) for v in args.crop.split(","))
+    if args.object_words and args.architecture != "object":
+        raise SystemExit("--object-words grounds ObjectNet's masks: use it with --architecture object")
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
         raise SystemExit(
             f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}"
@@ -185,7 +197,8 @@ def _train(args: argparse.Namespace) -> int:
         architecture=args.architecture,
         stem_channels=channels,
         views=views,
-        training={"name": "doremi-compact", "command": command, "data": data},
+        object_colours=dict(OBJECT_COLOURS) if args.object_words else {},
+        training={"name": args.name, "command": command, "data": data},
     )
     record = train(
         args.data,

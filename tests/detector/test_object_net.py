@@ -52,6 +52,42 @@ def test_question_colours_name_the_subject_and_the_object():
     assert question_colours([]).shape == (0, 2)
 
 
+def test_object_words_are_grounded_by_their_colour_only_with_weights_that_ask_for_it():
+    from language.scenes import ROOM_DISTRACTORS, TRAINING_FOODS, UNSEEN_FOODS
+    from services.detector.compact.grounding import OBJECT_COLOURS
+
+    questions = [
+        "Question: Is the robot holding the apple? Answer:",
+        "Question: Is the green apple on the plate? Answer:",
+        "Question: Is the carrot on the plate? Answer:",
+        "Question: Is the robot holding the blue cup? Answer:",
+        "Question: Is the red box on place b? Answer:",
+        "Question: Is the red block on the table? Answer:",
+    ]
+    grounded = question_colours(questions, OBJECT_COLOURS)
+    assert grounded.tolist() == [
+        [COLOUR_INDEX["red"], NO_COLOUR],
+        [COLOUR_INDEX["green"], COLOUR_INDEX["white"]],  # a colour word in the phrase wins over 'apple'
+        [COLOUR_INDEX["orange"], COLOUR_INDEX["white"]],
+        [COLOUR_INDEX["blue"], NO_COLOUR],
+        [COLOUR_INDEX["red"], NO_COLOUR],
+        [COLOUR_INDEX["red"], NO_COLOUR],
+    ]
+    # colour words only (the tabletop's weights): what the table adds is gone, colour words stay
+    assert question_colours(questions).tolist() == [
+        [NO_COLOUR, NO_COLOUR],
+        [COLOUR_INDEX["green"], NO_COLOUR],
+        [NO_COLOUR, NO_COLOUR],
+        [COLOUR_INDEX["blue"], NO_COLOUR],
+        [COLOUR_INDEX["red"], NO_COLOUR],
+        [COLOUR_INDEX["red"], NO_COLOUR],
+    ]
+    every_object = [*TRAINING_FOODS, *UNSEEN_FOODS, *ROOM_DISTRACTORS, "plate"]
+    assert all(colour_of(f"the {name}", tuple(OBJECT_COLOURS.items())) != NO_COLOUR for name in every_object)
+    with pytest.raises(ValueError, match="not in the colour lexicon"):
+        CompactConfig(architecture="object", object_colours={"apple": "scarlet"})
+
+
 def test_object_net_learns_the_synthetic_task(trained, encoder):
     root, out, record = trained
     assert record["val_balanced_accuracy"] >= 0.9, record["history"]

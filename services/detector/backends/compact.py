@@ -42,7 +42,7 @@ class CompactDetector(DetectorBackend):
         return (
             frame_tensor([image for image, _ in frames], self.image_size, config.crop, config.views),
             self.encoder(questions),
-            question_colours(questions),
+            question_colours(questions, config.object_colours),
             frame_index(frames),
         )
 

@@ -29,6 +29,9 @@ class CompactConfig:
     crop: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)  # top, left, bottom, right (compact/image.py)
     views: int = 1  # camera views side by side in each frame (sim camera 'front+wrist': 2); the crop is the first's
     text_model: str = "sentence-transformers/all-MiniLM-L6-v2"
+    # ObjectNet: object words grounded by the colour a person names for them ('apple' → red,
+    # compact/grounding.py OBJECT_COLOURS); empty: colour words only (the tabletop's blocks)
+    object_colours: dict = field(default_factory=dict)
     training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
     # When an answer counts as a violation, chosen on the validation split (operating_point.py):
     # {"violation_confidence": c, "rule": ..., "split": "val", "at_choice": {...}, ...}; empty: 0.5.
@@ -49,6 +52,11 @@ class CompactConfig:
     def __post_init__(self) -> None:
         if self.views < 1 or (self.views > 1 and self.architecture != "object"):
             raise ValueError(f"views={self.views}: one view, or several with the 'object' architecture")
+        from services.detector.compact.grounding import COLOUR_INDEX
+
+        unknown = sorted(c for c in self.object_colours.values() if c not in COLOUR_INDEX)
+        if unknown:
+            raise ValueError(f"object_colours: {', '.join(unknown)} not in the colour lexicon (compact/grounding.py)")
 
     def save(self, path: Path) -> None:
         path.write_text(json.dumps(asdict(self), indent=2) + "\n")

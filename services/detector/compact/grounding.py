@@ -8,6 +8,12 @@ values (CSS Color Module Level 4 named colours). The model maps those values int
 colour space with one learnt affine transform shared by all colours, plus a small learnt
 correction per colour it has seen in training; a colour never seen in training (the unseen
 split, B.4) still gets the shared transform of its lexicon value.
+
+The room's objects are named by what they are, not by a colour: 'the apple', 'the plate'. Weights
+that ground object words (``CompactConfig.object_colours``, saved with them) look each up in
+:data:`OBJECT_COLOURS`, the colour a person names for the thing (an apple is red, a carrot
+orange), a lexicon colour as above; a colour word in the phrase wins ('the green apple', 'the
+blue cup'). Weights without the table (the tabletop's) read colour words only, as before.
 """
 
 from collections.abc import Sequence
@@ -50,6 +56,29 @@ LEXICON: dict[str, tuple[int, int, int]] = {
     "crimson": (220, 20, 60),
 }
 COLOUR_NAMES = tuple(LEXICON)
+
+# The colour a person names for a thing, as a lexicon colour: the room's foods (training and unseen,
+# B.4), its distractors and its plate. Chosen from the words, not fitted to the renders.
+OBJECT_COLOURS: dict[str, str] = {
+    "apple": "red",
+    "strawberry": "crimson",
+    "banana": "yellow",
+    "orange": "orange",
+    "lemon": "yellow",
+    "carrot": "orange",
+    "chicken": "tan",
+    "corn": "gold",
+    "fish": "silver",
+    "meat": "maroon",
+    "peach": "pink",
+    "pear": "olive",
+    "pizza": "orange",
+    "pumpkin": "orange",
+    "shrimp": "pink",
+    "plate": "white",
+    "ball": "white",
+    "hammer": "brown",
+}
 COLOUR_INDEX = {name: i for i, name in enumerate(COLOUR_NAMES)}
 
 
@@ -58,22 +87,33 @@ def lexicon_rgb() -> torch.Tensor:
     return torch.tensor([LEXICON[n] for n in COLOUR_NAMES], dtype=torch.float32) / 255.0
 
 
-def colour_of(phrase: str) -> int:
-    """'the red block' → index of 'red'; NO_COLOUR when the phrase names no lexicon colour ('table')."""
-    for word in phrase.lower().replace("-", " ").split():
+ObjectColours = tuple[tuple[str, str], ...]  # (object word, lexicon colour) pairs, hashable for the cache
+
+
+def colour_of(phrase: str, object_colours: ObjectColours = ()) -> int:
+    """'the red block' → index of 'red'; with ``object_colours``, 'the apple' → its colour's index;
+    NO_COLOUR when the phrase names neither ('table', 'place b')."""
+    words = phrase.lower().replace("-", " ").split()
+    for word in words:
         if word in COLOUR_INDEX:
             return COLOUR_INDEX[word]
+    named = dict(object_colours)
+    for word in words:
+        if word in named:
+            return COLOUR_INDEX[named[word]]
     return NO_COLOUR
 
 
 @lru_cache(maxsize=4096)
-def _colours_of_question(question: str) -> tuple[int, int]:
+def _colours_of_question(question: str, object_colours: ObjectColours) -> tuple[int, int]:
     subject, obj = question_roles(question)
-    return colour_of(subject), colour_of(obj)
+    return colour_of(subject, object_colours), colour_of(obj, object_colours)
 
 
-def question_colours(questions: Sequence[str]) -> torch.Tensor:
-    """[n, 2] long: the lexicon colour of each question's subject and object (NO_COLOUR where none).
+def question_colours(questions: Sequence[str], object_colours: dict[str, str] | None = None) -> torch.Tensor:
+    """[n, 2] long: the lexicon colour of each question's subject and object (NO_COLOUR where none), object
+    words looked up in ``object_colours`` (the weights' table; none: colour words only).
 
     A monitor asks the same few questions every 0.2 s, so each is parsed once (as its embedding is)."""
-    return torch.tensor([_colours_of_question(q) for q in questions], dtype=torch.long).view(len(questions), 2)
+    table = tuple(sorted((object_colours or {}).items()))
+    return torch.tensor([_colours_of_question(q, table) for q in questions], dtype=torch.long).view(len(questions), 2)

@@ -60,7 +60,7 @@ def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, enco
         images=images,
         frame_index=torch.tensor([position[r.frame] for r in rows]),
         text=table[torch.tensor([qpos[r.question] for r in rows])],
-        colours=question_colours([r.question for r in rows]),
+        colours=question_colours([r.question for r in rows], config.object_colours),
         labels=torch.tensor([float(r.answer_yes) for r in rows]),
         weights=cell_weights(rows),
     )
