@@ -43,6 +43,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="camera of the frames, or several joined by '+' side by side, e.g. front+wrist (default: the scene's)",
     )
+    collect.add_argument(
+        "--label-every",
+        type=int,
+        default=1,
+        metavar="K",
+        help="label every K-th frame of 0.2 s (default: every one; the committed room splits: 5, one a second)",
+    )
     collect.set_defaults(func=_collect)
     detector_cli.set_split_collector(collect_missing_splits)
 
@@ -71,6 +78,7 @@ def _collect(args: argparse.Namespace) -> int:
         seed=args.seed,
         time_limit_s=args.time_limit,
         camera=args.camera,
+        label_every=args.label_every,
     )
     meta = collect(args.out, config, splits)
     print(json.dumps(meta["splits"], indent=2))
@@ -82,7 +90,7 @@ def collect_missing_splits(root: Path, on_disk: dict, splits: tuple[str, ...], e
     scene, camera and frame size); ``episodes`` per split, else the collect defaults."""
     from collection.detector_frames import CollectConfig, collect
 
-    config = CollectConfig(**{k: on_disk[k] for k in ("scene", "camera", "frame_size") if k in on_disk})
+    config = CollectConfig(**{k: on_disk[k] for k in ("scene", "camera", "frame_size", "label_every") if k in on_disk})
     if episodes is not None:
         config = replace(config, episodes={**config.episodes, **{s: episodes for s in splits}})
     collect(root, config, splits)

@@ -73,6 +73,13 @@ class CollectConfig:
     # Of the training episodes, this fraction is rendered with random backgrounds, lights and a jittered
     # camera (collection/randomise.py); val, test and unseen never are.
     randomised_train_fraction: float = 0.5
+    # Every how many ticks a frame is labelled (1: every 0.2 s). The room's committed evaluation splits
+    # are labelled every 5th (1 s, as B.4 labels its demonstrations), which keeps them a few MB.
+    label_every: int = 1
+
+    def __post_init__(self) -> None:
+        if self.label_every < 1:
+            raise ValueError(f"label_every must be at least 1, got {self.label_every}")
 
 
 def disturbances_for(scene: str, rng: random.Random) -> Disturbances:
@@ -116,6 +123,10 @@ class LabelSampler:
         self.negated_fraction = negated_fraction
         self.rng = rng
         self.history: list[dict[Predicate, bool]] = []
+
+    def observe(self, truth: dict[Predicate, bool]) -> None:
+        """A tick whose frame is not labelled: its truth still counts for what changed recently."""
+        self.history.append(truth)
 
     def sample(self, truth: dict[Predicate, bool], held: str | None) -> list[tuple[Predicate, bool]]:
         recent = self.history[-int(1.0 / FRAME_PERIOD_S) :]
@@ -195,6 +206,9 @@ def _label_frame(
 
     state = session.state()
     truth = {Predicate(p.name, tuple(normalize_name(a) for a in p.args)): p.value for p in state.predicates}
+    if tick % config.label_every:
+        sampler.observe(truth)
+        return []
     picked = sampler.sample(truth, state.held)
     if not picked:
         return []
