@@ -11,7 +11,9 @@ from schemas.detector import MAX_CONSTRAINTS_PER_FRAME
 from services.common.settings import ServiceSettings
 from services.detector.registry import REGISTRY
 
-DEFAULT_COMPACT_WEIGHTS = Path(__file__).resolve().parent / "weights"
+DEFAULT_COMPACT_WEIGHTS = Path(__file__).resolve().parent / "weights"  # the tabletop's (the default)
+# The other scenes' committed compact weights, loaded beside the default ones (DETECTOR_SCENE_MODELS).
+DEFAULT_SCENE_WEIGHTS: dict[str, str] = {}
 # The paper's detector is BLIP-2 ViT-g Flan-T5-XL (B.4); the others are its VLM ablation (Table 5).
 DEFAULT_MODELS = {
     "compact": str(DEFAULT_COMPACT_WEIGHTS),
@@ -35,6 +37,12 @@ class DetectorSettings(ServiceSettings):
         "blip2/instructblip/blip: a transformers checkpoint (default: "
         + ", ".join(f"{k} {v}" for k, v in DEFAULT_MODELS.items() if k != "compact")
         + ").",
+    )
+    scene_models: dict[str, str] | None = Field(
+        default=None,
+        description="compact: more weights folders, each answering the frames of the scene it was trained on "
+        "(JSON {scene: folder}); a request's scene picks them. Default: the committed room weights when model is "
+        "unset, none otherwise; {} loads none.",
     )
     lora_adapter: Path | None = Field(
         default=None, description="A peft LoRA adapter folder applied to blip-family models."
@@ -102,12 +110,20 @@ class DetectorSettings(ServiceSettings):
             raise ValueError("lora_adapter applies to the blip2, instructblip and blip backends, not compact")
         if self.lora_adapter is not None and not self.lora_adapter.is_dir():
             raise ValueError(f"lora_adapter {str(self.lora_adapter)!r} is not a folder")
+        if self.scene_models and self.backend != "compact":
+            raise ValueError("scene_models are compact weights folders; the blip-family backends answer any scene")
         if self.device == "cpu" and self.dtype == "float16":
             raise ValueError("float16 is for GPUs; use float32 or bfloat16 on the CPU")
         return self
 
     def model_or_default(self) -> str:
         return self.model or DEFAULT_MODELS[self.backend]
+
+    def scene_models_or_default(self) -> dict[str, str]:
+        """The scene weights to load beside the default model: the setting, else the committed ones."""
+        if self.scene_models is not None:
+            return self.scene_models
+        return dict(DEFAULT_SCENE_WEIGHTS) if self.backend == "compact" and self.model is None else {}
 
 
 @lru_cache

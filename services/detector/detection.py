@@ -5,11 +5,18 @@ answered meanwhile); forwards one at a time: the backend's thread pool is sized 
 and two concurrent forwards on it would only slow each other down. The frames of requests that
 arrive together share one forward (``batching.py``). A frame whose header declares more than
 ``max_frame_pixels`` is refused before it is decoded.
+
+Compact weights are trained on one scene's frames. The service may load several (the tabletop's
+default and the room's, ``DETECTOR_SCENE_MODELS``): a request's ``scene`` picks the weights trained
+on it, each with its own batcher (frames of two scenes never share a forward) and operating point.
+A scene no loaded weights were trained on is refused (422 naming ``scene``), or, with
+``allow_untrained_scene``, answered by the default weights with a warning.
 """
 
 import asyncio
 import logging
 import time
+from collections.abc import Sequence
 
 from schemas.detector import ConstraintAnswer, DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 from services.common.errors import ServiceError
@@ -26,36 +33,60 @@ log = logging.getLogger("doremi.detector")
 
 class Detector:
     def __init__(
-        self, backend: DetectorBackend, settings: DetectorSettings, metrics: BatchMetrics | None = None
+        self,
+        backend: DetectorBackend,
+        settings: DetectorSettings,
+        metrics: BatchMetrics | None = None,
+        *,
+        scene_backends: Sequence[DetectorBackend] = (),
     ) -> None:
+        """``backend``: the default (answers a request that names no scene); ``scene_backends``: more
+        weights, each answering the scene it was trained on."""
         self.backend = backend
         self.settings = settings
-        self._lock = asyncio.Lock()
-        self.batcher = DetectionBatcher(
-            backend,
-            window_s=settings.batch_window_ms / 1000.0,
-            max_batch=settings.max_batch,
-            max_queue=settings.max_queue,
-            lock=self._lock,
-            metrics=metrics,
-        )
+        self._lock = asyncio.Lock()  # one forward at a time on the threads every backend shares
+        self.batchers = {
+            id(b): DetectionBatcher(
+                b,
+                window_s=settings.batch_window_ms / 1000.0,
+                max_batch=settings.max_batch,
+                max_queue=settings.max_queue,
+                lock=self._lock,
+                metrics=metrics,
+            )
+            for b in (backend, *scene_backends)
+        }
+        self.batcher = self.batchers[id(backend)]
+        self.by_scene: dict[str, DetectorBackend] = {}  # the first loaded for a scene answers it: the default first
+        for b in (backend, *scene_backends):
+            if b.trained_scene:
+                self.by_scene.setdefault(b.trained_scene, b)
         self._warned_scenes: set[str] = set()
 
     @property
-    def violation_confidence(self) -> float:
-        """The settings' value, else the model's own operating point, else the symmetric rule."""
-        return effective(self.settings.violation_confidence, self.backend.violation_confidence)
+    def trained_scenes(self) -> list[str]:
+        """The scenes some loaded weights were trained on (empty: a general VLM, any scene)."""
+        return list(self.by_scene)
 
-    def _scene_warnings(self, scene: str | None) -> list[str]:
-        """A model trained on one scene's frames has no evidence it can answer another's: such a request is
-        refused (422 naming 'scene'), or, with ``allow_untrained_scene``, answered with a warning."""
-        trained = self.backend.trained_scene
-        if scene is None or trained is None or scene == trained:
-            return []
-        warning = (
-            f"model {self.backend.model_id} was trained on {trained} frames only; "
-            f"its answers on {scene} frames are untested"
-        )
+    @property
+    def violation_confidence(self) -> float:
+        """The default backend's point: the settings' value, else its own, else the symmetric rule."""
+        return self.confidence_of(self.backend)
+
+    def confidence_of(self, backend: DetectorBackend) -> float:
+        return effective(self.settings.violation_confidence, backend.violation_confidence)
+
+    def _route(self, scene: str | None) -> tuple[DetectorBackend, list[str]]:
+        """The backend for ``scene`` and the warnings of its answers. A model trained on one scene's frames
+        has no evidence it can answer another's: a scene no loaded weights were trained on is refused (422
+        naming 'scene'), or, with ``allow_untrained_scene``, answered by the default with a warning."""
+        if scene is None or self.backend.trained_scene is None:
+            return self.backend, []
+        if scene in self.by_scene:
+            return self.by_scene[scene], []
+        trained = " and ".join(self.trained_scenes)
+        models = ", ".join(b.model_id for b in self.by_scene.values())
+        warning = f"model {models} was trained on {trained} frames only; its answers on {scene} frames are untested"
         if not self.settings.allow_untrained_scene:
             raise ServiceError.bad_field(
                 "scene", f"{warning}: refused (DETECTOR_ALLOW_UNTRAINED_SCENE=true answers them anyway)"
@@ -63,12 +94,12 @@ class Detector:
         if scene not in self._warned_scenes:
             self._warned_scenes.add(scene)
             log.warning("%s", warning)
-        return [warning]
+        return self.backend, [warning]
 
-    def _decode(self, frame: bytes):
+    def _decode(self, frame: bytes, backend: DetectorBackend):
         image = decode_frame(frame, max_bytes=self.settings.max_frame_bytes, max_pixels=self.settings.max_frame_pixels)
         try:
-            self.backend.check_frame(image)
+            backend.check_frame(image)
         except FrameShapeError as exc:
             raise ServiceError.bad_field("frame", str(exc)) from None
         return image
@@ -79,13 +110,13 @@ class Detector:
             max_constraints=self.settings.max_constraints,
             max_chars=self.settings.max_constraint_chars,
         )
-        warnings = self._scene_warnings(request.scene)
+        backend, warnings = self._route(request.scene)
         start = time.perf_counter()
-        image = await asyncio.to_thread(self._decode, frame)
-        p_yes = await self.batcher.answer(image, [q.question for q in posed])
+        image = await asyncio.to_thread(self._decode, frame, backend)
+        p_yes = await self.batchers[id(backend)].answer(image, [q.question for q in posed])
         latency_ms = (time.perf_counter() - start) * 1000.0
         answers = []
-        confidence = self.violation_confidence
+        confidence = self.confidence_of(backend)
         for q, p in zip(posed, p_yes, strict=True):
             negated = q.predicate.negated
             answers.append(
@@ -99,8 +130,8 @@ class Detector:
                 )
             )
         return DetectResponse(
-            backend=self.backend.name,
-            model=self.backend.model_id,
+            backend=backend.name,
+            model=backend.model_id,
             latency_ms=latency_ms,
             answers=answers,
             violation_confidence=confidence,
@@ -108,17 +139,15 @@ class Detector:
         )
 
     async def describe(self, frame: bytes, request: DescribeRequest) -> DescribeResponse:
-        warnings = self._scene_warnings(request.scene)
+        backend, warnings = self._route(request.scene)
         start = time.perf_counter()
-        image = await asyncio.to_thread(self._decode, frame)
+        image = await asyncio.to_thread(self._decode, frame, backend)
         async with self._lock:
-            text = await asyncio.to_thread(
-                self.backend.describe, image, request.objects, self.settings.describe_threshold
-            )
+            text = await asyncio.to_thread(backend.describe, image, request.objects, self.settings.describe_threshold)
         latency_ms = (time.perf_counter() - start) * 1000.0
         return DescribeResponse(
-            backend=self.backend.name,
-            model=self.backend.model_id,
+            backend=backend.name,
+            model=backend.model_id,
             latency_ms=latency_ms,
             description=text,
             warnings=warnings,

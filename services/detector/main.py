@@ -7,6 +7,7 @@ from fastapi import FastAPI
 from schemas.detector import DescribeRequest, DetectRequest
 from services.common.app import build_app
 from services.detector.api import router
+from services.detector.backends.base import DetectorBackend
 from services.detector.batching import BatchMetrics, measure_frames_per_s
 from services.detector.config import DetectorSettings, get_settings
 from services.detector.detection import Detector
@@ -26,7 +27,13 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         factory = REGISTRY.resolve(settings.backend)
         backend = await asyncio.to_thread(factory, settings)
         app.state.backend = backend
-        app.state.detector = Detector(backend, settings, BatchMetrics(app.state.metrics))
+        scene_backends = [
+            await asyncio.to_thread(load_scene_backend, factory, settings, scene, folder)
+            for scene, folder in settings.scene_models_or_default().items()
+        ]
+        app.state.scene_backends = scene_backends
+        detector = Detector(backend, settings, BatchMetrics(app.state.metrics), scene_backends=scene_backends)
+        app.state.detector = detector
         probed = {}
         if settings.throughput_probe:
             frames_per_s = await asyncio.to_thread(measure_frames_per_s, backend, settings.max_batch)
@@ -37,16 +44,28 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
             "model": backend.model_id,
             "trained_scene": backend.trained_scene,
             "camera": backend.camera,
-            "violation_confidence": app.state.detector.violation_confidence,
+            "violation_confidence": detector.violation_confidence,
+            # every loaded model: the scenes a request may name (empty: a general VLM, any scene)
+            "trained_scenes": detector.trained_scenes,
+            "scene_models": {
+                b.trained_scene: {
+                    "model": b.model_id,
+                    "camera": b.camera,
+                    "violation_confidence": detector.confidence_of(b),
+                }
+                for b in scene_backends
+            },
+            "allow_untrained_scene": settings.allow_untrained_scene,
         }
 
     async def close(app: FastAPI) -> None:
         detector = getattr(app.state, "detector", None)
         if detector is not None:
-            await detector.batcher.close()
-        backend = getattr(app.state, "backend", None)
-        if backend is not None:
-            await asyncio.to_thread(backend.close)
+            for batcher in detector.batchers.values():
+                await batcher.close()
+        for backend in [getattr(app.state, "backend", None), *getattr(app.state, "scene_backends", [])]:
+            if backend is not None:
+                await asyncio.to_thread(backend.close)
 
     return build_app(
         "detector",
@@ -57,6 +76,17 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
         description=DESCRIPTION,
         models=[DetectRequest, DescribeRequest],
     )
+
+
+def load_scene_backend(factory, settings: DetectorSettings, scene: str, folder: str) -> DetectorBackend:
+    """The weights in ``folder``, which must have been trained on ``scene``."""
+    backend = factory(settings.model_copy(update={"model": folder, "scene_models": {}}))
+    if backend.trained_scene != scene:
+        raise ValueError(
+            f"scene_models: the weights in {folder} were trained on {backend.trained_scene or 'no recorded'} "
+            f"frames, not {scene}"
+        )
+    return backend
 
 
 def app_factory() -> FastAPI:

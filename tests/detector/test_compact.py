@@ -147,6 +147,51 @@ async def test_a_request_for_another_scene_than_the_weights_were_trained_on_is_r
     assert sum("tabletop-only" in r.getMessage() for r in caplog.records) == 1, "logged once per scene, not per frame"
 
 
+async def test_a_request_s_scene_picks_the_weights_trained_on_it(tmp_path, encoder):
+    from schemas.detector import DetectRequest
+    from services.common.errors import ServiceError
+    from services.detector.detection import Detector
+    from services.detector.frames import encode_frame
+    from services.detector.main import load_scene_backend
+
+    folders = {}
+    for scene in ("tabletop", "room"):
+        config = dataclasses.replace(SMALL, training={"name": f"{scene}-net", "data": {"config": {"scene": scene}}})
+        save_compact(CompactNet(config), tmp_path / scene)
+        folders[scene] = tmp_path / scene
+    settings = DetectorSettings(backend="compact", model=str(folders["tabletop"]), violation_confidence=None)
+    tabletop = CompactDetector(settings, encoder=encoder)
+    room = load_scene_backend(lambda s: CompactDetector(s, encoder=encoder), settings, "room", str(folders["room"]))
+    room.violation_confidence = 0.7
+    detector = Detector(tabletop, settings, scene_backends=[room])
+    assert detector.trained_scenes == ["tabletop", "room"]
+    frame = encode_frame(synthetic_frame(np.random.default_rng(0), "red"), "png")
+    ask = ["The robot is holding the red block"]
+    answered = {s: await detector.detect(frame, DetectRequest(constraints=ask, scene=s)) for s in ("tabletop", "room")}
+    assert answered["tabletop"].model == "tabletop-net" and answered["tabletop"].violation_confidence == 0.5
+    assert answered["room"].model == "room-net" and answered["room"].violation_confidence == 0.7
+    assert answered["room"].warnings == [] and len(detector.batchers) == 2
+    assert (await detector.detect(frame, DetectRequest(constraints=ask))).model == "tabletop-net"  # no scene: default
+
+    only_room = Detector(room, settings)
+    with pytest.raises(ServiceError) as refused:
+        await only_room.detect(frame, DetectRequest(constraints=ask, scene="tabletop"))
+    assert refused.value.errors[0].field == "scene" and "trained on room frames only" in refused.value.detail
+    with pytest.raises(ValueError, match="trained on tabletop frames, not room"):
+        load_scene_backend(lambda s: CompactDetector(s, encoder=encoder), settings, "room", str(folders["tabletop"]))
+
+
+def test_scene_models_default_to_the_committed_room_weights_beside_the_default_ones_only(tmp_path):
+    from services.detector.config import DEFAULT_SCENE_WEIGHTS
+
+    assert DetectorSettings().scene_models_or_default() == DEFAULT_SCENE_WEIGHTS
+    assert DetectorSettings(model=str(tmp_path)).scene_models_or_default() == {}
+    assert DetectorSettings(scene_models={}).scene_models_or_default() == {}
+    assert DetectorSettings(backend="blip").scene_models_or_default() == {}
+    with pytest.raises(ValueError, match="blip-family backends answer any scene"):
+        DetectorSettings(backend="blip", scene_models={"room": str(tmp_path)})
+
+
 def test_describe_writes_the_positive_answers_of_a_question_bank(trained, encoder):
     _, out, _ = trained
     det = CompactDetector(DetectorSettings(backend="compact", model=str(out)), encoder=encoder)
