@@ -29,7 +29,7 @@ from evaluation.options import SweepOptions, machine_description
 from evaluation.progress import SweepProgress
 from evaluation.suites import CONSISTENCY_SETTINGS
 from language import ConstraintParseError, parse_constraint
-from orchestrator.clients import DetectorClient, PlannerClient, SimClient, SimSession
+from orchestrator.clients import DetectorClient, PlannerClient, SimClient, SimSession, TrainedScenes
 from orchestrator.clients.wrapping import ForwardingSimSession
 from orchestrator.engine.episode import EpisodeServices
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
@@ -142,6 +142,9 @@ class _ComparingDetector:
 
     async def frames_per_s(self) -> float | None:
         return await self.inner.frames_per_s()
+
+    async def trained_scenes(self) -> TrainedScenes | None:
+        return await self.inner.trained_scenes()
 
 
 class _ComparingSession(ForwardingSimSession):

@@ -76,10 +76,12 @@ async def _record(manager: TaskManager, task_id: str, request: Request) -> TaskR
 async def create_task(body: TaskCreate, request: Request, response: Response) -> TaskAccepted:
     """Queue an episode. A given instruction is grounded in the task's goal first (the planner's
     `POST /v1/ground`): one that states no goal of the task (an object the scene lacks, an ambiguous
-    order, another task) is refused with 422 naming `instruction` and the reason, before any episode."""
+    order, another task) is refused with 422 naming `instruction` and the reason, before any episode;
+    so is a scene the detector's models were not trained on (422 naming `body.scene`)."""
     manager = _manager(request)
     try:
         await manager.check_hints(body)
+        await manager.check_detector_scene(body)
     except HintRefused as exc:
         if not exc.checkable:
             raise ServiceError(503, "Service not ready", str(exc)) from None

@@ -189,6 +189,23 @@ class TaskManager:
                     f"ask for {running!r} (the backend is chosen when the {name} starts: {name.upper()}_BACKEND)",
                 )
 
+    async def check_detector_scene(self, request: TaskCreate) -> None:
+        """Refuse (:class:`HintRefused` naming ``body.scene``) a task whose scene the detector's models were
+        not trained on, as its /readyz says: the detector would refuse every frame and the episode end
+        "detector unavailable". A detector that cannot say now is not a reason to refuse: the episode
+        finds out."""
+        if request.detector != "service":
+            return
+        detector = self.services(request).detector
+        trained = await detector.trained_scenes() if detector is not None else None
+        if trained is not None and trained.refuses(request.scene):
+            raise HintRefused(
+                "body.scene",
+                f"the detector's models were trained on {' and '.join(trained.scenes)} frames only, not "
+                f"{request.scene}: its frames would be refused (give it weights for {request.scene}, start it with "
+                "DETECTOR_ALLOW_UNTRAINED_SCENE=true, or ask detector='oracle')",
+            )
+
     async def submit(self, request: TaskCreate, client: str | None = None) -> TaskRecord:
         """Queue an episode on behalf of ``client`` (its token's name; None without tokens). Its
         instruction is grounded first (``orchestrator/grounding.py``): one that states no goal of the

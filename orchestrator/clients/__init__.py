@@ -6,7 +6,7 @@ with) and the httpx clients that provide it, each call with the retry policy it 
 from orchestrator.clients.base import CALLS_IN_FLIGHT, CallsInFlight, RetryPolicy, ServiceCallError
 from orchestrator.clients.detector import HttpDetectorClient
 from orchestrator.clients.planner import HttpPlannerClient
-from orchestrator.clients.protocols import DetectorClient, Frame, PlannerClient, SimClient, SimSession
+from orchestrator.clients.protocols import DetectorClient, Frame, PlannerClient, SimClient, SimSession, TrainedScenes
 from orchestrator.clients.sim import HttpSimClient, HttpSimSession
 
 __all__ = [
@@ -23,4 +23,5 @@ __all__ = [
     "ServiceCallError",
     "SimClient",
     "SimSession",
+    "TrainedScenes",
 ]

@@ -2,6 +2,7 @@
 detection has no side effect, so it is safe to retry."""
 
 from orchestrator.clients.base import ServiceCallError, ServiceClient
+from orchestrator.clients.protocols import TrainedScenes
 from schemas.detector import DescribeRequest, DescribeResponse, DetectRequest, DetectResponse
 
 
@@ -20,6 +21,18 @@ class HttpDetectorClient(ServiceClient):
         """The camera the detector's model reads (its /readyz 'camera'); None when it names none or cannot say."""
         camera = await self._ready("camera")
         return camera if isinstance(camera, str) and camera else None
+
+    async def trained_scenes(self) -> TrainedScenes | None:
+        """The scenes the detector's models were trained on (/readyz 'trained_scenes' and
+        'allow_untrained_scene'); None when it does not say or cannot say now."""
+        try:
+            ready = (await self.request("GET", "/readyz", operation="readyz", safe=True)).json()
+        except (ServiceCallError, ValueError):
+            return None
+        scenes = ready.get("trained_scenes") if isinstance(ready, dict) else None
+        if not isinstance(scenes, list) or not all(isinstance(s, str) for s in scenes):
+            return None
+        return TrainedScenes(tuple(scenes), ready.get("allow_untrained_scene") is True)
 
     async def frames_per_s(self) -> float | None:
         """Frames per second of the detector's batched forward, measured at its load (/readyz 'frames_per_s')."""

@@ -37,6 +37,18 @@ class Frame:
     sim_time_s: float | None
 
 
+@dataclass(frozen=True)
+class TrainedScenes:
+    """The scenes the detector's models were trained on (its /readyz ``trained_scenes``; empty: a
+    general VLM, any scene) and whether it answers the others anyway (``allow_untrained_scene``)."""
+
+    scenes: tuple[str, ...]
+    allow_untrained: bool
+
+    def refuses(self, scene: str) -> bool:
+        return bool(self.scenes) and scene not in self.scenes and not self.allow_untrained
+
+
 @runtime_checkable
 class PlannerClient(Protocol):
     """The LLM planner: the next step and its constraints (``plan``), or the whole plan at once
@@ -53,10 +65,12 @@ class PlannerClient(Protocol):
 @runtime_checkable
 class DetectorClient(Protocol):
     """The VLM detector: yes/no per constraint on a frame, a scene description, the camera its
-    model reads (None when it names none) and the frames per second its forward answers (None
-    when it does not say)."""
+    model reads (None when it names none), the frames per second its forward answers and the
+    scenes its models were trained on (None when it does not say)."""
 
     async def camera(self) -> str | None: ...
+
+    async def trained_scenes(self) -> TrainedScenes | None: ...
 
     async def frames_per_s(self) -> float | None: ...
 

@@ -29,3 +29,25 @@ async def test_a_hint_naming_the_running_backend_is_honoured_and_another_refused
     assert detector.json()["errors"][0]["field"] == "body.backends.detector"
     assert "oracle" in detector.json()["errors"][0]["reason"]
     assert [t["id"] for t in listed] == [honoured.json()["id"]]  # a refused task is not stored
+
+
+async def test_a_scene_the_detector_was_not_trained_on_is_refused_before_the_episode(settings):
+    """The detector's /readyz lists the scenes its weights were trained on: a task of another scene
+    is refused with a 422 naming body.scene (its frames would all be refused), not started."""
+    from services.detector.config import DetectorSettings
+    from services.detector.main import create_app as detector_app
+
+    room = {"scene": "room", "task": "move_box", "instruction": "Move the red box from place A to place B"}
+    tabletop_only = detector_app(DetectorSettings(scene_models={}, throughput_probe=False))
+    async with open_stack(settings, include=["planner", "detector"], apps={"detector": tabletop_only}) as services:
+        app = create_app(settings, services=lambda request: services)
+        async with running_app(app) as client:
+            refused = await client.post("/v1/tasks", json=room)
+            oracle = await client.post("/v1/tasks", json={**room, "detector": "oracle"})
+            ids = [t["id"] for t in (await client.get("/v1/tasks")).json()["tasks"]]
+    assert refused.status_code == 422 and refused.headers["content-type"] == "application/problem+json"
+    [error] = refused.json()["errors"]
+    assert error["field"] == "body.scene"
+    assert "trained on tabletop frames only, not room" in error["reason"], error
+    assert oracle.status_code == 202, oracle.text  # an oracle episode asks no detector
+    assert ids == [oracle.json()["id"]]  # the refused task was never stored
