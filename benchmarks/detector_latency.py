@@ -7,9 +7,12 @@ checkpoint) is measured the same way, for reference only: it says nothing of a r
 
     .venv/bin/python benchmarks/detector_latency.py [--requests 300] [--backends compact,blip2-tiny]
                                                     [--model DIR --frames data/detector-2view/frames/test]
+                                                    [--scene room]
 
 ``--model`` measures other compact weights than the committed ones; ``--frames`` takes the sim
-frames from another dataset (a two-view model needs its 448×224 front+wrist frames).
+frames from another dataset (a two-view model needs its 448×224 front+wrist frames). ``--scene room``
+asks a room monitor's constraints of the committed room test frames, with ``scene: room`` in the
+request, so the service answers with its room weights.
 """
 
 import argparse
@@ -32,12 +35,20 @@ sys.path.insert(0, str(ROOT))
 
 from services.detector.frames import encode_frame  # noqa: E402
 
-CONSTRAINTS = [
-    "The robot is holding red block",
-    "The blue block is on the green block",
-    "The yellow block is not in the fixture",
-    "red block on the table",
-]
+CONSTRAINTS = {
+    "tabletop": [
+        "The robot is holding red block",
+        "The blue block is on the green block",
+        "The yellow block is not in the fixture",
+        "red block on the table",
+    ],
+    "room": [
+        "The robot is holding the apple",
+        "The banana is on the plate",
+        "There is no obstacle in the front",
+        "The red box is not on place B",
+    ],
+}
 
 
 def free_port() -> int:
@@ -94,8 +105,8 @@ def shutil_which(name: str) -> str | None:
     return shutil.which(name)
 
 
-def measure(url: str, frames: list[bytes], n_constraints: int, requests: int, warmup: int) -> dict:
-    body = {"request": json.dumps({"constraints": CONSTRAINTS[:n_constraints]})}
+def measure(url: str, frames: list[bytes], n_constraints: int, requests: int, warmup: int, scene: str) -> dict:
+    body = {"request": json.dumps({"constraints": CONSTRAINTS[scene][:n_constraints], "scene": scene})}
     client_ms, server_ms = [], []
     with httpx.Client(base_url=url, timeout=30) as client:
         for i in range(warmup + requests):
@@ -143,18 +154,19 @@ def main() -> int:
     parser.add_argument("--backends", default="compact,blip2-tiny")
     parser.add_argument("--core", type=int, default=0, help="CPU core the server is pinned to")
     parser.add_argument("--model", default=None, help="compact weights folder (default: the committed ones)")
-    parser.add_argument(
-        "--frames", type=Path, default=ROOT / "services" / "detector" / "splits" / "tabletop" / "frames" / "test"
-    )
+    parser.add_argument("--scene", choices=sorted(CONSTRAINTS), default="tabletop")
+    parser.add_argument("--frames", type=Path, default=None, help="default: the scene's committed test frames")
     args = parser.parse_args()
-    frames = sample_frames(64, args.frames)
+    frames = sample_frames(
+        64, args.frames or ROOT / "services" / "detector" / "splits" / args.scene / "frames" / "test"
+    )
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.backends.split(","):
             proc, url = start_server(backend_env(name, Path(tmp), args.model), args.core)
             try:
                 for n in (1, 4):
-                    row = {"backend": name, **measure(url, frames, n, args.requests, args.warmup)}
+                    row = {"backend": name, **measure(url, frames, n, args.requests, args.warmup, args.scene)}
                     results.append(row)
                     print(
                         f"{name:<11} {n} constraint(s): HTTP p50 {row['http']['p50_ms']:.2f} ms  "
@@ -170,6 +182,7 @@ def main() -> int:
                 "date": time.strftime("%Y-%m-%d"),
                 "machine": f"{os.cpu_count()}-core CPU, {platform.machine()}",
                 "server": f"pinned to core {args.core}, 1 thread",
+                "scene": args.scene,
                 "results": results,
             },
             indent=2,

@@ -137,15 +137,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="split to score; repeat for several (default: test)",
     )
     ev.add_argument(
+        "--scene",
+        choices=["tabletop", "room"],
+        default="tabletop",
+        help="whose committed splits and weights are the defaults of --data and --model (default: %(default)s)",
+    )
+    ev.add_argument(
         "--data",
         type=Path,
-        default=EVAL_DATA,
-        help="dataset folder (default: the committed val, test and unseen splits, services/detector/splits/tabletop, "
-        "verified by their "
-        "checksums; a split missing from another folder is collected there first)",
+        default=None,
+        help="dataset folder (default: the scene's committed val, test and unseen splits, "
+        "services/detector/splits/<scene>, verified by their checksums; a split missing from another folder "
+        "is collected there first)",
     )
     ev.add_argument("--backend", default="compact")
-    ev.add_argument("--model", default=None)
+    ev.add_argument("--model", default=None, help="default: the scene's committed weights (compact)")
+    ev.add_argument(
+        "--allow-untrained-scene",
+        action="store_true",
+        help="score weights trained on another scene than the data's (as DETECTOR_ALLOW_UNTRAINED_SCENE=true "
+        "answers such frames); refused otherwise",
+    )
     ev.add_argument("--lora-adapter", type=Path, default=None)
     ev.add_argument("--device", default="cpu")
     ev.add_argument("--dtype", default="auto")
@@ -277,13 +289,17 @@ def _finetune(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from services.common.threads import limit_threads
-    from services.detector.config import DetectorSettings
+    from services.detector.config import DEFAULT_SCENE_WEIGHTS, DetectorSettings
     from services.detector.dataset.checksums import verify_split
     from services.detector.dataset.format import has_split
     from services.detector.registry import REGISTRY
     from services.detector.training.evaluate import evaluate
 
     limit_threads(args.threads)
+    if args.data is None:
+        args.data = COMMITTED_SPLITS / args.scene
+    if args.model is None and args.backend == "compact":
+        args.model = DEFAULT_SCENE_WEIGHTS.get(args.scene)  # None: the default (tabletop) weights
     splits = list(dict.fromkeys(args.splits or ["test"]))
     missing = [s for s in splits if not has_split(args.data, s)]
     if missing and args.data.resolve().is_relative_to(COMMITTED_SPLITS):  # the committed splits are never added to
@@ -309,6 +325,12 @@ def _eval(args: argparse.Namespace) -> int:
         threads=args.threads,
     )
     backend = REGISTRY.resolve(args.backend)(settings)
+    data_scene = _data_meta(args.data).get("config", {}).get("scene")
+    if backend.trained_scene and data_scene and backend.trained_scene != data_scene and not args.allow_untrained_scene:
+        raise SystemExit(
+            f"{backend.model_id} was trained on {backend.trained_scene} frames, the data in {args.data} are "
+            f"{data_scene} frames: pass --allow-untrained-scene to score it there anyway"
+        )
     reports = [
         _verified(evaluate, backend, args.data, split, violation_confidence=args.violation_confidence)
         for split in splits
