@@ -13,7 +13,7 @@ from services.detector.registry import REGISTRY
 
 DEFAULT_COMPACT_WEIGHTS = Path(__file__).resolve().parent / "weights"  # the tabletop's (the default)
 # The other scenes' committed compact weights, loaded beside the default ones (DETECTOR_SCENE_MODELS).
-DEFAULT_SCENE_WEIGHTS: dict[str, str] = {}
+DEFAULT_SCENE_WEIGHTS = {"room": str(DEFAULT_COMPACT_WEIGHTS / "room")}
 # The paper's detector is BLIP-2 ViT-g Flan-T5-XL (B.4); the others are its VLM ablation (Table 5).
 DEFAULT_MODELS = {
     "compact": str(DEFAULT_COMPACT_WEIGHTS),

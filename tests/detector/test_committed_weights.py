@@ -1,6 +1,7 @@
 """The committed compact weights: they load as the service's default and read a real sim frame."""
 
 import json
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -91,3 +92,31 @@ async def test_committed_weights_run_at_the_operating_point_chosen_on_their_vali
     assert (await _detect(frame, [f"The robot is holding {held}"]))["violation_confidence"] == point[
         "violation_confidence"
     ]
+
+
+async def test_the_committed_room_weights_answer_room_frames_beside_the_tabletop_default():
+    """The default service loads the tabletop weights and the room's: /readyz lists both scenes, a
+    room request is answered by the room weights and a tabletop one (or one naming no scene) by v3."""
+    from services.detector.config import DEFAULT_SCENE_WEIGHTS
+
+    frame = sorted((DEFAULT_COMPACT_WEIGHTS.parent / "splits" / "room" / "frames" / "test").glob("*.jpg"))[0]
+    body = {"constraints": ["The robot is holding the apple", "There is no obstacle in the front"]}
+    async with running_app(create_app(DetectorSettings(throughput_probe=False))) as client:
+        ready = (await client.get("/readyz")).json()
+        answers = {}
+        for scene in ("room", "tabletop", None):
+            r = await client.post(
+                "/v1/detect",
+                files={"frame": ("f.jpg", frame.read_bytes(), "image/jpeg")},
+                data={"request": json.dumps({**body, **({"scene": scene} if scene else {})})},
+            )
+            assert r.status_code == 200, r.text
+            answers[scene] = r.json()
+    room_name = json.loads((Path(DEFAULT_SCENE_WEIGHTS["room"]) / "compact.json").read_text())["training"]["name"]
+    assert ready["trained_scene"] == "tabletop" and ready["trained_scenes"] == ["tabletop", "room"]
+    assert (
+        ready["scene_models"]["room"]["model"] == room_name
+        and ready["scene_models"]["room"]["camera"] == "first_person"
+    )
+    assert answers["room"]["model"] == room_name and answers["room"]["warnings"] == []
+    assert answers["tabletop"]["model"] == answers[None]["model"] == ready["model"] != room_name

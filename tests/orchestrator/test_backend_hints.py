@@ -51,3 +51,17 @@ async def test_a_scene_the_detector_was_not_trained_on_is_refused_before_the_epi
     assert "trained on tabletop frames only, not room" in error["reason"], error
     assert oracle.status_code == 202, oracle.text  # an oracle episode asks no detector
     assert ids == [oracle.json()["id"]]  # the refused task was never stored
+
+
+async def test_a_room_task_is_accepted_by_the_default_detector_that_has_room_weights(settings):
+    from services.detector.config import DetectorSettings
+    from services.detector.main import create_app as detector_app
+
+    room = {"scene": "room", "task": "move_box", "instruction": "Move the red box from place A to place B"}
+    default = detector_app(DetectorSettings(throughput_probe=False))
+    async with open_stack(settings, include=["planner", "sim", "detector"], apps={"detector": default}) as services:
+        app = create_app(settings, services=lambda request: services)
+        async with running_app(app) as client:
+            accepted = await client.post("/v1/tasks", json={**room, "time_limit_s": 1.0})
+            await client.delete(f"/v1/tasks/{accepted.json()['id']}")
+    assert accepted.status_code == 202, accepted.text
