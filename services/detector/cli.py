@@ -66,6 +66,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         + "; ".join(f"{k} {','.join(map(str, v))}" for k, v in DEFAULT_CHANNELS.items())
         + ")",
     )
+    train.add_argument(
+        "--object-words",
+        action="store_true",
+        help="ObjectNet: ground object words by the colour a person names for them ('apple' → red; "
+        "compact/grounding.py OBJECT_COLOURS), as the room's foods are named; default: colour words only",
+    )
+    train.add_argument(
+        "--name", default="doremi-compact", help="the model's name, as /readyz and every answer report it"
+    )
     train.add_argument("--lr", type=float, default=2e-3)
     train.add_argument(
         "--init",
@@ -128,15 +137,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="split to score; repeat for several (default: test)",
     )
     ev.add_argument(
+        "--scene",
+        choices=["tabletop", "room"],
+        default="tabletop",
+        help="whose committed splits and weights are the defaults of --data and --model (default: %(default)s)",
+    )
+    ev.add_argument(
         "--data",
         type=Path,
-        default=EVAL_DATA,
-        help="dataset folder (default: the committed val, test and unseen splits, services/detector/splits/tabletop, "
-        "verified by their "
-        "checksums; a split missing from another folder is collected there first)",
+        default=None,
+        help="dataset folder (default: the scene's committed val, test and unseen splits, "
+        "services/detector/splits/<scene>, verified by their checksums; a split missing from another folder "
+        "is collected there first)",
     )
     ev.add_argument("--backend", default="compact")
-    ev.add_argument("--model", default=None)
+    ev.add_argument("--model", default=None, help="default: the scene's committed weights (compact)")
+    ev.add_argument(
+        "--allow-untrained-scene",
+        action="store_true",
+        help="score weights trained on another scene than the data's (as DETECTOR_ALLOW_UNTRAINED_SCENE=true "
+        "answers such frames); refused otherwise",
+    )
     ev.add_argument("--lora-adapter", type=Path, default=None)
     ev.add_argument("--device", default="cpu")
     ev.add_argument("--dtype", default="auto")
@@ -162,6 +183,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _train(args: argparse.Namespace) -> int:
     from schemas.sim import view_cameras
     from services.detector.compact.config import CompactConfig
+    from services.detector.compact.grounding import OBJECT_COLOURS
     from services.detector.training.calibrate import calibrate
     from services.detector.training.train_compact import TrainRecipe, train
 
@@ -172,6 +194,8 @@ def _train(args: argparse.Namespace) -> int:
         else COMPACT_RECIPE
     )
     crop = tuple(float(v) for v in args.crop.split(","))
+    if args.object_words and args.architecture != "object":
+        raise SystemExit("--object-words grounds ObjectNet's masks: use it with --architecture object")
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
         raise SystemExit(
             f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}"
@@ -185,7 +209,8 @@ def _train(args: argparse.Namespace) -> int:
         architecture=args.architecture,
         stem_channels=channels,
         views=views,
-        training={"name": "doremi-compact", "command": command, "data": data},
+        object_colours=dict(OBJECT_COLOURS) if args.object_words else {},
+        training={"name": args.name, "command": command, "data": data},
     )
     record = train(
         args.data,
@@ -264,13 +289,17 @@ def _finetune(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from services.common.threads import limit_threads
-    from services.detector.config import DetectorSettings
+    from services.detector.config import DEFAULT_SCENE_WEIGHTS, DetectorSettings
     from services.detector.dataset.checksums import verify_split
     from services.detector.dataset.format import has_split
     from services.detector.registry import REGISTRY
     from services.detector.training.evaluate import evaluate
 
     limit_threads(args.threads)
+    if args.data is None:
+        args.data = COMMITTED_SPLITS / args.scene
+    if args.model is None and args.backend == "compact":
+        args.model = DEFAULT_SCENE_WEIGHTS.get(args.scene)  # None: the default (tabletop) weights
     splits = list(dict.fromkeys(args.splits or ["test"]))
     missing = [s for s in splits if not has_split(args.data, s)]
     if missing and args.data.resolve().is_relative_to(COMMITTED_SPLITS):  # the committed splits are never added to
@@ -296,6 +325,12 @@ def _eval(args: argparse.Namespace) -> int:
         threads=args.threads,
     )
     backend = REGISTRY.resolve(args.backend)(settings)
+    data_scene = _data_meta(args.data).get("config", {}).get("scene")
+    if backend.trained_scene and data_scene and backend.trained_scene != data_scene and not args.allow_untrained_scene:
+        raise SystemExit(
+            f"{backend.model_id} was trained on {backend.trained_scene} frames, the data in {args.data} are "
+            f"{data_scene} frames: pass --allow-untrained-scene to score it there anyway"
+        )
     reports = [
         _verified(evaluate, backend, args.data, split, violation_confidence=args.violation_confidence)
         for split in splits
