@@ -20,7 +20,7 @@ import random
 from dataclasses import dataclass
 from pathlib import Path
 
-from language.goals import parse_goal
+from language.goals import OBJECT_COUNTS, parse_goal
 from schemas.planner import HistoryEntry, PlanRequest
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
@@ -65,7 +65,8 @@ def _pool(split: str, seen: list, held_out: list) -> tuple[list, list]:
 def draw_goal(family: str, split: str, rng: random.Random) -> Goal:
     if family in ("stack_in_order", "pick_place"):
         pool, must = _pool(split, BLOCKS, HELD_OUT_BLOCKS)
-        k = rng.choice([2, 3, 3, 3, 4, 5]) if family == "stack_in_order" else 1
+        low, high = OBJECT_COUNTS[family]
+        k = rng.choice([low] + [3] * 3 + list(range(4, high + 1))) if family == "stack_in_order" else 1
         colours = rng.sample(pool, k)
         if must and not set(colours) & set(must):
             colours[rng.randrange(k)] = rng.choice(must)

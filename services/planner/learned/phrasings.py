@@ -10,7 +10,7 @@ import itertools
 import random
 from collections.abc import Callable
 
-from language.goals import canonical_instruction, goal_of
+from language.goals import OBJECT_COUNTS, canonical_instruction, goal_of
 
 Goal = tuple[str, tuple[str, ...], float | None]
 """(family, ordered objects, distance in m): what an instruction asks for."""
@@ -175,16 +175,19 @@ def phrasings(goal: Goal, split: str, rng: random.Random, count: int) -> list[st
 
 
 def candidate_goals(family_objects: dict[str, list[str]], distances: list[float]) -> list[Goal]:
-    """Every goal a scene's objects allow, per family: the stack orders of its blocks (2 or more),
-    a pick-place per block, a move per box, the ordered food lists, a walk per distance."""
+    """Every goal a scene's objects allow, per family: the stack orders of its blocks (as many as a
+    stack takes, ``OBJECT_COUNTS``), a pick-place per block, a move per box, the ordered food lists
+    (as many as a plate takes), a walk per distance."""
     goals: list[Goal] = []
     blocks = family_objects.get("blocks", [])
-    for k in range(2, len(blocks) + 1):
+    low, high = OBJECT_COUNTS["stack_in_order"]
+    for k in range(low, min(high, len(blocks)) + 1):
         goals += [("stack_in_order", order, None) for order in itertools.permutations(blocks, k)]
     goals += [("pick_place", (b,), None) for b in blocks]
     goals += [("move_box", (b,), None) for b in family_objects.get("boxes", [])]
     foods = family_objects.get("foods", [])
-    for k in range(1, len(foods) + 1):
+    low, high = OBJECT_COUNTS["prepare_food"]
+    for k in range(low, min(high, len(foods)) + 1):
         goals += [("prepare_food", order, None) for order in itertools.permutations(foods, k)]
     goals += [("obstacle_avoidance", (), d) for d in distances]
     return goals
