@@ -66,6 +66,23 @@ def test_the_dataset_covers_every_family_and_misalignment_and_holds_out_test_obj
         assert row["canonical"] in row["candidates"]
 
 
+def test_goals_and_candidates_take_as_many_objects_as_a_task_does(small_data):
+    from language.goals import OBJECT_COUNTS
+
+    folder, _ = small_data
+    for split in dataset.SPLITS:
+        for row in dataset.load(folder, "ground", split):
+            for text in [row["canonical"], *row["candidates"]]:
+                task = parse_goal(text)
+                low, high = OBJECT_COUNTS.get(task.family, (0, 0))
+                assert low <= len(task.objects) <= high, text
+    blocks = [f"{c} block" for c in ["red", "green", "blue", "yellow", "pink"]]
+    stacks = [g for g in phrasings.candidate_goals({"blocks": blocks}, []) if g[0] == "stack_in_order"]
+    assert {len(g[1]) for g in stacks} == {2, 3, 4}
+    rng = __import__("random").Random(0)
+    assert {len(dataset.draw_goal("stack_in_order", "train", rng)[1]) for _ in range(300)} == {2, 3, 4}
+
+
 def test_canonical_goals_are_the_sims_instructions():
     from services.sim.tasks.room import finish_instruction, food_instruction, move_box_instruction
     from services.sim.tasks.tabletop import pick_place_instruction, stack_instruction
@@ -268,3 +285,43 @@ def test_auto_uses_the_committed_adapter_only_on_the_model_it_was_trained_on(tin
     folder, _, _ = tiny
     assert adapter_folder(PlannerSettings(backend="hf", hf_model=str(folder))) is None
     assert adapter_folder(PlannerSettings(backend="hf", hf_adapter="none")) is None
+
+
+def test_a_packed_episode_has_the_loss_of_its_states_run_one_by_one(tiny, small_data):
+    """The history runs once per episode in training; each state's answer must be scored exactly as
+    if its prompt (the history as it stood, its state line) ran alone, as the planner runs it."""
+    from services.planner.learned.train import answer_loss, batches, examples
+
+    _, model, tokenizer = tiny
+    data, _ = small_data
+    pieces = Pieces(tokenizer)
+    rows = [r for r in examples(pieces, data, "train", 0, 0, seed=0) if r[0] == "plan" and r[1] >= 3][:2]
+    assert rows, "the small dataset has episodes of several states"
+    states = dataset.load(data, "plan", "train")
+    pad = tokenizer.pad_token_id
+    with torch.no_grad():
+        (ids, labels, segments, count), *_ = list(batches(rows, len(rows), pad))
+        packed = float(answer_loss(model, ids, labels, segments))
+        total, tokens = 0.0, 0
+        for row in states:
+            request = PlanRequest.model_validate(row["request"])
+            prompt, answer = pieces.plan_example(request, row["step"], row["constraints"])
+            if any(_contains(r[2], prompt, answer) for r in rows):
+                logits = model(input_ids=torch.tensor([prompt + answer])).logits[0, len(prompt) - 1 : -1]
+                total += float(torch.nn.functional.cross_entropy(logits.float(), torch.tensor(answer), reduction="sum"))
+                tokens += len(answer)
+    assert count == sum(r[1] for r in rows) and tokens == int((labels != -100).sum())
+    assert packed == pytest.approx(total / tokens, rel=1e-4)
+
+
+def _contains(packed, prompt, answer) -> bool:
+    """Whether a packed row holds this state: its history before a branch, then the branch (state line and answer)."""
+    ids, segments, _ = packed
+    history = [t for t, s in zip(ids, segments) if s == 0]
+    for branch in set(segments) - {0, -1}:
+        first = segments.index(branch)
+        body = [t for t, s in zip(ids, segments) if s == branch]
+        before = [t for t, s in zip(ids[:first], segments[:first]) if s == 0]
+        if before + body == list(prompt) + list(answer) and before == history[: len(before)]:
+            return True
+    return False

@@ -23,11 +23,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     train.add_argument("--out", type=Path, default=PACKAGED_ADAPTER, help="where the adapter and training.json go")
     train.add_argument("--model", default=PACKAGED_SMOLLM2, help="base model (hf_model setting)")
-    train.add_argument("--max-plan", type=int, default=2400, help="planning states used at most")
-    train.add_argument("--max-ground", type=int, default=600, help="grounding examples used at most")
     train.add_argument(
-        "--after-share", type=float, default=0.5, help="most of the planning states right after a misalignment"
+        "--max-plan", type=int, default=0, help="planning states used at most, in whole episodes (0: all)"
     )
+    train.add_argument("--max-ground", type=int, default=1000, help="grounding examples used at most")
     train.add_argument("--epochs", type=int, default=1)
     train.add_argument("--batch", type=int, default=8)
     train.add_argument("--lr", type=float, default=1e-3)

@@ -2,8 +2,11 @@
 
 One torch thread (the machine is shared). The loss is on the answer tokens only (the step and its
 constraint set, or the canonical goal of a grounding example). LoRA sits on a few attention and MLP
-projections of the top layers, so the backward pass stops there; the samples are capped so a run
-fits its budget. The adapter and ``training.json`` (the command, the dataset's checksum, the
+projections of the top layers, so the backward pass stops there. An episode's states are packed
+in one row (its history runs once, each state branches off it: ``pack_episode``). The learning
+rate warms up, then decays linearly to the end of the epochs or of ``--budget-min``, whichever
+comes first, so a run cut by its budget still ends on a small rate. The adapter and
+``training.json`` (the command, the dataset's checksum, the
 samples, the loss curve, the time taken) are written to ``--out``.
 """
 
@@ -13,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from services.planner.backends.hf.short_prompt import Pieces
+from services.planner.backends.hf.short_prompt import Pieces, state_line
 from services.planner.learned import dataset
 
 TARGET_MODULES = ("q_proj", "v_proj", "o_proj", "down_proj")
@@ -24,12 +27,14 @@ def pruned_layers(depth: int, keep: int) -> list[int]:
     return list(range(depth)) if keep >= depth else list(range(keep - 1)) + [depth - 1]
 
 
-def answer_loss(model, ids, labels, mask):
-    """Cross-entropy of the answer tokens, the vocabulary projected only where an answer token is next."""
+def answer_loss(model, ids, labels, segments):
+    """Cross-entropy of the answer tokens of packed rows (``masks``), the vocabulary projected only
+    where an answer token is next (an answer token's predecessor is always in its own branch)."""
     import torch
 
-    causal = model.get_base_model()
-    hidden = causal.model(input_ids=ids, attention_mask=mask).last_hidden_state[:, :-1]
+    causal = model.get_base_model() if hasattr(model, "get_base_model") else model
+    allowed, positions = masks(segments, ids.device)
+    hidden = causal.model(input_ids=ids, attention_mask=allowed, position_ids=positions).last_hidden_state[:, :-1]
     targets = labels[:, 1:]
     where = targets != -100
     logits = causal.lm_head(hidden[where])
@@ -41,54 +46,105 @@ def target_regex(first_layer: int, last_layer: int, modules: tuple[str, ...] = T
     return rf".*layers\.({layers})\.(self_attn|mlp)\.({'|'.join(modules)})"
 
 
-def examples(
-    pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground: int, seed: int, after_share: float = 0.5
-) -> list[tuple]:
-    """(prompt ids, answer ids) pairs: up to ``max_plan`` unique planning states, at most
-    ``after_share`` of them right after a misalignment (the rest the others; 1.0: those after a
-    misalignment first, then the others), and grounding examples; shuffled."""
-    rng = random.Random(f"train-sample:{seed}")
+Packed = tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]
+"""One training row: token ids, each token's segment (0: the episode's task line and history,
+k: the k-th state line and its answer, -1: padding) and its label (-100: no loss)."""
+
+
+def pack_episode(pieces: Pieces, requests: list, answers: list[list[int]]) -> Packed:
+    """An episode's states in one row: the history runs once, each state line and answer branches off
+    the history as it stood then (``masks`` keeps a branch out of the later tokens' sight), so the
+    row costs the episode's tokens instead of the sum of every state's prompt."""
+    ids: list[int] = []
+    segments: list[int] = []
+    labels: list[int] = []
+    done = 0
+    for number, (request, answer) in enumerate(zip(requests, answers), start=1):
+        history = pieces.history(request)
+        if history[:done] != ids_of_trunk(ids, segments):
+            raise ValueError("the states of an episode must extend one history")
+        grown = history[done:]
+        ids += grown
+        segments += [0] * len(grown)
+        labels += [-100] * len(grown)
+        done = len(history)
+        state = list(pieces.ids(state_line(request)))
+        ids += state + answer
+        segments += [number] * (len(state) + len(answer))
+        labels += [-100] * len(state) + answer
+    return tuple(ids), tuple(segments), tuple(labels)
+
+
+def ids_of_trunk(ids: list[int], segments: list[int]) -> list[int]:
+    return [token for token, segment in zip(ids, segments) if segment == 0]
+
+
+def examples(pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground: int, seed: int) -> list[tuple]:
+    """("plan", packed episode) rows of whole episodes, drawn at random until ``max_plan`` states
+    (0: every episode), and ("ground", packed example) rows of up to ``max_ground`` grounding
+    examples (one segment: the instruction, then the canonical goal as the answer); shuffled."""
     from schemas.planner import PlanRequest
 
-    seen: dict[tuple, bool] = {}
+    rng = random.Random(f"train-sample:{seed}")
+    episodes: dict[str, list[dict]] = {}
     for row in dataset.load(folder, "plan", split):
-        request = PlanRequest.model_validate(row["request"])
-        prompt, answer = pieces.plan_example(request, row["step"], row["constraints"])
-        key = (tuple(prompt), tuple(answer))
-        seen[key] = seen.get(key, False) or row["after"] is not None
-    after = [k for k, a in seen.items() if a]
-    others = [k for k, a in seen.items() if not a]
-    rng.shuffle(after)
-    rng.shuffle(others)
-    quota = max_plan - min(len(others), int(round(max_plan * (1 - after_share))))
-    plans = (after[:quota] + others)[:max_plan]
-    grounds = []
+        episodes.setdefault(row["episode"], []).append(row)
+    names = sorted(episodes)
+    rng.shuffle(names)
+    out: list[tuple] = []
+    states = 0
+    for name in names:
+        if max_plan and states >= max_plan:
+            break
+        rows = episodes[name]
+        requests = [PlanRequest.model_validate(r["request"]) for r in rows]
+        answers = [pieces.answer(r["step"], r["constraints"]) for r in rows]
+        out.append(("plan", len(rows), pack_episode(pieces, requests, answers)))
+        states += len(rows)
     for row in dataset.load(folder, "ground", split)[:max_ground]:
-        grounds.append(tuple(map(tuple, pieces.grounding_example(row["instruction"], row["canonical"]))))
-    out = [("plan", p, a) for p, a in plans] + [("ground", p, a) for p, a in grounds]
+        prompt, answer = pieces.grounding_example(row["instruction"], row["canonical"])
+        packed = (tuple(prompt + answer), (1,) * (len(prompt) + len(answer)), (-100,) * len(prompt) + tuple(answer))
+        out.append(("ground", 1, packed))
     rng.shuffle(out)
     return out
 
 
-def batches(rows: list[tuple], size: int, pad_id: int):
-    """Padded (ids, labels, mask) batches of rows of similar length (less padding); labels -100 on prompts."""
+def masks(segments, device=None):
+    """(attention mask [B, 1, L, L], position ids [B, L]) of packed rows: a history token sees the
+    history before it; a state or answer token sees the history before its branch and its branch
+    up to itself; padding sees itself. Positions count what a token sees of the history and its branch,
+    exactly as the planner's calls number them."""
     import torch
 
-    order = sorted(range(len(rows)), key=lambda i: len(rows[i][1]) + len(rows[i][2]))
+    seg = torch.as_tensor(segments, device=device)
+    length = seg.shape[1]
+    causal = torch.ones(length, length, dtype=torch.bool, device=device).tril()
+    same = seg[:, :, None] == seg[:, None, :]
+    history = (seg == 0)[:, None, :]
+    allowed = causal & (history | same) & (seg >= 0)[:, None, :]
+    allowed |= torch.eye(length, dtype=torch.bool, device=device)
+    positions = allowed.sum(-1) - 1
+    return allowed[:, None], positions
+
+
+def batches(rows: list[tuple], size: int, pad_id: int, seed: int = 0):
+    """Padded (ids, labels, segments) batches of rows of similar length (less padding)."""
+    import torch
+
+    order = sorted(range(len(rows)), key=lambda i: len(rows[i][2][0]))
     groups = [order[i : i + size] for i in range(0, len(order), size)]
-    random.Random(len(rows)).shuffle(groups)
+    random.Random(f"batches:{seed}:{len(rows)}").shuffle(groups)
     for group in groups:
-        seqs = [(list(rows[i][1]), list(rows[i][2])) for i in group]
-        width = max(len(p) + len(a) for p, a in seqs)
-        ids = torch.full((len(seqs), width), pad_id, dtype=torch.long)
-        labels = torch.full((len(seqs), width), -100, dtype=torch.long)
-        mask = torch.zeros((len(seqs), width), dtype=torch.long)
-        for r, (p, a) in enumerate(seqs):
-            n = len(p) + len(a)
-            ids[r, :n] = torch.tensor(p + a)
-            labels[r, len(p) : n] = torch.tensor(a)
-            mask[r, :n] = 1
-        yield ids, labels, mask
+        packed = [rows[i][2] for i in group]
+        width = max(len(p[0]) for p in packed)
+        ids = torch.full((len(packed), width), pad_id, dtype=torch.long)
+        labels = torch.full((len(packed), width), -100, dtype=torch.long)
+        segments = torch.full((len(packed), width), -1, dtype=torch.long)
+        for r, (tokens, segs, labs) in enumerate(packed):
+            ids[r, : len(tokens)] = torch.tensor(tokens)
+            segments[r, : len(tokens)] = torch.tensor(segs)
+            labels[r, : len(tokens)] = torch.tensor(labs)
+        yield ids, labels, segments, sum(rows[i][1] for i in group)
 
 
 def train(args) -> dict:
@@ -107,7 +163,7 @@ def train(args) -> dict:
     keep_layers(model, kept)
     pieces = Pieces(tokenizer)
     manifest = json.loads((args.data / "manifest.json").read_text())
-    rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed, args.after_share)
+    rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed)
     layers = len(kept)
     config = LoraConfig(
         r=args.rank,
@@ -124,25 +180,31 @@ def train(args) -> dict:
     total = args.epochs * ((len(rows) + args.batch - 1) // args.batch)
     if args.steps:
         total = min(total, args.steps)
+    start = time.perf_counter()
+
+    def progress(s: int) -> float:
+        """How far the run is: by steps, or by the time budget when that runs out first."""
+        spent = (time.perf_counter() - start) / (args.budget_min * 60) if args.budget_min else 0.0
+        return max(s / max(1, total), spent)
+
     schedule = torch.optim.lr_scheduler.LambdaLR(
-        optimiser, lambda s: min(1.0, (s + 1) / 20) * max(0.05, 1 - s / max(1, total))
+        optimiser, lambda s: min(1.0, (s + 1) / 20) * max(0.05, 1 - progress(s))
     )
     losses: list[float] = []
-    start = time.perf_counter()
     bar = tqdm(total=total, desc="LoRA steps", unit="step", file=sys.stderr, mininterval=5)
     step = seen = 0
-    for _ in range(args.epochs):
-        for ids, labels, mask in batches(rows, args.batch, pad):
+    for epoch in range(args.epochs):
+        for ids, labels, segments, samples in batches(rows, args.batch, pad, seed=epoch):
             if step >= total:
                 break
-            loss = answer_loss(model, ids, labels, mask)
+            loss = answer_loss(model, ids, labels, segments)
             loss.backward()
             torch.nn.utils.clip_grad_norm_(trainable, 1.0)
             optimiser.step()
             schedule.step()
             optimiser.zero_grad(set_to_none=True)
             losses.append(float(loss.detach()))
-            step, seen = step + 1, seen + ids.shape[0]
+            step, seen = step + 1, seen + samples
             bar.update(1)
             bar.set_postfix(loss=f"{sum(losses[-20:]) / len(losses[-20:]):.4f}")
             if args.budget_min and time.perf_counter() - start > args.budget_min * 60:
@@ -156,11 +218,14 @@ def train(args) -> dict:
         + " ".join(sys.argv[3:] if sys.argv[1:3] == ["planner", "train"] else sys.argv[1:]),
         "base_model": model_id,
         "dataset_sha256": manifest["sha256"],
-        "samples": {"plan": sum(r[0] == "plan" for r in rows), "ground": sum(r[0] == "ground" for r in rows)},
+        "samples": {
+            "plan_episodes": sum(r[0] == "plan" for r in rows),
+            "plan_states": sum(r[1] for r in rows if r[0] == "plan"),
+            "ground": sum(r[0] == "ground" for r in rows),
+        },
         "layers": kept,
         "lora": {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)},
         "samples_seen": seen,
-        "after_share": args.after_share,
         "epochs": args.epochs,
         "batch": args.batch,
         "lr": args.lr,
