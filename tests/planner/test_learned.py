@@ -83,6 +83,31 @@ def test_goals_and_candidates_take_as_many_objects_as_a_task_does(small_data):
     assert {len(dataset.draw_goal("stack_in_order", "train", rng)[1]) for _ in range(300)} == {2, 3, 4}
 
 
+def test_the_state_line_shows_each_tower_bottom_first():
+    from services.planner.backends.hf.short_prompt import state_line
+
+    history = [
+        HistoryEntry(step="Pick the orange block"),
+        HistoryEntry(step="Place the orange block on the yellow block"),
+        HistoryEntry(step="Pick the green block"),
+        HistoryEntry(step="Place the green block on the orange block"),
+        HistoryEntry(step="Pick the red block"),
+        HistoryEntry(step="Place the red block in the fixture"),
+    ]
+    instruction = "Stack blocks in the order of yellow, orange, and green"
+    skills, constraints = vocabulary(parse_goal(instruction))
+    request = PlanRequest(
+        instruction=instruction,
+        scene="tabletop",
+        admissible_skills=skills,
+        admissible_constraints=constraints,
+        history=history,
+    )
+    line = state_line(request)
+    assert "tower yellow block, orange block, green block;" in line
+    assert "red block in fixture" in line and "on orange block" not in line
+
+
 def test_canonical_goals_are_the_sims_instructions():
     from services.sim.tasks.room import finish_instruction, food_instruction, move_box_instruction
     from services.sim.tasks.tabletop import pick_place_instruction, stack_instruction
@@ -325,3 +350,21 @@ def _contains(packed, prompt, answer) -> bool:
         if before + body == list(prompt) + list(answer) and before == history[: len(before)]:
             return True
     return False
+
+
+def test_the_committed_adapter_serves_the_layers_it_was_trained_on_and_plans_a_first_step():
+    """SmolLM2 as packaged with ``hf_adapter=auto``: the kept layers are the training record's, and the
+    first step of a task with seen objects is the expert's."""
+    from services.planner.backends.hf import HFPlanner
+    from services.planner.backends.hf.loading import PACKAGED_ADAPTER
+
+    record = json.loads((PACKAGED_ADAPTER / "training.json").read_text())
+    planner = HFPlanner(PlannerSettings(backend="hf"))
+    assert planner.fine_tuned and planner.model.config.num_hidden_layers == len(record["layers"])
+    instruction = "Pick the red block and place it in the fixture"
+    skills, constraints = vocabulary(parse_goal(instruction))
+    request = PlanRequest(
+        instruction=instruction, scene="tabletop", admissible_skills=skills, admissible_constraints=constraints
+    )
+    step, active, _ = planner.learned.plan(request)
+    assert (step, active) == ("Pick the red block", ["The robot is holding red block"])

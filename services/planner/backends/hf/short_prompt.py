@@ -3,7 +3,7 @@
     Task: <canonical instruction>.
     (1) <step> [V: <violation>] [D: <detector report>] [S: <success answer>]
     ...
-    State: <what the history says holds now>
+    State: <what the history says holds now: towers bottom first, then the other relations>
     Next: <step> [<constraint>, <constraint>]
 
 The task line and the history entries only ever grow, so a planner keeps them as a KV cache and
@@ -35,9 +35,26 @@ def entry_line(number: int, entry: HistoryEntry) -> str:
     return f"\n({number}) {entry.step}{feedback}"
 
 
+def towers(relations: list[tuple[str, str, str]]) -> list[list[str]]:
+    """The blocks standing on blocks, as towers listed bottom first (the order a stacking task
+    names them in), so the prompt shows how far a stack has come instead of scattered pairs."""
+    above = {y: x for rel, x, y in relations if rel == "on" and y.endswith(" block")}
+    resting = {x for x in above.values()}
+    out = []
+    for bottom in sorted(y for y in above if y not in resting):
+        tower, seen = [bottom], {bottom}
+        while tower[-1] in above and above[tower[-1]] not in seen:
+            tower.append(above[tower[-1]])
+            seen.add(tower[-1])
+        out.append(tower)
+    return out
+
+
 def describe(belief: Belief, obstacle_course: bool) -> str:
     parts = [f"holding {belief.holding}" if belief.holding else "hand empty"]
-    parts += [f"{x} {rel} {y}" for (rel, x, y), held in sorted(belief.relations.items()) if held]
+    held = [key for key, value in sorted(belief.relations.items()) if value]
+    parts += [f"tower {', '.join(tower)}" for tower in towers(held)]
+    parts += [f"{x} {rel} {y}" for rel, x, y in held if not (rel == "on" and y.endswith(" block"))]
     if belief.near:
         parts.append(f"near {belief.near}")
     parts += [f"unreachable {obj}" for obj in sorted(belief.unreachable)]
