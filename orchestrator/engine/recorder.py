@@ -42,6 +42,11 @@ class EpisodeRecorder:
     def sim_event(self, event: SimEvent) -> None:
         if event.kind in GROUND_TRUTH_EVENTS:
             self.ground_truth.append(event)
+        if event.kind == "grasped":
+            # the plan acted on the object again (a re-pick after a tower collapsed, say): its earlier
+            # misalignments were handled without a violation, and a later violation about the object
+            # detects a later one, not these (they stay counted as undetected)
+            self.pending_misalignments = [e for e in self.pending_misalignments if e.object != event.object]
         if event.kind in MISALIGNMENT_EVENTS:
             self.pending_misalignments.append(event)
             self.misalignments.append(event)

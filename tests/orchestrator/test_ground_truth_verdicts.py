@@ -49,6 +49,20 @@ def test_a_false_alarm_has_no_detection_time_and_leaves_the_misalignment_to_its_
     assert abs(detection - 0.4) < 1e-9 and recorder.detection_times_s == [0.4]
 
 
+def test_a_misalignment_handled_by_a_re_pick_is_not_what_a_later_violation_detects():
+    # a collapse at 2.43 s that the plan repaired by picking the red block again without a
+    # violation; the red block's second collapse at 7.20 s is detected at 7.70 s: 0.5 s, not 5.27 s
+    recorder, events = EpisodeRecorder(), []
+    recorder.sim_event(SimEvent(kind="collapse", sim_time_s=2.43, object="red block"))
+    recorder.sim_event(SimEvent(kind="grasped", sim_time_s=3.0, object="red block"))
+    recorder.sim_event(SimEvent(kind="collapse", sim_time_s=7.2, object="red block"))
+    detection = context(recorder, events).violation_raised(
+        5, ConstraintViolated("The red block is on the orange block", 7.7, 0.0, truth=False), feedback_kind="detector"
+    )
+    assert abs(detection - 0.5) < 1e-9 and recorder.detection_times_s == [0.5]
+    assert len(recorder.misalignments) == 2 and recorder.pending_misalignments == []
+
+
 def _says_done_at_once(stack) -> None:
     @stack.planner.app.post("/v1/plan", include_in_schema=False)
     async def done(body: dict) -> PlanResponse:  # noqa: ARG001
