@@ -56,8 +56,9 @@ def _register_theory(subparsers: argparse._SubParsersAction) -> None:
         help="Theorem 1: closed forms (eq. 2, 3) beside a Monte-Carlo of Appendix A",
         description="Expected time saving and success-rate gain of immediate detection and re-planning "
         "(Theorem 1), closed forms beside a Monte-Carlo simulation; or, with --measured, the saving that "
-        "eq. (2) predicts from an eval run's measured parameters (as stated and with its corrections: drops "
-        "only while holding, the recovery steps) beside the paired saving measured in it.",
+        "eq. (2) predicts from an eval run's measured parameters (as stated, and with its corrections: drops "
+        "only while holding, DoReMi's settle wait, the steps after an abort, the pairs without a drop; also "
+        "at the drops that happened) beside the paired saving measured in it.",
     )
     p.add_argument(
         "--mu", type=float, help="mean skill duration μ (s); μ, σ, λ, p_d, Δt are required without --measured"
@@ -142,16 +143,26 @@ def _measured(args: argparse.Namespace) -> int:
         print(
             f"{row['setting']} {row['level']}: μ={p['mu']:.2f} σ={p['sigma']:.2f} λ={p['lam']:g} p_d={p['p_d']:.2f} "
             f"Δt={p['dt']:g}\n  eq. (2) {row['predicted_saving_s']:+.2f} s/episode; corrected (held exposure, "
-            f"reaction {row['reaction_time_s']:.2f} s) {_signed(row['corrected_saving_s'])}; recovery term (measured) "
-            f"{_signed(row['recovery_term_s'])}; corrected + recovery {_signed(row['corrected_with_recovery_s'])}\n"
+            f"reaction {row['reaction_time_s']:.2f} s) {_signed(row['corrected_saving_s'])}; settle wait "
+            f"({row['settle_wait_s']:.2f} s per drop caught) {_signed(row['settle_wait_term_s'])}; recovery term "
+            f"(measured) {_signed(row['recovery_term_s'])}; pairs without a drop (measured) "
+            f"{_signed(row['other_misalignments_term_s'])}; total {_signed(row['corrected_total_s'])}\n"
+            f"  at the drops that happened {_signed(row['conditional_saving_s'])}; total "
+            f"{_signed(row['conditional_total_s'])}\n"
             f"  measured {_signed(row['measured_saving_s'])} s, 95 % CI "
-            f"{'-' if ci is None else f'[{ci[0]:+.2f}, {ci[1]:+.2f}]'} ({row['paired_episodes']} pairs both solved)"
+            f"{'-' if ci is None else f'[{ci[0]:+.2f}, {ci[1]:+.2f}]'} ({row['paired_episodes']} pairs both solved); "
+            f"gap to total {_percent(row['gap_to_corrected'])}, to the drops that happened "
+            f"{_percent(row['gap_to_conditional'])}"
         )
     return 0
 
 
 def _signed(value: float | None) -> str:
     return "-" if value is None else f"{value:+.2f}"
+
+
+def _percent(value: float | None) -> str:
+    return "-" if value is None else f"{value:+.0%}"
 
 
 def _register_eval(subparsers: argparse._SubParsersAction) -> None:
