@@ -139,7 +139,7 @@ def _measured(args: argparse.Namespace) -> int:
         return 1
     for row in rows:
         p = row["params"]
-        ci = row["measured_ci95_s"]
+        ci, rci = row["measured_ci95_s"], row["conditional_residual_ci95_s"]
         print(
             f"{row['setting']} {row['level']}: μ={p['mu']:.2f} σ={p['sigma']:.2f} λ={p['lam']:g} p_d={p['p_d']:.2f} "
             f"Δt={p['dt']:g}\n  eq. (2) {row['predicted_saving_s']:+.2f} s/episode; corrected (held exposure, "
@@ -152,13 +152,14 @@ def _measured(args: argparse.Namespace) -> int:
             f"  measured {_signed(row['measured_saving_s'])} s, 95 % CI "
             f"{'-' if ci is None else f'[{ci[0]:+.2f}, {ci[1]:+.2f}]'} ({row['paired_episodes']} pairs both solved); "
             f"gap to total {_percent(row['gap_to_corrected'])}, to the drops that happened "
-            f"{_percent(row['gap_to_conditional'])}"
+            f"{_percent(row['gap_to_conditional'])} (residual {_signed(row['conditional_residual_s'], 3)} s, 95 % CI "
+            f"{'-' if rci is None else f'[{rci[0]:+.3f}, {rci[1]:+.3f}]'})"
         )
     return 0
 
 
-def _signed(value: float | None) -> str:
-    return "-" if value is None else f"{value:+.2f}"
+def _signed(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:+.{digits}f}"
 
 
 def _percent(value: float | None) -> str:

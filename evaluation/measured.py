@@ -35,7 +35,7 @@ import statistics
 from typing import Any
 
 from evaluation.aggregate import EpisodeRecord, summarize
-from evaluation.paired import breakdown, paired_rows
+from evaluation.paired import breakdown, paired_rows, t_interval
 from evaluation.report import records_of
 from evaluation.theory import SkillModel, closed_form_time_saving
 from language import parse_skill
@@ -83,6 +83,8 @@ def compare_measured(
         measured = pair.get("mean_saving_s")
         corrected_total = _total(corrected, settle, recovery, other)
         conditional_total = _total(conditional, recovery, other)
+        residuals = conditional_residuals(pairs, model.p_d, reaction, wait)
+        residual_ci = t_interval(residuals)
         rows.append(
             {
                 "setting": setting,
@@ -105,6 +107,8 @@ def compare_measured(
                 "paired_episodes": pair.get("both_solved", 0),
                 "gap_to_corrected": _gap(measured, corrected_total),
                 "gap_to_conditional": _gap(measured, conditional_total),
+                "conditional_residual_s": round(statistics.fmean(residuals), 4) if residuals else None,
+                "conditional_residual_ci95_s": [round(v, 4) for v in residual_ci] if residual_ci else None,
             }
         )
     return rows
@@ -184,6 +188,22 @@ def conditional_saving(results: list[dict[str, Any]], p_d: float, reaction_s: fl
             total += sum(e - t - reaction_s - wait for t in drops if s < t <= e and e - t > reaction_s)
         per_episode.append(p_d * total)
     return statistics.fmean(per_episode) if per_episode else None
+
+
+def conditional_residuals(
+    pairs: list[tuple[dict[str, Any], dict[str, Any]]], p_d: float, reaction_s: float, wait_s: float
+) -> list[float]:
+    """Per pair (baseline's result, DoReMi's): the measured saving minus the prediction at the drops
+    that happened with the pair's own measured terms — what the model gets wrong once the drops are
+    given. Its spread is the paired saving's less the Poisson count of drops, so its interval
+    tests the model where the saving's own interval cannot."""
+    out = []
+    for theirs, ours in pairs:
+        pair = [(theirs, ours)]
+        predicted = conditional_saving([theirs], p_d, reaction_s, wait_s) or 0.0
+        predicted += (recovery_term(pair) or 0.0) + (other_misalignments_term(pair) or 0.0)
+        out.append(float(theirs["exec_time_s"]) - float(ours["exec_time_s"]) - predicted)
+    return out
 
 
 def _effect_asked(step: dict[str, Any]) -> bool:

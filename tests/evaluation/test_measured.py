@@ -3,6 +3,7 @@
 import pytest
 
 from evaluation.measured import (
+    conditional_residuals,
     conditional_saving,
     corrected_saving,
     detection_probability,
@@ -111,3 +112,15 @@ def test_steps_after_an_abort_and_pairs_without_a_drop_are_separate_measured_ter
     assert recovery_term(pairs) == pytest.approx(0.4 / 2)
     assert other_misalignments_term(pairs) == pytest.approx(1.0 / 2)
     assert recovery_term([]) is None and other_misalignments_term([]) is None
+
+
+def test_the_residual_at_the_drops_that_happened_is_what_the_model_gets_wrong_per_pair():
+    # IM: a drop at 1.5 s in the place (ends 3.0 s), then a 1.4 s re-pick; DoReMi aborted at 1.8 s,
+    # waited 0.2 s, re-picked 2.0-3.0 s. Predicted: 3.0 − 1.5 − 0.3 − 0.2 = 1.0 s plus the measured
+    # 0.4 s of the re-pick; measured 4.4 − 3.0 = 1.4 s: residual 0. DoReMi 0.1 s slower: residual −0.1.
+    im = _result(4.4, [*PICK_PLACE, ("Pick the red block", 3.0, 4.4)], [("grasped", 0.5), ("drop", 1.5)])
+    steps = [PICK_PLACE[0], ("Place the red block in the fixture", 1.0, 1.8), ("Pick the red block", 2.0, 3.0)]
+    ours = _result(3.0, steps, [("grasped", 0.5), ("drop", 1.5)])
+    slower = ours | {"exec_time_s": 3.1}
+    got = conditional_residuals([(im, ours), (im, slower)], p_d=1.0, reaction_s=0.3, wait_s=0.2)
+    assert got == pytest.approx([0.0, -0.1])
