@@ -5,6 +5,10 @@ clock. DoReMi's checks are set per run, so one run per variant gives the ablatio
 
     PYTHONPATH=. .venv/bin/python benchmarks/paired_checks.py --out runs/paired-k1 \\
         [--seeds 4 --episodes 12 --workers 2] [--checks end,effect|end|effect|none] [--step-end-k 1] [--room]
+        [--levels n=0,p=0.2] [--base-seed 0]
+
+``--levels`` keeps only the drop levels with those labels (more pairs where the saving's variance
+needs them, docs/theory.md); ``--base-seed`` offsets every episode's seed.
 
 ``--room`` runs Table 2's hardest levels instead (obstacles d = 0.6, move-box p = 0.04,
 prepare-food p = 0.04) with SayCan, IM, DoReMi and IM-Oracle: the room's paired saving and the
@@ -60,6 +64,8 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--checks", default="end,effect", help="DoReMi's step checks: end,effect | end | effect | none")
     parser.add_argument("--step-end-k", type=int, default=1, help='"no" answers in a row at a step\'s end')
+    parser.add_argument("--levels", help="only the drop levels with these labels, comma-separated (e.g. n=0)")
+    parser.add_argument("--base-seed", type=int, default=0, help="offsets every episode's seed")
     parser.add_argument(
         "--room", action="store_true", help="Table 2's hardest levels with SayCan, IM, DoReMi, IM-Oracle instead"
     )
@@ -78,6 +84,14 @@ def main() -> int:
         )
     else:
         settings = (Setting(PICK_PLACE_DROP.name, PICK_PLACE_DROP.task, PICK_PLACE_DROP.levels[1:]), STACK_NOISE_DROP)
+        if args.levels:
+            wanted = {label.strip() for label in args.levels.split(",")}
+            settings = tuple(
+                Setting(s.name, s.task, tuple(lv for lv in s.levels if lv.label in wanted)) for s in settings
+            )
+            settings = tuple(s for s in settings if s.levels)
+            if not settings:
+                parser.error(f"--levels {args.levels!r}: no drop level has those labels (p=0.2, p=0.3, n=0 ... n=3)")
         SUITES["paired"] = Suite(
             "paired",
             "DoReMi against IM at Table 1's drop levels",
@@ -90,13 +104,16 @@ def main() -> int:
     options = SweepOptions(
         seeds=args.seeds,
         episodes=args.episodes,
+        base_seed=args.base_seed,
         workers=args.workers,
         runner=f"{__name__ if __name__ != '__main__' else 'benchmarks.paired_checks'}:stack",
         planner_backend="symbolic",
         detector_backend="none",
         detector_mode="oracle",
         command=f"benchmarks/paired_checks.py --checks {args.checks} --step-end-k {args.step_end_k}"
-        + (" --room" if args.room else ""),
+        + (" --room" if args.room else "")
+        + (f" --levels {args.levels}" if args.levels else "")
+        + (f" --base-seed {args.base_seed}" if args.base_seed else ""),
         quiet=True,
     )
     document = run_suite("paired", args.out, options)
