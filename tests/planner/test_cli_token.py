@@ -2,13 +2,12 @@
 ``DOREMI_TOKEN`` (or the file named by ``DOREMI_TOKEN_FILE``) as its bearer token."""
 
 import argparse
-import threading
-import time
 
 import pytest
 
 from services.common.auth import client_headers
 from services.common.settings import SettingsError
+from services.common.testing import serving_on_loopback
 from services.planner.cli import register
 from services.planner.config import PlannerSettings
 from services.planner.main import create_app
@@ -18,20 +17,9 @@ TOKEN = "cli-user-0123456789abcdef"
 
 @pytest.fixture(scope="module")
 def planner_with_tokens():
-    import uvicorn
-
-    from doremi.launcher import free_port
-
     app = create_app(PlannerSettings(backend="symbolic", tokens=f"cli:{TOKEN}"))
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.01)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=10)
+    with serving_on_loopback(app) as url:
+        yield url
 
 
 def plan(url: str) -> int:

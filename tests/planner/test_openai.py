@@ -181,13 +181,9 @@ async def test_active_set_is_the_shared_bookkeeping_after_a_mid_skill_violation(
 @pytest.fixture
 def models_endpoint():
     """A real OpenAI-compatible stub on loopback that answers ``GET /v1/models``."""
-    import threading
-    import time
-
-    import uvicorn
     from fastapi import FastAPI
 
-    from doremi.launcher import free_port
+    from services.common.testing import serving_on_loopback
 
     app = FastAPI()
 
@@ -195,15 +191,8 @@ def models_endpoint():
     async def models() -> dict:
         return {"object": "list", "data": [{"id": "fake-gpt", "object": "model"}]}
 
-    port = free_port()
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    while not server.started:
-        time.sleep(0.01)
-    yield f"http://127.0.0.1:{port}/v1"
-    server.should_exit = True
-    thread.join(timeout=10)
+    with serving_on_loopback(app) as url:
+        yield f"{url}/v1"
 
 
 async def test_readyz_checks_that_the_endpoint_answers(models_endpoint):
