@@ -1,5 +1,6 @@
 """Detector replicas: requests spread over two real detector processes; one killed mid-episode costs
-at most a missed tick, the episode goes on through the other."""
+at most a missed tick, the episode goes on through the other — in the fast clock and in the realtime
+clock (ticks every 0.2 s of wall time, as a deployment runs)."""
 
 import time
 
@@ -38,7 +39,8 @@ def two_detectors(tmp_path):
 
 
 @pytest.mark.slow
-async def test_a_replica_killed_mid_episode_costs_at_most_a_missed_tick(two_detectors, tmp_path):
+@pytest.mark.parametrize("clock", ["fast", "realtime"])
+async def test_a_replica_killed_mid_episode_costs_at_most_a_missed_tick(two_detectors, tmp_path, clock):
     first, second = two_detectors
     settings = OrchestratorSettings(db_path=":memory:", replica_cooldown_s=60.0)
     seen: dict[str, float] = {}
@@ -57,7 +59,7 @@ async def test_a_replica_killed_mid_episode_costs_at_most_a_missed_tick(two_dete
     async with open_stack(settings, urls=urls) as services:
         spec = stack_task(seed=4, disturbances={"drop_p": 0.0})
         episode = Episode(
-            spec, services, make_clock("fast"), settings, policy=make_policy(spec), emit=kill_first_after_a_few_ticks
+            spec, services, make_clock(clock), settings, policy=make_policy(spec), emit=kill_first_after_a_few_ticks
         )
         result = await episode.run()
     assert "ticks_before_kill" in seen, "the episode ended before the kill"
