@@ -44,26 +44,47 @@ def test_the_dataset_is_the_same_bytes_every_time(small_data, tmp_path):
     assert len(manifest["sha256"]) == 64
 
 
+def _held_out(blocks: list[str], boxes: list[str], others: list) -> set:
+    return {f"{c} block" for c in blocks} | {f"{c} box" for c in boxes} | set(others)
+
+
+def _named(row) -> set:
+    task = parse_goal(row["request"]["instruction"])
+    return set(task.objects) | {task.distance_m}
+
+
 def test_the_dataset_covers_every_family_and_misalignment_and_holds_out_test_objects_and_phrasings(small_data):
     folder, _ = small_data
     train = dataset.load(folder, "plan", "train")
+    val = dataset.load(folder, "plan", "val")
     test = dataset.load(folder, "plan", "test")
     assert {r["family"] for r in train} == set(dataset.FAMILIES)
     kinds = {r["after"] for r in train + test}
     assert {"violation", "detector", "refused", "failed_check"} <= kinds
-    held_out = [f"{c} block" for c in dataset.HELD_OUT_BLOCKS] + [f"{c} box" for c in dataset.HELD_OUT_BOXES]
-    held_out = set(held_out + dataset.HELD_OUT_FOODS + dataset.HELD_OUT_DISTANCES)
-
-    def named(row) -> set:
-        task = parse_goal(row["request"]["instruction"])
-        return set(task.objects) | {task.distance_m}
-
-    assert all(named(row) & held_out for row in test)
-    assert not any(named(row) & held_out for row in train)
+    test_only = _held_out(
+        dataset.HELD_OUT_BLOCKS, dataset.HELD_OUT_BOXES, dataset.HELD_OUT_FOODS + dataset.HELD_OUT_DISTANCES
+    )
+    val_only = _held_out(dataset.VAL_BLOCKS, dataset.VAL_BOXES, dataset.VAL_FOODS)
+    assert all(_named(row) & test_only for row in test)
+    assert all(_named(row) & val_only for row in val if row["family"] != "obstacle_avoidance")
+    assert not any(_named(row) & (test_only | val_only) for row in train)
+    assert not any(_named(row) & val_only for row in test)
+    assert not any(_named(row) & test_only for row in val)
     train_texts = {r["instruction"] for r in dataset.load(folder, "ground", "train")}
     for row in dataset.load(folder, "ground", "test"):
         assert row["instruction"] not in train_texts
         assert row["canonical"] in row["candidates"]
+
+
+def test_training_names_far_more_objects_than_the_scenes_hold(small_data):
+    """Copying a name, not memorising a palette: the train split names many colours and foods."""
+    folder, _ = small_data
+    train = dataset.load(folder, "plan", "train") + [
+        {"request": {"instruction": r["canonical"]}} for r in dataset.load(folder, "ground", "train")
+    ]
+    named = set().union(*map(_named, train))
+    blocks = {o for o in named if isinstance(o, str) and o.endswith(" block")}
+    assert len(blocks) > 2 * len(dataset.BLOCKS)
 
 
 def test_goals_and_candidates_take_as_many_objects_as_a_task_does(small_data):
@@ -327,11 +348,14 @@ def test_a_packed_episode_has_the_loss_of_its_states_run_one_by_one(tiny, small_
     with torch.no_grad():
         (ids, labels, segments, count), *_ = list(batches(rows, len(rows), pad))
         packed = float(answer_loss(model, ids, labels, segments))
-        total, tokens = 0.0, 0
+        total, tokens, seen = 0.0, 0, set()
         for row in states:
             request = PlanRequest.model_validate(row["request"])
             prompt, answer = pieces.plan_example(request, row["step"], row["constraints"])
+            if (tuple(prompt), tuple(answer)) in seen:
+                continue  # the same state in another episode (same goal, same history so far)
             if any(_contains(r[2], prompt, answer) for r in rows):
+                seen.add((tuple(prompt), tuple(answer)))
                 logits = model(input_ids=torch.tensor([prompt + answer])).logits[0, len(prompt) - 1 : -1]
                 total += float(torch.nn.functional.cross_entropy(logits.float(), torch.tensor(answer), reduction="sum"))
                 tokens += len(answer)

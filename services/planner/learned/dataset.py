@@ -7,8 +7,9 @@ labelled with its step and constraint set; the states right after a misalignment
 detector report, a refused skill, a failed success check) are marked. Grounding examples: free
 phrasings of a goal with the scene's candidate canonical goals.
 
-The splits never share an episode seed, held-out objects (block colours, box colours, foods,
-distances) appear only in ``test``, and each split has its own phrasing templates and rewritings
+The splits never share an episode seed; ``test`` and ``val`` each have held-out objects (block
+colours, box colours, foods; distances for ``test``) that no other split names, ``train`` draws
+from many more names than the scenes hold, and each split has its own phrasing templates and rewritings
 (``phrasings.TEMPLATE_SPLITS``). Everything is drawn from string-seeded generators and written
 sorted, so every machine writes the same bytes; the manifest records each file's SHA-256.
 """
@@ -20,7 +21,8 @@ import random
 from dataclasses import dataclass
 from pathlib import Path
 
-from language.goals import OBJECT_COUNTS, parse_goal
+from language.goals import COLOUR_WORDS, FOOD_WORDS, OBJECT_COUNTS, parse_goal
+from language.goals import FOODS as FOOD_NAMES
 from schemas.planner import HistoryEntry, PlanRequest
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
@@ -32,13 +34,25 @@ SPLITS = ("train", "val", "test")
 FAMILIES = ("stack_in_order", "pick_place", "move_box", "prepare_food", "obstacle_avoidance")
 DEFAULT_DIR = Path(".cache/planner/dataset")
 
-# Objects per split: "test" adds held-out ones, and each test goal names at least one of them.
+# Objects per split. ``test`` adds its held-out names to the seen ones, and each test goal names at
+# least one of them; ``val`` does the same with held-out names of its own, so that choosing a
+# checkpoint on validation measures what test measures. ``train`` adds many further names from the
+# general colour and food tables (``language.goals``), none of them held out, so that the model
+# learns to copy an object's name from the instruction and the history instead of memorising a
+# palette (on the seen names alone it answered "green" where the test goal said "cyan").
 BLOCKS = ["red", "green", "blue", "yellow", "orange", "brown", "pink"]
 HELD_OUT_BLOCKS = ["purple", "cyan", "gray", "teal", "navy"]
+VAL_BLOCKS = ["lime", "olive", "magenta"]
 BOXES = ["red", "yellow", "orange", "green"]
 HELD_OUT_BOXES = ["blue", "purple"]
+VAL_BOXES = ["lime"]
 FOODS = ["apple", "green apple", "strawberry", "banana", "lemon", "orange"]
 HELD_OUT_FOODS = ["carrot", "pear", "corn", "peach"]
+VAL_FOODS = ["pumpkin", "shrimp"]
+_NOT_TRAINED = set(HELD_OUT_BLOCKS + VAL_BLOCKS + HELD_OUT_BOXES + VAL_BOXES + HELD_OUT_FOODS + VAL_FOODS)
+_NOT_TRAINED |= {"grey", "peach"}  # the held-out gray's other spelling; peach is a held-out food
+TRAIN_COLOURS = sorted(set(COLOUR_WORDS) - _NOT_TRAINED - set(BLOCKS))
+TRAIN_FOODS = sorted({f for f in FOOD_WORDS | FOOD_NAMES if not f.endswith("s")} - _NOT_TRAINED - set(FOODS))
 DISTANCES = [8.0, 10.0, 11.0, 13.0, 14.0, 16.0]
 HELD_OUT_DISTANCES = [9.0, 12.0, 15.0]
 
@@ -57,14 +71,34 @@ DEFAULT_SIZES = Sizes(
 )
 
 
-def _pool(split: str, seen: list, held_out: list) -> tuple[list, list]:
-    """(objects the split may use, objects of which a test goal must name one)."""
-    return (seen + held_out, held_out) if split == "test" else (seen, [])
+def _pool(split: str, seen: list, held_out: list, val: list, train: list) -> tuple[list, list]:
+    """(objects the split may use, objects of which each of its goals must name one)."""
+    if split == "test":
+        return seen + held_out, held_out
+    if split == "val":
+        return seen + val, val
+    return seen + train, []
+
+
+def _blocks(split: str) -> tuple[list, list]:
+    return _pool(split, BLOCKS, HELD_OUT_BLOCKS, VAL_BLOCKS, TRAIN_COLOURS)
+
+
+def _boxes(split: str) -> tuple[list, list]:
+    return _pool(split, BOXES, HELD_OUT_BOXES, VAL_BOXES, TRAIN_COLOURS)
+
+
+def _foods(split: str) -> tuple[list, list]:
+    return _pool(split, FOODS, HELD_OUT_FOODS, VAL_FOODS, TRAIN_FOODS)
+
+
+def _distances(split: str) -> tuple[list, list]:
+    return _pool(split, DISTANCES, HELD_OUT_DISTANCES, [], [])
 
 
 def draw_goal(family: str, split: str, rng: random.Random) -> Goal:
     if family in ("stack_in_order", "pick_place"):
-        pool, must = _pool(split, BLOCKS, HELD_OUT_BLOCKS)
+        pool, must = _blocks(split)
         low, high = OBJECT_COUNTS[family]
         k = rng.choice([low] + [3] * 3 + list(range(4, high + 1))) if family == "stack_in_order" else 1
         colours = rng.sample(pool, k)
@@ -72,15 +106,15 @@ def draw_goal(family: str, split: str, rng: random.Random) -> Goal:
             colours[rng.randrange(k)] = rng.choice(must)
         return family, tuple(f"{c} block" for c in colours), None
     if family == "move_box":
-        pool, must = _pool(split, BOXES, HELD_OUT_BOXES)
+        pool, must = _boxes(split)
         return family, (f"{rng.choice(must or pool)} box",), None
     if family == "prepare_food":
-        pool, must = _pool(split, FOODS, HELD_OUT_FOODS)
+        pool, must = _foods(split)
         foods = rng.sample(pool, rng.randint(1, 4))
         if must and not set(foods) & set(must):
             foods[rng.randrange(len(foods))] = rng.choice(must)
         return family, tuple(foods), None
-    pool, must = _pool(split, DISTANCES, HELD_OUT_DISTANCES)
+    pool, must = _distances(split)
     return family, (), rng.choice(must or pool)
 
 
@@ -135,16 +169,16 @@ def scene_candidates(goal: Goal, split: str, rng: random.Random) -> list[str]:
     """The canonical goals of a scene that holds the goal's objects and a few distractors."""
     family, objects, distance = goal
     if family in ("stack_in_order", "pick_place"):
-        pool, _ = _pool(split, BLOCKS, HELD_OUT_BLOCKS)
+        pool, _ = _blocks(split)
         blocks = [o.removesuffix(" block") for o in objects]
         extra = [c for c in pool if c not in blocks]
         blocks += rng.sample(extra, max(0, min(len(extra), rng.randint(3, 4) - len(blocks))))
         rng.shuffle(blocks)
         found = {"blocks": [f"{b} block" for b in blocks]}
         return [canonical(g) for g in candidate_goals(found, [])]
-    boxes_pool, _ = _pool(split, BOXES, HELD_OUT_BOXES)
-    foods_pool, _ = _pool(split, FOODS, HELD_OUT_FOODS)
-    dist_pool, _ = _pool(split, DISTANCES, HELD_OUT_DISTANCES)
+    boxes_pool, _ = _boxes(split)
+    foods_pool, _ = _foods(split)
+    dist_pool, _ = _distances(split)
     boxes = [o.removesuffix(" box") for o in objects] if family == "move_box" else []
     boxes += rng.sample([b for b in boxes_pool if b not in boxes], 2 - len(boxes) + rng.randint(0, 1))
     foods = list(objects) if family == "prepare_food" else []
