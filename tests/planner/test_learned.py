@@ -11,6 +11,7 @@ from language.goals import parse_goal
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_constraints, decode_drafted
 from services.planner.backends.hf.episodes import extend
+from services.planner.backends.hf.names import Names
 from services.planner.backends.hf.scoring import score_without_cache
 from services.planner.backends.hf.short_prompt import Pieces
 from services.planner.backends.hf.trie import TokenTrie, greedy, score_trie
@@ -263,10 +264,12 @@ def test_each_call_runs_only_the_newest_history_entry_and_answers_as_without_the
         assert [s for s, _ in answer[2]] == [s for s, _ in fresh[2]]
         assert [lp for _, lp in answer[2]] == pytest.approx([lp for _, lp in fresh[2]], abs=1e-3)
         tokens = cached.last
-        newest = (
-            len(cached.pieces.history(request)) - len(cached.pieces.history(_request(history[: n - 1]))) if n else None
-        )
-        assert tokens.history == (newest if n else len(cached.pieces.history(request)))
+
+        def read(r: PlanRequest) -> int:  # the history's tokens as the model reads them, names behind slots
+            return len(cached.pieces.history(Names.of_request(r).hide_request(r)))
+
+        newest = read(request) - read(_request(history[: n - 1])) if n else None
+        assert tokens.history == (newest if n else read(request))
         per_call.append(tokens.total - tokens.history)
     # Work beside the newest entry does not grow with the history (the state line varies a little).
     assert max(per_call[10:]) <= max(per_call[:10]) + 8
@@ -348,14 +351,18 @@ def test_a_packed_episode_has_the_loss_of_its_states_run_one_by_one(tiny, small_
     with torch.no_grad():
         (ids, labels, segments, count), *_ = list(batches(rows, len(rows), pad))
         packed = float(answer_loss(model, ids, labels, segments))
-        total, tokens, seen = 0.0, 0, set()
+        examples = set()  # each state once: two episodes may share states (same goal, same history so far)
         for row in states:
             request = PlanRequest.model_validate(row["request"])
-            prompt, answer = pieces.plan_example(request, row["step"], row["constraints"])
-            if (tuple(prompt), tuple(answer)) in seen:
-                continue  # the same state in another episode (same goal, same history so far)
-            if any(_contains(r[2], prompt, answer) for r in rows):
-                seen.add((tuple(prompt), tuple(answer)))
+            names = Names.of_request(request)
+            prompt, answer = pieces.plan_example(
+                names.hide_request(request), names.hide(row["step"]), [names.hide(c) for c in row["constraints"]]
+            )
+            examples.add((tuple(prompt), tuple(answer)))
+        total, tokens = 0.0, 0
+        for prompt, answer in examples:
+            # a state counts once per packed row that holds it, as the packed loss counts it
+            for _ in [r for r in rows if _contains(r[2], prompt, answer)]:
                 logits = model(input_ids=torch.tensor([prompt + answer])).logits[0, len(prompt) - 1 : -1]
                 total += float(torch.nn.functional.cross_entropy(logits.float(), torch.tensor(answer), reduction="sum"))
                 tokens += len(answer)

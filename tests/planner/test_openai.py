@@ -322,16 +322,19 @@ async def test_none_mode_sends_no_schema(fake_llm):
 
 async def test_the_short_prompt_is_the_fine_tuned_planners_as_a_text_completion(fake_llm, d3_history):
     from schemas.planner import PlanRequest
+    from services.planner.backends.hf.names import Names
     from services.planner.backends.hf.short_prompt import prompt_text
 
-    llm = FakeLLM(completion(" Pick the red block [The robot is holding red block]"))
+    request = PlanRequest.model_validate(plan_body(d3_history))
+    names = Names.of_request(request)  # the fine-tuned model reads and writes slots, not names
+    llm = FakeLLM(completion(names.hide(" Pick the red block [The robot is holding red block]")))
     route = fake_llm.post(f"{BASE}/completions").mock(side_effect=llm)
     async with running_app(create_app(settings(openai_prompt="short"))) as client:
         r = await client.post("/v1/plan", json=plan_body(d3_history))
     assert r.status_code == 200, r.text
     assert r.json()["step"] == "Pick the red block" and r.json()["constraints"] == ["The robot is holding red block"]
     sent = llm.requests[0]
-    assert sent["prompt"] == prompt_text(PlanRequest.model_validate(plan_body(d3_history)))
+    assert "red" not in sent["prompt"] and sent["prompt"] == prompt_text(names.hide_request(request))
     assert sent["prompt"].endswith("\nNext:") and sent["stop"] == ["\n"] and sent["temperature"] == 0
     assert route.call_count == 1
 
@@ -419,11 +422,11 @@ async def test_ground_by_the_rules_asks_no_model_by_default():
 
 
 async def test_ground_with_the_short_prompt_reads_the_fine_tuned_planners_goal_line(fake_llm):
-    llm = FakeLLM(completion(" Pick the blue block and place it in the fixture"))
+    llm = FakeLLM(completion(" Pick the o1 block and place it in the fixture"))  # o1: the first colour named
     fake_llm.post(f"{BASE}/completions").mock(side_effect=llm)
     async with running_app(create_app(settings(openai_prompt="short", openai_ground="model"))) as client:
         r = await client.post("/v1/ground", json=ground_body("Could you drop the blue one into the fixture?"))
     assert r.status_code == 200, r.text
     assert r.json()["grounded_by"] == "model"
     assert r.json()["instruction"] == "Pick the blue block and place it in the fixture"
-    assert llm.requests[0]["prompt"] == "Instruction: Could you drop the blue one into the fixture?\nGoal:"
+    assert llm.requests[0]["prompt"] == "Instruction: Could you drop the o1 one into the fixture?\nGoal:"

@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from services.planner.backends.hf.names import Names
 from services.planner.backends.hf.short_prompt import Pieces, state_line
 from services.planner.learned import dataset
 
@@ -98,11 +99,14 @@ def examples(pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground
             break
         rows = episodes[name]
         requests = [PlanRequest.model_validate(r["request"]) for r in rows]
-        answers = [pieces.answer(r["step"], r["constraints"]) for r in rows]
+        slots = Names.of_request(requests[0])  # one episode, one instruction and one set of skills
+        requests = [slots.hide_request(r) for r in requests]
+        answers = [pieces.answer(slots.hide(r["step"]), [slots.hide(c) for c in r["constraints"]]) for r in rows]
         out.append(("plan", len(rows), pack_episode(pieces, requests, answers)))
         states += len(rows)
     for row in dataset.load(folder, "ground", split)[:max_ground]:
-        prompt, answer = pieces.grounding_example(row["instruction"], row["canonical"])
+        slots = Names.of_candidates(row["instruction"], row["candidates"])
+        prompt, answer = pieces.grounding_example(slots.hide(row["instruction"]), slots.hide(row["canonical"]))
         packed = (tuple(prompt + answer), (1,) * (len(prompt) + len(answer)), (-100,) * len(prompt) + tuple(answer))
         out.append(("ground", 1, packed))
     rng.shuffle(out)

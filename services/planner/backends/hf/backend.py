@@ -20,6 +20,7 @@ import time
 
 from schemas.planner import CandidateScore, PlanRequest, PlanResponse
 from services.planner.backends.base import PlannerBackend
+from services.planner.backends.hf.names import Names
 from services.planner.backends.hf.short_prompt import prompt_text
 from services.planner.config import PlannerSettings
 from services.planner.grounding import phrase_conflicts
@@ -127,9 +128,15 @@ class HFPlanner(PlannerBackend):
             model=self.model_id,
             started=start,
             scores=[CandidateScore(skill=s, logprob=lp) for s, lp in scored],
-            prompt=prompt_text(request) if self.fine_tuned and self.settings.include_prompt else None,
+            prompt=self._shown_prompt(request),
             include_prompt=self.settings.include_prompt,
         )
+
+    def _shown_prompt(self, request: PlanRequest) -> str | None:
+        """The short prompt as the fine-tuned model read it (names behind slots), if asked for."""
+        if not (self.fine_tuned and self.settings.include_prompt):
+            return None
+        return prompt_text(Names.of_request(request).hide_request(request))
 
     async def plan(self, request: PlanRequest) -> PlanResponse:
         return await asyncio.to_thread(self._plan_sync, request)

@@ -8,6 +8,7 @@
 """
 
 from schemas.planner import GroundRequest, PlanRequest
+from services.planner.backends.hf.names import Names
 from services.planner.backends.hf.short_prompt import grounding_prompt, prompt_text
 from services.planner.prompt import few_shot, header, render_task
 
@@ -46,8 +47,9 @@ def goal_messages(request: GroundRequest, candidates: list[str]) -> list[dict]:
 
 
 def short_plan_prompt(request: PlanRequest) -> str:
+    """The short prompt of ``request`` as the caller hid its names (``hf/names.py``)."""
     return prompt_text(request)
 
 
-def short_goal_prompt(request: GroundRequest) -> str:
-    return grounding_prompt(request.instruction)
+def short_goal_prompt(request: GroundRequest, names: Names) -> str:
+    return grounding_prompt(names.hide(request.instruction))

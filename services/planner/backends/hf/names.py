@@ -1,0 +1,125 @@
+"""Object names behind slots (``o1``, ``o2``, ...) in everything the fine-tuned planner reads.
+
+A model fine-tuned on a few palettes does not copy a name it never met: it answered "Place the
+pink block on the green block" where the task said "cyan". So the fine-tuned planner never reads
+an object's own name. Each object of a request gets a slot in the order the instruction names it
+(``o1`` first: the bottom of a stack, the first food on the plate's list), every text the model
+reads (task line, history, feedback, state line, admissible skills and constraints, grounding
+candidates) names the slot instead, and the answer is mapped back through the admissible texts.
+"Stack blocks in the order of teal, red, and gold" then reads "Stack blocks in the order of o1,
+o2, and o3" like every other three-block stack: the planner generalises to any colour or food by
+construction, and the order of a goal is the order of its slots.
+
+What a slot stands for: a block's or box's colour word ("teal" in "teal block", so the canonical
+stack instruction's bare colours are hidden too), unless that word is also an object of the
+request (the room's orange and orange box), then the whole name; a food's whole name ("green
+apple"). Places (the fixture, the plate, place A) and distances are not objects and stay as they
+are.
+"""
+
+import re
+from dataclasses import dataclass
+
+from language.goals import GoalError, parse_goal
+from schemas.planner import Feedback, HistoryEntry, PlanRequest
+from services.planner.skills import try_parse_skill
+
+_KINDS = (" block", " box")
+
+
+@dataclass(frozen=True)
+class Names:
+    """A request's objects and their slots: ``hide`` writes a text with slots."""
+
+    slots: dict[str, str]
+    """The hidden word (lower case) -> its slot text ("teal" -> "o1", "orange box" -> "o2 box")."""
+
+    @classmethod
+    def of(cls, instruction: str, objects: list[str]) -> "Names":
+        """Slots for ``objects``, numbered in the order ``instruction`` first names them (those it
+        does not name after them, in the order given)."""
+        unique = list(dict.fromkeys(o.lower() for o in objects))
+        keys: dict[str, str] = {}  # the hidden word -> what replaces it, without the slot number
+        for obj in unique:
+            colour, kind = _split(obj)
+            if kind and colour not in unique:
+                keys.setdefault(colour, "")
+            else:
+                keys.setdefault(obj, kind)
+        pattern = _pattern(tuple(sorted(keys, key=len, reverse=True)))
+        named = [m.group(0).lower() for m in pattern.finditer(instruction)] if keys else []
+        ordered = list(dict.fromkeys(named + list(keys)))
+        return cls({key: f"o{n}{keys[key]}" for n, key in enumerate(ordered, start=1)})
+
+    @classmethod
+    def of_request(cls, request: PlanRequest) -> "Names":
+        return cls.of(request.instruction, request_objects(request))
+
+    @classmethod
+    def of_candidates(cls, instruction: str, candidates: list[str]) -> "Names":
+        """Slots for a grounding call: the objects of its candidate goals."""
+        objects: list[str] = []
+        for candidate in candidates:
+            try:
+                objects += parse_goal(candidate).objects
+            except GoalError:
+                continue
+        return cls.of(instruction, objects)
+
+    def hide(self, text: str) -> str:
+        if not self.slots:
+            return text
+        pattern = _pattern(tuple(sorted(self.slots, key=len, reverse=True)))
+        return pattern.sub(lambda m: self.slots[m.group(0).lower()], text)
+
+    def show(self, text: str) -> str:
+        """``text`` with each slot's word back (what ``hide`` hid; "o2 box" -> "orange box")."""
+        words = {slot.split(" ")[0]: _split(key)[0] if " " in slot else key for key, slot in self.slots.items()}
+        return re.sub(r"\bo\d+\b", lambda m: words.get(m.group(0), m.group(0)), text)
+
+    def hide_request(self, request: PlanRequest) -> PlanRequest:
+        """The request as the model reads it."""
+        return request.model_copy(
+            update={
+                "instruction": self.hide(request.instruction),
+                "admissible_skills": [self.hide(s) for s in request.admissible_skills],
+                "admissible_constraints": [self.hide(c) for c in request.admissible_constraints],
+                "history": [self._hide_entry(e) for e in request.history],
+            }
+        )
+
+    def _hide_entry(self, entry: HistoryEntry) -> HistoryEntry:
+        return HistoryEntry(
+            step=self.hide(entry.step),
+            constraints=[self.hide(c) for c in entry.constraints],
+            feedback=[Feedback(kind=f.kind, text=self.hide(f.text)) for f in entry.feedback],
+        )
+
+
+def request_objects(request: PlanRequest) -> list[str]:
+    """The objects the request's skills act on (every object of a session has its pick skill)."""
+    out = []
+    for text in request.admissible_skills:
+        skill = try_parse_skill(text)
+        if skill is not None and skill.obj:
+            out.append(skill.obj)
+    return out
+
+
+def _split(obj: str) -> tuple[str, str]:
+    """("teal", " block") for "teal block"; (obj, "") for a name of no colour and kind."""
+    for kind in _KINDS:
+        if obj.endswith(kind) and len(obj) > len(kind):
+            return obj[: -len(kind)], kind
+    return obj, ""
+
+
+_PATTERNS: dict[tuple[str, ...], re.Pattern] = {}
+
+
+def _pattern(keys: tuple[str, ...]) -> re.Pattern:
+    if keys not in _PATTERNS:
+        if len(_PATTERNS) > 4096:
+            _PATTERNS.clear()
+        _PATTERNS[keys] = re.compile(r"\b(?:" + "|".join(map(re.escape, keys)) + r")\b", re.IGNORECASE)
+    return _PATTERNS[keys]

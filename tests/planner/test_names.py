@@ -1,0 +1,67 @@
+"""The fine-tuned planner reads slots, not names (services/planner/backends/hf/names.py)."""
+
+from language.goals import parse_goal
+from schemas.planner import Feedback, HistoryEntry, PlanRequest
+from services.planner.backends.hf.names import Names
+from services.planner.tasks import vocabulary
+
+
+def _request(instruction: str, history: list[HistoryEntry] | None = None) -> PlanRequest:
+    skills, constraints = vocabulary(parse_goal(instruction))
+    return PlanRequest(
+        instruction=instruction,
+        scene=parse_goal(instruction).scene,
+        admissible_skills=skills,
+        admissible_constraints=constraints,
+        history=history or [],
+    )
+
+
+def test_slots_follow_the_order_the_instruction_names_the_objects_in():
+    names = Names.of_request(_request("Stack blocks in the order of teal, red, and gold"))
+    hidden = names.hide("Stack blocks in the order of teal, red, and gold")
+    assert hidden == "Stack blocks in the order of o1, o2, and o3"
+    assert names.hide("Place the Gold block on the red block") == "Place the o3 block on the o2 block"
+
+
+def test_two_palettes_of_the_same_goal_read_the_same():
+    feedback = [Feedback(kind="violation", text="The robot is not holding {} block")]
+
+    def hidden(colours: tuple[str, str, str]) -> PlanRequest:
+        entry = HistoryEntry(
+            step=f"Pick the {colours[1]} block",
+            constraints=[f"The robot is holding {colours[1]} block"],
+            feedback=[Feedback(kind=f.kind, text=f.text.format(colours[1])) for f in feedback],
+        )
+        request = _request(f"Stack blocks in the order of {', '.join(colours[:2])}, and {colours[2]}", [entry])
+        return Names.of_request(request).hide_request(request)
+
+    assert hidden(("red", "green", "blue")) == hidden(("navy", "teal", "maroon"))
+
+
+def test_a_colour_that_is_also_a_food_of_the_request_hides_the_whole_box_name():
+    objects = ["orange box", "orange", "green apple", "green box"]
+    names = Names.of("Put the orange and the green apple on the plate", objects)
+    text = "Go to orange box; Pick up orange; Put green apple on plate; Go to green box; Go to place a"
+    hidden = names.hide(text)
+    assert hidden == "Go to o3 box; Pick up o1; Put o2 on plate; Go to o4 box; Go to place a"
+    assert names.show(hidden) == text
+
+
+def test_places_distances_and_words_containing_a_colour_stay():
+    names = Names.of("Stack blocks in the order of tan, red", ["tan block", "red block"])
+    assert names.hide("Stand still; Place the tan block in the fixture; ordered") == (
+        "Stand still; Place the o1 block in the fixture; ordered"
+    )
+    walk = Names.of_request(_request("Reach the finish line which is 12m in front of you"))
+    assert walk.hide("Go forward 12m") == "Go forward 12m"
+
+
+def test_grounding_candidates_are_hidden_with_the_instruction():
+    candidates = ["Pick the cyan block and place it in the fixture", "Pick the red block and place it in the fixture"]
+    names = Names.of_candidates("grab the cyan one and drop it in the fixture", candidates)
+    assert names.hide("grab the cyan one and drop it in the fixture") == "grab the o1 one and drop it in the fixture"
+    assert [names.hide(c) for c in candidates] == [
+        "Pick the o1 block and place it in the fixture",
+        "Pick the o2 block and place it in the fixture",
+    ]
