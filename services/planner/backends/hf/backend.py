@@ -20,7 +20,7 @@ import time
 
 from schemas.planner import CandidateScore, PlanRequest, PlanResponse
 from services.planner.backends.base import PlannerBackend
-from services.planner.backends.hf.names import Names
+from services.planner.backends.hf.names import Hidden
 from services.planner.backends.hf.short_prompt import prompt_text
 from services.planner.config import PlannerSettings
 from services.planner.grounding import phrase_conflicts
@@ -136,7 +136,7 @@ class HFPlanner(PlannerBackend):
         """The short prompt as the fine-tuned model read it (names behind slots), if asked for."""
         if not (self.fine_tuned and self.settings.include_prompt):
             return None
-        return prompt_text(Names.of_request(request).hide_request(request))
+        return prompt_text(Hidden.of(request).request)
 
     async def plan(self, request: PlanRequest) -> PlanResponse:
         return await asyncio.to_thread(self._plan_sync, request)

@@ -24,7 +24,7 @@ from language import Predicate, render_constraint
 from schemas.planner import PlanRequest
 from services.planner.backends.hf.constrained import DecodeLimits, PhraseTrie, decode_drafted
 from services.planner.backends.hf.episodes import EpisodeCaches, extend
-from services.planner.backends.hf.names import Names
+from services.planner.backends.hf.names import Hidden, Names
 from services.planner.backends.hf.scoring import PrefixState
 from services.planner.backends.hf.short_prompt import Pieces, grounding_prompt, state_line
 from services.planner.backends.hf.trie import TokenTrie, causal_lm, greedy, scores_from, tree_forward
@@ -73,11 +73,9 @@ class LearnedPlanning:
     def plan(self, request: PlanRequest) -> tuple[str, list[str], list[tuple[str, float]]]:
         """(step, constraint set, each candidate's log-probability), the model reading the
         request with its objects' names behind slots (``names.py``)."""
-        hidden = Names.of_request(request).hide_request(request)
-        skill_of = dict(zip(hidden.admissible_skills, request.admissible_skills)) | {DONE: DONE}
-        phrase_of = dict(zip(hidden.admissible_constraints, request.admissible_constraints))
-        step, constraints, scored = self._plan(hidden)
-        return skill_of[step], [phrase_of[c] for c in constraints], [(skill_of[s], p) for s, p in scored]
+        hidden = Hidden.of(request)
+        step, constraints, scored = self._plan(hidden.request)
+        return hidden.skill(step), hidden.constraints(constraints), [(hidden.skill(s), p) for s, p in scored]
 
     @torch.inference_mode()
     def _plan(self, request: PlanRequest) -> tuple[str, list[str], list[tuple[str, float]]]:

@@ -96,6 +96,27 @@ class Names:
         )
 
 
+@dataclass(frozen=True)
+class Hidden:
+    """A request as the model reads it, and the way back from its answer to the request's texts."""
+
+    request: PlanRequest
+    original: PlanRequest
+
+    @classmethod
+    def of(cls, request: PlanRequest) -> "Hidden":
+        return cls(Names.of_request(request).hide_request(request), request)
+
+    def skill(self, hidden: str) -> str:
+        """The admissible skill (or ``Done``) the model's step stands for."""
+        back = dict(zip(self.request.admissible_skills, self.original.admissible_skills))
+        return back.get(hidden, hidden)
+
+    def constraints(self, hidden: list[str]) -> list[str]:
+        back = dict(zip(self.request.admissible_constraints, self.original.admissible_constraints))
+        return [back[c] for c in hidden]
+
+
 def request_objects(request: PlanRequest) -> list[str]:
     """The objects the request's skills act on (every object of a session has its pick skill)."""
     out = []

@@ -25,7 +25,7 @@ from language.goals import GoalError, mentions, parse_goal
 from schemas.planner import GroundRequest, GroundResponse, PlanRequest, PlanResponse
 from services.common.errors import ServiceError
 from services.planner.backends.base import PlannerBackend
-from services.planner.backends.hf.names import Names
+from services.planner.backends.hf.names import Hidden, Names
 from services.planner.backends.openai import prompts
 from services.planner.backends.openai.endpoint import Budget, Endpoint
 from services.planner.backends.openai.replies import ReplyError, goal_text, parse_reply, parse_short_answer
@@ -33,7 +33,6 @@ from services.planner.backends.openai.structured import goal_schema, plan_schema
 from services.planner.candidates import candidate_instructions
 from services.planner.config import PlannerSettings
 from services.planner.goal_grounding import ground_response, vocabulary_of
-from services.planner.prompt import DONE
 from services.planner.responses import plan_response
 
 PLAN_MARGIN_S = 5.0
@@ -65,16 +64,16 @@ class OpenAIPlanner(PlannerBackend):
         start = time.perf_counter()
         budget = Budget.starting_now(self.settings.openai_timeout_s)
         if self.settings.openai_prompt == "short":
-            hidden = Names.of_request(request).hide_request(request)
-            prompt = prompts.short_plan_prompt(hidden)
+            hidden = Hidden.of(request)  # the fine-tuned model reads slots, not names (hf/names.py)
+            prompt = prompts.short_plan_prompt(hidden.request)
             reply = await self.endpoint.complete(prompt, budget, prompts.SHORT_STOP)
             try:
-                step, constraints = parse_short_answer(reply, hidden.admissible_skills, hidden.admissible_constraints)
+                step, constraints = parse_short_answer(
+                    reply, hidden.request.admissible_skills, hidden.request.admissible_constraints
+                )
             except ReplyError as exc:
                 raise _unusable(f"the answer did not parse: {exc}", reply, budget) from exc
-            skill_of = dict(zip(hidden.admissible_skills, request.admissible_skills)) | {DONE: DONE}
-            phrase_of = dict(zip(hidden.admissible_constraints, request.admissible_constraints))
-            step, constraints = skill_of[step], [phrase_of[c] for c in constraints]
+            step, constraints = hidden.skill(step), hidden.constraints(constraints)
         else:
             step, constraints, prompt = await self._plan_d2(request, budget)
         return plan_response(
