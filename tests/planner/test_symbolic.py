@@ -171,6 +171,28 @@ async def test_obstacle_again_while_turned_turns_further_then_side_steps_and_tur
     ]
 
 
+async def test_an_obstacle_still_ahead_at_a_turns_end_turns_further_before_walking(planner):
+    """DoReMi's step-end check of the turn's own constraint found the way still blocked: walking on
+    would be a walk that nothing monitors into the obstacle."""
+    history = [
+        HistoryEntry(
+            step="Go forward",
+            constraints=[],
+            feedback=[Feedback(kind="violation", text="There is an obstacle in the front")],
+        ),
+        HistoryEntry(
+            step="Turn right",
+            constraints=["no obstacle in the front"],
+            feedback=[Feedback(kind="detector", text="There is an obstacle in the front")],
+        ),
+    ]
+    answer = await planner.plan(request_for("Reach the finish line which is 15m in front of you", history))
+    assert (answer.step, answer.constraints) == ("Turn right", ["no obstacle in the front"])
+    history.append(HistoryEntry(step="Turn right", constraints=["no obstacle in the front"], feedback=[]))
+    answer = await planner.plan(request_for("Reach the finish line which is 15m in front of you", history))
+    assert answer.step == "Go forward" and answer.active_constraints == ["no obstacle in the front"]
+
+
 async def test_without_a_plain_forward_the_task_distance_is_walked(planner):
     request = request_for("Reach the finish line which is 15m in front of you", [])
     request.admissible_skills.remove("Go forward")

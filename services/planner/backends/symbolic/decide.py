@@ -96,9 +96,12 @@ def _obstacle_step(belief: Belief) -> Skill | str:
     back = _turn("left" if heading > 0 else "right")
     if last is None or last.verb not in ("go_forward", "turn"):
         return "forward"
-    if last.verb == "turn":
+    # A turn's step-end check that still sees an obstacle in front (DoReMi's check of the
+    # constraint written with the turn) blocks the way as a stopped walk does: turn further.
+    blocked = belief.last_interrupted or (last.verb == "turn" and belief.obstacle_side is not None)
+    if last.verb == "turn" and not blocked:
         return "forward"
-    if not belief.last_interrupted:
+    if not blocked:
         return DONE if abs(heading) <= 1 else back
     if heading == 0:
         return _turn("left" if belief.obstacle_side == "right" else "right")
