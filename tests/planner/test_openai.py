@@ -335,7 +335,7 @@ async def test_the_short_prompt_is_the_fine_tuned_planners_as_a_text_completion(
     assert r.json()["step"] == "Pick the red block" and r.json()["constraints"] == ["The robot is holding red block"]
     sent = llm.requests[0]
     assert "red" not in sent["prompt"] and sent["prompt"] == prompt_text(names.hide_request(request))
-    assert sent["prompt"].endswith("\nNext:") and sent["stop"] == ["\n"] and sent["temperature"] == 0
+    assert sent["prompt"].endswith("\nNext:") and sent["stop"] == ["\n", "]"] and sent["temperature"] == 0
     assert route.call_count == 1
 
 
@@ -353,6 +353,15 @@ async def test_an_unusable_short_answer_is_a_502_without_a_retry(fake_llm):
     [
         (" Done", ("Done", [])),
         (" Pick the red block []", ("Pick the red block", [])),
+        # cut by the "]" stop sequence, or written on past the list by a model served without it
+        (
+            " Pick the red block [The robot is holding red block",
+            ("Pick the red block", ["The robot is holding red block"]),
+        ),
+        (
+            " Pick the red block [ The robot is holding red block] red block] is on the [ The",
+            ("Pick the red block", ["The robot is holding red block"]),
+        ),
         (
             " Place the red block on the brown block [The red block is on the brown block, The robot is not holding"
             " red block]\n(6) Pick",

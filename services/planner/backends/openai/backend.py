@@ -66,7 +66,7 @@ class OpenAIPlanner(PlannerBackend):
         if self.settings.openai_prompt == "short":
             hidden = Hidden.of(request)  # the fine-tuned model reads slots, not names (hf/names.py)
             prompt = prompts.short_plan_prompt(hidden.request)
-            reply = await self.endpoint.complete(prompt, budget, prompts.SHORT_STOP)
+            reply = await self.endpoint.complete(prompt, budget, prompts.SHORT_PLAN_STOP)
             try:
                 step, constraints = parse_short_answer(
                     reply, hidden.request.admissible_skills, hidden.request.admissible_constraints

@@ -19,6 +19,9 @@ ANSWER_FORMAT = (
 GOAL_FORMAT = "Answer with one line: the task the instruction asks for, written exactly as one of these tasks."
 SHORT_STOP = ["\n"]
 """The short answer is one line; the fine-tuned model would go on with the next entry."""
+SHORT_PLAN_STOP = ["\n", "]"]
+"""A plan's answer ends with its constraint list: the fine-tuned model was trained on the answer
+up to the list's ``]`` and nothing after it, so served freely it writes on past it."""
 
 
 def plan_messages(request: PlanRequest) -> list[dict]:

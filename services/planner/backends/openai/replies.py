@@ -21,7 +21,10 @@ _DECORATION = re.compile(
 )
 _TRAILING = re.compile(r"(?:\s*(?:\*\*|__|`+|[\"'\u201c\u201d\u2018\u2019.,;:!]))+\s*$")
 _CONSTRAINT = re.compile(r"\[\s*constraints?\s*:(?P<body>[^\]]*)\]", re.IGNORECASE)
-_SHORT_ANSWER = re.compile(r"^\s*(?P<step>[^\[\n]*?)\s*(?:\[(?P<body>[^\]]*)\])?\s*$")
+_SHORT_ANSWER = re.compile(r"^\s*(?P<step>[^\[\n]*?)\s*(?:\[(?P<body>[^\]]*)(?:\].*)?)?\s*$")
+"""``<step>`` or ``<step> [<constraints>]``: what follows the list's closing bracket is not read
+(a model served without a stop at the bracket writes on: "[...] o2 block] is on ..."), and a list
+cut at the bracket by the ``]`` stop sequence (``prompts.SHORT_PLAN_STOP``) is whole."""
 
 
 def clean_step(text: str) -> str:
