@@ -19,6 +19,7 @@ are.
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 from language.goals import GoalError, parse_goal
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
@@ -46,8 +47,7 @@ class Names:
                 keys.setdefault(colour, "")
             else:
                 keys.setdefault(obj, kind)
-        pattern = _pattern(tuple(sorted(keys, key=len, reverse=True)))
-        named = [m.group(0).lower() for m in pattern.finditer(instruction)] if keys else []
+        named = [m.group(0).lower() for m in _pattern(tuple(keys)).finditer(instruction)] if keys else []
         ordered = list(dict.fromkeys(named + list(keys)))
         return cls({key: f"o{n}{keys[key]}" for n, key in enumerate(ordered, start=1)})
 
@@ -69,8 +69,7 @@ class Names:
     def hide(self, text: str) -> str:
         if not self.slots:
             return text
-        pattern = _pattern(tuple(sorted(self.slots, key=len, reverse=True)))
-        return pattern.sub(lambda m: self.slots[m.group(0).lower()], text)
+        return _pattern(tuple(self.slots)).sub(lambda m: self.slots[m.group(0).lower()], text)
 
     def show(self, text: str) -> str:
         """``text`` with each slot's word back (what ``hide`` hid; "o2 box" -> "orange box")."""
@@ -101,20 +100,26 @@ class Hidden:
     """A request as the model reads it, and the way back from its answer to the request's texts."""
 
     request: PlanRequest
-    original: PlanRequest
+    skills: dict[str, str]
+    """Each hidden admissible skill -> the request's own text."""
+    phrases: dict[str, str]
+    """Each hidden admissible constraint phrase -> the request's own text."""
 
     @classmethod
     def of(cls, request: PlanRequest) -> "Hidden":
-        return cls(Names.of_request(request).hide_request(request), request)
+        hidden = Names.of_request(request).hide_request(request)
+        return cls(
+            hidden,
+            dict(zip(hidden.admissible_skills, request.admissible_skills)),
+            dict(zip(hidden.admissible_constraints, request.admissible_constraints)),
+        )
 
     def skill(self, hidden: str) -> str:
-        """The admissible skill (or ``Done``) the model's step stands for."""
-        back = dict(zip(self.request.admissible_skills, self.original.admissible_skills))
-        return back.get(hidden, hidden)
+        """The admissible skill (or ``Done``, which names no object) the model's step stands for."""
+        return self.skills.get(hidden, hidden)
 
     def constraints(self, hidden: list[str]) -> list[str]:
-        back = dict(zip(self.request.admissible_constraints, self.original.admissible_constraints))
-        return [back[c] for c in hidden]
+        return [self.phrases[c] for c in hidden]
 
 
 def request_objects(request: PlanRequest) -> list[str]:
@@ -135,12 +140,8 @@ def _split(obj: str) -> tuple[str, str]:
     return obj, ""
 
 
-_PATTERNS: dict[tuple[str, ...], re.Pattern] = {}
-
-
+@lru_cache(maxsize=4096)
 def _pattern(keys: tuple[str, ...]) -> re.Pattern:
-    if keys not in _PATTERNS:
-        if len(_PATTERNS) > 4096:
-            _PATTERNS.clear()
-        _PATTERNS[keys] = re.compile(r"\b(?:" + "|".join(map(re.escape, keys)) + r")\b", re.IGNORECASE)
-    return _PATTERNS[keys]
+    """One alternation of ``keys``, the longest first (so "green apple" is hidden before "green")."""
+    ordered = sorted(keys, key=len, reverse=True)
+    return re.compile(r"\b(?:" + "|".join(map(re.escape, ordered)) + r")\b", re.IGNORECASE)
