@@ -65,3 +65,22 @@ def test_grounding_candidates_are_hidden_with_the_instruction():
         "Pick the o1 block and place it in the fixture",
         "Pick the o2 block and place it in the fixture",
     ]
+
+
+def test_grounding_hides_numbers_by_value_in_the_order_the_instruction_names_them():
+    candidates = [
+        "Reach the finish line which is 9m in front of you",
+        "Reach the finish line which is 12m in front of you",
+        "Reach the finish line which is 15m in front of you",
+    ]
+    for instruction in ("Walk 12 m to the finish line", "walk to the finish, 12.0m ahead"):
+        names = Names.of_candidates(instruction, candidates)
+        assert "n1" in names.hide(instruction) and "12" not in names.hide(instruction)
+        assert [names.hide(c) for c in candidates] == [
+            "Reach the finish line which is n2m in front of you",
+            "Reach the finish line which is n1m in front of you",
+            "Reach the finish line which is n3m in front of you",
+        ]
+        assert names.show(names.hide(candidates[0])) == candidates[0]
+    slot_digits = Names.of_candidates("Put red in the fixture, 2 times", ["Pick the red block and place it in the fixture"])
+    assert slot_digits.hide("Place the red block on the o2 block, 2 m") == "Place the o1 block on the o2 block, n1 m"

@@ -54,6 +54,12 @@ def _stack(colours: list[str]) -> list[Callable[[], str]]:
         lambda: (
             f"Order the blocks into a stack, bottom {c[0]}, top {c[-1]}" + (f", {middle} between" if middle else "")
         ),
+        # Training only (beyond the twelve): the top named before the middle, and top to bottom,
+        # so that the model learns the role words rather than the order of mention.
+        lambda: f"Stack them with {c[-1]} on top and {c[0]} at the bottom" + (f", {middle} in between" if middle else ""),
+        lambda: f"Tower from top to bottom: {', '.join(reversed(c))}",
+        lambda: f"{c[0]} at the bottom, {c[-1]} at the top" + (f", {middle} in the middle" if middle else "") + ", stack them",
+        lambda: f"The highest block is {c[-1]}, the lowest {c[0]}" + (f", and {middle} sit between them" if middle else ""),
     ]
 
 
@@ -136,8 +142,13 @@ TEMPLATES = {
     "move_box": _move_box,
     "prepare_food": _foods,
 }
-# Template index -> split: 0-7 train, 8-9 val, 10-11 test (every family has 12).
+# Template index -> split: 0-7 train, 8-9 val, 10-11 test (every family has 12); any template
+# after the twelfth is for training.
 TEMPLATE_SPLITS = ["train"] * 8 + ["val"] * 2 + ["test"] * 2
+
+
+def template_splits(count: int) -> list[str]:
+    return TEMPLATE_SPLITS + ["train"] * (count - len(TEMPLATE_SPLITS))
 
 _REWRITES: list[tuple[str, Callable[[str], str]]] = [
     ("train", lambda s: s),
@@ -168,7 +179,8 @@ def phrasings(goal: Goal, split: str, rng: random.Random, count: int) -> list[st
     """``count`` phrasings of ``goal`` from the templates and rewritings of ``split`` (the canonical
     instruction is among the training phrasings)."""
     family = goal[0]
-    templates = [t for t, s in zip(TEMPLATES[family](*goal_args(goal)), TEMPLATE_SPLITS) if s == split]
+    every = TEMPLATES[family](*goal_args(goal))
+    templates = [t for t, s in zip(every, template_splits(len(every))) if s == split]
     rewrites = [r for s, r in _REWRITES if s == split]
     base = [t() for t in templates] + ([canonical(goal)] if split == "train" else [])
     return [" ".join(rng.choice(rewrites)(rng.choice(base)).split()) for _ in range(count)]

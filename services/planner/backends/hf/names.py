@@ -13,12 +13,16 @@ construction, and the order of a goal is the order of its slots.
 What a slot stands for: a block's or box's colour word ("teal" in "teal block", so the canonical
 stack instruction's bare colours are hidden too), unless that word is also an object of the
 request (the room's orange and orange box), then the whole name; a food's whole name ("green
-apple"). Places (the fixture, the plate, place A) and distances are not objects and stay as they
-are.
+apple"). Places (the fixture, the plate, place A) are not objects and stay as they are.
+
+Numbers get slots of their own (``n1``, ``n2``, ...) in grounding, where the candidates differ by
+a distance: the model answered "10m" for "9m", "14m" for "12m" when it had to copy the digits, and
+picks "n1m" for the instruction's first number whatever its value. A number's slot stands for its
+value, so "9", "9.0" and "9m" read the same.
 """
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 from language.goals import GoalError, parse_goal
@@ -26,6 +30,8 @@ from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.skills import try_parse_skill
 
 _KINDS = (" block", " box")
+_NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?![\d]|\.\d)")
+"""A number standing on its own or before a unit ("9", "12.5", "9m"), not the digits of a slot."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +40,8 @@ class Names:
 
     slots: dict[str, str]
     """The hidden word (lower case) -> its slot text ("teal" -> "o1", "orange box" -> "o2 box")."""
+    numbers: dict[str, str] = field(default_factory=dict)
+    """A number's value (as ``f"{value:g}"`` writes it) -> its slot ("9" -> "n1"); grounding only."""
 
     @classmethod
     def of(cls, instruction: str, objects: list[str]) -> "Names":
@@ -64,17 +72,22 @@ class Names:
                 objects += parse_goal(candidate).objects
             except GoalError:
                 continue
-        return cls.of(instruction, objects)
+        values = [_value(m) for m in _NUMBER.finditer(" ".join([instruction, *candidates]))]
+        numbers = {value: f"n{n}" for n, value in enumerate(dict.fromkeys(values), start=1)}
+        return cls(cls.of(instruction, objects).slots, numbers)
 
     def hide(self, text: str) -> str:
-        if not self.slots:
-            return text
-        return _pattern(tuple(self.slots)).sub(lambda m: self.slots[m.group(0).lower()], text)
+        if self.slots:
+            text = _pattern(tuple(self.slots)).sub(lambda m: self.slots[m.group(0).lower()], text)
+        if self.numbers:
+            text = _NUMBER.sub(lambda m: self.numbers.get(_value(m), m.group(0)), text)
+        return text
 
     def show(self, text: str) -> str:
-        """``text`` with each slot's word back (what ``hide`` hid; "o2 box" -> "orange box")."""
+        """``text`` with each slot's word or number back (what ``hide`` hid; "o2 box" -> "orange box")."""
         words = {slot.split(" ")[0]: _split(key)[0] if " " in slot else key for key, slot in self.slots.items()}
-        return re.sub(r"\bo\d+\b", lambda m: words.get(m.group(0), m.group(0)), text)
+        words |= {slot: value for value, slot in self.numbers.items()}
+        return re.sub(r"(?<!\w)[on]\d+(?!\d)", lambda m: words.get(m.group(0), m.group(0)), text)
 
     def hide_request(self, request: PlanRequest) -> PlanRequest:
         """The request as the model reads it."""
@@ -130,6 +143,10 @@ def request_objects(request: PlanRequest) -> list[str]:
         if skill is not None and skill.obj:
             out.append(skill.obj)
     return out
+
+
+def _value(match: re.Match) -> str:
+    return f"{float(match.group(0)):g}"
 
 
 def _split(obj: str) -> tuple[str, str]:
