@@ -82,5 +82,7 @@ def test_grounding_hides_numbers_by_value_in_the_order_the_instruction_names_the
             "Reach the finish line which is n3m in front of you",
         ]
         assert names.show(names.hide(candidates[0])) == candidates[0]
-    slot_digits = Names.of_candidates("Put red in the fixture, 2 times", ["Pick the red block and place it in the fixture"])
+    slot_digits = Names.of_candidates(
+        "Put red in the fixture, 2 times", ["Pick the red block and place it in the fixture"]
+    )
     assert slot_digits.hide("Place the red block on the o2 block, 2 m") == "Place the o1 block on the o2 block, n1 m"
