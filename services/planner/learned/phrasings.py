@@ -56,10 +56,18 @@ def _stack(colours: list[str]) -> list[Callable[[], str]]:
         ),
         # Training only (beyond the twelve): the top named before the middle, and top to bottom,
         # so that the model learns the role words rather than the order of mention.
-        lambda: f"Stack them with {c[-1]} on top and {c[0]} at the bottom" + (f", {middle} in between" if middle else ""),
+        lambda: (
+            f"Stack them with {c[-1]} on top and {c[0]} at the bottom" + (f", {middle} in between" if middle else "")
+        ),
         lambda: f"Tower from top to bottom: {', '.join(reversed(c))}",
-        lambda: f"{c[0]} at the bottom, {c[-1]} at the top" + (f", {middle} in the middle" if middle else "") + ", stack them",
-        lambda: f"The highest block is {c[-1]}, the lowest {c[0]}" + (f", and {middle} sit between them" if middle else ""),
+        lambda: (
+            f"{c[0]} at the bottom, {c[-1]} at the top"
+            + (f", {middle} in the middle" if middle else "")
+            + ", stack them"
+        ),
+        lambda: (
+            f"The highest block is {c[-1]}, the lowest {c[0]}" + (f", and {middle} sit between them" if middle else "")
+        ),
     ]
 
 
@@ -149,6 +157,7 @@ TEMPLATE_SPLITS = ["train"] * 8 + ["val"] * 2 + ["test"] * 2
 
 def template_splits(count: int) -> list[str]:
     return TEMPLATE_SPLITS + ["train"] * (count - len(TEMPLATE_SPLITS))
+
 
 _REWRITES: list[tuple[str, Callable[[str], str]]] = [
     ("train", lambda s: s),

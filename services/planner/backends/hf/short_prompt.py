@@ -3,7 +3,7 @@
     Task: <canonical instruction>.
     (1) <step> [V: <violation>] [D: <detector report>] [S: <success answer>]
     ...
-    State: <what the history says holds now: towers bottom first, then the other relations>
+    State: <what the history says holds now: towers bottom first, the other relations, free objects>
     Next: <step> [<constraint>, <constraint>]
 
 The task line and the history entries only ever grow, so a planner keeps them as a KV cache and
@@ -13,13 +13,16 @@ state is the belief replayed from the history by the planner's shared reading of
 way it faces. Every piece is tokenised on its own and the pieces are concatenated, so the tokens a
 model was trained on are exactly those the planner feeds it.
 
-Grounding examples read ``Instruction: <free-form text>`` then ``Goal:`` and the canonical
-instruction, ended by the end-of-sequence token.
+Grounding examples read ``Instruction: <free-form text, in lower case>`` then ``Goal:`` and the
+canonical instruction, ended by the end-of-sequence token. Lower case because case carries no goal:
+"COULD YOU PUT o1 IN THE FIXTURE" grounded to a stack before it (val 75.7 % of phrasings against
+98.7 % read in lower case, the same adapter).
 """
 
 from functools import lru_cache
 
 from schemas.planner import HistoryEntry, PlanRequest
+from services.planner.backends.hf.names import request_objects
 from services.planner.backends.symbolic.belief import Belief, replay
 from services.planner.prompt import DONE
 
@@ -50,11 +53,15 @@ def towers(relations: list[tuple[str, str, str]]) -> list[list[str]]:
     return out
 
 
-def describe(belief: Belief, obstacle_course: bool) -> str:
+def describe(belief: Belief, obstacle_course: bool, objects: list[str] = ()) -> str:
+    """The belief as one line; ``objects`` (the request's pickable objects) that are neither held
+    nor believed anywhere are listed as free, so the line names every object, not only the moved."""
     parts = [f"holding {belief.holding}" if belief.holding else "hand empty"]
     held = [key for key, value in sorted(belief.relations.items()) if value]
     parts += [f"tower {', '.join(tower)}" for tower in towers(held)]
     parts += [f"{x} {rel} {y}" for rel, x, y in held if not (rel == "on" and y.endswith(" block"))]
+    placed = {x for _, x, _ in held} | {y for _, _, y in held} | {belief.holding}
+    parts += [f"free {obj}" for obj in dict.fromkeys(objects) if obj not in placed]
     if belief.near:
         parts.append(f"near {belief.near}")
     parts += [f"unreachable {obj}" for obj in sorted(belief.unreachable)]
@@ -67,7 +74,8 @@ def describe(belief: Belief, obstacle_course: bool) -> str:
 
 def state_line(request: PlanRequest) -> str:
     obstacle_course = any(s.lower().startswith("go forward") for s in request.admissible_skills)
-    return f"\nState: {describe(replay(request.history), obstacle_course)}\nNext:"
+    objects = request_objects(request)
+    return f"\nState: {describe(replay(request.history), obstacle_course, objects)}\nNext:"
 
 
 def step_text(step: str) -> str:
@@ -75,7 +83,7 @@ def step_text(step: str) -> str:
 
 
 def grounding_prompt(instruction: str) -> str:
-    return f"Instruction: {' '.join(instruction.split())}\nGoal:"
+    return f"Instruction: {' '.join(instruction.lower().split())}\nGoal:"
 
 
 class Pieces:
