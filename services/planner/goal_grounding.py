@@ -3,13 +3,27 @@
 
 import time
 
-from language.goals import Goal, check_grounding, from_wire, to_wire
+from language.goals import Goal, GoalError, check_grounding, from_wire, mentions, to_wire
 from language.scenes import SceneVocabulary
 from schemas.planner import GroundRequest, GroundResponse
+from services.planner.candidates import candidate_instructions
 
 
 def vocabulary_of(request: GroundRequest) -> SceneVocabulary:
     return SceneVocabulary(request.scene, tuple(request.objects), tuple(request.places))
+
+
+def model_candidates(request: GroundRequest) -> list[str]:
+    """The canonical instructions a language model grounds ``request`` into (``candidates.py``):
+    the goals of the expected task (or every task of the scene) over the objects the instruction
+    mentions, or over all the scene's when it mentions none. Raises ``GoalError`` when there are none."""
+    vocabulary = vocabulary_of(request)
+    named = [m.name for m in mentions(request.instruction, vocabulary) if m.known]
+    families = [request.task] if request.task else None
+    candidates = list(candidate_instructions(vocabulary, families=families, among=named or None))
+    if not candidates:
+        raise GoalError(f"the {request.scene} scene's objects allow no goal of {request.task or 'any task'}")
+    return candidates
 
 
 def ground_response(

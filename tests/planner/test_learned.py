@@ -399,3 +399,63 @@ def test_the_committed_adapter_serves_the_layers_it_was_trained_on_and_plans_a_f
     )
     step, active, _ = planner.learned.plan(request)
     assert (step, active) == ("Pick the red block", ["The robot is holding red block"])
+
+
+@pytest.fixture(scope="module")
+def committed():
+    """SmolLM2 as packaged with the committed adapter (``hf_adapter=auto``), loaded once."""
+    from services.planner.backends.hf import HFPlanner
+
+    return HFPlanner(PlannerSettings(backend="hf"))
+
+
+def _ground_request(instruction: str, task: str | None):
+    from language.scenes import scene_vocabulary
+    from schemas.planner import GroundRequest
+
+    room = task in ("move_box", "prepare_food", "obstacle_avoidance")
+    words = scene_vocabulary("room" if room else "tabletop")
+    return GroundRequest(
+        instruction=instruction, scene=words.scene, task=task, objects=list(words.objects), places=list(words.places)
+    )
+
+
+@pytest.mark.parametrize(
+    ("instruction", "task", "canonical"),
+    [
+        ("Stack the blocks so that blue is at the bottom, then red, then green on top.", "stack_in_order",
+         "Stack blocks in the order of blue, red, and green"),
+        ("Could you place the yellow block into the fixture?", "pick_place",
+         "Pick the yellow block and place it in the fixture"),
+        ("Walk to the finish line 12 m ahead", "obstacle_avoidance",
+         "Reach the finish line which is 12m in front of you"),
+    ],
+)  # fmt: skip
+async def test_the_fine_tuned_model_grounds_and_the_rules_check_it(committed, instruction, task, canonical):
+    answer = await committed.ground(_ground_request(instruction, task))
+    assert (answer.grounded_by, answer.instruction) == ("model", canonical)
+
+
+async def test_a_goal_the_model_and_the_rules_read_differently_is_refused_as_read_two_ways(committed, monkeypatch):
+    from language.goals import GoalError
+
+    wrong = "Stack blocks in the order of green, red, and blue"
+    monkeypatch.setattr(committed, "ground_instruction", lambda instruction, candidates: (wrong, 0.9))
+    with pytest.raises(GoalError, match="reads two ways"):
+        await committed.ground(_ground_request("Stack blocks in the order of blue, red, and green", None))
+
+
+async def test_what_the_rules_refuse_never_reaches_the_model(committed, monkeypatch):
+    from language.goals import GoalError
+
+    def unexpected(instruction, candidates):
+        raise AssertionError("the model was asked to ground an instruction the rules refuse")
+
+    monkeypatch.setattr(committed, "ground_instruction", unexpected)
+    for instruction, task, reason in [
+        ("Stack blocks in the order of violet, red, and green", "stack_in_order", "has no violet"),
+        ("Put the red block and the green block on the blue block", "stack_in_order", "order is ambiguous"),
+        ("Move the red box from place A to place B", "stack_in_order", "asks for move_box"),
+    ]:
+        with pytest.raises(GoalError, match=reason):
+            await committed.ground(_ground_request(instruction, task))

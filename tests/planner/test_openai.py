@@ -438,4 +438,4 @@ async def test_ground_with_the_short_prompt_reads_the_fine_tuned_planners_goal_l
     assert r.status_code == 200, r.text
     assert r.json()["grounded_by"] == "model"
     assert r.json()["instruction"] == "Pick the blue block and place it in the fixture"
-    assert llm.requests[0]["prompt"] == "Instruction: Could you drop the o1 one into the fixture?\nGoal:"
+    assert llm.requests[0]["prompt"] == "Instruction: could you drop the o1 one into the fixture?\nGoal:"

@@ -18,12 +18,15 @@ import asyncio
 import threading
 import time
 
-from schemas.planner import CandidateScore, PlanRequest, PlanResponse
+from language.goals import GoalError, canonical_instruction, check_grounding, parse_goal
+from schemas.planner import CandidateScore, GroundRequest, GroundResponse, PlanRequest, PlanResponse
 from services.planner.backends.base import PlannerBackend
 from services.planner.backends.hf.names import Hidden
 from services.planner.backends.hf.short_prompt import prompt_text
 from services.planner.config import PlannerSettings
+from services.planner.goal_grounding import ground_response, model_candidates, vocabulary_of
 from services.planner.grounding import phrase_conflicts
+from services.planner.paraphrase import ground_by_rules
 from services.planner.prompt import DONE, render_task, static_prefix
 from services.planner.responses import plan_response
 
@@ -103,6 +106,31 @@ class HFPlanner(PlannerBackend):
         state = run_prefix(self.model, step_ids + self._open_constraints, prompt_state)
         limits = DecodeLimits(self.settings.hf_max_constraints, self.settings.hf_max_constraint_tokens)
         return decode_constraints(self.model, state, trie, self._separator, self._end, limits)
+
+    async def ground(self, request: GroundRequest) -> GroundResponse:
+        """With the fine-tuned adapter, the model grounds: it names one of the scene's candidate
+        canonical instructions (``goal_grounding.model_candidates``) by decoding constrained to them,
+        with the objects' names and the numbers behind slots (``names.py``). The paraphrase rules
+        read the instruction too and are its check: what they refuse (an object the scene lacks, an
+        ambiguous order, another task) is refused with their reason, and a goal they read otherwise
+        is refused as read two ways, so no episode starts on a goal one reading disputes.
+        ``hf_ground=rules`` (or no adapter): the rules alone, as for every backend."""
+        if not self.fine_tuned or self.settings.hf_ground == "rules":
+            return await super().ground(request)
+        start = time.perf_counter()
+        vocabulary = vocabulary_of(request)
+        by_rules = ground_by_rules(request.instruction, vocabulary)
+        check_grounding(request.instruction, by_rules, vocabulary, request.task)
+        text, _ = await asyncio.to_thread(self.ground_instruction, request.instruction, model_candidates(request))
+        goal = parse_goal(text)
+        if goal != by_rules:
+            raise GoalError(
+                f"the instruction reads two ways: {text!r} to the planner's model and "
+                f"{canonical_instruction(by_rules)!r} to the paraphrase rules; say it more plainly"
+            )
+        return ground_response(
+            request, goal, backend=self.name, model=self.model_id, started=start, grounded_by="model"
+        )
 
     def ground_instruction(self, instruction: str, candidates: list[str]) -> tuple[str, float]:
         """The candidate canonical instruction a free-form one means, with the model's probability of it."""

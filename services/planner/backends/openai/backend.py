@@ -21,7 +21,7 @@ import time
 
 import httpx
 
-from language.goals import GoalError, mentions, parse_goal
+from language.goals import GoalError, parse_goal
 from schemas.planner import GroundRequest, GroundResponse, PlanRequest, PlanResponse
 from services.common.errors import ServiceError
 from services.planner.backends.base import PlannerBackend
@@ -30,9 +30,8 @@ from services.planner.backends.openai import prompts
 from services.planner.backends.openai.endpoint import Budget, Endpoint
 from services.planner.backends.openai.replies import ReplyError, goal_text, parse_reply, parse_short_answer
 from services.planner.backends.openai.structured import goal_schema, plan_schema
-from services.planner.candidates import candidate_instructions
 from services.planner.config import PlannerSettings
-from services.planner.goal_grounding import ground_response, vocabulary_of
+from services.planner.goal_grounding import ground_response, model_candidates
 from services.planner.responses import plan_response
 
 PLAN_MARGIN_S = 5.0
@@ -122,12 +121,7 @@ class OpenAIPlanner(PlannerBackend):
         if self.settings.openai_ground == "rules":
             return await super().ground(request)
         start = time.perf_counter()
-        vocabulary = vocabulary_of(request)
-        named = [m.name for m in mentions(request.instruction, vocabulary) if m.known]
-        families = [request.task] if request.task else None
-        candidates = list(candidate_instructions(vocabulary, families=families, among=named or None))
-        if not candidates:
-            raise GoalError(f"the {request.scene} scene's objects allow no goal of {request.task or 'any task'}")
+        candidates = model_candidates(request)
         budget = Budget.starting_now(self.settings.openai_timeout_s)
         if self.settings.openai_prompt == "short":
             names = Names.of_candidates(request.instruction, candidates)
