@@ -86,3 +86,23 @@ def test_grounding_hides_numbers_by_value_in_the_order_the_instruction_names_the
         "Put red in the fixture, 2 times", ["Pick the red block and place it in the fixture"]
     )
     assert slot_digits.hide("Place the red block on the o2 block, 2 m") == "Place the o1 block on the o2 block, n1 m"
+
+
+def test_the_model_reads_only_the_objects_its_task_names():
+    """The sim's scene has spare blocks; the fine-tuned model learnt on the task's own objects, so
+    the skills and constraints naming a spare block are left out of what it reads."""
+    from services.planner.backends.hf.names import Hidden
+
+    instruction = "Stack blocks in the order of blue, and red"
+    skills, constraints = vocabulary(parse_goal("Stack blocks in the order of blue, red, and pink"))
+    request = PlanRequest(
+        instruction=instruction, scene="tabletop", admissible_skills=skills, admissible_constraints=constraints
+    )
+    hidden = Hidden.of(request)
+    assert "Pick the pink block" in skills and "Place the red block on the pink block" in skills
+    assert hidden.request.admissible_skills == ["Pick the o1 block", "Pick the o2 block"] + [
+        s for s in hidden.request.admissible_skills if s.startswith("Place")
+    ]
+    assert not any("o3" in text for text in hidden.request.admissible_skills + hidden.request.admissible_constraints)
+    assert hidden.skill("Place the o2 block on the o1 block") == "Place the red block on the blue block"
+    assert "The robot is holding red block" in hidden.constraints(["The robot is holding o2 block"])

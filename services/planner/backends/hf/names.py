@@ -27,6 +27,7 @@ from functools import lru_cache
 
 from language.goals import GoalError, parse_goal
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
+from services.planner.constraint_sets import try_parse
 from services.planner.skills import try_parse_skill
 
 _KINDS = (" block", " box")
@@ -120,11 +121,12 @@ class Hidden:
 
     @classmethod
     def of(cls, request: PlanRequest) -> "Hidden":
-        hidden = Names.of_request(request).hide_request(request)
+        scoped = task_scope(request)
+        hidden = Names.of_request(scoped).hide_request(scoped)
         return cls(
             hidden,
-            dict(zip(hidden.admissible_skills, request.admissible_skills)),
-            dict(zip(hidden.admissible_constraints, request.admissible_constraints)),
+            dict(zip(hidden.admissible_skills, scoped.admissible_skills)),
+            dict(zip(hidden.admissible_constraints, scoped.admissible_constraints)),
         )
 
     def skill(self, hidden: str) -> str:
@@ -133,6 +135,38 @@ class Hidden:
 
     def constraints(self, hidden: list[str]) -> list[str]:
         return [self.phrases[c] for c in hidden]
+
+
+def task_scope(request: PlanRequest) -> PlanRequest:
+    """The request without the admissible skills and constraints that name a scene object the task
+    does not (the tabletop's extra blocks, the room's other foods and boxes). The fine-tuned model
+    learnt on the task's own objects (``learned/dataset.py``), none of the five tasks needs another,
+    and given two spare blocks it placed one it was not holding. A request whose instruction is no
+    canonical goal is left whole."""
+    try:
+        named = set(parse_goal(request.instruction).objects)
+    except GoalError:
+        return request
+    others = set(request_objects(request)) - named
+    if not others:
+        return request
+
+    def foreign(objects) -> bool:
+        return any(o in others for o in objects if o)
+
+    skills = [s for s in request.admissible_skills if not foreign(_skill_objects(s))]
+    phrases = [c for c in request.admissible_constraints if not foreign(_constraint_objects(c))]
+    return request.model_copy(update={"admissible_skills": skills, "admissible_constraints": phrases})
+
+
+def _skill_objects(text: str) -> tuple:
+    skill = try_parse_skill(text)
+    return () if skill is None else (skill.obj, skill.target)
+
+
+def _constraint_objects(text: str) -> tuple:
+    predicate = try_parse(text)
+    return () if predicate is None else tuple(predicate.args)
 
 
 def request_objects(request: PlanRequest) -> list[str]:
