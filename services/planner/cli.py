@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     plan = subparsers.add_parser("plan", help="plan the next step (or the whole task) with the planner service")
     plan.add_argument("--instruction", required=True, help="e.g. 'Stack blocks in the order of blue, red, and green'")
     plan.add_argument("--history-file", type=Path, help="JSON list of history entries ({step, constraints, feedback})")
-    plan.add_argument("--backend", help="planner backend (in-process only; default: PLANNER_BACKEND or symbolic)")
+    plan.add_argument("--backend", help="planner backend (in-process only; default: PLANNER_BACKEND or hf)")
     add_openai_arguments(plan)
     plan.add_argument("--scene", choices=["tabletop", "room"], help="default: the scene the instruction grounds in")
     plan.add_argument(

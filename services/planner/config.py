@@ -18,7 +18,12 @@ class PlannerSettings(ServiceSettings):
     model_config = SettingsConfigDict(env_prefix="PLANNER_", extra="forbid", validate_default=True)
 
     port: int = Field(default=8101, ge=1, le=65535)
-    backend: str = Field(default="symbolic", description="Planner backend: " + ", ".join(REGISTRY.names()))
+    backend: str = Field(
+        default="hf",
+        description="Planner backend: "
+        + ", ".join(REGISTRY.names())
+        + " (hf: SmolLM2 with the committed LoRA adapter; symbolic: the rules it was trained on)",
+    )
     include_prompt: bool = Field(default=False, description="Return the prompt the backend saw in every response.")
 
     hf_model: str = Field(

@@ -21,7 +21,7 @@ canonical instruction, ended by the end-of-sequence token. Lower case because ca
 
 from functools import lru_cache
 
-from schemas.planner import HistoryEntry, PlanRequest
+from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.backends.hf.names import request_objects
 from services.planner.backends.symbolic.belief import Belief, replay
 from services.planner.prompt import DONE
@@ -33,8 +33,23 @@ def task_line(instruction: str) -> str:
     return f"Task: {instruction.strip().rstrip('.')}."
 
 
+def read_feedback(entry: HistoryEntry) -> list[Feedback]:
+    """The feedback the model reads: violations, detector reports and the success answers that say
+    no, as ``learned/world.py`` reports them in training. Not Inner Monologue's scene descriptions
+    (given them, the model read "The brown block is on the table" as a stack finished and "near the
+    strawberry" as a food still to fetch) nor its success answers that say yes (a step that ran to
+    its end is believed done anyway; given a "yes" after every step, it fetched a food already on
+    the plate). So the fine-tuned planner grounds Inner Monologue in its failed success checks, in
+    the history and in the state line alike."""
+    return [f for f in entry.feedback if f.kind != "scene" and not (f.kind == "success" and _says_yes(f.text))]
+
+
+def _says_yes(text: str) -> bool:
+    return text.strip().lower().rstrip(".").startswith("yes")
+
+
 def entry_line(number: int, entry: HistoryEntry) -> str:
-    feedback = "".join(f" [{LABELS[f.kind]}: {f.text}]" for f in entry.feedback)
+    feedback = "".join(f" [{LABELS[f.kind]}: {f.text}]" for f in read_feedback(entry))
     return f"\n({number}) {entry.step}{feedback}"
 
 
@@ -75,7 +90,8 @@ def describe(belief: Belief, obstacle_course: bool, objects: list[str] = ()) -> 
 def state_line(request: PlanRequest) -> str:
     obstacle_course = any(s.lower().startswith("go forward") for s in request.admissible_skills)
     objects = request_objects(request)
-    return f"\nState: {describe(replay(request.history), obstacle_course, objects)}\nNext:"
+    history = [entry.model_copy(update={"feedback": read_feedback(entry)}) for entry in request.history]
+    return f"\nState: {describe(replay(history), obstacle_course, objects)}\nNext:"
 
 
 def step_text(step: str) -> str:
