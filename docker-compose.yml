@@ -1,6 +1,7 @@
 # The four DoReMi services (docs/design.md "Backends"). `docker compose up` starts them; the orchestrator waits
 # until the planner, detector and sim report ready. Choose backends with env variables, e.g.
 #   PLANNER_BACKEND=hf PLANNER_HF_MODEL=lmsys/vicuna-13b-v1.5 DETECTOR_BACKEND=blip2 docker compose up
+#   PLANNER_BACKEND=symbolic docker compose up   # the rule planner the default hf adapter was trained on
 # Ports, commands and variables here must agree with the Settings classes
 # (tests/foundation/test_compose.py checks that).
 #
@@ -27,7 +28,8 @@ services:
       PLANNER_PORT: "8101"
       PLANNER_TOKENS_FILE: /run/secrets/service_tokens
       PLANNER_TRUSTED_HOSTS: planner,127.0.0.1
-      PLANNER_BACKEND: ${PLANNER_BACKEND:-symbolic}
+      PLANNER_BACKEND: ${PLANNER_BACKEND:-hf}
+      PLANNER_HF_CACHE_DIR: /cache/planner
       PLANNER_THREADS: ${PLANNER_THREADS:-1}
     networks: [internal]
     secrets: [service_tokens]

@@ -95,6 +95,30 @@ def test_cli_run_prints_the_result_as_json(capsys):
     assert all({"skill", "constraints", "outcome"} <= set(step) for step in result["steps"])
 
 
+def test_the_demo_episode_runs_on_the_default_planner_the_fine_tuned_smollm2(capsys, monkeypatch):
+    """``make demo``'s episode on the embedded defaults: the hf planner with the committed adapter
+    (not the symbolic rules this suite pins elsewhere), the compact detector, realtime clock."""
+    from services.planner.config import PlannerSettings
+
+    monkeypatch.delenv("PLANNER_BACKEND", raising=False)
+    assert PlannerSettings().backend == "hf" and PlannerSettings().hf_adapter == "auto"
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    instruction = "Stack blocks in the order of blue, red, and green"
+    args = parser.parse_args(
+        ["run", "--task", "stack_in_order", "--instruction", instruction, "--policy", "doremi", "--seed", "18"]
+        + ["--drop-p", "0.3", "--json"]
+    )
+    code = args.func(args)
+    result = json.loads(capsys.readouterr().out)
+    assert code == 0 and result["success"], result["ended_reason"]
+    assert result["violations"], "seed 18 drops the red block: the episode recovers from a violation"
+    assert [s["skill"] for s in result["steps"]][-2:] == [
+        "Pick the green block",
+        "Place the green block on the red block",
+    ]
+
+
 def test_cli_refuses_a_bad_task():
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())

@@ -459,3 +459,33 @@ async def test_what_the_rules_refuse_never_reaches_the_model(committed, monkeypa
     ]:
         with pytest.raises(GoalError, match=reason):
             await committed.ground(_ground_request(instruction, task))
+
+
+def test_the_model_reads_inner_monologues_failed_checks_but_not_its_scene_descriptions_or_yes():
+    """Training histories carry violations, detector reports and 'no' answers only; an Inner
+    Monologue history reads the same once its scene descriptions and 'yes' answers are left out."""
+    from services.planner.backends.hf.short_prompt import prompt_text
+
+    instruction = "Stack blocks in the order of brown, gray, and yellow"
+    skills, constraints = vocabulary(parse_goal(instruction))
+
+    def request(history):
+        return PlanRequest(
+            instruction=instruction,
+            scene="tabletop",
+            admissible_skills=skills,
+            admissible_constraints=constraints,
+            history=history,
+        )
+
+    scene = Feedback(kind="scene", text="The brown block is on the table, The yellow block is on the table")
+    im = [
+        HistoryEntry(step="Pick the gray block", feedback=[Feedback(kind="success", text="yes"), scene]),
+        HistoryEntry(step="Place the gray block on the brown block", feedback=[Feedback(kind="success", text="no")]),
+    ]
+    plain = [
+        HistoryEntry(step="Pick the gray block"),
+        HistoryEntry(step="Place the gray block on the brown block", feedback=[Feedback(kind="success", text="no")]),
+    ]
+    assert prompt_text(request(im)) == prompt_text(request(plain))
+    assert "[S: no]" in prompt_text(request(im)) and "free yellow block" in prompt_text(request(im))
