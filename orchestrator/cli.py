@@ -63,9 +63,7 @@ def add_task_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_backend_arguments(group) -> None:
-    group.add_argument(
-        "--planner-backend", help="backend of an in-process planner (default: PLANNER_BACKEND or hf)"
-    )
+    group.add_argument("--planner-backend", help="backend of an in-process planner (default: PLANNER_BACKEND or hf)")
     group.add_argument(
         "--detector-backend", help="backend of an in-process detector (default: DETECTOR_BACKEND or compact)"
     )

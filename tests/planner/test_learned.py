@@ -237,8 +237,7 @@ def _episode(length: int) -> list[HistoryEntry]:
     return out
 
 
-def _request(history) -> PlanRequest:
-    instruction = "Stack blocks in the order of blue, red, and green"
+def _request(history, instruction: str = "Stack blocks in the order of blue, red, and green") -> PlanRequest:
     skills, constraints = vocabulary(parse_goal(instruction))
     return PlanRequest(
         instruction=instruction,
@@ -466,17 +465,8 @@ def test_the_model_reads_inner_monologues_failed_checks_but_not_its_scene_descri
     Monologue history reads the same once its scene descriptions and 'yes' answers are left out."""
     from services.planner.backends.hf.short_prompt import prompt_text
 
-    instruction = "Stack blocks in the order of brown, gray, and yellow"
-    skills, constraints = vocabulary(parse_goal(instruction))
-
     def request(history):
-        return PlanRequest(
-            instruction=instruction,
-            scene="tabletop",
-            admissible_skills=skills,
-            admissible_constraints=constraints,
-            history=history,
-        )
+        return _request(history, "Stack blocks in the order of brown, gray, and yellow")
 
     scene = Feedback(kind="scene", text="The brown block is on the table, The yellow block is on the table")
     im = [
