@@ -2,6 +2,7 @@
 
 import importlib
 import json
+import os
 import shlex
 import subprocess
 from pathlib import Path
@@ -26,8 +27,11 @@ CONFIG_MODULES = {
 
 
 def _compose(*args: str, file: Path = COMPOSE_FILE) -> subprocess.CompletedProcess:
+    """The compose binary on the file as a user's shell reads it: without the service variables
+    this suite sets for itself (tests/conftest.py pins PLANNER_BACKEND)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PLANNER_", "DETECTOR_", "SIM_", "ORCH_"))}
     return subprocess.run(
-        [str(COMPOSE_BIN), "-f", str(file), *args], capture_output=True, text=True, timeout=60, cwd=ROOT
+        [str(COMPOSE_BIN), "-f", str(file), *args], capture_output=True, text=True, timeout=60, cwd=ROOT, env=env
     )
 
 
