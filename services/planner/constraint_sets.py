@@ -21,7 +21,7 @@ import re
 
 from language import ConstraintParseError, Predicate, Skill, SkillParseError, parse_constraint, parse_skill
 from language.goals import GoalError, parse_goal
-from schemas.planner import HistoryEntry
+from schemas.planner import Feedback, HistoryEntry
 
 MISALIGNMENT_KINDS = ("violation", "detector")
 # The room sim says an object is out of reach in two ways: refusing a pick before it starts
@@ -97,11 +97,14 @@ def place_released(entry: HistoryEntry, skill: Skill | None) -> str | None:
     return skill.obj
 
 
+def failed_check(feedback: Feedback) -> bool:
+    """A success detector's answer that the step failed ("no", "no, <reason>")."""
+    return feedback.kind == "success" and feedback.text.strip().lower().startswith("no")
+
+
 def interrupted(entry: HistoryEntry) -> bool:
     """A step stopped by a misalignment, or judged failed by a success detector."""
-    return bool(misalignments(entry)) or any(
-        f.kind == "success" and f.text.strip().lower().startswith("no") for f in entry.feedback
-    )
+    return bool(misalignments(entry)) or any(failed_check(f) for f in entry.feedback)
 
 
 def contradicts(a: Predicate, b: Predicate) -> bool:

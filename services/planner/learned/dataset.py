@@ -26,6 +26,7 @@ from language.goals import FOODS as FOOD_NAMES
 from schemas.planner import HistoryEntry, PlanRequest
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
+from services.planner.constraint_sets import failed_check
 from services.planner.learned.phrasings import Goal, candidate_goals, canonical, phrasings
 from services.planner.learned.world import Disturbances, World
 from services.planner.tasks import vocabulary
@@ -125,7 +126,7 @@ def _after_kind(entry: HistoryEntry | None) -> str | None:
     for f in entry.feedback:
         if f.kind in ("violation", "detector"):
             return f.kind
-        if f.kind == "success" and f.text.strip().lower().startswith("no"):
+        if failed_check(f):
             return "refused" if "," in f.text else "failed_check"
     return None
 

@@ -24,6 +24,7 @@ from functools import lru_cache
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.backends.hf.names import request_objects
 from services.planner.backends.symbolic.belief import Belief, replay
+from services.planner.constraint_sets import failed_check
 from services.planner.prompt import DONE
 
 LABELS = {"violation": "V", "detector": "D", "success": "S", "scene": "Scene"}
@@ -41,11 +42,7 @@ def read_feedback(entry: HistoryEntry) -> list[Feedback]:
     its end is believed done anyway; given a "yes" after every step, it fetched a food already on
     the plate). So the fine-tuned planner grounds Inner Monologue in its failed success checks, in
     the history and in the state line alike."""
-    return [f for f in entry.feedback if f.kind != "scene" and not (f.kind == "success" and _says_yes(f.text))]
-
-
-def _says_yes(text: str) -> bool:
-    return text.strip().lower().rstrip(".").startswith("yes")
+    return [f for f in entry.feedback if f.kind not in ("scene", "success") or failed_check(f)]
 
 
 def entry_line(number: int, entry: HistoryEntry) -> str:
