@@ -479,3 +479,25 @@ def test_the_model_reads_inner_monologues_failed_checks_but_not_its_scene_descri
     ]
     assert prompt_text(request(im)) == prompt_text(request(plain))
     assert "[S: no]" in prompt_text(request(im)) and "free yellow block" in prompt_text(request(im))
+
+
+def test_a_block_an_inner_monologue_scene_reports_knocked_off_stands_free_on_the_state_line():
+    """The history lines leave the scene out, the state line keeps what it reports: Table 1's
+    2-3 cm place noise knocks the blue block off the green one while gray is placed on it."""
+    from services.planner.backends.hf.short_prompt import prompt_text, state_line
+
+    knocked_off = Feedback(
+        kind="scene",
+        text="The green block is on the table, The blue block is on the table, The gray block is on the table",
+    )
+    history = [
+        HistoryEntry(step="Pick the blue block"),
+        HistoryEntry(step="Place the blue block on the green block"),
+        HistoryEntry(step="Pick the gray block"),
+        HistoryEntry(step="Place the gray block on the blue block", feedback=[knocked_off]),
+    ]
+    request = _request(history, "Stack blocks in the order of green, blue, and gray")
+    line = state_line(request)
+    assert "tower" not in line and "on table" not in line
+    assert all(f"free {c} block" in line for c in ("green", "blue", "gray"))
+    assert "Scene" not in prompt_text(request) and "is on the table" not in prompt_text(request)

@@ -21,6 +21,7 @@ canonical instruction, ended by the end-of-sequence token. Lower case because ca
 
 from functools import lru_cache
 
+from language.scenes import TABLE
 from schemas.planner import Feedback, HistoryEntry, PlanRequest
 from services.planner.backends.hf.names import request_objects
 from services.planner.backends.symbolic.belief import Belief, replay
@@ -40,8 +41,8 @@ def read_feedback(entry: HistoryEntry) -> list[Feedback]:
     (given them, the model read "The brown block is on the table" as a stack finished and "near the
     strawberry" as a food still to fetch) nor its success answers that say yes (a step that ran to
     its end is believed done anyway; given a "yes" after every step, it fetched a food already on
-    the plate). So the fine-tuned planner grounds Inner Monologue in its failed success checks, in
-    the history and in the state line alike."""
+    the plate). So the history lines ground Inner Monologue in its failed success checks; what its
+    scene descriptions report reaches the model through the state line (``state_line``)."""
     return [f for f in entry.feedback if f.kind not in ("scene", "success") or failed_check(f)]
 
 
@@ -67,9 +68,11 @@ def towers(relations: list[tuple[str, str, str]]) -> list[list[str]]:
 
 def describe(belief: Belief, obstacle_course: bool, objects: list[str] = ()) -> str:
     """The belief as one line; ``objects`` (the request's pickable objects) that are neither held
-    nor believed anywhere are listed as free, so the line names every object, not only the moved."""
+    nor believed anywhere are listed as free, so the line names every object, not only the moved.
+    An object on the table stands nowhere the task asks for, so it is free too: one word for a
+    block never moved, one put down and one an Inner Monologue scene reports knocked off."""
     parts = [f"holding {belief.holding}" if belief.holding else "hand empty"]
-    held = [key for key, value in sorted(belief.relations.items()) if value]
+    held = [key for key, value in sorted(belief.relations.items()) if value and key[2] != TABLE]
     parts += [f"tower {', '.join(tower)}" for tower in towers(held)]
     parts += [f"{x} {rel} {y}" for rel, x, y in held if not (rel == "on" and y.endswith(" block"))]
     placed = {x for _, x, _ in held} | {y for _, _, y in held} | {belief.holding}
@@ -85,10 +88,13 @@ def describe(belief: Belief, obstacle_course: bool, objects: list[str] = ()) -> 
 
 
 def state_line(request: PlanRequest) -> str:
+    """The belief replayed from the whole history, as the rule planner replays it: the history
+    lines leave Inner Monologue's scene descriptions out (``read_feedback``), the state line keeps
+    what they report (a block knocked off its tower stands free), so the model reads IM's scene in
+    the one form it learnt, the state."""
     obstacle_course = any(s.lower().startswith("go forward") for s in request.admissible_skills)
     objects = request_objects(request)
-    history = [entry.model_copy(update={"feedback": read_feedback(entry)}) for entry in request.history]
-    return f"\nState: {describe(replay(history), obstacle_course, objects)}\nNext:"
+    return f"\nState: {describe(replay(request.history), obstacle_course, objects)}\nNext:"
 
 
 def step_text(step: str) -> str:
