@@ -275,36 +275,22 @@ def test_each_call_runs_only_the_newest_history_entry_and_answers_as_without_the
     assert len(cached.episodes) == 1
 
 
+def _train(data, out, model, *extra: str) -> dict:
+    """A few steps of ``doremi planner train`` on the tiny model; its training.json."""
+    args = build_parser().parse_args(
+        ["planner", "train", "--data", str(data), "--out", str(out), "--model", str(model), "--batch", "4"]
+        + ["--max-plan", "12", "--max-ground", "8", "--top-layers", "1", "--layers", "2", *extra]
+    )
+    assert args.func(args) == 0
+    return json.loads((out / "training.json").read_text())
+
+
 def test_a_trained_adapter_plans_and_grounds_through_the_backend(tiny, small_data, tmp_path):
     from services.planner.backends.hf import HFPlanner
 
     folder, _, _ = tiny
     data, manifest = small_data
-    args = build_parser().parse_args(
-        [
-            "planner",
-            "train",
-            "--data",
-            str(data),
-            "--out",
-            str(tmp_path),
-            "--model",
-            str(folder),
-            "--steps",
-            "3",
-            "--batch",
-            "4",
-            "--max-plan",
-            "12",
-            "--max-ground",
-            "8",
-            "--top-layers",
-            "1",
-            "--layers",
-            "2",
-        ]
-    )
-    record = args.func(args) == 0 and json.loads((tmp_path / "training.json").read_text())
+    record = _train(data, tmp_path, folder, "--steps", "3")
     assert record["dataset_sha256"] == manifest["sha256"] and record["steps"] == 3
     assert (tmp_path / "adapter_model.safetensors").is_file()
     planner = HFPlanner(PlannerSettings(backend="hf", hf_model=str(folder), hf_adapter=str(tmp_path)))
@@ -316,6 +302,21 @@ def test_a_trained_adapter_plans_and_grounds_through_the_backend(tiny, small_dat
     candidates = ["Stack blocks in the order of blue and red", "Pick the red block and place it in the fixture"]
     goal, probability = planner.ground_instruction("put red in the fixture please", candidates)
     assert goal in candidates and 0.0 < probability <= 1.0
+
+
+def test_a_run_goes_on_from_an_adapter_trained_on_the_same_layers_only(tiny, small_data, tmp_path):
+    from safetensors.torch import load_file
+
+    folder, _, _ = tiny
+    data, _ = small_data
+    first, more = tmp_path / "first", tmp_path / "more"
+    _train(data, first, folder, "--steps", "2")
+    record = _train(data, more, folder, "--steps", "2", "--lr", "1e-2", "--from-adapter", str(first))
+    assert record["from_adapter"] == str(first) and record["steps"] == 2
+    before, after = load_file(first / "adapter_model.safetensors"), load_file(more / "adapter_model.safetensors")
+    assert before.keys() == after.keys() and any(not torch.equal(before[k], after[k]) for k in before)
+    with pytest.raises(SystemExit, match="trained on layers"):
+        _train(data, tmp_path / "other", folder, "--steps", "1", "--layers", "1", "--from-adapter", str(first))
 
 
 def test_an_adapter_folder_without_an_adapter_is_refused_at_start_naming_the_setting(tiny, tmp_path):

@@ -37,6 +37,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--steps", type=int, default=0, help="stop after this many steps (0: the epochs)")
     train.add_argument("--budget-min", type=float, default=60.0, help="stop training after this many minutes")
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument(
+        "--from-adapter",
+        type=Path,
+        help="continue training this adapter (trained on the same --layers) instead of a new one",
+    )
     train.add_argument("--dry-run", action="store_true", help="train but write nothing (to time the steps)")
     train.set_defaults(func=train_command)
 

@@ -151,6 +151,17 @@ def batches(rows: list[tuple], size: int, pad_id: int, seed: int = 0):
         yield ids, labels, segments, sum(rows[i][1] for i in group)
 
 
+def continued(model, folder: Path, kept: list[int]):
+    """``model`` (pruned to ``kept``) with the adapter in ``folder``, trainable: a run that goes on
+    from a committed adapter. The adapter must have been trained on the same layers."""
+    from peft import PeftModel
+
+    trained_on = json.loads((folder / "training.json").read_text())["layers"]
+    if trained_on != kept:
+        raise SystemExit(f"--from-adapter {folder} was trained on layers {trained_on}, this run keeps {kept}")
+    return PeftModel.from_pretrained(model, folder, is_trainable=True)
+
+
 def train(args) -> dict:
     import torch
     from peft import LoraConfig, get_peft_model
@@ -176,7 +187,10 @@ def train(args) -> dict:
         target_modules=target_regex(layers - args.top_layers, layers - 1),
         task_type="CAUSAL_LM",
     )
-    model = get_peft_model(model, config)
+    if args.from_adapter:
+        model = continued(model, args.from_adapter, kept)
+    else:
+        model = get_peft_model(model, config)
     model.train()
     trainable = [p for p in model.parameters() if p.requires_grad]
     optimiser = torch.optim.AdamW(trainable, lr=args.lr, weight_decay=0.0)
@@ -228,6 +242,7 @@ def train(args) -> dict:
             "ground": sum(r[0] == "ground" for r in rows),
         },
         "layers": kept,
+        "from_adapter": str(args.from_adapter) if args.from_adapter else None,
         "lora": {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)},
         "samples_seen": seen,
         "epochs": args.epochs,
