@@ -262,7 +262,14 @@ async def test_a_session_its_owner_stopped_stepping_is_reaped_after_its_lease():
             await asyncio.sleep(0.02)
         assert (await client.get("/v1/sessions")).json()["sessions"] == [kept]
         _problem(await client.get(f"/v1/sessions/{abandoned}"), 404)
-        assert 'doremi_sim_sessions_total{action="closed",service="sim"} 1.0' in (await client.get("/metrics")).text
+        # The reaper takes a session off the list, closes it and its renderers, then counts it: the
+        # count may come a moment after the list (it did under load), so wait for it, boundedly.
+        closed = 'doremi_sim_sessions_total{action="closed",service="sim"} 1.0'
+        for _ in range(100):
+            if closed in (await client.get("/metrics")).text:
+                break
+            await asyncio.sleep(0.02)
+        assert closed in (await client.get("/metrics")).text
 
 
 async def test_a_frame_joins_at_most_max_views(client):
