@@ -40,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--from-adapter",
         type=Path,
-        help="continue training this adapter (trained on the same --layers) instead of a new one",
+        help="go on training this adapter (same --layers; its own rank and LoRA layers) instead of a new one",
     )
     train.add_argument("--dry-run", action="store_true", help="train but write nothing (to time the steps)")
     train.set_defaults(func=train_command)

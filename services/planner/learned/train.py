@@ -151,15 +151,16 @@ def batches(rows: list[tuple], size: int, pad_id: int, seed: int = 0):
         yield ids, labels, segments, sum(rows[i][1] for i in group)
 
 
-def continued(model, folder: Path, kept: list[int]):
-    """``model`` (pruned to ``kept``) with the adapter in ``folder``, trainable: a run that goes on
-    from a committed adapter. The adapter must have been trained on the same layers."""
+def continued(model, folder: Path, kept: list[int]) -> tuple:
+    """``model`` (pruned to ``kept``) with the adapter in ``folder``, trainable, and the adapter's
+    LoRA record: a run that goes on from a trained adapter keeps its configuration (``--rank`` and
+    ``--top-layers`` do not apply). The adapter must have been trained on the same layers."""
     from peft import PeftModel
 
-    trained_on = json.loads((folder / "training.json").read_text())["layers"]
-    if trained_on != kept:
-        raise SystemExit(f"--from-adapter {folder} was trained on layers {trained_on}, this run keeps {kept}")
-    return PeftModel.from_pretrained(model, folder, is_trainable=True)
+    record = json.loads((folder / "training.json").read_text())
+    if record["layers"] != kept:
+        raise SystemExit(f"--from-adapter {folder} was trained on layers {record['layers']}, this run keeps {kept}")
+    return PeftModel.from_pretrained(model, folder, is_trainable=True), record["lora"]
 
 
 def train(args) -> dict:
@@ -179,17 +180,18 @@ def train(args) -> dict:
     pieces = Pieces(tokenizer)
     manifest = json.loads((args.data / "manifest.json").read_text())
     rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed)
-    layers = len(kept)
-    config = LoraConfig(
-        r=args.rank,
-        lora_alpha=2 * args.rank,
-        lora_dropout=0.0,
-        target_modules=target_regex(layers - args.top_layers, layers - 1),
-        task_type="CAUSAL_LM",
-    )
+    lora = {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)}
     if args.from_adapter:
-        model = continued(model, args.from_adapter, kept)
+        model, lora = continued(model, args.from_adapter, kept)
     else:
+        layers = len(kept)
+        config = LoraConfig(
+            r=args.rank,
+            lora_alpha=2 * args.rank,
+            lora_dropout=0.0,
+            target_modules=target_regex(layers - args.top_layers, layers - 1),
+            task_type="CAUSAL_LM",
+        )
         model = get_peft_model(model, config)
     model.train()
     trainable = [p for p in model.parameters() if p.requires_grad]
@@ -243,7 +245,7 @@ def train(args) -> dict:
         },
         "layers": kept,
         "from_adapter": str(args.from_adapter) if args.from_adapter else None,
-        "lora": {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)},
+        "lora": lora,
         "samples_seen": seen,
         "epochs": args.epochs,
         "batch": args.batch,

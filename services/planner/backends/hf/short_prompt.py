@@ -28,7 +28,7 @@ from services.planner.backends.symbolic.belief import Belief, replay
 from services.planner.constraint_sets import failed_check
 from services.planner.prompt import DONE
 
-LABELS = {"violation": "V", "detector": "D", "success": "S", "scene": "Scene"}
+LABELS = {"violation": "V", "detector": "D", "success": "S"}  # scene descriptions: read_feedback
 
 
 def task_line(instruction: str) -> str:
