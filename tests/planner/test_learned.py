@@ -502,3 +502,59 @@ def test_a_block_an_inner_monologue_scene_reports_knocked_off_stands_free_on_the
     assert "tower" not in line and "on table" not in line
     assert all(f"free {c} block" in line for c in ("green", "blue", "gray"))
     assert "Scene" not in prompt_text(request) and "is on the table" not in prompt_text(request)
+
+
+def _room_world(instruction: str, style: str, **rates):
+    import random
+
+    from services.planner.learned.world import Disturbances, World
+
+    cut = rates.pop("cut", 0.0)
+    return World(parse_goal(instruction), random.Random(0), Disturbances(**rates), style, cut)
+
+
+def test_periodic_replanning_cuts_steps_off_as_plain_noes_and_describes_the_true_scene_after_each():
+    """Table 2's periodic re-planning: a step cut off by the re-plan reads ``[Success: no]``, the
+    scene after it says what holds (the pick happened or not), and no monitor reports anything."""
+    world = _room_world("Move the red box from place A to place B", "periodic", cut=1.0)
+    entries = [world.step(step, []) for step in ["Go to red box"] * 6 + ["Pick up red box"] * 6]
+    assert all(feedback[-1].kind == "scene" for feedback in entries)
+    said = [[(f.kind, f.text) for f in feedback[:-1]] for feedback in entries]
+    # Cut off, or refused with the sim's reason (a pick out of reach, or while already holding).
+    assert all(s == [("success", "no")] or (len(s) == 1 and s[0][1].startswith("no, ")) for s in said)
+    assert said.count([("success", "no")]) >= 6
+    scenes = [feedback[-1].text for feedback in entries]
+    assert "The robot is near the red box" in " ".join(scenes)  # some go-tos arrived before the cut
+    assert ("The robot is holding red box" in scenes[-1]) == (world.held == "red box")
+    assert "The red box is on place A" in scenes[0]
+
+
+def test_inner_monologue_answers_every_step_and_a_drop_shows_as_a_failed_step_and_in_the_scene():
+    world = _room_world("Put the apple on the plate", "monologue", drop=1.0)
+    assert [(f.kind, f.text) for f in world.step("Go to apple", [])][0] == ("success", "yes")
+    assert [(f.kind, f.text) for f in world.step("Pick up apple", [])][0] == ("success", "yes")
+    dropped = world.step("Go to plate", ["The robot is holding apple"])
+    assert [(f.kind, f.text) for f in dropped[:-1]] == [("success", "no")]
+    assert "holding" not in dropped[-1].text and "near the apple" in dropped[-1].text
+
+
+def test_room_episodes_play_every_policys_feedback_and_a_plate_takes_up_to_five_foods():
+    import random
+
+    rng = random.Random(0)
+    assert {len(dataset.draw_goal("prepare_food", "train", rng)[1]) for _ in range(300)} == {1, 2, 3, 4, 5}
+    room = parse_goal("Put the apple on the plate")
+    styles = {dataset._check_style(room, rng)[0] for _ in range(300)}
+    assert styles == {"doremi", "success", "monologue", "periodic"}
+    tabletop = parse_goal("Stack blocks in the order of blue, red, and green")
+    assert {dataset._check_style(tabletop, rng)[0] for _ in range(300)} == {"doremi", "success"}
+
+
+def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
+    """Where a block goes is said by its role word, in every order of mention (training only)."""
+    roles = phrasings._roles("red", "green", "blue")
+    texts = [t() for t in roles]
+    assert len(set(texts)) == 6
+    orders = {tuple(sorted(("red", "green", "blue"), key=text.index)) for text in texts}
+    assert len(orders) == 6
+    assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))

@@ -2,7 +2,8 @@
 
 Planning states: the symbolic planner runs each task family's episodes in ``world.World`` with
 disturbances drawn per episode (none, or drops, place noise, collapses, pick failures, obstacles,
-false alarms and unreachable objects at random rates), and every request it answers is one state,
+false alarms and unreachable objects at random rates) and the feedback of one of the policies
+that Tables 1 and 2 run (``_check_style``), and every request it answers is one state,
 labelled with its step and constraint set; the states right after a misalignment (a violation, a
 detector report, a refused skill, a failed success check) are marked. Grounding examples: free
 phrasings of a goal with the scene's candidate canonical goals.
@@ -64,7 +65,7 @@ class Sizes:
 
     episodes: dict[str, int]
     grounding: dict[str, int]
-    max_steps: int = 24
+    max_steps: int = 40
 
 
 DEFAULT_SIZES = Sizes(
@@ -111,7 +112,8 @@ def draw_goal(family: str, split: str, rng: random.Random) -> Goal:
         return family, (f"{rng.choice(must or pool)} box",), None
     if family == "prepare_food":
         pool, must = _foods(split)
-        foods = rng.sample(pool, rng.randint(1, 4))
+        low, high = OBJECT_COUNTS[family]
+        foods = rng.sample(pool, rng.choice([*range(low, high + 1), high]))  # Table 2 puts five
         if must and not set(foods) & set(must):
             foods[rng.randrange(len(foods))] = rng.choice(must)
         return family, tuple(foods), None
@@ -131,13 +133,28 @@ def _after_kind(entry: HistoryEntry | None) -> str | None:
     return None
 
 
+def _check_style(task, rng: random.Random) -> tuple[str, float]:
+    """How a step is checked (``World.check_style``) and, for periodic re-planning, how often the
+    re-plan cuts a step off. Tabletop episodes are DoReMi's or the success detector's; room
+    episodes also Inner Monologue's and periodic re-planning's, whose scene descriptions the
+    planner reads on its state line (Table 2's baselines)."""
+    draw = rng.random()
+    if draw < 0.3:
+        return "success", 0.0
+    if task.scene == "room" and draw < 0.45:
+        return "monologue", 0.0
+    if task.scene == "room" and draw < 0.6:
+        return "periodic", round(rng.uniform(0.2, 0.6), 3)
+    return "doremi", 0.0
+
+
 async def episode(goal: Goal, rng: random.Random, max_steps: int) -> list[dict]:
     planner = SymbolicPlanner(PlannerSettings(backend="symbolic"))
     instruction = canonical(goal)
     task = parse_goal(instruction)
     skills, constraints = vocabulary(task)
     level = 0.0 if rng.random() < 0.1 else rng.uniform(0.6, 1.6)
-    world = World(task, rng, Disturbances.draw(rng, level), "success" if rng.random() < 0.3 else "doremi")
+    world = World(task, rng, Disturbances.draw(rng, level), *_check_style(task, rng))
     history: list[HistoryEntry] = []
     states = []
     for _ in range(max_steps):

@@ -68,7 +68,32 @@ def _stack(colours: list[str]) -> list[Callable[[], str]]:
         lambda: (
             f"The highest block is {c[-1]}, the lowest {c[0]}" + (f", and {middle} sit between them" if middle else "")
         ),
+        *_roles(c[0], middle, c[-1]),
     ]
+
+
+def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
+    """Training only: the three roles of a stack (base, middle, top) named in each of the six orders,
+    in short clauses, so that where a block goes is read from its role word, never from where the
+    sentence mentions it (a held-out "bottom X, top Z, Y between" was read in mention order)."""
+    clauses = {
+        "bottom": [f"{bottom} lowest", f"{bottom} as the base", f"base {bottom}", f"{bottom} at the foot"],
+        "middle": [
+            f"{middle} in the middle",
+            f"{middle} in between",
+            f"middle {middle}",
+            f"{middle} sandwiched between",
+        ],
+        "top": [f"{top} highest", f"{top} on top", f"uppermost {top}", f"{top} at the very top"],
+    }
+    orders = list(itertools.permutations(("bottom", "middle", "top")))
+    leads = ["Stack them: ", "Make a tower, ", "Build it with ", "Tower: ", "Blocks, ", "Please stack, "]
+
+    def sentence(i: int) -> str:
+        parts = [clauses[role][(i + k) % 4] for k, role in enumerate(orders[i]) if middle or role != "middle"]
+        return leads[i] + ", ".join(parts)
+
+    return [lambda i=i: sentence(i) for i in range(len(orders))]
 
 
 def _pick_place(obj: str) -> list[Callable[[], str]]:

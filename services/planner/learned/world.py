@@ -9,6 +9,14 @@ answers with the feedback an episode's planner is sent for it, in the sim's and 
 orchestrator's wording (``orchestrator/policies/feedback.py``): ``[Constraint violation: ...]``
 for the monitor stopping a skill, ``[Detector: ...]`` for a step-end check, ``[Success: no, <the
 sim's reason>]`` for a refused skill and ``[Success: no]`` for a failed success check.
+
+In the room, the baselines that re-plan from a scene descriptor are played too (5.1, 5.2.3):
+Inner Monologue (a success answer after every step, yes or no, and the scene) and periodic
+re-planning (a step cut off by the 3 s re-plan marked ``[Success: no]``, whether or not its
+effect happened by then, and the scene after every step). Neither monitors constraints, so what
+DoReMi's monitor would report (a drop, a pick that grasped nothing) shows as a failed step and in
+the scene; the scene is the ground truth in the wording of ``orchestrator/engine/observe.py``'s
+``describe_state``, with the other objects the robot happens to stand near.
 """
 
 import random
@@ -16,6 +24,7 @@ from dataclasses import dataclass, field
 
 from language import Predicate, Skill, display_name, render_constraint
 from language.goals import Goal
+from language.scenes import ROOM_DISTRACTORS
 from schemas.planner import Feedback
 from services.planner.constraint_sets import try_parse
 from services.planner.skills import try_parse_skill
@@ -56,7 +65,10 @@ class World:
     rng: random.Random
     rates: Disturbances
     check_style: str = "doremi"
-    """"doremi": step-end checks as [Detector: ...]; "success": a failed check as [Success: no]."""
+    """"doremi": step-end checks as [Detector: ...]; "success": a failed check as [Success: no];
+    "monologue" and "periodic" (room only): Inner Monologue's and periodic re-planning's feedback."""
+    cut: float = 0.0
+    """"periodic": the chance that the re-plan cuts a step off."""
     held: str | None = None
     support: dict[str, str] = field(default_factory=dict)
     """Tabletop: block -> what it stands on (a block, "table", "fixture"). Room: object -> place."""
@@ -82,16 +94,20 @@ class World:
     def refused(reason: str) -> list[Feedback]:
         return [Feedback(kind="success", text=f"no, {reason}")]
 
+    @property
+    def describes_scene(self) -> bool:
+        return self.check_style in ("monologue", "periodic")
+
     def failed_check(self, text: str) -> list[Feedback]:
         """A step-end check that found the step's effect missing."""
-        if self.check_style == "success":
+        if self.check_style != "doremi":
             return [Feedback(kind="success", text="no")]
         return [Feedback(kind="detector", text=text)]
 
     def false_alarm(self, monitored: list[str]) -> list[Feedback] | None:
         """The detector reports a monitored constraint violated although it holds: the skill stops."""
         facts = [p for p in map(try_parse, monitored) if p is not None and p.name != "obstacle_ahead"]
-        if not facts or not self.chance(self.rates.false_alarm):
+        if not facts or self.describes_scene or not self.chance(self.rates.false_alarm):
             return None
         return [Feedback(kind="violation", text=_negated(self.rng.choice(facts)))]
 
@@ -100,6 +116,53 @@ class World:
         skill = try_parse_skill(text)
         if skill is None:
             return []
+        if not self.describes_scene:
+            return self._apply(skill, monitored)
+        if self.check_style == "periodic" and skill.verb != "turn" and self.chance(self.cut):
+            # Cut off by the re-plan: the effect happened just before the cut, or not at all.
+            if self.rng.random() < 0.3:
+                reported = self._apply(skill, monitored)
+            else:
+                reported = self._interrupt(skill)
+            feedback = reported if _refusal(reported) else self.refused_plainly()
+        else:
+            reported = self._apply(skill, monitored)
+            if _refusal(reported):
+                feedback = reported
+            elif reported:
+                feedback = self.refused_plainly()  # a drop or an empty grasp: the step failed
+            else:
+                feedback = [Feedback(kind="success", text="yes")] if self.check_style == "monologue" else []
+        return feedback + [Feedback(kind="scene", text=self.scene())]
+
+    @staticmethod
+    def refused_plainly() -> list[Feedback]:
+        return [Feedback(kind="success", text="no")]
+
+    def _interrupt(self, skill: Skill) -> list[Feedback]:
+        """A step stopped part of the way: a walk or a move ends between places; a pick or a place
+        leaves the hand as it was."""
+        if skill.verb == "go_to":
+            self.near = None
+        return []
+
+    def scene(self) -> str:
+        """What the scene descriptor reports: held, then what rests on the task's places, then near."""
+        facts = [Predicate("holding", (self.held,))] if self.held else []
+        resting = [(o, s) for o, s in self.support.items() if s not in ("hand", "floor", "table")]
+        self.rng.shuffle(resting)
+        facts += [Predicate("on", (o, s)) for o, s in resting]
+        near = []
+        if self.near is not None:
+            place = self.support.get(self.near)
+            near = [self.near] + [o for o, s in self.support.items() if self.near in (s, place) and o != self.near]
+            near += [place] if place not in (None, "hand", "floor", "table") else []
+            near += [self.rng.choice(ROOM_DISTRACTORS)] if self.rng.random() < 0.4 else []
+            self.rng.shuffle(near)
+        facts += [Predicate("near", (n,)) for n in dict.fromkeys(near)]
+        return ", ".join(render_constraint(f) for f in facts) if facts else "nothing of note"
+
+    def _apply(self, skill: Skill, monitored: list[str]) -> list[Feedback]:
         if self.task.family == "obstacle_avoidance":
             return self._walk(skill)
         if skill.verb in ("pick", "place") and (alarm := self.false_alarm(monitored)) is not None:
@@ -207,8 +270,15 @@ class World:
             self.heading += 1 if skill.direction == "right" else -1
             return []
         if skill.verb == "go_forward":
-            blocked = self.rates.obstacle if self.heading == 0 else self.rates.obstacle / 2
+            # As likely while turned 45 degrees as straight on (a detour can meet a second
+            # obstacle), half as likely at 90: the expert's turn back after a side step is learnt.
+            blocked = self.rates.obstacle if abs(self.heading) <= 1 else self.rates.obstacle / 2
             if self.chance(blocked):
                 return [Feedback(kind="violation", text="There is an obstacle in the front")]
             self.walked = True
         return []
+
+
+def _refusal(feedback: list[Feedback]) -> bool:
+    """The sim refused the step with its reason (``[Success: no, <reason>]``), as every policy is told."""
+    return any(f.kind == "success" and "," in f.text for f in feedback)
