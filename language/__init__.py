@@ -175,6 +175,12 @@ def render_constraint(p: Predicate) -> str:
     raise ValueError(p.name)
 
 
+def scene_text(facts: list[Predicate]) -> str:
+    """A scene description (Inner Monologue's descriptor, 5.1): the facts in the constraints'
+    phrasing, comma-separated, or "nothing of note"."""
+    return ", ".join(render_constraint(p) for p in facts) if facts else "nothing of note"
+
+
 def question_for(p: Predicate) -> str:
     """The positive yes/no question (Table 10: 'Is the {constraint}?'); negation is applied to the answer.
 

@@ -9,7 +9,7 @@ import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from language import Predicate, render_constraint
+from language import Predicate, scene_text
 from orchestrator.clients import DetectorClient, SimSession
 from schemas.detector import DescribeRequest, DetectRequest
 from schemas.orchestrator import DetectorMode
@@ -123,10 +123,10 @@ class Observer:
 def describe_state(state: StateResponse) -> str:
     """Ground-truth scene text from the sim's true predicates, in the constraints' phrasing."""
     facts = [
-        render_constraint(Predicate(p.name, tuple(p.args)))  # type: ignore[arg-type]
+        Predicate(p.name, tuple(p.args))  # type: ignore[arg-type]
         for p in state.predicates
         if p.value and p.name in ("holding", "on", "in", "near", "obstacle_ahead")
     ]
     if state.held and not any(p.name == "holding" and p.value for p in state.predicates):
-        facts.insert(0, render_constraint(Predicate("holding", (state.held,))))
-    return ", ".join(facts) if facts else "nothing of note"
+        facts.insert(0, Predicate("holding", (state.held,)))
+    return scene_text(facts)

@@ -46,14 +46,15 @@ def misalignments(entry: HistoryEntry) -> list[str]:
     return [f.text for f in entry.feedback if f.kind in MISALIGNMENT_KINDS]
 
 
+def refusal_reason(feedback: Feedback) -> str | None:
+    """The sim's reason for a failed or refused skill, sent as ``[Success: no, <reason>]``."""
+    text = feedback.text.strip()
+    return text[3:].strip() if feedback.kind == "success" and text.lower().startswith("no,") else None
+
+
 def refusal_reasons(entry: HistoryEntry) -> list[str]:
-    """The sim's reasons for a failed or refused skill, sent as ``[Success: no, <reason>]``."""
-    out = []
-    for f in entry.feedback:
-        text = f.text.strip()
-        if f.kind == "success" and text.lower().startswith("no,"):
-            out.append(text[3:].strip())
-    return out
+    """The sim's reasons for a failed or refused skill of this step."""
+    return [reason for f in entry.feedback if (reason := refusal_reason(f)) is not None]
 
 
 def refusal_facts(reason: str) -> list[Predicate]:

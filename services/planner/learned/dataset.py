@@ -24,10 +24,11 @@ from pathlib import Path
 
 from language.goals import COLOUR_WORDS, FOOD_WORDS, OBJECT_COUNTS, parse_goal
 from language.goals import FOODS as FOOD_NAMES
+from language.goals import Goal as Task
 from schemas.planner import HistoryEntry, PlanRequest
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
-from services.planner.constraint_sets import failed_check
+from services.planner.constraint_sets import failed_check, refusal_reason
 from services.planner.learned.phrasings import Goal, candidate_goals, canonical, phrasings
 from services.planner.learned.world import Disturbances, World
 from services.planner.tasks import vocabulary
@@ -129,11 +130,11 @@ def _after_kind(entry: HistoryEntry | None) -> str | None:
         if f.kind in ("violation", "detector"):
             return f.kind
         if failed_check(f):
-            return "refused" if "," in f.text else "failed_check"
+            return "refused" if refusal_reason(f) is not None else "failed_check"
     return None
 
 
-def _check_style(task, rng: random.Random) -> tuple[str, float]:
+def _check_style(task: Task, rng: random.Random) -> tuple[str, float]:
     """How a step is checked (``World.check_style``) and, for periodic re-planning, how often the
     re-plan cuts a step off. Tabletop episodes are DoReMi's or the success detector's; room
     episodes also Inner Monologue's and periodic re-planning's, whose scene descriptions the

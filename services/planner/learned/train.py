@@ -180,10 +180,10 @@ def train(args) -> dict:
     pieces = Pieces(tokenizer)
     manifest = json.loads((args.data / "manifest.json").read_text())
     rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed)
-    lora = {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)}
     if args.from_adapter:
         model, lora = continued(model, args.from_adapter, kept)
     else:
+        lora = {"rank": args.rank, "top_layers": args.top_layers, "modules": list(TARGET_MODULES)}
         layers = len(kept)
         config = LoraConfig(
             r=args.rank,

@@ -15,19 +15,22 @@ Inner Monologue (a success answer after every step, yes or no, and the scene) an
 re-planning (a step cut off by the 3 s re-plan marked ``[Success: no]``, whether or not its
 effect happened by then, and the scene after every step). Neither monitors constraints, so what
 DoReMi's monitor would report (a drop, a pick that grasped nothing) shows as a failed step and in
-the scene; the scene is the ground truth in the wording of ``orchestrator/engine/observe.py``'s
-``describe_state``, with the other objects the robot happens to stand near.
+the scene; the scene is the ground truth written by ``language.scene_text``, as the orchestrator's
+``describe_state`` writes it, with the other objects the robot happens to stand near.
 """
 
 import random
 from dataclasses import dataclass, field
 
-from language import Predicate, Skill, display_name, render_constraint
+from language import Predicate, Skill, display_name, render_constraint, scene_text
 from language.goals import Goal
 from language.scenes import ROOM_DISTRACTORS
 from schemas.planner import Feedback
-from services.planner.constraint_sets import try_parse
+from services.planner.constraint_sets import refusal_reason, try_parse
 from services.planner.skills import try_parse_skill
+
+_NOT_A_PLACE = ("hand", "floor", "table")
+"""Where an object is that the room's scene descriptor names no place for."""
 
 
 @dataclass(frozen=True)
@@ -98,11 +101,14 @@ class World:
     def describes_scene(self) -> bool:
         return self.check_style in ("monologue", "periodic")
 
+    @staticmethod
+    def failed() -> list[Feedback]:
+        """A success detector's "no": the step did not do what it was for."""
+        return [Feedback(kind="success", text="no")]
+
     def failed_check(self, text: str) -> list[Feedback]:
         """A step-end check that found the step's effect missing."""
-        if self.check_style != "doremi":
-            return [Feedback(kind="success", text="no")]
-        return [Feedback(kind="detector", text=text)]
+        return self.failed() if self.check_style != "doremi" else [Feedback(kind="detector", text=text)]
 
     def false_alarm(self, monitored: list[str]) -> list[Feedback] | None:
         """The detector reports a monitored constraint violated although it holds: the skill stops."""
@@ -118,30 +124,22 @@ class World:
             return []
         if not self.describes_scene:
             return self._apply(skill, monitored)
-        if self.check_style == "periodic" and skill.verb != "turn" and self.chance(self.cut):
-            # Cut off by the re-plan: the effect happened just before the cut, or not at all.
-            if self.rng.random() < 0.3:
-                reported = self._apply(skill, monitored)
-            else:
-                reported = self._interrupt(skill)
-            feedback = reported if _refusal(reported) else self.refused_plainly()
+        cut = self.check_style == "periodic" and skill.verb != "turn" and self.chance(self.cut)
+        if cut and self.rng.random() >= 0.3:  # cut off before its effect (else just after it)
+            reported = self._interrupt(skill)
         else:
             reported = self._apply(skill, monitored)
-            if _refusal(reported):
-                feedback = reported
-            elif reported:
-                feedback = self.refused_plainly()  # a drop or an empty grasp: the step failed
-            else:
-                feedback = [Feedback(kind="success", text="yes")] if self.check_style == "monologue" else []
+        if any(refusal_reason(f) is not None for f in reported):
+            feedback = reported  # the sim's reason, as every policy is told
+        elif cut or reported:
+            feedback = self.failed()  # cut off, a drop or an empty grasp: the step failed
+        else:
+            feedback = [Feedback(kind="success", text="yes")] if self.check_style == "monologue" else []
         return feedback + [Feedback(kind="scene", text=self.scene())]
 
-    @staticmethod
-    def refused_plainly() -> list[Feedback]:
-        return [Feedback(kind="success", text="no")]
-
     def _interrupt(self, skill: Skill) -> list[Feedback]:
-        """A step stopped part of the way: a walk or a move ends between places; a pick or a place
-        leaves the hand as it was."""
+        """A step stopped part of the way: a move ends between places, a walk short of where it
+        went; a pick or a place leaves the hand as it was."""
         if skill.verb == "go_to":
             self.near = None
         return []
@@ -149,18 +147,18 @@ class World:
     def scene(self) -> str:
         """What the scene descriptor reports: held, then what rests on the task's places, then near."""
         facts = [Predicate("holding", (self.held,))] if self.held else []
-        resting = [(o, s) for o, s in self.support.items() if s not in ("hand", "floor", "table")]
+        resting = [(o, s) for o, s in self.support.items() if s not in _NOT_A_PLACE]
         self.rng.shuffle(resting)
         facts += [Predicate("on", (o, s)) for o, s in resting]
         near = []
         if self.near is not None:
             place = self.support.get(self.near)
             near = [self.near] + [o for o, s in self.support.items() if self.near in (s, place) and o != self.near]
-            near += [place] if place not in (None, "hand", "floor", "table") else []
+            near += [place] if place is not None and place not in _NOT_A_PLACE else []
             near += [self.rng.choice(ROOM_DISTRACTORS)] if self.rng.random() < 0.4 else []
             self.rng.shuffle(near)
         facts += [Predicate("near", (n,)) for n in dict.fromkeys(near)]
-        return ", ".join(render_constraint(f) for f in facts) if facts else "nothing of note"
+        return scene_text(facts)
 
     def _apply(self, skill: Skill, monitored: list[str]) -> list[Feedback]:
         if self.task.family == "obstacle_avoidance":
@@ -277,8 +275,3 @@ class World:
                 return [Feedback(kind="violation", text="There is an obstacle in the front")]
             self.walked = True
         return []
-
-
-def _refusal(feedback: list[Feedback]) -> bool:
-    """The sim refused the step with its reason (``[Success: no, <reason>]``), as every policy is told."""
-    return any(f.kind == "success" and "," in f.text for f in feedback)
