@@ -520,7 +520,7 @@ def test_periodic_replanning_cuts_steps_off_as_plain_noes_and_describes_the_true
     entries = [world.step(step, []) for step in ["Go to red box"] * 6 + ["Pick up red box"] * 6]
     assert all(feedback[-1].kind == "scene" for feedback in entries)
     said = [[(f.kind, f.text) for f in feedback[:-1]] for feedback in entries]
-    # Cut off, or refused with the sim's reason (a pick out of reach, or while already holding).
+    # Cut off, or failed with the sim's reason (a pick out of reach).
     assert all(s == [("success", "no")] or (len(s) == 1 and s[0][1].startswith("no, ")) for s in said)
     assert said.count([("success", "no")]) >= 6
     scenes = [feedback[-1].text for feedback in entries]
@@ -529,13 +529,30 @@ def test_periodic_replanning_cuts_steps_off_as_plain_noes_and_describes_the_true
     assert "The red box is on place A" in scenes[0]
 
 
-def test_inner_monologue_answers_every_step_and_a_drop_shows_as_a_failed_step_and_in_the_scene():
+def test_inner_monologue_answers_every_step_and_its_skills_run_open_loop():
+    """As in the sim (an IM episode of Table 2's move box, drops 0.04: the box fell on the walk to
+    place B, "Go to place B" was answered yes with the scene "near place B" and no "holding", the
+    put then ran with nothing held and was answered a bare no): no monitor stops the walk, and no
+    policy that reads a scene is told the sim's reason for an unmet precondition."""
     world = _room_world("Put the apple on the plate", "monologue", drop=1.0)
     assert [(f.kind, f.text) for f in world.step("Go to apple", [])][0] == ("success", "yes")
     assert [(f.kind, f.text) for f in world.step("Pick up apple", [])][0] == ("success", "yes")
-    dropped = world.step("Go to plate", ["The robot is holding apple"])
-    assert [(f.kind, f.text) for f in dropped[:-1]] == [("success", "no")]
-    assert "holding" not in dropped[-1].text and "near the apple" in dropped[-1].text
+    walked = world.step("Go to plate", ["The robot is holding apple"])
+    assert [(f.kind, f.text) for f in walked[:-1]] == [("success", "yes")]
+    assert "holding" not in walked[-1].text and "near the plate" in walked[-1].text
+    put = world.step("Put apple on plate", [])
+    assert [(f.kind, f.text) for f in put[:-1]] == [("success", "no")]
+    assert world.support["apple"] == "floor" and world.held is None
+
+
+def test_periodic_replanning_hears_of_a_drop_only_from_its_scene():
+    world = _room_world("Put the apple on the plate", "periodic", drop=1.0)
+    world.step("Go to apple", [])
+    world.step("Pick up apple", [])
+    walked = world.step("Go to plate", [])
+    put = world.step("Put apple on plate", [])
+    assert [f.kind for f in walked] == ["scene"] and [f.kind for f in put] == ["scene"]
+    assert "holding" not in walked[-1].text and "near the plate" in walked[-1].text
 
 
 def test_room_episodes_play_every_policys_feedback_and_a_plate_takes_up_to_five_foods():
@@ -558,3 +575,20 @@ def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
     orders = {tuple(sorted(("red", "green", "blue"), key=text.index)) for text in texts}
     assert len(orders) == 6
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
+
+
+def test_renumbered_training_rows_keep_one_numbering_an_episode_and_differ_from_the_mention_order(tiny, small_data):
+    """``--renumber 1``: every episode is drawn a numbering of its own, shared by all its states (a
+    packed row must extend one history, ``pack_episode`` raises otherwise), so the rows differ from
+    the rows numbered by mention while holding the same states and answers' count."""
+    from services.planner.learned.train import examples
+
+    _, _, tokenizer = tiny
+    data, _ = small_data
+    pieces = Pieces(tokenizer)
+    by_mention = examples(pieces, data, "train", 0, 0, seed=0)
+    renumbered = examples(pieces, data, "train", 0, 0, seed=0, renumber=1.0)
+    assert sorted(r[1] for r in renumbered) == sorted(r[1] for r in by_mention)
+    plan_rows = lambda rows: {r[2][0] for r in rows if r[0] == "plan"}  # noqa: E731
+    assert plan_rows(renumbered) != plan_rows(by_mention)
+    assert examples(pieces, data, "train", 0, 0, seed=0, renumber=0.0) == by_mention

@@ -106,3 +106,26 @@ def test_the_model_reads_only_the_objects_its_task_names():
     assert not any("o3" in text for text in hidden.request.admissible_skills + hidden.request.admissible_constraints)
     assert hidden.skill("Place the o2 block on the o1 block") == "Place the red block on the blue block"
     assert "The robot is holding red block" in hidden.constraints(["The robot is holding o2 block"])
+
+
+def test_renumbered_slots_keep_each_object_behind_one_slot_and_reach_every_number():
+    """Training renumbers slots at random (``--renumber``) so no number stands for a place in the
+    task: each object still has one slot of its own, the kind stays, and over draws the first-named
+    object reads every number up to the span, the fifth food's ``o5`` included."""
+    import random
+
+    from services.planner.backends.hf.names import RENUMBER_SPAN
+
+    names = Names.of("Put the orange and the green apple on the plate", ["orange box", "orange", "green apple"])
+    rng = random.Random(0)
+    firsts = set()
+    for _ in range(200):
+        renumbered = names.renumbered(rng)
+        assert renumbered.slots.keys() == names.slots.keys()
+        assert len(set(renumbered.slots.values())) == len(names.slots)
+        assert renumbered.slots["orange box"].endswith(" box")
+        text = "Go to orange box; Put green apple on plate"
+        assert renumbered.show(renumbered.hide(text)) == text
+        firsts.add(renumbered.slots["orange"])
+    assert firsts == {f"o{n}" for n in range(1, RENUMBER_SPAN + 1)}
+

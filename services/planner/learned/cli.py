@@ -38,6 +38,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--budget-min", type=float, default=60.0, help="stop training after this many minutes")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument(
+        "--renumber",
+        type=float,
+        default=0.0,
+        help="share of the episodes whose object slots are numbered at random, not by mention",
+    )
+    train.add_argument("--renumber-ground", type=float, default=0.0, help="the same for the grounding examples")
+    train.add_argument(
         "--from-adapter",
         type=Path,
         help="go on training this adapter (same --layers; its own rank and LoRA layers) instead of a new one",

@@ -80,13 +80,30 @@ def ids_of_trunk(ids: list[int], segments: list[int]) -> list[int]:
     return [token for token, segment in zip(ids, segments) if segment == 0]
 
 
-def examples(pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground: int, seed: int) -> list[tuple]:
+def examples(
+    pieces: Pieces,
+    folder: Path,
+    split: str,
+    max_plan: int,
+    max_ground: int,
+    seed: int,
+    renumber: float = 0.0,
+    renumber_ground: float = 0.0,
+) -> list[tuple]:
     """("plan", packed episode) rows of whole episodes, drawn at random until ``max_plan`` states
     (0: every episode), and ("ground", packed example) rows of up to ``max_ground`` grounding
-    examples (one segment: the instruction, then the canonical goal as the answer); shuffled."""
+    examples (one segment: the instruction, then the canonical goal as the answer); shuffled.
+    A share ``renumber`` of the episodes (``renumber_ground`` of the grounding examples) reads its
+    slots numbered at random instead of by mention (``Names.renumbered``), the same draw for every
+    state of an episode."""
     from schemas.planner import PlanRequest
 
     rng = random.Random(f"train-sample:{seed}")
+    renumbering = random.Random(f"train-renumber:{seed}")
+
+    def numbered(names: Names, share: float) -> Names:
+        return names.renumbered(renumbering) if share and renumbering.random() < share else names
+
     episodes: dict[str, list[dict]] = {}
     for row in dataset.load(folder, "plan", split):
         episodes.setdefault(row["episode"], []).append(row)
@@ -99,13 +116,13 @@ def examples(pieces: Pieces, folder: Path, split: str, max_plan: int, max_ground
             break
         rows = episodes[name]
         requests = [PlanRequest.model_validate(r["request"]) for r in rows]
-        slots = Names.of_request(requests[0])  # one episode, one instruction and one set of skills
+        slots = numbered(Names.of_request(requests[0]), renumber)  # one episode, one instruction and one set of skills
         requests = [slots.hide_request(r) for r in requests]
         answers = [pieces.answer(slots.hide(r["step"]), [slots.hide(c) for c in r["constraints"]]) for r in rows]
         out.append(("plan", len(rows), pack_episode(pieces, requests, answers)))
         states += len(rows)
     for row in dataset.load(folder, "ground", split)[:max_ground]:
-        slots = Names.of_candidates(row["instruction"], row["candidates"])
+        slots = numbered(Names.of_candidates(row["instruction"], row["candidates"]), renumber_ground)
         prompt, answer = pieces.grounding_example(slots.hide(row["instruction"]), slots.hide(row["canonical"]))
         packed = (tuple(prompt + answer), (1,) * (len(prompt) + len(answer)), (-100,) * len(prompt) + tuple(answer))
         out.append(("ground", 1, packed))
@@ -179,7 +196,9 @@ def train(args) -> dict:
     keep_layers(model, kept)
     pieces = Pieces(tokenizer)
     manifest = json.loads((args.data / "manifest.json").read_text())
-    rows = examples(pieces, args.data, "train", args.max_plan, args.max_ground, args.seed)
+    rows = examples(
+        pieces, args.data, "train", args.max_plan, args.max_ground, args.seed, args.renumber, args.renumber_ground
+    )
     if args.from_adapter:
         model, lora = continued(model, args.from_adapter, kept)
     else:
@@ -250,6 +269,7 @@ def train(args) -> dict:
         "epochs": args.epochs,
         "batch": args.batch,
         "lr": args.lr,
+        "renumber": {"plan": args.renumber, "ground": args.renumber_ground},
         "steps": step,
         "threads": args.threads,
         "train_seconds": round(elapsed, 1),

@@ -16,7 +16,12 @@ re-planning (a step cut off by the 3 s re-plan marked ``[Success: no]``, whether
 effect happened by then, and the scene after every step). Neither monitors constraints, so what
 DoReMi's monitor would report (a drop, a pick that grasped nothing) shows as a failed step and in
 the scene; the scene is the ground truth written by ``language.scene_text``, as the orchestrator's
-``describe_state`` writes it, with the other objects the robot happens to stand near.
+``describe_state`` writes it, with the other objects the robot happens to stand near. Their skills
+run open loop as the sim's do (C.1, ``services/sim/skills/base.py``): a walk whose load drops on
+the way still arrives (its success answer is yes; the scene shows the empty hand); a pick while
+holding and a place with nothing held run without effect and without the sim's reason, which no
+detector of theirs gives; Inner Monologue reads a bare ``[Success: no]`` for them, for a drop and
+for an empty grasp, periodic re-planning only the scene.
 """
 
 import random
@@ -101,6 +106,13 @@ class World:
     def describes_scene(self) -> bool:
         return self.check_style in ("monologue", "periodic")
 
+    def unmet(self, reason: str) -> list[Feedback]:
+        """A pick while holding or a place with nothing held: refused with the sim's reason where the
+        policy has a monitor or step-end check to tell (DoReMi's, the success detector's), run open
+        loop without effect where it only reads a scene (``step`` turns the failure into what it
+        hears: Inner Monologue's success answer says no, periodic re-planning hears nothing)."""
+        return self.failed() if self.describes_scene else self.refused(reason)
+
     @staticmethod
     def failed() -> list[Feedback]:
         """A success detector's "no": the step did not do what it was for."""
@@ -130,9 +142,11 @@ class World:
         else:
             reported = self._apply(skill, monitored)
         if any(refusal_reason(f) is not None for f in reported):
-            feedback = reported  # the sim's reason, as every policy is told
-        elif cut or reported:
-            feedback = self.failed()  # cut off, a drop or an empty grasp: the step failed
+            feedback = reported  # a skill the sim failed (out of reach, nowhere to stand): every policy is told why
+        elif cut or (reported and self.check_style == "monologue"):
+            # cut off by the re-plan; or Inner Monologue's success answer on a drop, an empty grasp
+            # or an unmet precondition (periodic re-planning asks no question: its scene tells)
+            feedback = self.failed()
         else:
             feedback = [Feedback(kind="success", text="yes")] if self.check_style == "monologue" else []
         return feedback + [Feedback(kind="scene", text=self.scene())]
@@ -229,13 +243,15 @@ class World:
                     f"the {target} lies on the floor where the arm cannot reach it from anywhere the robot can stand"
                 )
             if self.held is not None and self.chance(self.rates.drop):
-                return self._drop_here()
+                if not self.describes_scene:
+                    return self._drop_here()  # the walk's monitor stops the robot where it fell
+                self.support[self.held], self.held = "floor", None  # unmonitored, the walk goes on
             self.near = target
             return []
         if skill.verb == "pick":
             obj = skill.obj or ""
             if self.held is not None:
-                return self.refused(f"the robot is already holding the {self.held}")
+                return self.unmet(f"the robot is already holding the {self.held}")
             if self.near != obj:
                 return self.refused(f"the {obj} is out of the arm's reach from here")
             if self.chance(self.rates.pick_failure):
@@ -245,7 +261,7 @@ class World:
         if skill.verb == "place":
             obj, target = skill.obj or "", skill.target or ""
             if self.held != obj:
-                return self.refused(
+                return self.unmet(
                     f"the robot is not holding the {obj}" + (f" (it holds the {self.held})" if self.held else "")
                 )
             if self.near != target:

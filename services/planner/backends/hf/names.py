@@ -21,6 +21,7 @@ picks "n1m" for the instruction's first number whatever its value. A number's sl
 value, so "9", "9.0" and "9m" read the same.
 """
 
+import random
 import re
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -31,6 +32,8 @@ from services.planner.constraint_sets import try_parse
 from services.planner.skills import try_parse_skill
 
 _KINDS = (" block", " box")
+RENUMBER_SPAN = 5
+"""The most objects a task of the five families names (a plate of five foods)."""
 _NUMBER = re.compile(r"(?<![\w.])\d+(?:\.\d+)?(?![\d]|\.\d)")
 """A number standing on its own or before a unit ("9", "12.5", "9m"), not the digits of a slot."""
 
@@ -76,6 +79,21 @@ class Names:
         values = [_value(m) for m in _NUMBER.finditer(" ".join([instruction, *candidates]))]
         numbers = {value: f"n{n}" for n, value in enumerate(dict.fromkeys(values), start=1)}
         return cls(cls.of(instruction, objects).slots, numbers)
+
+    def renumbered(self, rng: random.Random) -> "Names":
+        """The same objects behind the same slots numbered in a random order (training only:
+        ``learned/train.py --renumber``). With slots always in the order of mention, a slot's number
+        says where an object comes in the task, and a model may learn the number instead of reading:
+        the fifth food, ``o5``, is the rarest slot of the data, and with four foods on the plate the
+        model went back to ``o4`` where the state line said ``free o5``. Renumbered, every slot
+        stands at every place of the task line, the history and the state, so what is next is read
+        from them. Numbers are drawn from 1 to ``RENUMBER_SPAN`` at least, so a two-block stack
+        may read ``o5`` and ``o2``. The planner itself always numbers by mention."""
+        numbers = sorted({_slot_number(slot) for slot in self.slots.values()})
+        drawn = rng.sample(range(1, max(len(numbers), RENUMBER_SPAN) + 1), len(numbers))
+        new = dict(zip(numbers, drawn))
+        slots = {key: re.sub(r"^o\d+", f"o{new[_slot_number(slot)]}", slot) for key, slot in self.slots.items()}
+        return Names(slots, self.numbers)
 
     def hide(self, text: str) -> str:
         if self.slots:
@@ -177,6 +195,10 @@ def request_objects(request: PlanRequest) -> list[str]:
         if skill is not None and skill.obj:
             out.append(skill.obj)
     return out
+
+
+def _slot_number(slot: str) -> int:
+    return int(re.match(r"o(\d+)", slot).group(1))
 
 
 def _value(match: re.Match) -> str:
