@@ -592,3 +592,13 @@ def test_renumbered_training_rows_keep_one_numbering_an_episode_and_differ_from_
     plan_rows = lambda rows: {r[2][0] for r in rows if r[0] == "plan"}  # noqa: E731
     assert plan_rows(renumbered) != plan_rows(by_mention)
     assert examples(pieces, data, "train", 0, 0, seed=0, renumber=0.0) == by_mention
+
+
+def test_periodic_replanning_is_told_of_a_walk_an_obstacle_stopped():
+    """A blocked walk did not run to its end (the sim stops the robot at the obstacle), so periodic
+    re-planning hears of it as a failed step, as Inner Monologue does, and never walks on blind."""
+    for style in ("periodic", "monologue"):
+        world = _room_world("Reach the finish line which is 12m in front of you", style, obstacle=1.0)
+        blocked = world.step("Go forward", [])
+        assert [(f.kind, f.text) for f in blocked[:-1]] == [("success", "no")]
+        assert not world.walked

@@ -143,9 +143,11 @@ class World:
             reported = self._apply(skill, monitored)
         if any(refusal_reason(f) is not None for f in reported):
             feedback = reported  # a skill the sim failed (out of reach, nowhere to stand): every policy is told why
-        elif cut or (reported and self.check_style == "monologue"):
-            # cut off by the re-plan; or Inner Monologue's success answer on a drop, an empty grasp
-            # or an unmet precondition (periodic re-planning asks no question: its scene tells)
+        elif cut or (reported and (self.check_style == "monologue" or skill.verb == "go_forward")):
+            # cut off by the re-plan, or a walk an obstacle stopped: the step did not run to its end;
+            # or Inner Monologue's success answer on a drop, an empty grasp or an unmet precondition
+            # (a pick or place ran open loop to its end: periodic re-planning asks no question, its
+            # scene tells)
             feedback = self.failed()
         else:
             feedback = [Feedback(kind="success", text="yes")] if self.check_style == "monologue" else []
