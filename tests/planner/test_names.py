@@ -128,4 +128,3 @@ def test_renumbered_slots_keep_each_object_behind_one_slot_and_reach_every_numbe
         assert renumbered.show(renumbered.hide(text)) == text
         firsts.add(renumbered.slots["orange"])
     assert firsts == {f"o{n}" for n in range(1, RENUMBER_SPAN + 1)}
-
