@@ -589,8 +589,11 @@ def test_renumbered_training_rows_keep_one_numbering_an_episode_and_differ_from_
     by_mention = examples(pieces, data, "train", 0, 0, seed=0)
     renumbered = examples(pieces, data, "train", 0, 0, seed=0, renumber=1.0)
     assert sorted(r[1] for r in renumbered) == sorted(r[1] for r in by_mention)
-    plan_rows = lambda rows: {r[2][0] for r in rows if r[0] == "plan"}  # noqa: E731
-    assert plan_rows(renumbered) != plan_rows(by_mention)
+
+    def plan_tokens(rows):
+        return {r[2][0] for r in rows if r[0] == "plan"}
+
+    assert plan_tokens(renumbered) != plan_tokens(by_mention)
     assert examples(pieces, data, "train", 0, 0, seed=0, renumber=0.0) == by_mention
 
 

@@ -247,7 +247,8 @@ class World:
             if self.held is not None and self.chance(self.rates.drop):
                 if not self.describes_scene:
                     return self._drop_here()  # the walk's monitor stops the robot where it fell
-                self.support[self.held], self.held = "floor", None  # unmonitored, the walk goes on
+                self.support[self.held] = "floor"  # unmonitored, the walk goes on without its load
+                self.held = None
             self.near = target
             return []
         if skill.verb == "pick":

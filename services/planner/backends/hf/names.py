@@ -89,11 +89,9 @@ class Names:
         stands at every place of the task line, the history and the state, so what is next is read
         from them. Numbers are drawn from 1 to ``RENUMBER_SPAN`` at least, so a two-block stack
         may read ``o5`` and ``o2``. The planner itself always numbers by mention."""
-        numbers = sorted({_slot_number(slot) for slot in self.slots.values()})
-        drawn = rng.sample(range(1, max(len(numbers), RENUMBER_SPAN) + 1), len(numbers))
-        new = dict(zip(numbers, drawn))
-        slots = {key: re.sub(r"^o\d+", f"o{new[_slot_number(slot)]}", slot) for key, slot in self.slots.items()}
-        return Names(slots, self.numbers)
+        count = len(self.slots)  # one slot an object, numbered 1..count in this order (``of``)
+        drawn = iter(rng.sample(range(1, max(count, RENUMBER_SPAN) + 1), count))
+        return Names({key: re.sub(r"^o\d+", f"o{next(drawn)}", slot) for key, slot in self.slots.items()}, self.numbers)
 
     def hide(self, text: str) -> str:
         if self.slots:
@@ -195,10 +193,6 @@ def request_objects(request: PlanRequest) -> list[str]:
         if skill is not None and skill.obj:
             out.append(skill.obj)
     return out
-
-
-def _slot_number(slot: str) -> int:
-    return int(re.match(r"o(\d+)", slot).group(1))
 
 
 def _value(match: re.Match) -> str:
