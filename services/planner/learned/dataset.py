@@ -179,7 +179,7 @@ async def episode(goal: Goal, rng: random.Random, max_steps: int) -> list[dict]:
         )
         if answer.done:
             break
-        feedback = world.step(answer.step, answer.active_constraints)
+        feedback = world.step(answer.step, answer.active_constraints, answer.constraints)
         history.append(HistoryEntry(step=answer.step, constraints=answer.constraints, feedback=feedback))
     return states
 

@@ -25,6 +25,7 @@ for an empty grasp, periodic re-planning only the scene.
 """
 
 import random
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from language import Predicate, Skill, display_name, render_constraint, scene_text
@@ -130,17 +131,20 @@ class World:
         return [Feedback(kind="violation", text=_negated(self.rng.choice(facts)))]
 
     # -- stepping ----------------------------------------------------------------------------
-    def step(self, text: str, monitored: list[str]) -> list[Feedback]:
+    def step(self, text: str, monitored: list[str], written: Sequence[str] = ()) -> list[Feedback]:
+        """Run the skill ``text`` while ``monitored`` constraints are watched (those the steps so far
+        wrote); ``written``, the constraints written with this step, are what DoReMi's step-end
+        check asks."""
         skill = try_parse_skill(text)
         if skill is None:
             return []
         if not self.describes_scene:
-            return self._apply(skill, monitored)
+            return self._apply(skill, monitored, written)
         cut = self.check_style == "periodic" and skill.verb != "turn" and self.chance(self.cut)
         if cut and self.rng.random() >= 0.3:  # cut off before its effect (else just after it)
             reported = self._interrupt(skill)
         else:
-            reported = self._apply(skill, monitored)
+            reported = self._apply(skill, monitored, written)
         if any(refusal_reason(f) is not None for f in reported):
             feedback = reported  # a skill the sim failed (out of reach, nowhere to stand): every policy is told why
         elif cut or (reported and (self.check_style == "monologue" or skill.verb == "go_forward")):
@@ -176,9 +180,9 @@ class World:
         facts += [Predicate("near", (n,)) for n in dict.fromkeys(near)]
         return scene_text(facts)
 
-    def _apply(self, skill: Skill, monitored: list[str]) -> list[Feedback]:
+    def _apply(self, skill: Skill, monitored: list[str], written: Sequence[str]) -> list[Feedback]:
         if self.task.family == "obstacle_avoidance":
-            return self._walk(skill)
+            return self._walk(skill, written)
         if skill.verb in ("pick", "place") and (alarm := self.false_alarm(monitored)) is not None:
             return alarm
         if self.task.scene == "tabletop":
@@ -282,9 +286,16 @@ class World:
             self.unreachable.add(obj)
         return [Feedback(kind="violation", text=_holding(obj, negated=True))]
 
-    def _walk(self, skill: Skill) -> list[Feedback]:
+    def _walk(self, skill: Skill, written: Sequence[str]) -> list[Feedback]:
         if skill.verb == "turn":
             self.heading += 1 if skill.direction == "right" else -1
+            # DoReMi's step-end check asks the constraint written with the turn ("no obstacle in the
+            # front") and can find the new heading blocked too, by the obstacle just passed or a
+            # second one (in the sim's Table 2 episodes: "Turn left [D: There is an obstacle in the
+            # front]"); the expert then turns further or back, as after a stopped walk.
+            checked = any(c.lower() == "no obstacle in the front" for c in written)
+            if checked and self.check_style == "doremi" and self.chance(self.rates.obstacle / 2):
+                return [Feedback(kind="detector", text="There is an obstacle in the front")]
             return []
         if skill.verb == "go_forward":
             # As likely while turned 45 degrees as straight on (a detour can meet a second
