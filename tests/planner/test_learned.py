@@ -1,6 +1,7 @@
 """The learned planner: its dataset, trie scoring, the per-episode KV cache, drafted decoding and a
 trained adapter, on a tiny random causal LM built here (the real loading, LoRA and scoring code)."""
 
+import collections
 import json
 
 import pytest
@@ -571,9 +572,10 @@ def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
     """Where a block goes is said by its role word, in every order of mention (training only)."""
     roles = phrasings._roles("red", "green", "blue")
     texts = [t() for t in roles]
-    assert len(set(texts)) == 6
-    orders = {tuple(sorted(("red", "green", "blue"), key=text.index)) for text in texts}
-    assert len(orders) == 6
+    assert len(set(texts)) == 12
+    orders = collections.Counter(tuple(sorted(("red", "green", "blue"), key=text.index)) for text in texts)
+    assert len(orders) == 6 and set(orders.values()) == {2}
+    assert all(sum(t.count(c) for c in ("red", "green", "blue")) == 3 for t in texts)
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
 
 
@@ -605,3 +607,27 @@ def test_periodic_replanning_is_told_of_a_walk_an_obstacle_stopped():
         blocked = world.step("Go forward", [])
         assert [(f.kind, f.text) for f in blocked[:-1]] == [("success", "no")]
         assert not world.walked
+
+
+def test_doremis_check_at_a_turns_end_can_find_the_new_heading_blocked_and_the_expert_turns_on():
+    """The sim's step-end check asks the constraint written with a turn; the training world asks it
+    too (DoReMi only, and only when the turn carries it), and the expert turns further after it."""
+    from services.planner.backends.symbolic.belief import replay
+    from services.planner.backends.symbolic.decide import _obstacle_step
+
+    # a turn's new heading is blocked at half a walk's rate: 2.0 makes both certain
+    world = _room_world("Reach the finish line which is 12m in front of you", "doremi", obstacle=2.0)
+    assert [(f.kind, f.text) for f in world.step("Go forward", ["no obstacle in the front"])] == [
+        ("violation", "There is an obstacle in the front")
+    ]
+    checked = world.step("Turn right", [], ["no obstacle in the front"])
+    assert [(f.kind, f.text) for f in checked] == [("detector", "There is an obstacle in the front")]
+    assert world.step("Turn left", []) == []  # a turn without the constraint: nothing is asked
+    blocked = [Feedback(kind="violation", text="There is an obstacle in the front")]
+    history = [HistoryEntry(step="Go forward", feedback=blocked), HistoryEntry(step="Turn right", feedback=checked)]
+    assert _obstacle_step(replay(history)).direction == "right"  # blocked at +45 degrees: on to +90
+    for style in ("monologue", "periodic"):
+        other = _room_world("Reach the finish line which is 12m in front of you", style, obstacle=2.0)
+        assert [f.kind for f in other.step("Turn right", [], ["no obstacle in the front"])] == (
+            ["success", "scene"] if style == "monologue" else ["scene"]
+        )

@@ -74,26 +74,58 @@ def _stack(colours: list[str]) -> list[Callable[[], str]]:
 
 def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
     """Training only: the three roles of a stack (base, middle, top) named in each of the six orders,
-    in short clauses, so that where a block goes is read from its role word, never from where the
-    sentence mentions it (a held-out "bottom X, top Z, Y between" was read in mention order)."""
+    twice, in short clauses, so that where a block goes is read from its role word, never from where
+    the sentence mentions it (a held-out "bottom X, top Z, Y between" was read in mention order).
+    Half the sentences open with a word of ordering ("order", "arrange", "sort"), which the canonical
+    instruction ("in the order of") ties to the order of mention everywhere else."""
     clauses = {
-        "bottom": [f"{bottom} lowest", f"{bottom} as the base", f"base {bottom}", f"{bottom} at the foot"],
+        "bottom": [
+            f"{bottom} lowest",
+            f"{bottom} as the base",
+            f"base {bottom}",
+            f"{bottom} at the foot",
+            f"{bottom} on the table",
+            f"the bottom one {bottom}",
+        ],
         "middle": [
             f"{middle} in the middle",
             f"{middle} in between",
             f"middle {middle}",
             f"{middle} sandwiched between",
+            f"{middle} between the two",
+            f"the centre {middle}",
         ],
-        "top": [f"{top} highest", f"{top} on top", f"uppermost {top}", f"{top} at the very top"],
+        "top": [
+            f"{top} highest",
+            f"{top} on top",
+            f"uppermost {top}",
+            f"{top} at the very top",
+            f"{top} up at the top",
+            f"the top one {top}",
+        ],
     }
     orders = list(itertools.permutations(("bottom", "middle", "top")))
-    leads = ["Stack them: ", "Make a tower, ", "Build it with ", "Tower: ", "Blocks, ", "Please stack, "]
+    leads = [
+        "Stack them: ",
+        "Make a tower, ",
+        "Build it with ",
+        "Tower: ",
+        "Blocks, ",
+        "Please stack, ",
+        "Order the tower so: ",
+        "Arrange the blocks, ",
+        "Sort them into a stack, ",
+        "In order of height, ",
+        "Put the blocks in order, ",
+        "Stack them in this order, ",
+    ]
 
     def sentence(i: int) -> str:
-        parts = [clauses[role][(i + k) % 4] for k, role in enumerate(orders[i]) if middle or role != "middle"]
+        order = orders[i % len(orders)]
+        parts = [clauses[role][(i + 2 * k + i // 6) % 6] for k, role in enumerate(order) if middle or role != "middle"]
         return leads[i] + ", ".join(parts)
 
-    return [lambda i=i: sentence(i) for i in range(len(orders))]
+    return [lambda i=i: sentence(i) for i in range(2 * len(orders))]
 
 
 def _pick_place(obj: str) -> list[Callable[[], str]]:
