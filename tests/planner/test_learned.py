@@ -609,25 +609,29 @@ def test_periodic_replanning_is_told_of_a_walk_an_obstacle_stopped():
         assert not world.walked
 
 
-def test_doremis_check_at_a_turns_end_can_find_the_new_heading_blocked_and_the_expert_turns_on():
+def test_doremis_check_at_a_turns_end_can_find_a_turn_back_blocked_and_the_expert_turns_out_again():
     """The sim's step-end check asks the constraint written with a turn; the training world asks it
-    too (DoReMi only, and only when the turn carries it), and the expert turns further after it."""
+    too (DoReMi only, only when the turn carries it, only for a turn back towards the finish), and
+    the expert turns out again after it, as the rules did in Table 2's episode."""
     from services.planner.backends.symbolic.belief import replay
     from services.planner.backends.symbolic.decide import _obstacle_step
 
-    # a turn's new heading is blocked at half a walk's rate: 2.0 makes both certain
-    world = _room_world("Reach the finish line which is 12m in front of you", "doremi", obstacle=2.0)
-    assert [(f.kind, f.text) for f in world.step("Go forward", ["no obstacle in the front"])] == [
-        ("violation", "There is an obstacle in the front")
-    ]
-    checked = world.step("Turn right", [], ["no obstacle in the front"])
+    asked = ["no obstacle in the front"]
+    world = _room_world("Reach the finish line which is 12m in front of you", "doremi", obstacle=2.0)  # p/2 = 1
+    assert world.step("Turn right", [], asked) == []  # a turn away: nothing met
+    world.heading = 2
+    assert world.step("Turn left", [], []) == []  # a turn without the constraint: nothing is asked
+    world.heading = 2
+    checked = world.step("Turn left", [], asked)
     assert [(f.kind, f.text) for f in checked] == [("detector", "There is an obstacle in the front")]
-    assert world.step("Turn left", []) == []  # a turn without the constraint: nothing is asked
     blocked = [Feedback(kind="violation", text="There is an obstacle in the front")]
-    history = [HistoryEntry(step="Go forward", feedback=blocked), HistoryEntry(step="Turn right", feedback=checked)]
-    assert _obstacle_step(replay(history)).direction == "right"  # blocked at +45 degrees: on to +90
+    steps = [("Go forward", blocked), ("Turn right", []), ("Go forward", blocked), ("Turn right", [])]
+    steps += [("Go forward", []), ("Turn left", checked)]
+    history = [HistoryEntry(step=step, feedback=feedback) for step, feedback in steps]
+    assert _obstacle_step(replay(history)).direction == "right"  # back at +45 degrees and blocked: out again
     for style in ("monologue", "periodic"):
         other = _room_world("Reach the finish line which is 12m in front of you", style, obstacle=2.0)
-        assert [f.kind for f in other.step("Turn right", [], ["no obstacle in the front"])] == (
+        other.heading = 2
+        assert [f.kind for f in other.step("Turn left", [], asked)] == (
             ["success", "scene"] if style == "monologue" else ["scene"]
         )

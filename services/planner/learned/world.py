@@ -288,13 +288,15 @@ class World:
 
     def _walk(self, skill: Skill, written: Sequence[str]) -> list[Feedback]:
         if skill.verb == "turn":
-            self.heading += 1 if skill.direction == "right" else -1
+            before, self.heading = self.heading, self.heading + (1 if skill.direction == "right" else -1)
             # DoReMi's step-end check asks the constraint written with the turn ("no obstacle in the
-            # front") and can find the new heading blocked too, by the obstacle just passed or a
-            # second one (in the sim's Table 2 episodes: "Turn left [D: There is an obstacle in the
-            # front]"); the expert then turns further or back, as after a stopped walk.
+            # front") and can find a turn back towards the finish facing the obstacle just passed
+            # (in the sim's Table 2 episodes: "Turn left [D: There is an obstacle in the front]"
+            # after a side step); the expert then turns out again and steps further. Only a turn
+            # back: a turn away that met an obstacle too would leave the expert turning to and fro.
             checked = any(c.lower() == "no obstacle in the front" for c in written)
-            if checked and self.check_style == "doremi" and self.chance(self.rates.obstacle / 2):
+            back = abs(self.heading) < abs(before)
+            if checked and back and self.check_style == "doremi" and self.chance(self.rates.obstacle / 2):
                 return [Feedback(kind="detector", text="There is an obstacle in the front")]
             return []
         if skill.verb == "go_forward":
