@@ -264,8 +264,11 @@ class TaskManager:
         return await self.get(task_id)
 
     async def _save(self, record: TaskRecord) -> TaskRecord:
-        self.records[record.id] = record
+        """Store ``record``, then show it: a status that ``GET /v1/tasks/{id}`` reports (it reads a
+        live task from memory) is already in the store, so a client that sees "succeeded" never
+        finds the store still saying "running"."""
         await self.store.update_task(record)
+        self.records[record.id] = record
         return record
 
     def _noting_instruction(self, task_id: str, emit):
