@@ -11,6 +11,7 @@ it said why (``planner cannot start: PLANNER_BACKEND='bogus' is not a planner ba
 ...``, ``services/common/serve.py``), then where its log is; the traceback stays in the log.
 """
 
+import contextlib
 import json
 import os
 import signal
@@ -60,9 +61,18 @@ def port_is_free(host: str, port: int) -> bool:
 
 
 def free_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((host, 0))
-        return sock.getsockname()[1]
+    return free_ports(1, host)[0]
+
+
+def free_ports(count: int, host: str = "127.0.0.1") -> list[int]:
+    """``count`` distinct ports free on ``host`` now: every socket is held until all are drawn, so
+    the kernel cannot hand one port out twice (drawn one by one and closed, two services could be
+    given the same port, and the second would find the first answering on it)."""
+    with contextlib.ExitStack() as held:
+        socks = [held.enter_context(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) for _ in range(count)]
+        for sock in socks:
+            sock.bind((host, 0))
+        return [sock.getsockname()[1] for sock in socks]
 
 
 LOOPBACK_HOSTS = "127.0.0.1,localhost"
@@ -132,7 +142,13 @@ def wait_ready(services: Iterable[RunningService], timeout_s: float) -> dict[str
                     last_reason[name] = f"not answering ({type(exc).__name__})"
                     continue
                 if response.status_code == 200:
-                    info[name] = response.json()
+                    answer = response.json()
+                    if answer.get("service") != name:  # its port was taken before it could bind it
+                        raise LaunchError(
+                            f"{name}: {svc.url} is answered by the {answer.get('service')!r} service, not by "
+                            f"{name}; give {name} a free port (log: {svc.log_path})"
+                        )
+                    info[name] = answer
                     del pending[name]
                     continue
                 problem = response.json() if response.headers.get("content-type", "").endswith("json") else {}
@@ -238,7 +254,9 @@ class ServiceGroup:
         if unknown:
             raise LaunchError(f"unknown services {sorted(unknown)}; valid: {', '.join(START_ORDER)}")
         self.host = host
-        self.ports = {n: (ports or {}).get(n) or free_port(host) for n in self.names}
+        given = {n: p for n, p in (ports or {}).items() if n in self.names and p}
+        drawn = iter(free_ports(len(self.names) - len(given), host))
+        self.ports = {n: given.get(n) or next(drawn) for n in self.names}
         self.peer_ports = {n: p for n, p in (peer_ports or {}).items() if n not in self.ports}
         self.log_dir = log_dir or DEFAULT_STATE_DIR / "logs"
         self.ready_timeout_s = ready_timeout_s

@@ -11,7 +11,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from doremi.launcher import free_port
+from doremi.launcher import LaunchError, RunningService, free_port, free_ports, wait_ready
 from doremi.services import START_ORDER
 
 pytestmark = pytest.mark.slow
@@ -26,7 +26,7 @@ def _doremi(*args: str, **kwargs) -> subprocess.CompletedProcess:
 
 
 def _port_args() -> tuple[list[str], dict[str, int]]:
-    ports = {name: free_port() for name in START_ORDER}
+    ports = dict(zip(START_ORDER, free_ports(len(START_ORDER))))
     args = [a for name, port in ports.items() for a in (f"--{name}-port", str(port))]
     return args, ports
 
@@ -211,3 +211,21 @@ def test_up_only_orchestrator_reaches_the_services_at_the_ports_given(tmp_path):
             _doremi("down", "--state-dir", str(tmp_path / "b"))
     finally:
         _doremi("down", "--state-dir", str(tmp_path / "a"))
+
+
+def test_ports_drawn_together_are_distinct_and_free():
+    ports = free_ports(16)
+    assert len(set(ports)) == 16
+    assert free_port() > 0
+
+
+def test_a_service_whose_port_another_service_answers_on_fails_the_launch_naming_both(tmp_path):
+    """A service that could not bind its port, because another one holds it, must not pass for
+    ready on the other's answer (the suite once saw the planner answer at the sim's URL)."""
+    import respx
+
+    url = "http://127.0.0.1:9"
+    with respx.mock(assert_all_called=True) as router:
+        router.get(f"{url}/readyz").respond(200, json={"status": "ready", "service": "planner"})
+        with pytest.raises(LaunchError, match=r"sim: http://127.0.0.1:9 is answered by the 'planner' service"):
+            wait_ready([RunningService("sim", url, 0, tmp_path / "sim.log")], timeout_s=5)
