@@ -11,7 +11,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from doremi.launcher import LaunchError, RunningService, free_port, free_ports, wait_ready
+from doremi.launcher import LaunchError, RunningService, free_port, free_ports, port_is_free, wait_ready
 from doremi.services import START_ORDER
 
 pytestmark = pytest.mark.slow
@@ -216,7 +216,7 @@ def test_up_only_orchestrator_reaches_the_services_at_the_ports_given(tmp_path):
 def test_ports_drawn_together_are_distinct_and_free():
     ports = free_ports(16)
     assert len(set(ports)) == 16
-    assert free_port() > 0
+    assert all(port_is_free("127.0.0.1", port) for port in ports + [free_port()])
 
 
 def test_a_service_whose_port_another_service_answers_on_fails_the_launch_naming_both(tmp_path):

@@ -122,7 +122,8 @@ def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
 
     def sentence(i: int) -> str:
         order = orders[i % len(orders)]
-        parts = [clauses[role][(i + 2 * k + i // 6) % 6] for k, role in enumerate(order) if middle or role != "middle"]
+        turn = i // len(orders)  # the second sentence of an order starts one clause further on
+        parts = [clauses[role][(i + 2 * k + turn) % 6] for k, role in enumerate(order) if middle or role != "middle"]
         return leads[i] + ", ".join(parts)
 
     return [lambda i=i: sentence(i) for i in range(2 * len(orders))]

@@ -294,10 +294,10 @@ class World:
             # (in the sim's Table 2 episodes: "Turn left [D: There is an obstacle in the front]"
             # after a side step); the expert then turns out again and steps further. Only a turn
             # back: a turn away that met an obstacle too would leave the expert turning to and fro.
-            checked = any(c.lower() == "no obstacle in the front" for c in written)
+            asked = [p for p in map(try_parse, written) if p is not None and p.name == "obstacle_ahead" and p.negated]
             back = abs(self.heading) < abs(before)
-            if checked and back and self.check_style == "doremi" and self.chance(self.rates.obstacle / 2):
-                return [Feedback(kind="detector", text="There is an obstacle in the front")]
+            if asked and back and self.check_style == "doremi" and self.chance(self.rates.obstacle / 2):
+                return [Feedback(kind="detector", text=_negated(asked[0]))]
             return []
         if skill.verb == "go_forward":
             # As likely while turned 45 degrees as straight on (a detour can meet a second
