@@ -320,6 +320,60 @@ def test_a_run_goes_on_from_an_adapter_trained_on_the_same_layers_only(tiny, sma
         _train(data, tmp_path / "other", folder, "--steps", "1", "--layers", "1", "--from-adapter", str(first))
 
 
+def test_a_grounding_adapter_trains_on_grounding_alone_and_grounds_while_the_planning_adapter_plans(
+    tiny, small_data, tmp_path
+):
+    from services.planner.backends.hf import HFPlanner
+
+    folder, _, _ = tiny
+    data, _ = small_data
+    plan, ground = tmp_path / "plan", tmp_path / "ground"
+    _train(data, plan, folder, "--steps", "2")
+    record = _train(data, ground, folder, "--steps", "2", "--lr", "1e-2", "--only", "ground")
+    assert record["only"] == "ground" and record["samples"]["plan_episodes"] == 0 and record["samples"]["ground"] == 8
+    manifest = json.loads((data / "manifest.json").read_text())
+    assert record["data_files"] == {"ground-train.jsonl": manifest["files"]["ground-train.jsonl"]["sha256"]}
+    settings = PlannerSettings(backend="hf", hf_model=str(folder), hf_adapter=str(plan))
+    alone = HFPlanner(settings)
+    both = HFPlanner(settings.model_copy(update={"hf_ground_adapter": str(ground)}))
+    assert alone.learned.ground_model is alone.model and both.learned.ground_model is not both.model
+    assert both.ground_model_id.endswith("+ground") and both.model_id.endswith("+plan")
+    # the token embeddings (and the head tied to them) are held once; the decoder layers differ
+    assert both.model.get_input_embeddings().weight is both.learned.ground_model.get_input_embeddings().weight
+    planning = dict(both.model.named_parameters())
+    grounding = dict(both.learned.ground_model.named_parameters())
+    assert planning.keys() == grounding.keys()
+    assert any(not torch.equal(planning[k], grounding[k]) for k in planning)
+    # planning is the planning adapter's alone, whatever grounds
+    assert all(torch.equal(p, dict(alone.model.named_parameters())[k]) for k, p in planning.items())
+    candidates = ["Stack blocks in the order of blue and red", "Pick the red block and place it in the fixture"]
+    instruction = "put red in the fixture please"
+    prompt = both.learned.pieces.ids(f"Instruction: {instruction}\nGoal:")
+    with torch.no_grad():
+        by_ground = both.learned.ground_model(input_ids=torch.tensor([prompt])).logits
+        by_plan = both.model(input_ids=torch.tensor([prompt])).logits
+    assert not torch.allclose(by_ground, by_plan)
+    goal, probability = both.ground_instruction(instruction, candidates)
+    assert goal in candidates and 0.0 < probability <= 1.0
+
+
+def test_a_grounding_adapter_on_other_layers_or_without_an_adapter_is_refused_naming_the_setting(
+    tiny, small_data, tmp_path
+):
+    from services.planner.backends.hf import HFPlanner
+    from services.planner.backends.hf.loading import ModelLoadError
+
+    folder, _, _ = tiny
+    data, _ = small_data
+    _train(data, tmp_path / "plan", folder, "--steps", "1")
+    _train(data, tmp_path / "ground", folder, "--steps", "1", "--only", "ground", "--layers", "1")
+    settings = PlannerSettings(backend="hf", hf_model=str(folder), hf_adapter=str(tmp_path / "plan"))
+    with pytest.raises(ModelLoadError, match="hf_ground_adapter .* trained on layers"):
+        HFPlanner(settings.model_copy(update={"hf_ground_adapter": str(tmp_path / "ground")}))
+    with pytest.raises(ModelLoadError, match="hf_ground_adapter .* holds no adapter_config.json"):
+        HFPlanner(settings.model_copy(update={"hf_ground_adapter": str(tmp_path)}))
+
+
 def test_an_adapter_folder_without_an_adapter_is_refused_at_start_naming_the_setting(tiny, tmp_path):
     from services.planner.backends.hf import HFPlanner
     from services.planner.backends.hf.loading import ModelLoadError
@@ -577,6 +631,31 @@ def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
     assert len(orders) == 6 and set(orders.values()) == {2}
     assert all(sum(t.count(c) for c in ("red", "green", "blue")) == 3 for t in texts)
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
+    role_of = {"red": "bottom", "green": "middle", "blue": "top"}
+    for text in texts:  # each block is named by a clause of its own role
+        for colour, role in role_of.items():
+            assert any(form.format(colour) in text for form in phrasings.ROLE_CLAUSES[role]), (text, colour)
+
+
+def test_the_obstacle_course_has_three_times_the_training_episodes_and_val_and_test_one_size(small_data):
+    folder, _ = small_data
+    for split, sizes in (("train", {"obstacle_avoidance": 9}), ("val", {}), ("test", {})):
+        firsts = [r for r in dataset.load(folder, "plan", split) if r["request"]["history"] == []]  # one an episode
+        episodes = collections.Counter(r["family"] for r in firsts)
+        expected = SMALL.episodes[split]
+        assert episodes == {f: sizes.get(f, expected) for f in dataset.FAMILIES}, split
+
+
+def test_role_word_phrasings_are_put_together_anew_for_each_goal_and_the_same_every_time():
+    """Leads, clauses and joins drawn per goal: no fixed set of sentences to memorise, yet the data
+    is deterministic."""
+    goals = [("red", "green", "blue"), ("teal", "gold", "rose"), ("cyan", "lime", "navy"), ("tan", "plum", "sky")]
+    shapes = set()
+    for bottom, middle, top in goals:
+        texts = [t() for t in phrasings._roles(bottom, middle, top)]
+        assert texts == [t() for t in phrasings._roles(bottom, middle, top)]
+        shapes |= {t.replace(bottom, "B").replace(middle, "M").replace(top, "T") for t in texts}
+    assert len(shapes) > 2 * 12
 
 
 def test_renumbered_training_rows_keep_one_numbering_an_episode_and_differ_from_the_mention_order(tiny, small_data):
@@ -611,19 +690,21 @@ def test_periodic_replanning_is_told_of_a_walk_an_obstacle_stopped():
 
 def test_doremis_check_at_a_turns_end_can_find_a_turn_back_blocked_and_the_expert_turns_out_again():
     """The sim's step-end check asks the constraint written with a turn; the training world asks it
-    too (DoReMi only, only when the turn carries it, only for a turn back towards the finish), and
-    the expert turns out again after it, as the rules did in Table 2's episode."""
+    too (DoReMi only, only when the turn carries it, only for a turn back towards the finish, once an
+    episode), and the expert turns out again after it, as the rules did in Table 2's episode."""
     from services.planner.backends.symbolic.belief import replay
     from services.planner.backends.symbolic.decide import _obstacle_step
 
     asked = ["no obstacle in the front"]
-    world = _room_world("Reach the finish line which is 12m in front of you", "doremi", obstacle=2.0)  # p/2 = 1
+    world = _room_world("Reach the finish line which is 12m in front of you", "doremi", obstacle=1.0)
     assert world.step("Turn right", [], asked) == []  # a turn away: nothing met
     world.heading = 2
     assert world.step("Turn left", [], []) == []  # a turn without the constraint: nothing is asked
     world.heading = 2
     checked = world.step("Turn left", [], asked)
     assert [(f.kind, f.text) for f in checked] == [("detector", "There is an obstacle in the front")]
+    world.heading = 2
+    assert world.step("Turn left", [], asked) == []  # once an episode: no turning to and fro
     blocked = [Feedback(kind="violation", text="There is an obstacle in the front")]
     steps = [("Go forward", blocked), ("Turn right", []), ("Go forward", blocked), ("Turn right", [])]
     steps += [("Go forward", []), ("Turn left", checked)]

@@ -19,9 +19,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     train = commands.add_parser("train", help="LoRA of SmolLM2 on the dataset, on a CPU")
     train.add_argument("--data", type=Path, default=DEFAULT_DIR)
-    from services.planner.backends.hf.loading import PACKAGED_ADAPTER
-
-    train.add_argument("--out", type=Path, default=PACKAGED_ADAPTER, help="where the adapter and training.json go")
+    train.add_argument(
+        "--out",
+        type=Path,
+        help="where the adapter and training.json go (default: the committed adapter's folder, "
+        "services/planner/learned/adapter, or ground-adapter with --only ground)",
+    )
+    train.add_argument(
+        "--only",
+        choices=["plan", "ground"],
+        help="train on one kind of example: planning states, or grounding examples (a grounding adapter)",
+    )
     train.add_argument("--model", default=PACKAGED_SMOLLM2, help="base model (hf_model setting)")
     train.add_argument(
         "--max-plan", type=int, default=0, help="planning states used at most, in whole episodes (0: all)"
@@ -56,6 +64,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--split", choices=["val", "test"], default="val")
     evaluate.add_argument("--data", type=Path, default=DEFAULT_DIR)
     evaluate.add_argument("--adapter", type=Path, help="adapter folder (default: the committed one)")
+    evaluate.add_argument(
+        "--ground-adapter",
+        help="grounding adapter: a folder, 'none' (the planning adapter grounds) or 'auto' (default: the "
+        "committed one with the committed planning adapter)",
+        default="auto",
+    )
     evaluate.add_argument("--limit-states", type=int, default=0, help="evaluate the first N states (0: all)")
     evaluate.add_argument("--limit-grounding", type=int, default=0, help="evaluate the first N instructions (0: all)")
     evaluate.add_argument("--json", action="store_true", help="print the metrics as JSON")

@@ -19,7 +19,7 @@ import asyncio
 import hashlib
 import json
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from language.goals import COLOUR_WORDS, FOOD_WORDS, OBJECT_COUNTS, parse_goal
@@ -67,10 +67,14 @@ class Sizes:
     episodes: dict[str, int]
     grounding: dict[str, int]
     max_steps: int = 40
+    train_factor: dict[str, int] = field(default_factory=lambda: {"obstacle_avoidance": 3})
+    """Families with several times the training episodes: an obstacle course is a few states long
+    and its rare states (a turn's step-end check finding the obstacle just passed) need the
+    episodes. Val and test keep one size for every family."""
 
 
 DEFAULT_SIZES = Sizes(
-    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 3000, "val": 300, "test": 500}
+    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 12000, "val": 300, "test": 500}
 )
 
 
@@ -220,12 +224,13 @@ def grounding_examples(split: str, count: int) -> list[dict]:
     return out
 
 
-async def planning_states(split: str, per_family: int, max_steps: int) -> list[dict]:
+async def planning_states(split: str, sizes: Sizes) -> list[dict]:
     out = []
     for family in FAMILIES:
-        for i in range(per_family):
+        factor = sizes.train_factor.get(family, 1) if split == "train" else 1
+        for i in range(sizes.episodes[split] * factor):
             rng = random.Random(f"plan:{split}:{family}:{i}")
-            for state in await episode(draw_goal(family, split, rng), rng, max_steps):
+            for state in await episode(draw_goal(family, split, rng), rng, sizes.max_steps):
                 out.append({"episode": f"{family}:{i}", **state})
     return out
 
@@ -241,7 +246,7 @@ def build(folder: Path = DEFAULT_DIR, sizes: Sizes = DEFAULT_SIZES) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     manifest: dict = {"files": {}}
     for split in SPLITS:
-        plans = asyncio.run(planning_states(split, sizes.episodes[split], sizes.max_steps))
+        plans = asyncio.run(planning_states(split, sizes))
         grounds = grounding_examples(split, sizes.grounding[split])
         for name, rows in ((f"plan-{split}.jsonl", plans), (f"ground-{split}.jsonl", grounds)):
             manifest["files"][name] = {"rows": len(rows), "sha256": _write(folder / name, rows)}

@@ -58,7 +58,7 @@ def evaluate(args) -> dict:
 
     torch.set_num_threads(1)
     adapter = str(args.adapter) if args.adapter else "auto"
-    planner = HFPlanner(PlannerSettings(backend="hf", hf_adapter=adapter))
+    planner = HFPlanner(PlannerSettings(backend="hf", hf_adapter=adapter, hf_ground_adapter=args.ground_adapter))
     states = select_states(dataset.load(args.data, "plan", args.split), args.limit_states)
     step_hits, set_hits, after_step, after_set, latency = [], [], [], [], []
     per_family: dict[str, list[bool]] = defaultdict(list)
@@ -98,6 +98,7 @@ def evaluate(args) -> dict:
     return {
         "split": args.split,
         "model": planner.model_id,
+        "grounding_model": planner.ground_model_id,
         "dataset_sha256": _manifest_sha(args.data),
         "states": len(states),
         "states_after_misalignment": len(after_step),

@@ -89,13 +89,15 @@ def examples(
     seed: int,
     renumber: float = 0.0,
     renumber_ground: float = 0.0,
+    only: str | None = None,
 ) -> list[tuple]:
     """("plan", packed episode) rows of whole episodes, drawn at random until ``max_plan`` states
     (0: every episode), and ("ground", packed example) rows of up to ``max_ground`` grounding
     examples (one segment: the instruction, then the canonical goal as the answer); shuffled.
     A share ``renumber`` of the episodes (``renumber_ground`` of the grounding examples) reads its
     slots numbered at random instead of by mention (``Names.renumbered``), the same draw for every
-    state of an episode."""
+    state of an episode. ``only`` ("plan" or "ground") keeps one kind of row (a grounding adapter
+    is trained on grounding examples alone)."""
     from schemas.planner import PlanRequest
 
     rng = random.Random(f"train-sample:{seed}")
@@ -111,7 +113,7 @@ def examples(
     rng.shuffle(names)
     out: list[tuple] = []
     states = 0
-    for name in names:
+    for name in names if only != "ground" else []:
         if max_plan and states >= max_plan:
             break
         rows = episodes[name]
@@ -121,7 +123,7 @@ def examples(
         answers = [pieces.answer(slots.hide(r["step"]), [slots.hide(c) for c in r["constraints"]]) for r in rows]
         out.append(("plan", len(rows), pack_episode(pieces, requests, answers)))
         states += len(rows)
-    for row in dataset.load(folder, "ground", split)[:max_ground]:
+    for row in dataset.load(folder, "ground", split)[:max_ground] if only != "plan" else []:
         slots = numbered(Names.of_candidates(row["instruction"], row["candidates"]), renumber_ground)
         prompt, answer = pieces.grounding_example(slots.hide(row["instruction"]), slots.hide(row["canonical"]))
         packed = (tuple(prompt + answer), (1,) * (len(prompt) + len(answer)), (-100,) * len(prompt) + tuple(answer))
@@ -168,6 +170,13 @@ def batches(rows: list[tuple], size: int, pad_id: int, seed: int = 0):
         yield ids, labels, segments, sum(rows[i][1] for i in group)
 
 
+def default_out(only: str | None) -> Path:
+    """The committed adapter's folder: the grounding one for ``--only ground``, else the planning one."""
+    from services.planner.backends.hf.loading import PACKAGED_ADAPTER, PACKAGED_GROUND_ADAPTER
+
+    return PACKAGED_GROUND_ADAPTER if only == "ground" else PACKAGED_ADAPTER
+
+
 def continued(model, folder: Path, kept: list[int]) -> tuple:
     """``model`` (pruned to ``kept``) with the adapter in ``folder``, trainable, and the adapter's
     LoRA record: a run that goes on from a trained adapter keeps its configuration (``--rank`` and
@@ -197,7 +206,15 @@ def train(args) -> dict:
     pieces = Pieces(tokenizer)
     manifest = json.loads((args.data / "manifest.json").read_text())
     rows = examples(
-        pieces, args.data, "train", args.max_plan, args.max_ground, args.seed, args.renumber, args.renumber_ground
+        pieces,
+        args.data,
+        "train",
+        args.max_plan,
+        args.max_ground,
+        args.seed,
+        args.renumber,
+        args.renumber_ground,
+        args.only,
     )
     if args.from_adapter:
         model, lora = continued(model, args.from_adapter, kept)
@@ -257,11 +274,17 @@ def train(args) -> dict:
         + " ".join(sys.argv[3:] if sys.argv[1:3] == ["planner", "train"] else sys.argv[1:]),
         "base_model": model_id,
         "dataset_sha256": manifest["sha256"],
+        "data_files": {  # the files this run read: a run on one kind of example reads one
+            name: manifest["files"][name]["sha256"]
+            for name, kind in (("plan-train.jsonl", "plan"), ("ground-train.jsonl", "ground"))
+            if args.only in (None, kind)
+        },
         "samples": {
             "plan_episodes": sum(r[0] == "plan" for r in rows),
             "plan_states": sum(r[1] for r in rows if r[0] == "plan"),
             "ground": sum(r[0] == "ground" for r in rows),
         },
+        "only": args.only,
         "layers": kept,
         "from_adapter": str(args.from_adapter) if args.from_adapter else None,
         "lora": lora,
@@ -277,6 +300,7 @@ def train(args) -> dict:
         "loss_last_20": round(sum(losses[-20:]) / max(1, len(losses[-20:])), 4),
     }
     if not args.dry_run:
+        args.out = args.out or default_out(args.only)
         args.out.mkdir(parents=True, exist_ok=True)
         model.save_pretrained(args.out)
         (args.out / "training.json").write_text(json.dumps(record, indent=2) + "\n")

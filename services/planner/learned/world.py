@@ -85,6 +85,8 @@ class World:
     unreachable: set[str] = field(default_factory=set)
     heading: int = 0
     walked: bool = False
+    faced: bool = False
+    """Obstacle course: a turn back has found the obstacle just passed (once an episode)."""
     missed: str | None = None
     """A block a pick failed to grasp without anyone noticing yet (found by the next step's monitor)."""
 
@@ -292,11 +294,13 @@ class World:
             # DoReMi's step-end check asks the constraint written with the turn ("no obstacle in the
             # front") and can find a turn back towards the finish facing the obstacle just passed
             # (in the sim's Table 2 episodes: "Turn left [D: There is an obstacle in the front]"
-            # after a side step); the expert then turns out again and steps further. Only a turn
-            # back: a turn away that met an obstacle too would leave the expert turning to and fro.
+            # after a side step, 3 of 24 DoReMi episodes at d = 0.6); the expert then turns out
+            # again and steps further. As likely as a walk meeting an obstacle, once an episode, and
+            # only a turn back: more would leave the expert turning to and fro, which the sim never shows.
             asked = [p for p in map(try_parse, written) if p is not None and p.name == "obstacle_ahead" and p.negated]
             back = abs(self.heading) < abs(before)
-            if asked and back and self.check_style == "doremi" and self.chance(self.rates.obstacle / 2):
+            if asked and back and not self.faced and self.check_style == "doremi" and self.chance(self.rates.obstacle):
+                self.faced = True
                 return [Feedback(kind="detector", text=_negated(asked[0]))]
             return []
         if skill.verb == "go_forward":

@@ -43,19 +43,32 @@ class HFPlanner(PlannerBackend):
 
     def __init__(self, settings: PlannerSettings) -> None:
         from services.planner.backends.hf.learned import LearnedPlanning
-        from services.planner.backends.hf.loading import adapter_folder, load_adapter, load_model
+        from services.planner.backends.hf.loading import (
+            adapter_folder,
+            ground_adapter_folder,
+            load_adapters,
+            load_model,
+        )
 
         self.settings = settings
         self.model, self.tokenizer, self.model_id = load_model(settings)
         self.plan_timeout_s = CPU_PLAN_TIMEOUT_S if settings.hf_device == "cpu" else ACCELERATOR_PLAN_TIMEOUT_S
         folder = adapter_folder(settings)
+        ground_folder = ground_adapter_folder(settings, folder)
         self.fine_tuned = folder is not None
+        self.ground_model_id = self.model_id
+        ground_model = self.model
         if folder is not None:
-            self.model, _ = load_adapter(self.model, folder)
+            self.model, ground_model = load_adapters(self.model, folder, ground_folder)
+            self.ground_model_id = f"{self.model_id}+{(ground_folder or folder).name}"
             self.model_id = f"{self.model_id}+{folder.name}"
             self.plan_timeout_s = FINE_TUNED_PLAN_TIMEOUT_S
         self.learned = LearnedPlanning(
-            self.model, self.tokenizer, settings.hf_max_constraints, settings.hf_max_constraint_tokens
+            self.model,
+            self.tokenizer,
+            settings.hf_max_constraints,
+            settings.hf_max_constraint_tokens,
+            ground_model=ground_model,
         )
         self._lock = threading.Lock()
         self._static: dict[str, object] = {}
@@ -129,7 +142,7 @@ class HFPlanner(PlannerBackend):
                 f"{canonical_instruction(by_rules)!r} to the paraphrase rules; say it more plainly"
             )
         return ground_response(
-            request, goal, backend=self.name, model=self.model_id, started=start, grounded_by="model"
+            request, goal, backend=self.name, model=self.ground_model_id, started=start, grounded_by="model"
         )
 
     def ground_instruction(self, instruction: str, candidates: list[str]) -> tuple[str, float]:

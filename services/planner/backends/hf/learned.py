@@ -63,8 +63,17 @@ def draft_constraints(step: str, active: list[str], scene: str) -> list[str]:
 
 
 class LearnedPlanning:
-    def __init__(self, model, tokenizer, max_constraints: int, max_constraint_tokens: int, episodes: int = 8) -> None:
+    def __init__(
+        self,
+        model,
+        tokenizer,
+        max_constraints: int,
+        max_constraint_tokens: int,
+        episodes: int = 8,
+        ground_model=None,
+    ) -> None:
         self.model = model
+        self.ground_model = model if ground_model is None else ground_model  # its own adapter, or the same model
         self.pieces = Pieces(tokenizer)
         self.episodes = EpisodeCaches(episodes)
         self.limits = DecodeLimits(max_constraints, max_constraint_tokens)
@@ -153,7 +162,7 @@ class LearnedPlanning:
         if not unique:
             raise ValueError("no candidate instructions to ground to")
         names = Names.of_candidates(instruction, unique)
-        prompt = extend(self.model, None, list(self.pieces.ids(grounding_prompt(names.hide(instruction)))))
+        prompt = extend(self.ground_model, None, list(self.pieces.ids(grounding_prompt(names.hide(instruction)))))
         trie = TokenTrie([self.pieces.candidate(names.hide(c)) for c in unique])
-        index, probability = greedy(self.model, prompt, trie)
+        index, probability = greedy(self.ground_model, prompt, trie)
         return unique[index], probability

@@ -151,6 +151,60 @@ def adapter_folder(settings: PlannerSettings) -> Path | None:
     return folder
 
 
+PACKAGED_GROUND_ADAPTER = PACKAGED_ADAPTER.with_name("ground-adapter")
+"""The committed LoRA adapter that grounds instructions (trained on grounding examples alone, on
+the planning adapter's layers of SmolLM2 as packaged)."""
+
+
+def ground_adapter_folder(settings: PlannerSettings, planning: Path | None) -> Path | None:
+    """The grounding adapter the settings ask for (``None``: the planning adapter grounds too).
+    ``auto`` is the committed one when the planning adapter is the committed one."""
+    if planning is None or settings.hf_ground_adapter == "none":
+        return None
+    if settings.hf_ground_adapter == "auto":
+        found = (PACKAGED_GROUND_ADAPTER / "adapter_config.json").is_file()
+        return PACKAGED_GROUND_ADAPTER if found and planning == PACKAGED_ADAPTER else None
+    folder = Path(settings.hf_ground_adapter)
+    if not (folder / "adapter_config.json").is_file():
+        raise ModelLoadError(f"hf_ground_adapter {settings.hf_ground_adapter!r} holds no adapter_config.json")
+    return folder
+
+
+def _layers_of(folder: Path) -> list[int] | None:
+    import json
+
+    record = folder / "training.json"
+    return json.loads(record.read_text()).get("layers") if record.is_file() else None
+
+
+def copy_sharing_embeddings(model):
+    """A copy of ``model`` whose token embeddings (and a head tied to them) are the original's tensors:
+    a second adapter merged into the copy changes neither, since LoRA leaves them alone."""
+    import copy
+
+    embeddings = model.get_input_embeddings().weight
+    return copy.deepcopy(model, memo={id(embeddings): embeddings})
+
+
+def load_adapters(model, planning: Path, grounding: Path | None):
+    """(planning model, grounding model): ``model`` with each adapter merged into its own copy of
+    the decoder layers (the same model twice when there is no grounding adapter). The two adapters
+    must have been trained on the same kept layers."""
+    if grounding is None:
+        merged, _ = load_adapter(model, planning)
+        return merged, merged
+    if _layers_of(grounding) != _layers_of(planning):
+        raise ModelLoadError(
+            f"hf_ground_adapter {str(grounding)!r} was trained on layers {_layers_of(grounding)}, "
+            f"the planning adapter on {_layers_of(planning)}"
+        )
+    layers = _layers_of(planning)
+    if layers and len(layers) != model.config.num_hidden_layers:
+        keep_layers(model, layers)  # pruned once, before the copy
+    other = copy_sharing_embeddings(model)
+    return load_adapter(model, planning)[0], load_adapter(other, grounding)[0]
+
+
 def load_adapter(model, folder: Path):
     """(model with the adapter merged in, its training record); the record's layers are kept."""
     import json
