@@ -39,8 +39,9 @@ class PlannerSettings(ServiceSettings):
     hf_ground_adapter: str = Field(
         default="auto",
         description="LoRA adapter that grounds instructions (POST /v1/ground) with the fine-tuned planner: "
-        "'auto' (the committed grounding adapter, when hf_adapter is the committed planning one), 'none' "
-        "(the planning adapter grounds too), or a folder trained on the same layers as hf_adapter.",
+        "'auto' (a committed grounding adapter, if there is one, when hf_adapter is the committed planning "
+        "one; else the planning adapter grounds), 'none' (the planning adapter grounds too), or a folder "
+        "trained on the same layers as hf_adapter.",
     )
     hf_ground: Literal["model", "rules"] = Field(
         default="model",

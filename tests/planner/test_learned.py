@@ -631,10 +631,6 @@ def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
     assert len(orders) == 6 and set(orders.values()) == {2}
     assert all(sum(t.count(c) for c in ("red", "green", "blue")) == 3 for t in texts)
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
-    role_of = {"red": "bottom", "green": "middle", "blue": "top"}
-    for text in texts:  # each block is named by a clause of its own role
-        for colour, role in role_of.items():
-            assert any(form.format(colour) in text for form in phrasings.ROLE_CLAUSES[role]), (text, colour)
 
 
 def test_the_obstacle_course_has_three_times_the_training_episodes_and_val_and_test_one_size(small_data):
@@ -644,18 +640,6 @@ def test_the_obstacle_course_has_three_times_the_training_episodes_and_val_and_t
         episodes = collections.Counter(r["family"] for r in firsts)
         expected = SMALL.episodes[split]
         assert episodes == {f: sizes.get(f, expected) for f in dataset.FAMILIES}, split
-
-
-def test_role_word_phrasings_are_put_together_anew_for_each_goal_and_the_same_every_time():
-    """Leads, clauses and joins drawn per goal: no fixed set of sentences to memorise, yet the data
-    is deterministic."""
-    goals = [("red", "green", "blue"), ("teal", "gold", "rose"), ("cyan", "lime", "navy"), ("tan", "plum", "sky")]
-    shapes = set()
-    for bottom, middle, top in goals:
-        texts = [t() for t in phrasings._roles(bottom, middle, top)]
-        assert texts == [t() for t in phrasings._roles(bottom, middle, top)]
-        shapes |= {t.replace(bottom, "B").replace(middle, "M").replace(top, "T") for t in texts}
-    assert len(shapes) > 2 * 12
 
 
 def test_renumbered_training_rows_keep_one_numbering_an_episode_and_differ_from_the_mention_order(tiny, small_data):

@@ -67,7 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--ground-adapter",
         help="grounding adapter: a folder, 'none' (the planning adapter grounds) or 'auto' (default: the "
-        "committed one with the committed planning adapter)",
+        "committed one beside the committed planning adapter, if any)",
         default="auto",
     )
     evaluate.add_argument("--limit-states", type=int, default=0, help="evaluate the first N states (0: all)")

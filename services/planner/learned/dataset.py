@@ -74,7 +74,7 @@ class Sizes:
 
 
 DEFAULT_SIZES = Sizes(
-    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 12000, "val": 300, "test": 500}
+    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 3000, "val": 300, "test": 500}
 )
 
 

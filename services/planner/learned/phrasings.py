@@ -72,84 +72,59 @@ def _stack(colours: list[str]) -> list[Callable[[], str]]:
     ]
 
 
-ROLE_CLAUSES = {
-    "bottom": [
-        "{} lowest",
-        "{} as the base",
-        "base {}",
-        "{} at the foot",
-        "{} on the table",
-        "the bottom one {}",
-        "{} underneath",
-        "{} at the very bottom",
-        "lowest {}",
-        "{} as the foundation",
-    ],
-    "middle": [
-        "{} in the middle",
-        "{} in between",
-        "middle {}",
-        "{} sandwiched between",
-        "{} between the two",
-        "the centre {}",
-        "{} in the centre",
-        "{} between them",
-        "centre {}",
-        "{} halfway up",
-    ],
-    "top": [
-        "{} highest",
-        "{} on top",
-        "uppermost {}",
-        "{} at the very top",
-        "{} up at the top",
-        "the top one {}",
-        "highest {}",
-        "{} as the crown",
-        "{} topmost",
-        "{} at the summit",
-    ],
-}
-"""Training only: short clauses that give a block its role in a stack (``_roles``)."""
-
-ROLE_LEADS = [
-    "Stack them: ",
-    "Make a tower, ",
-    "Build it with ",
-    "Tower: ",
-    "Blocks, ",
-    "Please stack, ",
-    "Order the tower so: ",
-    "Arrange the blocks, ",
-    "Sort them into a stack, ",
-    "In order of height, ",
-    "Put the blocks in order, ",
-    "Stack them in this order, ",
-    "",
-    "Order them in a pile, ",
-    "Pile: ",
-    "A tower with ",
-]
-ROLE_JOINS = [", ", ", ", "; ", " and "]
-
-
 def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
-    """Training only: a stack's roles (base, middle, top) named in each of the six orders, twice,
-    each sentence put together from a lead, a clause a role and the joins between them drawn at
-    random (seeded by the goal, so the data is the same every time): where a block goes is to be
-    read from its role word, never from where the sentence mentions it or from a memorised
-    sentence (a held-out "bottom X, top Z, Y between" was read in mention order). Many leads are
-    words of ordering ("order", "arrange", "sort"), which the canonical instruction ("in the
-    order of") ties to the order of mention everywhere else."""
+    """Training only: the three roles of a stack (base, middle, top) named in each of the six orders,
+    twice, in short clauses, so that where a block goes is read from its role word, never from where
+    the sentence mentions it (a held-out "bottom X, top Z, Y between" was read in mention order).
+    Half the sentences open with a word of ordering ("order", "arrange", "sort"), which the canonical
+    instruction ("in the order of") ties to the order of mention everywhere else."""
+    clauses = {
+        "bottom": [
+            f"{bottom} lowest",
+            f"{bottom} as the base",
+            f"base {bottom}",
+            f"{bottom} at the foot",
+            f"{bottom} on the table",
+            f"the bottom one {bottom}",
+        ],
+        "middle": [
+            f"{middle} in the middle",
+            f"{middle} in between",
+            f"middle {middle}",
+            f"{middle} sandwiched between",
+            f"{middle} between the two",
+            f"the centre {middle}",
+        ],
+        "top": [
+            f"{top} highest",
+            f"{top} on top",
+            f"uppermost {top}",
+            f"{top} at the very top",
+            f"{top} up at the top",
+            f"the top one {top}",
+        ],
+    }
     orders = list(itertools.permutations(("bottom", "middle", "top")))
-    names = {"bottom": bottom, "middle": middle, "top": top}
+    leads = [
+        "Stack them: ",
+        "Make a tower, ",
+        "Build it with ",
+        "Tower: ",
+        "Blocks, ",
+        "Please stack, ",
+        "Order the tower so: ",
+        "Arrange the blocks, ",
+        "Sort them into a stack, ",
+        "In order of height, ",
+        "Put the blocks in order, ",
+        "Stack them in this order, ",
+    ]
 
     def sentence(i: int) -> str:
-        rng = random.Random(f"roles:{bottom}|{middle}|{top}|{i}")
-        roles = [r for r in orders[i % len(orders)] if middle or r != "middle"]
-        parts = [rng.choice(ROLE_CLAUSES[r]).format(names[r]) for r in roles]
-        text = parts[0] + "".join(rng.choice(ROLE_JOINS) + part for part in parts[1:])
-        return rng.choice(ROLE_LEADS) + text
+        order = orders[i % len(orders)]
+        turn = i // len(orders)  # the second sentence of an order starts one clause further on
+        parts = [clauses[role][(i + 2 * k + turn) % 6] for k, role in enumerate(order) if middle or role != "middle"]
+        return leads[i] + ", ".join(parts)
 
     return [lambda i=i: sentence(i) for i in range(2 * len(orders))]
 
