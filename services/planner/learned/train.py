@@ -300,8 +300,8 @@ def train(args) -> dict:
         "loss_last_20": round(sum(losses[-20:]) / max(1, len(losses[-20:])), 4),
     }
     if not args.dry_run:
-        args.out = args.out or default_out(args.only)
-        args.out.mkdir(parents=True, exist_ok=True)
-        model.save_pretrained(args.out)
-        (args.out / "training.json").write_text(json.dumps(record, indent=2) + "\n")
+        out = args.out or default_out(args.only)
+        out.mkdir(parents=True, exist_ok=True)
+        model.save_pretrained(out)
+        (out / "training.json").write_text(json.dumps(record, indent=2) + "\n")
     return record

@@ -170,11 +170,17 @@ def ground_adapter_folder(settings: PlannerSettings, planning: Path | None) -> P
     return folder
 
 
-def _layers_of(folder: Path) -> list[int] | None:
+def training_record(folder: Path) -> dict:
+    """An adapter's ``training.json`` ({} when it has none)."""
     import json
 
     record = folder / "training.json"
-    return json.loads(record.read_text()).get("layers") if record.is_file() else None
+    return json.loads(record.read_text()) if record.is_file() else {}
+
+
+def _keep_trained_layers(model, layers: list[int] | None) -> None:
+    if layers and len(layers) != model.config.num_hidden_layers:
+        keep_layers(model, layers)
 
 
 def copy_sharing_embeddings(model):
@@ -193,28 +199,23 @@ def load_adapters(model, planning: Path, grounding: Path | None):
     if grounding is None:
         merged, _ = load_adapter(model, planning)
         return merged, merged
-    if _layers_of(grounding) != _layers_of(planning):
+    layers, ground_layers = training_record(planning).get("layers"), training_record(grounding).get("layers")
+    if ground_layers != layers:
         raise ModelLoadError(
-            f"hf_ground_adapter {str(grounding)!r} was trained on layers {_layers_of(grounding)}, "
-            f"the planning adapter on {_layers_of(planning)}"
+            f"hf_ground_adapter {str(grounding)!r} was trained on layers {ground_layers}, "
+            f"the planning adapter on {layers}"
         )
-    layers = _layers_of(planning)
-    if layers and len(layers) != model.config.num_hidden_layers:
-        keep_layers(model, layers)  # pruned once, before the copy
+    _keep_trained_layers(model, layers)  # pruned once, before the copy
     other = copy_sharing_embeddings(model)
     return load_adapter(model, planning)[0], load_adapter(other, grounding)[0]
 
 
 def load_adapter(model, folder: Path):
     """(model with the adapter merged in, its training record); the record's layers are kept."""
-    import json
-
     from peft import PeftModel
 
-    record = json.loads((folder / "training.json").read_text()) if (folder / "training.json").is_file() else {}
-    layers = record.get("layers")
-    if layers and len(layers) != model.config.num_hidden_layers:
-        keep_layers(model, layers)
+    record = training_record(folder)
+    _keep_trained_layers(model, record.get("layers"))
     merged = PeftModel.from_pretrained(model, str(folder)).merge_and_unload()
     merged.eval()
     return merged, record
