@@ -700,3 +700,27 @@ def test_doremis_check_at_a_turns_end_can_find_a_turn_back_blocked_and_the_exper
         assert [f.kind for f in other.step("Turn left", [], asked)] == (
             ["success", "scene"] if style == "monologue" else ["scene"]
         )
+
+
+def test_planner_eval_reports_agreement_and_grounding_per_family_and_as_served(tiny, small_data, tmp_path, monkeypatch):
+    """``doremi planner eval`` on a trained tiny adapter: every figure present and consistent, and
+    the served grounding (the model right and the paraphrase rules reading the same goal) never
+    above the model's own."""
+    from services.planner.learned.evaluate import evaluate, read_by_rules
+
+    folder, _, _ = tiny
+    data, _ = small_data
+    _train(data, tmp_path / "adapter", folder, "--steps", "2")
+    monkeypatch.setenv("PLANNER_HF_MODEL", str(folder))
+    args = build_parser().parse_args(
+        ["planner", "eval", "--split", "test", "--data", str(data), "--adapter", str(tmp_path / "adapter")]
+        + ["--limit-states", "6", "--json"]
+    )
+    metrics = evaluate(args)
+    rows = dataset.load(data, "ground", "test")
+    assert metrics["states"] >= 6 and metrics["grounding"]["instructions"] == len(rows)
+    assert set(metrics["grounding"]["by_family"]) == {r["family"] for r in rows}
+    assert 0.0 <= metrics["grounding"]["served"] <= metrics["grounding"]["accuracy"] <= 1.0
+    assert all(0.0 <= a <= 1.0 for a in metrics["both_by_family"].values())
+    # the rules read the held-out phrasings of the data (the service's check of every grounding)
+    assert sum(read_by_rules(r) == r["canonical"] for r in rows) >= 0.9 * len(rows)

@@ -3,8 +3,9 @@
 Each held-out episode's states are planned in order through the ``hf`` backend as it serves them
 (the per-episode KV cache grows as the episode does), one CPU thread. Reported: step agreement,
 constraint-set agreement (the same set of phrases), both also for the states right after a
-misalignment; grounding accuracy on held-out phrasings with the probability the grounding gave;
-latency percentiles of the planning and grounding calls.
+misalignment; grounding accuracy on held-out phrasings with the probability the grounding gave,
+per family and as ``POST /v1/ground`` answers (the model right and the paraphrase rules reading the
+same goal: a goal read two ways is refused); latency percentiles of the planning and grounding calls.
 """
 
 import statistics
@@ -12,8 +13,12 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from language.goals import GoalError, canonical_instruction, parse_goal
+from language.scenes import SceneVocabulary, scene_vocabulary
 from schemas.planner import PlanRequest
+from schemas.tasks import SCENE_OF_TASK
 from services.planner.learned import dataset
+from services.planner.paraphrase import ground_by_rules
 
 
 def _percentile(samples: list[float], q: float) -> float:
@@ -48,6 +53,18 @@ def select_states(rows: list[dict], limit: int) -> list[dict]:
 
 def _agreement(hits: list[bool]) -> float | None:
     return round(sum(hits) / len(hits), 4) if hits else None
+
+
+def read_by_rules(row: dict) -> str | None:
+    """The canonical instruction the paraphrase rules read a grounding row's instruction as, in a
+    scene of its candidates' objects and its task's places (``None``: they refuse it)."""
+    scene = SCENE_OF_TASK[row["family"]]
+    objects = dict.fromkeys(o for c in row["candidates"] for o in parse_goal(c).objects)
+    vocabulary = SceneVocabulary(scene, tuple(objects), scene_vocabulary(scene).places)
+    try:
+        return canonical_instruction(ground_by_rules(row["instruction"], vocabulary))
+    except GoalError:
+        return None
 
 
 def evaluate(args) -> dict:
@@ -88,12 +105,15 @@ def evaluate(args) -> dict:
     grounding = dataset.load(args.data, "ground", args.split)
     if args.limit_grounding:
         grounding = grounding[: args.limit_grounding]
-    ground_hits, ground_latency, confidence = [], [], []
+    ground_hits, served_hits, ground_latency, confidence = [], [], [], []
+    ground_family: dict[str, list[bool]] = defaultdict(list)
     for row in grounding:
         start = time.perf_counter()
         goal, probability = planner.ground_instruction(row["instruction"], row["candidates"])
         ground_latency.append(time.perf_counter() - start)
         ground_hits.append(goal == row["canonical"])
+        served_hits.append(ground_hits[-1] and read_by_rules(row) == goal)
+        ground_family[row["family"]].append(ground_hits[-1])
         confidence.append(probability)
     return {
         "split": args.split,
@@ -113,6 +133,8 @@ def evaluate(args) -> dict:
         "grounding": {
             "instructions": len(grounding),
             "accuracy": _agreement(ground_hits),
+            "by_family": {f: _agreement(h) for f, h in sorted(ground_family.items())},
+            "served": _agreement(served_hits),
             "median_probability": round(statistics.median(confidence), 4) if confidence else None,
             "latency": _latency(ground_latency),
         },
@@ -137,7 +159,8 @@ def summary(metrics: dict) -> str:
             f"step agreement {metrics['step_agreement']:.2%}  constraint-set agreement "
             f"{metrics['constraint_set_agreement']:.2%}",
             f"after a misalignment: step {after['step_agreement']}  constraint set {after['constraint_set_agreement']}",
-            f"grounding: {g['accuracy']} of {g['instructions']} phrasings (median p {g['median_probability']})",
+            f"grounding: {g['accuracy']} of {g['instructions']} phrasings (median p {g['median_probability']}); "
+            f"served (the rules read the same) {g['served']}",
             f"planning latency p50 {lat['p50_s']} s  p95 {lat['p95_s']} s; grounding p50 {g['latency']['p50_s']} s",
         ]
     )
