@@ -633,9 +633,11 @@ def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
 
 
-def test_the_obstacle_course_has_three_times_the_training_episodes_and_val_and_test_one_size(small_data):
+def test_the_obstacle_course_and_move_box_have_three_times_the_training_episodes_and_val_and_test_one_size(
+    small_data,
+):
     folder, _ = small_data
-    for split, sizes in (("train", {"obstacle_avoidance": 9}), ("val", {}), ("test", {})):
+    for split, sizes in (("train", {"obstacle_avoidance": 9, "move_box": 9}), ("val", {}), ("test", {})):
         firsts = [r for r in dataset.load(folder, "plan", split) if r["request"]["history"] == []]  # one an episode
         episodes = collections.Counter(r["family"] for r in firsts)
         expected = SMALL.episodes[split]
