@@ -11,10 +11,8 @@ import collections
 import json
 from pathlib import Path
 
-from language.goals import OBJECT_COUNTS, GoalError, check_grounding, parse_goal
-from language.scenes import scene_vocabulary
-from schemas.tasks import SCENE_OF_TASK
-from services.planner.paraphrase import ground_by_rules
+from language.goals import OBJECT_COUNTS, parse_goal
+from services.planner.learned.evaluate import read_by_rules
 
 
 def main() -> None:
@@ -30,11 +28,7 @@ def main() -> None:
         if not low <= len(goal.objects) <= high:  # a goal no task can be given (e.g. a stack of 5)
             outside += 1
             continue
-        vocabulary = scene_vocabulary(SCENE_OF_TASK[row["family"]])
-        try:
-            grounded = check_grounding(row["instruction"], ground_by_rules(row["instruction"], vocabulary), vocabulary)
-        except GoalError as exc:
-            grounded = f"refused: {exc}"
+        grounded = read_by_rules(row)
         total[row["family"]] += 1
         if grounded == row["canonical"]:
             hits[row["family"]] += 1

@@ -13,8 +13,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from language.goals import GoalError, canonical_instruction, parse_goal
-from language.scenes import SceneVocabulary, scene_vocabulary
+from language.goals import GoalError, check_grounding
+from language.scenes import scene_vocabulary
 from schemas.planner import PlanRequest
 from schemas.tasks import SCENE_OF_TASK
 from services.planner.learned import dataset
@@ -55,16 +55,14 @@ def _agreement(hits: list[bool]) -> float | None:
     return round(sum(hits) / len(hits), 4) if hits else None
 
 
-def read_by_rules(row: dict) -> str | None:
-    """The canonical instruction the paraphrase rules read a grounding row's instruction as, in a
-    scene of its candidates' objects and its task's places (``None``: they refuse it)."""
-    scene = SCENE_OF_TASK[row["family"]]
-    objects = dict.fromkeys(o for c in row["candidates"] for o in parse_goal(c).objects)
-    vocabulary = SceneVocabulary(scene, tuple(objects), scene_vocabulary(scene).places)
+def read_by_rules(row: dict) -> str:
+    """The canonical instruction the paraphrase rules read a grounding row's instruction as, in its
+    task's scene and through the shared checks (``refused: <reason>`` when they refuse it)."""
+    vocabulary = scene_vocabulary(SCENE_OF_TASK[row["family"]])
     try:
-        return canonical_instruction(ground_by_rules(row["instruction"], vocabulary))
-    except GoalError:
-        return None
+        return check_grounding(row["instruction"], ground_by_rules(row["instruction"], vocabulary), vocabulary)
+    except GoalError as exc:
+        return f"refused: {exc}"
 
 
 def evaluate(args) -> dict:
