@@ -2,7 +2,7 @@
 held-out phrasings of `doremi planner dataset`: how many ground to the right canonical instruction,
 per task family, and over the goals the task contract allows (a stack of 2 to 4 blocks).
 
-    doremi planner dataset            # writes .cache/planner/dataset (about 10 s)
+    doremi planner dataset            # writes .cache/planner/dataset (about 20 s)
     python benchmarks/grounding_rules.py --split test
 """
 
