@@ -619,7 +619,55 @@ def test_room_episodes_play_every_policys_feedback_and_a_plate_takes_up_to_five_
     styles = {dataset._check_style(room, rng)[0] for _ in range(300)}
     assert styles == {"doremi", "success", "monologue", "periodic"}
     tabletop = parse_goal("Stack blocks in the order of blue, red, and green")
-    assert {dataset._check_style(tabletop, rng)[0] for _ in range(300)} == {"doremi", "success"}
+    assert {dataset._check_style(tabletop, rng)[0] for _ in range(300)} == {"doremi", "success", "monologue"}
+
+
+def test_inner_monologue_on_the_tabletop_sees_every_block_and_a_misplaced_block_may_knock_the_one_below_off():
+    """Table 1's Inner Monologue reads a success answer and the scene after every step; under 3 cm
+    place noise a block landing askew on a stack can take the block under it down too, which only
+    the scene shows (the sim's episode: gray knocked off green while cyan was placed on it)."""
+    import random
+
+    from services.planner.learned.world import Disturbances, World
+
+    goal = parse_goal("Stack blocks in the order of green, gray, and cyan")
+    outcomes = set()
+    for seed in range(40):
+        world = World(goal, random.Random(seed), Disturbances(), "monologue", others=("yellow block",))
+        assert [(f.kind, f.text) for f in world.step("Pick the gray block", [])][0] == ("success", "yes")
+        world.step("Place the gray block on the green block", [])
+        world.rates = Disturbances(place_noise=1.0)
+        world.step("Pick the cyan block", [])
+        placed = world.step("Place the cyan block on the gray block", [])
+        assert [(f.kind, f.text) for f in placed[:-1]] == [("success", "no")]
+        scene = placed[-1].text
+        assert "The cyan block is on the table" in scene and "The yellow block is on the table" in scene
+        knocked = world.support["gray block"] == "table"
+        assert ("The gray block is on the green block" in scene) != knocked
+        outcomes.add(knocked)
+        assert world.step("Place the cyan block on the gray block", [])[0].text == "no"  # nothing held: no reason told
+    assert outcomes == {True, False}
+
+
+def test_a_walk_cut_off_by_the_replan_may_stop_beside_an_object_outside_the_task_as_the_sims_scene_says():
+    """Table 2's periodic episodes: "Go to plate [Success: no]" with the scene "near banana", a food
+    of the room the task does not name; the training world's scenes name the room's other foods,
+    boxes and distractors, drawn from the split's names (``dataset.surroundings``)."""
+    import random
+
+    world = _room_world("Put the apple on the plate", "periodic", cut=1.0)
+    world.others = ("banana", "hammer")
+    nears = {world.step("Go to plate", [])[-1].text for _ in range(60)}
+    assert {"The robot is near the banana", "The robot is near the hammer"} <= nears
+    rng = random.Random(0)
+    goal = ("prepare_food", ("apple", "lemon"), None)
+    others = dataset.surroundings(goal, "test", rng)
+    foods = [o for o in others if o not in dataset.ROOM_DISTRACTORS]
+    assert len(foods) == 4 and not set(foods) & {"apple", "lemon"}
+    assert set(foods) <= set(dataset.FOODS + dataset.HELD_OUT_FOODS)
+    stack = ("stack_in_order", ("red block", "blue block"), None)
+    assert len(dataset.surroundings(stack, "train", rng)) in (1, 2)
+    assert dataset.surroundings(("obstacle_avoidance", (), 10.0), "train", rng) == ()
 
 
 def test_role_word_phrasings_name_each_role_once_in_all_six_orders():

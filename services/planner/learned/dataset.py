@@ -25,6 +25,7 @@ from pathlib import Path
 from language.goals import COLOUR_WORDS, FOOD_WORDS, OBJECT_COUNTS, parse_goal
 from language.goals import FOODS as FOOD_NAMES
 from language.goals import Goal as Task
+from language.scenes import ROOM_DISTRACTORS
 from schemas.planner import HistoryEntry, PlanRequest
 from services.planner.backends.symbolic import SymbolicPlanner
 from services.planner.config import PlannerSettings
@@ -142,26 +143,46 @@ def _after_kind(entry: HistoryEntry | None) -> str | None:
 
 def _check_style(task: Task, rng: random.Random) -> tuple[str, float]:
     """How a step is checked (``World.check_style``) and, for periodic re-planning, how often the
-    re-plan cuts a step off. Tabletop episodes are DoReMi's or the success detector's; room
-    episodes also Inner Monologue's and periodic re-planning's, whose scene descriptions the
-    planner reads on its state line (Table 2's baselines)."""
+    re-plan cuts a step off: DoReMi's, the success detector's or Inner Monologue's, and in the room
+    also periodic re-planning's; the scene descriptions of the last two the planner reads on its
+    state line (the baselines of Tables 1 and 2)."""
     draw = rng.random()
     if draw < 0.3:
         return "success", 0.0
-    if task.scene == "room" and draw < 0.45:
+    if draw < 0.45:
         return "monologue", 0.0
     if task.scene == "room" and draw < 0.6:
         return "periodic", round(rng.uniform(0.2, 0.6), 3)
     return "doremi", 0.0
 
 
-async def episode(goal: Goal, rng: random.Random, max_steps: int) -> list[dict]:
+def surroundings(goal: Goal, split: str, rng: random.Random) -> tuple[str, ...]:
+    """The objects a sim scene holds beside the goal's, from the split's names: three or four blocks
+    on the table in all; the room's six foods (the sim lays out every food of its pool) or two more
+    boxes, with its distractors; nothing on the obstacle course."""
+    family, objects, _ = goal
+    if family in ("stack_in_order", "pick_place"):
+        pool, _ = _blocks(split)
+        extra = [f"{c} block" for c in pool if f"{c} block" not in objects]
+        return tuple(rng.sample(extra, max(0, rng.randint(3, 4) - len(objects))))
+    if family == "prepare_food":
+        pool, _ = _foods(split)
+        extra = [f for f in pool if f not in objects]
+        return (*rng.sample(extra, max(1, 6 - len(objects))), *ROOM_DISTRACTORS)
+    if family == "move_box":
+        pool, _ = _boxes(split)
+        extra = [f"{c} box" for c in pool if f"{c} box" not in objects]
+        return (*rng.sample(extra, 2), *ROOM_DISTRACTORS)
+    return ()
+
+
+async def episode(goal: Goal, rng: random.Random, max_steps: int, others: tuple[str, ...] = ()) -> list[dict]:
     planner = SymbolicPlanner(PlannerSettings(backend="symbolic"))
     instruction = canonical(goal)
     task = parse_goal(instruction)
     skills, constraints = vocabulary(task)
     level = 0.0 if rng.random() < 0.1 else rng.uniform(0.6, 1.6)
-    world = World(task, rng, Disturbances.draw(rng, level), *_check_style(task, rng))
+    world = World(task, rng, Disturbances.draw(rng, level), *_check_style(task, rng), others=others)
     history: list[HistoryEntry] = []
     states = []
     for _ in range(max_steps):
@@ -232,7 +253,8 @@ async def planning_states(split: str, sizes: Sizes) -> list[dict]:
         factor = sizes.train_factor.get(family, 1) if split == "train" else 1
         for i in range(sizes.episodes[split] * factor):
             rng = random.Random(f"plan:{split}:{family}:{i}")
-            for state in await episode(draw_goal(family, split, rng), rng, sizes.max_steps):
+            goal = draw_goal(family, split, rng)
+            for state in await episode(goal, rng, sizes.max_steps, surroundings(goal, split, rng)):
                 out.append({"episode": f"{family}:{i}", **state})
     return out
 

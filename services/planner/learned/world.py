@@ -10,13 +10,16 @@ orchestrator's wording (``orchestrator/policies/feedback.py``): ``[Constraint vi
 for the monitor stopping a skill, ``[Detector: ...]`` for a step-end check, ``[Success: no, <the
 sim's reason>]`` for a refused skill and ``[Success: no]`` for a failed success check.
 
-In the room, the baselines that re-plan from a scene descriptor are played too (5.1, 5.2.3):
-Inner Monologue (a success answer after every step, yes or no, and the scene) and periodic
+Inner Monologue is played on both scenes and periodic re-planning in the room, the baselines
+that re-plan from a scene descriptor (5.1, 5.2.3): Inner Monologue (a success answer after every
+step, yes or no, and the scene) and periodic
 re-planning (a step cut off by the 3 s re-plan marked ``[Success: no]``, whether or not its
 effect happened by then, and the scene after every step). Neither monitors constraints, so what
 DoReMi's monitor would report (a drop, a pick that grasped nothing) shows as a failed step and in
 the scene; the scene is the ground truth written by ``language.scene_text``, as the orchestrator's
-``describe_state`` writes it, with the other objects the robot happens to stand near. Their skills
+``describe_state`` writes it, with the scene's objects outside the task (``World.others``: the
+tabletop's other blocks on the table; the room's other foods, boxes and distractors, which the
+robot may stand near, and where a walk cut off by the re-plan may stop). Their skills
 run open loop as the sim's do (C.1, ``services/sim/skills/base.py``): a walk whose load drops on
 the way still arrives (its success answer is yes; the scene shows the empty hand); a pick while
 holding and a place with nothing held run without effect and without the sim's reason, which no
@@ -37,6 +40,10 @@ from services.planner.skills import try_parse_skill
 
 _NOT_A_PLACE = ("hand", "floor", "table")
 """Where an object is that the room's scene descriptor names no place for."""
+_KNOCK_OFF = 0.3
+"""The share of misplaced blocks that knock the block under them off as well (Table 1's 3 cm place
+noise, Inner Monologue: "Place the cyan block on the gray block [Success: no]", then a scene with
+the gray block on the table beside the green one it stood on)."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +96,9 @@ class World:
     """Obstacle course: a turn back has found the obstacle just passed (once an episode)."""
     missed: str | None = None
     """A block a pick failed to grasp without anyone noticing yet (found by the next step's monitor)."""
+    others: tuple[str, ...] = ()
+    """The scene's objects outside the task, which its descriptor names as the sim's does (the
+    room's distractors when none are given)."""
 
     def __post_init__(self) -> None:
         if self.task.scene == "tabletop" or self.task.family != "obstacle_avoidance":
@@ -96,6 +106,8 @@ class World:
             self.support = {obj: home for obj in self.task.objects}
             if self.task.family == "move_box":
                 self.support = {obj: self.task.source for obj in self.task.objects}
+        if self.task.scene == "room" and not self.others:
+            self.others = ROOM_DISTRACTORS
 
     def chance(self, p: float) -> bool:
         return p > 0 and self.rng.random() < p
@@ -161,13 +173,19 @@ class World:
 
     def _interrupt(self, skill: Skill) -> list[Feedback]:
         """A step stopped part of the way: a move ends between places, a walk short of where it
-        went; a pick or a place leaves the hand as it was."""
+        went, half the time beside something it passed that the task does not name (Table 2's
+        periodic episodes: "Go to plate [Success: no]" with the scene "near banana", a food of the
+        room outside the task); a pick or a place leaves the hand as it was."""
         if skill.verb == "go_to":
-            self.near = None
+            passed = self.others and self.rng.random() < 0.5
+            self.near = self.rng.choice(self.others) if passed else None
         return []
 
     def scene(self) -> str:
-        """What the scene descriptor reports: held, then what rests on the task's places, then near."""
+        """What the scene descriptor reports: held, then what rests on the task's places, then near;
+        on the tabletop held, then where every block rests (``_tabletop_scene``)."""
+        if self.task.scene == "tabletop":
+            return self._tabletop_scene()
         facts = [Predicate("holding", (self.held,))] if self.held else []
         resting = [(o, s) for o, s in self.support.items() if s not in _NOT_A_PLACE]
         self.rng.shuffle(resting)
@@ -177,9 +195,19 @@ class World:
             place = self.support.get(self.near)
             near = [self.near] + [o for o, s in self.support.items() if self.near in (s, place) and o != self.near]
             near += [place] if place is not None and place not in _NOT_A_PLACE else []
-            near += [self.rng.choice(ROOM_DISTRACTORS)] if self.rng.random() < 0.4 else []
+            near += [self.rng.choice(self.others)] if self.others and self.rng.random() < 0.4 else []
             self.rng.shuffle(near)
         facts += [Predicate("near", (n,)) for n in dict.fromkeys(near)]
+        return scene_text(facts)
+
+    def _tabletop_scene(self) -> str:
+        """As the sim's tabletop descriptor: "The robot is holding cyan block, The green block is on
+        the table, The gray block is on the green block, ...", the task's blocks, then the others."""
+        facts = [Predicate("holding", (self.held,))] if self.held else []
+        for block in (*self.task.objects, *self.others):
+            support = self.support.get(block, "table")
+            if support != "hand":
+                facts.append(Predicate("in" if support == "fixture" else "on", (block, support)))
         return scene_text(facts)
 
     def _apply(self, skill: Skill, monitored: list[str], written: Sequence[str]) -> list[Feedback]:
@@ -204,12 +232,12 @@ class World:
     def _pick(self, skill: Skill) -> list[Feedback]:
         obj = skill.obj or ""
         if self.held is not None:
-            return self.refused(f"the robot is already holding the {self.held}")
+            return self.unmet(f"the robot is already holding the {self.held}")
         if (above := self._on_top_of(obj)) is not None:
             return self.refused(f"the {above} is on the {obj}")
         if self.chance(self.rates.pick_failure):
             way = self.rng.random()
-            if way < 0.35:
+            if way < 0.35 and not self.describes_scene:  # a scene shows the empty hand at once
                 self.missed = obj
                 return []
             return self.failed_check(_holding(obj, negated=True))
@@ -222,7 +250,7 @@ class World:
             if self.missed == obj:
                 self.missed = None
                 return [Feedback(kind="violation", text=_holding(obj, negated=True))]
-            return self.refused(
+            return self.unmet(
                 f"the robot is not holding the {obj}" + (f" (it holds the {self.held})" if self.held else "")
             )
         if target == "fixture" and (blocker := self._on_top_of("fixture")) is not None:
@@ -240,6 +268,8 @@ class World:
             return [Feedback(kind="detector", text=_negated(Predicate("on", (target, lower))))]
         if target != "table" and self.chance(self.rates.place_noise):
             self._fall(obj)
+            if lower not in (None, "hand", "table") and self.describes_scene and self.chance(_KNOCK_OFF):
+                self._fall(target)  # the block it landed askew on is knocked off too; the scene shows it
             return self.failed_check(_negated(Predicate(rel, (obj, target))))
         return []
 
