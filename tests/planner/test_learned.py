@@ -2,6 +2,7 @@
 trained adapter, on a tiny random causal LM built here (the real loading, LoRA and scoring code)."""
 
 import collections
+import itertools
 import json
 
 import pytest
@@ -670,14 +671,24 @@ def test_a_walk_cut_off_by_the_replan_may_stop_beside_an_object_outside_the_task
     assert dataset.surroundings(("obstacle_avoidance", (), 10.0), "train", rng) == ()
 
 
-def test_role_word_phrasings_name_each_role_once_in_all_six_orders():
-    """Where a block goes is said by its role word, in every order of mention (training only)."""
-    roles = phrasings._roles("red", "green", "blue")
-    texts = [t() for t in roles]
-    assert len(set(texts)) == 12
-    orders = collections.Counter(tuple(sorted(("red", "green", "blue"), key=text.index)) for text in texts)
-    assert len(orders) == 6 and set(orders.values()) == {2}
-    assert all(sum(t.count(c) for c in ("red", "green", "blue")) == 3 for t in texts)
+def test_role_word_phrasings_name_each_role_once_in_every_order_and_no_opening_goes_with_one_order():
+    """Where a block goes is said by its role word, in every order of mention, and the sentence's
+    opening says nothing of the order (training only); the same sentences on every call."""
+    colours = ["red", "green", "blue", "pink", "lime", "navy", "gold", "teal"]
+    by_lead: dict[str, set] = collections.defaultdict(set)
+    for bottom, middle, top in itertools.permutations(colours, 3):
+        texts = [t() for t in phrasings._roles(bottom, middle, top)]
+        assert texts == [t() for t in phrasings._roles(bottom, middle, top)]
+        assert all(sum(t.count(c) for c in (bottom, middle, top)) == 3 for t in texts)
+        for text in texts:
+            order = tuple(
+                sorted(
+                    ("bottom", "middle", "top"),
+                    key=lambda r: text.index({"bottom": bottom, "middle": middle, "top": top}[r]),
+                )
+            )
+            by_lead[text.split(" ")[0]].add(order)
+    assert len(by_lead) >= 8 and all(len(orders) == 6 for orders in by_lead.values())
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
 
 

@@ -77,8 +77,10 @@ class Sizes:
 
 
 DEFAULT_SIZES = Sizes(
-    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 3000, "val": 300, "test": 500}
+    episodes={"train": 240, "val": 30, "test": 40}, grounding={"train": 9000, "val": 300, "test": 500}
 )
+"""9,000 training grounding examples: the committed grounding adapter's one epoch (a planning run
+reads ``--max-ground`` of them; the first 3,000 are the rows a 3,000-row build writes)."""
 
 
 def _pool(split: str, seen: list, held_out: list, val: list, train: list) -> tuple[list, list]:

@@ -73,11 +73,14 @@ def _stack(colours: list[str]) -> list[Callable[[], str]]:
 
 
 def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
-    """Training only: the three roles of a stack (base, middle, top) named in each of the six orders,
-    twice, in short clauses, so that where a block goes is read from its role word, never from where
-    the sentence mentions it (a held-out "bottom X, top Z, Y between" was read in mention order).
-    Half the sentences open with a word of ordering ("order", "arrange", "sort"), which the canonical
-    instruction ("in the order of") ties to the order of mention everywhere else."""
+    """Training only: the three roles of a stack (base, middle, top) named in short clauses, so that
+    where a block goes is read from its role word, never from where the sentence mentions it (a
+    held-out "bottom X, top Z, Y between" was read in mention order). Each sentence draws its order
+    of mention, its clauses and its opening from a generator seeded by the stack and the sentence's
+    number, so no opening and no clause goes with one order (with openings tied to orders, the model
+    read an opening as the order: "Order ..." as top to bottom). Some openings are words of ordering
+    ("order", "arrange", "sort"), which the canonical instruction ("in the order of") ties to the
+    order of mention everywhere else."""
     clauses = {
         "bottom": [
             f"{bottom} lowest",
@@ -104,7 +107,6 @@ def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
             f"the top one {top}",
         ],
     }
-    orders = list(itertools.permutations(("bottom", "middle", "top")))
     leads = [
         "Stack them: ",
         "Make a tower, ",
@@ -119,14 +121,15 @@ def _roles(bottom: str, middle: str, top: str) -> list[Callable[[], str]]:
         "Put the blocks in order, ",
         "Stack them in this order, ",
     ]
+    joiners = [", ", ", ", "; ", " and "]
+    roles = ("bottom", "middle", "top") if middle else ("bottom", "top")
 
     def sentence(i: int) -> str:
-        order = orders[i % len(orders)]
-        turn = i // len(orders)  # the second sentence of an order starts one clause further on
-        parts = [clauses[role][(i + 2 * k + turn) % 6] for k, role in enumerate(order) if middle or role != "middle"]
-        return leads[i] + ", ".join(parts)
+        rng = random.Random(f"roles:{bottom}:{middle}:{top}:{i}")
+        order = rng.sample(roles, len(roles))
+        return rng.choice(leads) + rng.choice(joiners).join(rng.choice(clauses[role]) for role in order)
 
-    return [lambda i=i: sentence(i) for i in range(2 * len(orders))]
+    return [lambda i=i: sentence(i) for i in range(12)]
 
 
 def _pick_place(obj: str) -> list[Callable[[], str]]:
