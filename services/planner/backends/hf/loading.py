@@ -152,8 +152,8 @@ def adapter_folder(settings: PlannerSettings) -> Path | None:
 
 
 PACKAGED_GROUND_ADAPTER = PACKAGED_ADAPTER.with_name("ground-adapter")
-"""Where a committed LoRA adapter that grounds instructions would go (trained on grounding examples
-alone, on the planning adapter's layers of SmolLM2 as packaged); none is committed."""
+"""The committed LoRA adapter that grounds instructions (trained on grounding examples alone, on the
+planning adapter's layers of SmolLM2 as packaged; docs/benchmarks.md, Planner)."""
 
 
 def ground_adapter_folder(settings: PlannerSettings, planning: Path | None) -> Path | None:
