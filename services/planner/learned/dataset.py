@@ -161,20 +161,22 @@ def _check_style(task: Task, rng: random.Random) -> tuple[str, float]:
 def surroundings(goal: Goal, split: str, rng: random.Random) -> tuple[str, ...]:
     """The objects a sim scene holds beside the goal's, from the split's names: three or four blocks
     on the table in all; the room's six foods (the sim lays out every food of its pool) or two more
-    boxes, with its distractors; nothing on the obstacle course."""
+    boxes, with its distractors; none of its own on the obstacle course (``World`` then names the
+    room's distractors, which a walk never stands near)."""
     family, objects, _ = goal
+
+    def others(names: list[str], count: int) -> list[str]:
+        return rng.sample([n for n in names if n not in objects], count)
+
     if family in ("stack_in_order", "pick_place"):
         pool, _ = _blocks(split)
-        extra = [f"{c} block" for c in pool if f"{c} block" not in objects]
-        return tuple(rng.sample(extra, max(0, rng.randint(3, 4) - len(objects))))
+        return tuple(others([f"{c} block" for c in pool], max(0, rng.randint(3, 4) - len(objects))))
     if family == "prepare_food":
         pool, _ = _foods(split)
-        extra = [f for f in pool if f not in objects]
-        return (*rng.sample(extra, max(1, 6 - len(objects))), *ROOM_DISTRACTORS)
+        return (*others(pool, max(1, 6 - len(objects))), *ROOM_DISTRACTORS)
     if family == "move_box":
         pool, _ = _boxes(split)
-        extra = [f"{c} box" for c in pool if f"{c} box" not in objects]
-        return (*rng.sample(extra, 2), *ROOM_DISTRACTORS)
+        return (*others([f"{c} box" for c in pool], 2), *ROOM_DISTRACTORS)
     return ()
 
 

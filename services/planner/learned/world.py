@@ -97,8 +97,8 @@ class World:
     missed: str | None = None
     """A block a pick failed to grasp without anyone noticing yet (found by the next step's monitor)."""
     others: tuple[str, ...] = ()
-    """The scene's objects outside the task, which its descriptor names as the sim's does (the
-    room's distractors when none are given)."""
+    """The scene's objects outside the task, which its descriptor names as the sim's does
+    (``dataset.surroundings``; the room's distractors when none are given)."""
 
     def __post_init__(self) -> None:
         if self.task.scene == "tabletop" or self.task.family != "obstacle_avoidance":
