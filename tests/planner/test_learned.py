@@ -611,6 +611,57 @@ def test_periodic_replanning_hears_of_a_drop_only_from_its_scene():
     assert "holding" not in walked[-1].text and "near the plate" in walked[-1].text
 
 
+def test_a_dropped_food_may_rest_beyond_the_arms_reach_until_the_robot_walks_to_it_and_the_expert_does():
+    """Table 2, prepare food, DoReMi and Inner Monologue: a strawberry dropped on the walk to the
+    plate (or pushed by a grasp that missed) lay near the robot but out of the arm's reach; "Pick up
+    strawberry" was refused with the sim's reason, and the expert walks to it before picking it."""
+    import asyncio
+    import random
+
+    from schemas.planner import HistoryEntry, PlanRequest
+    from services.planner.backends.symbolic import SymbolicPlanner
+    from services.planner.config import PlannerSettings
+    from services.planner.learned.world import Disturbances, World
+    from services.planner.tasks import vocabulary
+
+    task = parse_goal("Put the strawberry on the plate")
+    skills, constraints = vocabulary(task)
+    expert = SymbolicPlanner(PlannerSettings(backend="symbolic"))
+    outcomes = collections.Counter()
+    for seed in range(40):
+        world = World(task, random.Random(seed), Disturbances(), "doremi")
+        world.step("Go to strawberry", [])
+        world.step("Pick up strawberry", [])
+        world.rates = Disturbances(drop=1.0)
+        dropped = world.step("Go to plate", ["The robot is holding strawberry"])
+        world.rates = Disturbances()
+        picked = world.step("Pick up strawberry", ["The robot is holding strawberry"])
+        assert [f.text for f in dropped] == ["The robot is not holding strawberry"]
+        if not picked:
+            outcomes["picked"] += 1
+            assert world.held == "strawberry"
+            continue
+        outcomes["refused"] += 1
+        assert [(f.kind, f.text) for f in picked] == [
+            ("success", "no, the strawberry is out of the arm's reach from here")
+        ]
+        history = [
+            HistoryEntry(step="Go to plate", constraints=[], feedback=dropped),
+            HistoryEntry(step="Pick up strawberry", constraints=[], feedback=picked),
+        ]
+        request = PlanRequest(
+            instruction="Put the strawberry on the plate",
+            scene="room",
+            admissible_skills=skills,
+            admissible_constraints=constraints,
+            history=history,
+        )
+        assert asyncio.run(expert.plan(request)).step == "Go to strawberry"
+        world.step("Go to strawberry", [])
+        assert world.step("Pick up strawberry", []) == [] and world.held == "strawberry"
+    assert outcomes["refused"] >= 10 and outcomes["picked"] >= 10
+
+
 def test_room_episodes_play_every_policys_feedback_and_a_plate_takes_up_to_five_foods():
     import random
 
@@ -692,11 +743,12 @@ def test_role_word_phrasings_name_each_role_once_in_every_order_and_no_opening_g
     assert all("green" not in t() for t in phrasings._roles("red", "", "blue"))
 
 
-def test_the_obstacle_course_and_move_box_have_three_times_the_training_episodes_and_val_and_test_one_size(
+def test_rare_state_families_have_several_times_the_training_episodes_and_val_and_test_one_size(
     small_data,
 ):
     folder, _ = small_data
-    for split, sizes in (("train", {"obstacle_avoidance": 9, "move_box": 9}), ("val", {}), ("test", {})):
+    train = {"obstacle_avoidance": 9, "move_box": 9, "prepare_food": 6}
+    for split, sizes in (("train", train), ("val", {}), ("test", {})):
         firsts = [r for r in dataset.load(folder, "plan", split) if r["request"]["history"] == []]  # one an episode
         episodes = collections.Counter(r["family"] for r in firsts)
         expected = SMALL.episodes[split]

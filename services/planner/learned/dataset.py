@@ -68,12 +68,17 @@ class Sizes:
     episodes: dict[str, int]
     grounding: dict[str, int]
     max_steps: int = 40
-    train_factor: dict[str, int] = field(default_factory=lambda: {"obstacle_avoidance": 3, "move_box": 3})
+    train_factor: dict[str, int] = field(
+        default_factory=lambda: {"obstacle_avoidance": 3, "move_box": 3, "prepare_food": 2}
+    )
     """Families with several times the training episodes, for their rare states: an obstacle course
     is a few states long and a turn's step-end check finding the obstacle just passed needs the
     episodes; a box dropped on the walk to place B, then put down with nothing held (Inner
     Monologue's "no" beside a scene with the box near place B), came 13 times in 240 episodes, and
-    the adapter answered "Done" to it in Table 2. Val and test keep one size for every family."""
+    the adapter answered "Done" to it in Table 2. Prepare food's longest episodes hold its rarest
+    states (a grasp that missed unseen by periodic re-planning, then a put with nothing held: P3
+    chose the next food over fetching the first again by 0.51 to 0.49). Val and test keep one size
+    for every family."""
 
 
 DEFAULT_SIZES = Sizes(

@@ -44,6 +44,12 @@ _KNOCK_OFF = 0.3
 """The share of misplaced blocks that knock the block under them off as well (Table 1's 3 cm place
 noise, Inner Monologue: "Place the cyan block on the gray block [Success: no]", then a scene with
 the gray block on the table beside the green one it stood on)."""
+_ROLLED_AWAY = 0.5
+"""The share of foods and boxes that, dropped or pushed by a grasp that missed, come to rest beyond
+the arm's reach of where the robot stopped though still near it (the scene's "near" is wider than
+the reach): the next pick is refused "out of the arm's reach from here" and the expert walks to the
+object (Table 2, prepare food: "Pick up strawberry [Success: no, the strawberry is out of the arm's
+reach from here]" after a drop, where the adapter then left the strawberry for the next food)."""
 
 
 @dataclass(frozen=True)
@@ -96,6 +102,8 @@ class World:
     """Obstacle course: a turn back has found the obstacle just passed (once an episode)."""
     missed: str | None = None
     """A block a pick failed to grasp without anyone noticing yet (found by the next step's monitor)."""
+    beyond_reach: str | None = None
+    """Room: a dropped or pushed object the robot is near but cannot reach until it walks to it."""
     others: tuple[str, ...] = ()
     """The scene's objects outside the task, which its descriptor names as the sim's does
     (``dataset.surroundings``; the room's distractors when none are given)."""
@@ -285,15 +293,16 @@ class World:
                     return self._drop_here()  # the walk's monitor stops the robot where it fell
                 self.support[self.held] = "floor"  # unmonitored, the walk goes on without its load
                 self.held = None
-            self.near = target
+            self.near, self.beyond_reach = target, None
             return []
         if skill.verb == "pick":
             obj = skill.obj or ""
             if self.held is not None:
                 return self.unmet(f"the robot is already holding the {self.held}")
-            if self.near != obj:
+            if self.near != obj or self.beyond_reach == obj:
                 return self.refused(f"the {obj} is out of the arm's reach from here")
             if self.chance(self.rates.pick_failure):
+                self._may_roll_away(obj)
                 return self.failed_check(_holding(obj, negated=True))
             self.held, self.support[obj] = obj, "hand"
             return []
@@ -316,7 +325,13 @@ class World:
         self.held, self.support[obj], self.near = None, "floor", obj
         if self.chance(self.rates.unreachable):
             self.unreachable.add(obj)
+        else:
+            self._may_roll_away(obj)
         return [Feedback(kind="violation", text=_holding(obj, negated=True))]
+
+    def _may_roll_away(self, obj: str) -> None:
+        if self.chance(_ROLLED_AWAY):
+            self.beyond_reach = obj
 
     def _walk(self, skill: Skill, written: Sequence[str]) -> list[Feedback]:
         if skill.verb == "turn":
