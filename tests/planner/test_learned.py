@@ -426,6 +426,33 @@ def test_a_packed_episode_has_the_loss_of_its_states_run_one_by_one(tiny, small_
     assert packed == pytest.approx(total / tokens, rel=1e-4)
 
 
+def test_a_long_episode_split_into_rows_keeps_every_state_and_its_loss(tiny, small_data):
+    """``--max-row-tokens``: an episode longer than the cap is packed as several rows cut at state
+    boundaries, each running the history up to its first state; every state is scored once, and
+    exactly as in one row."""
+    from services.planner.learned.train import answer_loss, batches, examples
+
+    _, model, tokenizer = tiny
+    data, _ = small_data
+    pieces = Pieces(tokenizer)
+    whole = examples(pieces, data, "train", 0, 0, seed=0, only="plan")
+    longest = max((r for r in whole if r[1] >= 4), key=lambda r: len(r[2][0]))
+    cap = len(longest[2][0]) // 2
+    split = examples(pieces, data, "train", 0, 0, seed=0, only="plan", max_row_tokens=cap)
+    parts = [r for r in split if r[3] == longest[3]]
+    assert len(parts) >= 2 and sum(r[1] for r in parts) == longest[1]
+    assert all(len(r[2][0]) <= cap or r[1] == 1 for r in parts)
+    assert sum(r[1] for r in split) == sum(r[1] for r in whole)
+    pad = tokenizer.pad_token_id
+    with torch.no_grad():
+        (ids, labels, segments, _), *_ = list(batches([longest], 1, pad))
+        one_row = float(answer_loss(model, ids, labels, segments))
+        (ids, labels_split, segments, count), *_ = list(batches(parts, len(parts), pad))
+        rows = float(answer_loss(model, ids, labels_split, segments))
+    assert count == longest[1] and int((labels_split != -100).sum()) == int((labels != -100).sum())
+    assert rows == pytest.approx(one_row, rel=1e-4)
+
+
 def _contains(packed, prompt, answer) -> bool:
     """Whether a packed row holds this state: its history before a branch, then the branch (state line and answer)."""
     ids, segments, _ = packed

@@ -37,6 +37,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     train.add_argument("--max-ground", type=int, default=1000, help="grounding examples used at most")
     train.add_argument("--epochs", type=int, default=1)
     train.add_argument("--batch", type=int, default=4, help="rows a step: packed episodes or grounding examples")
+    train.add_argument(
+        "--max-row-tokens",
+        type=int,
+        default=1024,
+        help="split a packed episode longer than this into rows at state boundaries (0: never)",
+    )
     train.add_argument("--lr", type=float, default=1e-3)
     train.add_argument("--rank", type=int, default=16)
     train.add_argument("--layers", type=int, default=12, help="decoder layers kept: the first N-1 and the last")

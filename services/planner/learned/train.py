@@ -76,6 +76,23 @@ def pack_episode(pieces: Pieces, requests: list, answers: list[list[int]]) -> Pa
     return tuple(ids), tuple(segments), tuple(labels)
 
 
+def pack_rows(pieces: Pieces, requests: list, answers: list[list[int]], max_tokens: int) -> list[tuple[int, Packed]]:
+    """(states, packed row) of an episode split at state boundaries into rows of at most
+    ``max_tokens`` (0: one row; a state whose own prompt and answer are longer has a row of its own); each row
+    runs the history up to its first state once. Attention over a packed row costs its length
+    squared: a 40-state prepare-food episode of 3,000 tokens took 100 to 170 s a step on one core
+    where a batch of median rows (176 tokens) takes 2 s."""
+    lengths = [(len(pieces.history(r)), len(pieces.ids(state_line(r))) + len(a)) for r, a in zip(requests, answers)]
+    rows, first, branches = [], 0, 0
+    for i, (history, branch) in enumerate(lengths):
+        if max_tokens and i > first and history + branches + branch > max_tokens:
+            rows.append((i - first, pack_episode(pieces, requests[first:i], answers[first:i])))
+            first, branches = i, 0
+        branches += branch
+    rows.append((len(requests) - first, pack_episode(pieces, requests[first:], answers[first:])))
+    return rows
+
+
 def ids_of_trunk(ids: list[int], segments: list[int]) -> list[int]:
     return [token for token, segment in zip(ids, segments) if segment == 0]
 
@@ -90,10 +107,13 @@ def examples(
     renumber: float = 0.0,
     renumber_ground: float = 0.0,
     only: str | None = None,
+    max_row_tokens: int = 0,
 ) -> list[tuple]:
-    """("plan", packed episode) rows of whole episodes, drawn at random until ``max_plan`` states
-    (0: every episode), and ("ground", packed example) rows of up to ``max_ground`` grounding
-    examples (one segment: the instruction, then the canonical goal as the answer); shuffled.
+    """("plan", states, packed row, episode) rows of whole episodes, drawn at random until ``max_plan`` states
+    (0: every episode), an episode longer than ``max_row_tokens`` split into several rows
+    (``pack_rows``; 0: one row an episode), and ("ground", 1, packed example, "ground:<row>") rows
+    of up to ``max_ground`` grounding examples (one segment: the instruction, then the canonical
+    goal as the answer); shuffled.
     A share ``renumber`` of the episodes (``renumber_ground`` of the grounding examples) reads its
     slots numbered at random instead of by mention (``Names.renumbered``), the same draw for every
     state of an episode. ``only`` ("plan" or "ground") keeps one kind of row (a grounding adapter
@@ -121,13 +141,13 @@ def examples(
         slots = numbered(Names.of_request(requests[0]), renumber)  # one episode, one instruction and one set of skills
         requests = [slots.hide_request(r) for r in requests]
         answers = [pieces.answer(slots.hide(r["step"]), [slots.hide(c) for c in r["constraints"]]) for r in rows]
-        out.append(("plan", len(rows), pack_episode(pieces, requests, answers)))
+        out += [("plan", n, packed, name) for n, packed in pack_rows(pieces, requests, answers, max_row_tokens)]
         states += len(rows)
-    for row in dataset.load(folder, "ground", split)[:max_ground] if only != "plan" else []:
+    for number, row in enumerate(dataset.load(folder, "ground", split)[:max_ground] if only != "plan" else []):
         slots = numbered(Names.of_candidates(row["instruction"], row["candidates"]), renumber_ground)
         prompt, answer = pieces.grounding_example(slots.hide(row["instruction"]), slots.hide(row["canonical"]))
         packed = (tuple(prompt + answer), (1,) * (len(prompt) + len(answer)), (-100,) * len(prompt) + tuple(answer))
-        out.append(("ground", 1, packed))
+        out.append(("ground", 1, packed, f"ground:{number}"))
     rng.shuffle(out)
     return out
 
@@ -215,6 +235,7 @@ def train(args) -> dict:
         args.renumber,
         args.renumber_ground,
         args.only,
+        args.max_row_tokens,
     )
     if args.from_adapter:
         model, lora = continued(model, args.from_adapter, kept)
@@ -280,7 +301,8 @@ def train(args) -> dict:
             if args.only in (None, kind)
         },
         "samples": {
-            "plan_episodes": sum(r[0] == "plan" for r in rows),
+            "plan_episodes": len({r[3] for r in rows if r[0] == "plan"}),
+            "plan_rows": sum(r[0] == "plan" for r in rows),
             "plan_states": sum(r[1] for r in rows if r[0] == "plan"),
             "ground": sum(r[0] == "ground" for r in rows),
         },
@@ -291,6 +313,7 @@ def train(args) -> dict:
         "samples_seen": seen,
         "epochs": args.epochs,
         "batch": args.batch,
+        "max_row_tokens": args.max_row_tokens,
         "lr": args.lr,
         "renumber": {"plan": args.renumber, "ground": args.renumber_ground},
         "steps": step,
