@@ -19,7 +19,7 @@ from services.detector.dataset.format import SPLITS
 DEFAULT_DATA = Path("data/detector")
 EVAL_DATA = COMMITTED_SPLITS / "tabletop"  # committed, checksummed (dataset/checksums.py)
 TABLETOP_CROP = "0.14,0.06,0.80,0.90"
-DEFAULT_CHANNELS = {"object": (24, 48, 48), "film": (16, 32, 48)}
+DEFAULT_CHANNELS = {"object": (24, 48, 48), "relation": (24, 48, 48), "film": (16, 32, 48)}
 COMPACT_RECIPE = (
     "doremi dataset collect --out data/detector && "
     "doremi detector train --data data/detector --out services/detector/weights"
@@ -54,9 +54,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     train.add_argument(
         "--architecture",
-        choices=["film", "object"],
+        choices=["film", "object", "relation"],
         default="object",
-        help="object: ObjectNet, grounded on the question's colour words (compact/object_net.py); film: CompactNet",
+        help="object: ObjectNet, grounded on the question's colour words (compact/object_net.py); relation: "
+        "RelationNet, ObjectNet colour-blind but for those masks (compact/relation_net.py); film: CompactNet",
     )
     train.add_argument(
         "--channels",
@@ -81,6 +82,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         help="continue training a saved compact model (its architecture and input settings win)",
+    )
+    train.add_argument(
+        "--colour-table",
+        choices=["css", "xkcd"],
+        default="css",
+        help="the values of the colour words (compact/grounding.py): CSS named colours, or the xkcd colour survey's",
+    )
+    train.add_argument(
+        "--warm-start",
+        type=Path,
+        default=None,
+        metavar="OBJECTNET",
+        help="with --architecture relation: start from a saved ObjectNet's weights where they fit "
+        "(its input settings win; compact/relation_net.py warm_start)",
     )
     train.add_argument(
         "--questions-per-step", type=int, default=6, help="of each frame's questions, this many per step"
@@ -182,7 +197,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from schemas.sim import view_cameras
-    from services.detector.compact.config import CompactConfig
+    from services.detector.compact.config import GROUNDED_ARCHITECTURES, CompactConfig
     from services.detector.compact.grounding import OBJECT_COLOURS
     from services.detector.training.calibrate import calibrate
     from services.detector.training.train_compact import TrainRecipe, train
@@ -194,8 +209,10 @@ def _train(args: argparse.Namespace) -> int:
         else COMPACT_RECIPE
     )
     crop = tuple(float(v) for v in args.crop.split(","))
-    if args.object_words and args.architecture != "object":
-        raise SystemExit("--object-words grounds ObjectNet's masks: use it with --architecture object")
+    if args.object_words and args.architecture not in GROUNDED_ARCHITECTURES:
+        raise SystemExit(
+            "--object-words grounds the masks of ObjectNet and RelationNet: use --architecture object or relation"
+        )
     if len(crop) != 4 or not (0 <= crop[0] < crop[2] <= 1 and 0 <= crop[1] < crop[3] <= 1):
         raise SystemExit(
             f"--crop: expected TOP,LEFT,BOTTOM,RIGHT fractions with top < bottom and left < right, got {args.crop!r}"
@@ -210,6 +227,7 @@ def _train(args: argparse.Namespace) -> int:
         stem_channels=channels,
         views=views,
         object_colours=dict(OBJECT_COLOURS) if args.object_words else {},
+        colour_table=args.colour_table,
         training={"name": args.name, "command": command, "data": data},
     )
     record = train(
@@ -224,6 +242,7 @@ def _train(args: argparse.Namespace) -> int:
             seed=args.seed,
         ),
         init=args.init,
+        warm_start=args.warm_start,
     )
     try:
         record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen

@@ -152,7 +152,7 @@ def test_an_unknown_architecture_is_refused_with_the_valid_names(tmp_path):
     save_compact(build_compact(SMALL), tmp_path)
     config = json.loads((tmp_path / "compact.json").read_text())
     (tmp_path / "compact.json").write_text(json.dumps({**config, "architecture": "transformer"}))
-    with pytest.raises(ValueError, match="film, object"):
+    with pytest.raises(ValueError, match="film, object, relation"):
         load_compact(tmp_path)
 
 

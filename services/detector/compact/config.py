@@ -11,7 +11,8 @@ from pathlib import Path
 
 WEIGHTS_FILE = "compact.safetensors"
 CONFIG_FILE = "compact.json"
-ARCHITECTURES = ("film", "object")
+ARCHITECTURES = ("film", "object", "relation")
+GROUNDED_ARCHITECTURES = ("object", "relation")  # masks from the question's colour words (compact/grounding.py)
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,8 @@ class CompactConfig:
     text_dim: int = 3 * 384  # question, subject, object (compact/text.py)
     text_hidden: int = 128
     head_hidden: int = 64
-    # "film": CompactNet (model.py); "object": ObjectNet (object_net.py), grounded on colour words
+    # "film": CompactNet (model.py); "object": ObjectNet (object_net.py), grounded on colour words;
+    # "relation": RelationNet (relation_net.py), ObjectNet made colour-blind but for the masks
     architecture: str = "film"
     mean: tuple[float, float, float] = (0.5, 0.5, 0.5)
     std: tuple[float, float, float] = (0.25, 0.25, 0.25)
@@ -32,6 +34,8 @@ class CompactConfig:
     # ObjectNet: object words grounded by the colour a person names for them ('apple' → red,
     # compact/grounding.py OBJECT_COLOURS); empty: colour words only (the tabletop's blocks)
     object_colours: dict = field(default_factory=dict)
+    # The values of the colour words (compact/grounding.py COLOUR_TABLES): "css" (v3, the room's) or "xkcd"
+    colour_table: str = "css"
     training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
     # When an answer counts as a violation, chosen on the validation split (operating_point.py):
     # {"violation_confidence": c, "rule": ..., "split": "val", "at_choice": {...}, ...}; empty: 0.5.
@@ -52,7 +56,10 @@ class CompactConfig:
     def __post_init__(self) -> None:
         if self.views < 1 or (self.views > 1 and self.architecture != "object"):
             raise ValueError(f"views={self.views}: one view, or several with the 'object' architecture")
-        from services.detector.compact.grounding import COLOUR_INDEX
+        from services.detector.compact.grounding import COLOUR_INDEX, COLOUR_TABLES
+
+        if self.colour_table not in COLOUR_TABLES:
+            raise ValueError(f"colour_table {self.colour_table!r}: expected one of {', '.join(COLOUR_TABLES)}")
 
         unknown = sorted(c for c in self.object_colours.values() if c not in COLOUR_INDEX)
         if unknown:

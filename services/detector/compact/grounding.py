@@ -4,7 +4,8 @@ A few-MB CNN cannot learn what 'red' looks like from a sentence vector: MiniLM e
 and 'blue block' to nearly the same vector, and trained that way the colour prototypes collapsed
 to one grey (docs/benchmarks.md, Detector). So the colour of each object a question names is
 read from the words, as any VLM knows it: a lexicon of colour terms with their standard sRGB
-values (CSS Color Module Level 4 named colours). The model maps those values into the rendered
+values (CSS Color Module Level 4 named colours, or the xkcd colour survey's: ``COLOUR_TABLES``;
+the weights name theirs). The model maps those values into the rendered
 colour space with one learnt affine transform shared by all colours, plus a small learnt
 correction per colour it has seen in training; a colour never seen in training (the unseen
 split, B.4) still gets the shared transform of its lexicon value.
@@ -57,6 +58,41 @@ LEXICON: dict[str, tuple[int, int, int]] = {
 }
 COLOUR_NAMES = tuple(LEXICON)
 
+# The same terms as the xkcd colour survey named them (Randall Munroe, 2010: 954 names from some
+# 222,000 people choosing a name for random colours, public domain; matplotlib.colors.XKCD_COLORS
+# has the full table). CSS values are a web designer's definitions (CSS "brown" is a dark red);
+# these are what people call a colour. 'gray' is the survey's 'grey'.
+XKCD: dict[str, tuple[int, int, int]] = {
+    "red": (229, 0, 0),
+    "green": (21, 176, 26),
+    "blue": (3, 67, 223),
+    "yellow": (255, 255, 20),
+    "purple": (126, 30, 156),
+    "orange": (249, 115, 6),
+    "brown": (101, 55, 0),
+    "cyan": (0, 255, 255),
+    "gray": (146, 149, 145),
+    "grey": (146, 149, 145),
+    "pink": (255, 129, 192),
+    "black": (0, 0, 0),
+    "white": (255, 255, 255),
+    "lime": (170, 255, 50),
+    "navy": (1, 21, 62),
+    "olive": (110, 117, 14),
+    "teal": (2, 147, 134),
+    "maroon": (101, 0, 33),
+    "beige": (230, 218, 166),
+    "gold": (219, 180, 12),
+    "magenta": (194, 0, 120),
+    "violet": (154, 14, 234),
+    "silver": (197, 201, 199),
+    "tan": (209, 178, 111),
+    "turquoise": (6, 194, 172),
+    "indigo": (56, 2, 130),
+    "crimson": (140, 0, 15),
+}
+COLOUR_TABLES = {"css": LEXICON, "xkcd": XKCD}  # a weights' config names its table (CompactConfig.colour_table)
+
 # The colour a person names for a thing, as a lexicon colour: the room's foods (training and unseen,
 # B.4), its distractors and its plate. Chosen from the words, not fitted to the renders.
 OBJECT_COLOURS: dict[str, str] = {
@@ -82,9 +118,12 @@ OBJECT_COLOURS: dict[str, str] = {
 COLOUR_INDEX = {name: i for i, name in enumerate(COLOUR_NAMES)}
 
 
-def lexicon_rgb() -> torch.Tensor:
-    """[len(LEXICON), 3] floats in [0, 1], in COLOUR_NAMES order."""
-    return torch.tensor([LEXICON[n] for n in COLOUR_NAMES], dtype=torch.float32) / 255.0
+def lexicon_rgb(table: str = "css") -> torch.Tensor:
+    """[len(COLOUR_NAMES), 3] floats in [0, 1], in COLOUR_NAMES order, from the named colour table."""
+    if table not in COLOUR_TABLES:
+        raise ValueError(f"unknown colour table {table!r}; tables: {', '.join(COLOUR_TABLES)}")
+    values = COLOUR_TABLES[table]
+    return torch.tensor([values[n] for n in COLOUR_NAMES], dtype=torch.float32) / 255.0
 
 
 ObjectColours = tuple[tuple[str, str], ...]  # (object word, lexicon colour) pairs, hashable for the cache

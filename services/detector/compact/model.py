@@ -18,6 +18,7 @@ from torch import nn
 from services.detector.compact.config import CONFIG_FILE, WEIGHTS_FILE, CompactConfig
 from services.detector.compact.normalisation import register_input_statistics, set_text_statistics
 from services.detector.compact.object_net import ObjectNet
+from services.detector.compact.relation_net import RelationNet
 
 
 def _conv_bn(cin: int, cout: int, stride: int) -> nn.Sequential:
@@ -93,9 +94,11 @@ class CompactNet(nn.Module):
 
 
 def build_compact(config: CompactConfig) -> nn.Module:
-    """The network a config names: CompactNet ("film") or ObjectNet ("object")."""
+    """The network a config names: CompactNet ("film"), ObjectNet ("object") or RelationNet ("relation")."""
     if config.architecture == "object":
         return ObjectNet(config)
+    if config.architecture == "relation":
+        return RelationNet(config)
     return CompactNet(config)
 
 

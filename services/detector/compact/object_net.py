@@ -47,6 +47,8 @@ def _conv_bn(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequ
 
 class ObjectNet(nn.Module):
     downsample = 4  # the feature map is at 1/4 of the input size
+    image_channels = 3  # what the backbone reads of a frame: RGB
+    per_colour_offsets = True  # a learnt correction of the lexicon → render map per colour seen in training
 
     def __init__(self, config: CompactConfig) -> None:
         super().__init__()
@@ -55,24 +57,23 @@ class ObjectNet(nn.Module):
         # Two strided convolutions, then dilated ones: at 128 px the receptive field is ~63 px, enough
         # to see the tool above a block or the block under it, at 1/4 resolution so 4 cm blocks keep a few cells.
         self.backbone = nn.Sequential(
-            _conv_bn(3, c0, stride=2),
+            _conv_bn(self.image_channels, c0, stride=2),
             _conv_bn(c0, c1, stride=2),
             _conv_bn(c1, c),
             _conv_bn(c, c, dilation=2),
             _conv_bn(c, c, dilation=4),
         )
         self.objectness = nn.Conv2d(c, 1, 1)
-        self.register_buffer("lexicon", lexicon_rgb())
+        self.register_buffer("lexicon", lexicon_rgb(config.colour_table))
         self.colour_transform = nn.Linear(3, 3)  # lexicon sRGB → rendered colour, shared by every colour
         nn.init.eye_(self.colour_transform.weight)
         nn.init.zeros_(self.colour_transform.bias)
-        self.colour_offset = nn.Parameter(torch.zeros(len(COLOUR_NAMES), 3))  # learnt only for colours seen in training
+        if self.per_colour_offsets:  # learnt only for colours seen in training
+            self.colour_offset = nn.Parameter(torch.zeros(len(COLOUR_NAMES), 3))
         self.log_width = nn.Parameter(torch.tensor(math.log(0.3)))
         self.text = nn.Sequential(nn.Linear(config.text_dim, config.text_hidden), nn.ReLU(inplace=True))
-        descriptor = c + 5  # features under the object, centroid (2), spread (2), log area
-        per_view = 2 * descriptor + 2 + 2 * c  # both objects, their offset, the view's pooled features
         self.head = nn.Sequential(
-            nn.Linear(config.text_hidden + config.views * per_view, 4 * config.head_hidden),
+            nn.Linear(config.text_hidden + config.views * self.view_width(c), 4 * config.head_hidden),
             nn.ReLU(inplace=True),
             nn.Linear(4 * config.head_hidden, config.head_hidden),
             nn.ReLU(inplace=True),
@@ -85,8 +86,18 @@ class ObjectNet(nn.Module):
         )  # cell centres in [-1, 1]
         register_input_statistics(self, config)
 
+    @staticmethod
+    def view_width(c: int) -> int:
+        """Width of one view's description (``_describe_view``) for C backbone channels."""
+        descriptor = c + 5  # features under the object, centroid (2), spread (2), log area
+        return 2 * descriptor + 2 + 2 * c  # both objects, their offset, the view's pooled features
+
     def set_text_statistics(self, embeddings: torch.Tensor) -> None:
         set_text_statistics(self, embeddings)
+
+    def backbone_input(self, views: torch.Tensor) -> torch.Tensor:
+        """[b, 3, S, S] frames in [0, 1] → what the backbone reads: the normalised RGB."""
+        return (views - self.mean) / self.std
 
     def encode_image(self, images: torch.Tensor) -> torch.Tensor:
         """[b, 3·V, S, S] floats in [0, 1] (V views) → each view (its colour masks are taken at full
@@ -97,7 +108,7 @@ class ObjectNet(nn.Module):
         """
         b, _, s, _ = images.shape
         views = images.reshape(b * self.config.views, 3, s, s)
-        features = self.backbone((views - self.mean) / self.std)
+        features = self.backbone(self.backbone_input(views))
         packed = torch.cat([nn.functional.pixel_unshuffle(views, self.downsample), features], dim=1)
         return packed.reshape(b, -1, *packed.shape[2:])
 
@@ -105,7 +116,9 @@ class ObjectNet(nn.Module):
         """[n, 2] lexicon indices (NO_COLOUR = -1 for none) → [n, 2, 3] rendered-colour prototypes; with
         ``colour_map`` ([n, 3, 4], the affine recolouring of each question's frame), recoloured the same way."""
         idx = colours.clamp(min=0)
-        protos = self.colour_transform(self.lexicon[idx]) + self.colour_offset[idx]
+        protos = self.colour_transform(self.lexicon[idx])
+        if self.per_colour_offsets:
+            protos = protos + self.colour_offset[idx]
         if colour_map is not None:
             protos = (protos @ colour_map[:, :, :3].transpose(1, 2) + colour_map[:, None, :, 3]).clamp(0.0, 1.0)
         return protos
@@ -136,21 +149,31 @@ class ObjectNet(nn.Module):
     def _describe_view(
         self, features: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor, colour_map: torch.Tensor | None
     ) -> torch.Tensor:
-        """One view's packed features → per question [n, 2·(C + 5) + 2 + 2·C]: both objects' descriptors,
+        """One view's packed features → per question [n, view_width(C)]: both objects' descriptors,
         their offset and the view's pooled features."""
+        return self._describe(*self._ground(features, colours, frame_index, colour_map))
+
+    def _ground(
+        self, features: torch.Tensor, colours: torch.Tensor, frame_index: torch.Tensor, colour_map: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One view's packed features → per question its frame's features [n, C, h·w] and the masks of
+        its subject and object [n, 2, h·w], gated by objectness (empty where the phrase names no colour)."""
         k = 3 * self.downsample**2
         per_frame = features[:, k:]
         _, c, h, w = per_frame.shape
         objectness = torch.sigmoid(self.objectness(per_frame)).view(-1, 1, h * w)[frame_index]  # [n, 1, hw]
         feats = per_frame.reshape(-1, c, h * w)[frame_index]  # [n, c, hw]
         masks = self._colour_masks(features[:, :k], colours, frame_index, colour_map)  # [n, 2, hw]
-        masks = masks * objectness * (colours >= 0).to(feats.dtype)[:, :, None]
+        return feats, masks * objectness * (colours >= 0).to(feats.dtype)[:, :, None]
+
+    def _describe(self, feats: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
+        """Features [n, C, h·w] and masks [n, 2, h·w] → [n, view_width(C)]."""
         area = masks.sum(-1, keepdim=True)  # [n, 2, 1]
         attn = masks / (area + _EPS)
         under = torch.bmm(attn, feats.transpose(1, 2))  # [n, 2, c]: features under each object
         centroid = attn @ self.grid  # [n, 2, 2]
         spread = (attn @ self.grid.square() - centroid.square()).clamp(min=0).add(_EPS).sqrt()
-        log_area = torch.log(area / (h * w) + _EPS)
+        log_area = torch.log(area / feats.shape[-1] + _EPS)
         objects = torch.cat([under, centroid, spread, log_area], dim=-1)  # [n, 2, c + 5]
         offset = centroid[:, 0] - centroid[:, 1]
         pooled = torch.cat([feats.amax(-1), feats.mean(-1)], dim=1)

@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from services.detector.compact.config import CompactConfig
+from services.detector.compact.config import GROUNDED_ARCHITECTURES, CompactConfig
 from services.detector.compact.grounding import question_colours
 from services.detector.compact.model import build_compact, load_compact, save_compact
+from services.detector.compact.relation_net import warm_start as warm_start_from
 from services.detector.compact.text import QuestionEncoder
 from services.detector.dataset.format import LabelledRow, load_frames, read_split
 
@@ -181,11 +182,14 @@ def train(
     recipe: TrainRecipe = TrainRecipe(),
     encoder: QuestionEncoder | None = None,
     init: Path | None = None,
+    warm_start: Path | None = None,
 ) -> dict:
     """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record.
 
     ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
-    and input settings, and its own training record is kept under ``init``). ``config`` defaults to
+    and input settings, and its own training record is kept under ``init``). ``warm_start``: a saved
+    ObjectNet to start a RelationNet from (``relation_net.warm_start``; its input settings win, the
+    architecture and colour table are ``config``'s, its record is kept under ``warm_start``). ``config`` defaults to
     ``CompactConfig()``."""
     config = config if config is not None else CompactConfig()
     torch.manual_seed(recipe.seed)
@@ -193,16 +197,32 @@ def train(
     torch.set_num_threads(recipe.threads)
     encoder = encoder or QuestionEncoder()
     start = time.perf_counter()
+    if init is not None and warm_start is not None:
+        raise ValueError("continue a model (init) or warm-start a new one (warm_start), not both")
     if init is not None:
         model = load_compact(init).train()
         config = replace(
             model.config, training={**config.training, "init": {"from": str(init), **model.config.training}}
         )
+    elif warm_start is not None:
+        source = load_compact(warm_start)
+        if config.architecture != "relation" or source.config.architecture != "object":
+            raise ValueError("warm_start starts a RelationNet ('relation') from an ObjectNet ('object')")
+        config = replace(
+            source.config,
+            architecture=config.architecture,
+            colour_table=config.colour_table,
+            operating_point={},
+            training={**config.training, "warm_start": {"from": str(warm_start), **source.config.training}},
+        )
+        model = build_compact(config).train()
+        fresh = warm_start_from(model, source)
+        log.info("warm start from %s: %d tensors new (%s)", warm_start, len(fresh), ", ".join(fresh))
     else:
         model = build_compact(config)
     train_data = prepare(root, read_split(root, "train"), config, encoder)
     val_data = prepare(root, read_split(root, "val"), config, encoder)
-    if init is None:  # a continued model keeps the standardisation its weights were trained under
+    if init is None and warm_start is None:  # a continued model keeps the standardisation it was trained under
         model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     steps_per_epoch = max(1, (len(train_data.images) + recipe.frames_per_batch - 1) // recipe.frames_per_batch)
@@ -213,7 +233,8 @@ def train(
     best = (-1.0, None, 0)
     history = []
     rows_of_frame = _rows_by_frame(train_data.frame_index, len(train_data.images))
-    hue_p = recipe.hue_p if config.architecture == "object" else 0.0  # only ObjectNet's prototypes follow a hue
+    grounded = config.architecture in GROUNDED_ARCHITECTURES
+    hue_p = recipe.hue_p if grounded else 0.0  # only the grounded nets' prototypes follow a hue
     progress = Progress(recipe.epochs * steps_per_epoch)
     for epoch in range(recipe.epochs):
         model.train()
@@ -228,7 +249,7 @@ def train(
             images, maps = augment(train_data.images[frames], recipe.shift_px, gen, hue_p)
             features = model.encode_image(images)  # once per frame
             frame_of_row = torch.tensor([local[f] for f in train_data.frame_index[rows].tolist()])
-            recoloured = {"colour_map": maps} if config.architecture == "object" else {}
+            recoloured = {"colour_map": maps} if grounded else {}
             logits = model.answer_logits(
                 features, train_data.text[rows], train_data.colours[rows], frame_index=frame_of_row, **recoloured
             )
