@@ -269,7 +269,8 @@ def markdown_report(suite: Suite, document: dict[str, Any]) -> str:
     parts = [
         f"# {suite.title}\n",
         f"Seeds × episodes per cell: {document['seeds']} × {document['episodes_per_seed']} "
-        f"(paper: {suite.paper_seeds} × {suite.paper_episodes}). Mean over seeds (± std over seeds where they "
+        f"({'paper' if suite.paper_table else 'full size'}: {suite.paper_seeds} × {suite.paper_episodes}). "
+        "Mean over seeds (± std over seeds where they "
         "differ); execution time over successful episodes.\n",
         f"Command: `{document.get('command', '')}`  \nDate: {document.get('date', '')}  \n"
         f"Machine: {document.get('machine', '')}\n",

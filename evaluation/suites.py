@@ -10,17 +10,19 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from schemas.orchestrator import TaskCreate
-from schemas.tasks import Disturbances
+from schemas.tasks import Disturbances, TaskParams
 
 Metric = Literal["success", "exec_time", "n_plans", "confusion"]
 
 
 @dataclass(frozen=True)
 class Level:
-    """One disturbance level of a setting, labelled as in the paper ("p=0.2", "n=1.0")."""
+    """One disturbance level of a setting, labelled as in the paper ("p=0.2", "n=1.0"); ``params`` are
+    the task parameters its episodes run with (default: the task's own draw)."""
 
     label: str
     disturbances: Disturbances
+    params: TaskParams = field(default_factory=TaskParams)
 
 
 @dataclass(frozen=True)
@@ -49,8 +51,9 @@ class Suite:
     settings: tuple[Setting, ...]
     variants: tuple[Variant, ...]
     metrics: tuple[Metric, ...]
-    paper_seeds: int
+    paper_seeds: int  # the paper's size, or the full size of a suite that is no paper table
     paper_episodes: int
+    paper_table: bool = True
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,18 @@ IM = Variant("IM", "inner_monologue")
 PERIODIC = Variant("Periodic replan", "periodic", timed=False)
 DOREMI = Variant("DoReMi", "doremi")
 IM_ORACLE = Variant("IM-Oracle", "im_oracle")
+
+# Stacks of blocks in colours no detector training frame has, on random backgrounds (B.4's unseen
+# set), with Table 1's drops and place noise: the learned detector against the ground truth.
+UNSEEN_STACKS = (("teal", "maroon", "gold"), ("lime", "navy", "magenta"), ("olive", "beige", "teal"))
+STACK_UNSEEN = Setting(
+    "Stack in order in unseen colours and backgrounds, noise n=2, random drop p=0.1",
+    "stack_in_order",
+    tuple(
+        Level(", ".join(blocks), Disturbances(place_noise_cm=2.0, drop_p=0.1), TaskParams(blocks=blocks, unseen=True))
+        for blocks in UNSEEN_STACKS
+    ),
+)
 
 DETECTION_INTERVALS_S = (0.2, 0.4, 0.6, 1.0, 1.5)
 TABLE5_DETECTORS = ("compact", "blip2")
@@ -184,6 +199,16 @@ SUITES: dict[str, Suite] = {
         paper_seeds=4,
         paper_episodes=12,
     ),
+    "unseen": Suite(
+        "unseen",
+        "The learned detector on unseen colours and backgrounds, against the ground truth (closed loop)",
+        (STACK_UNSEEN,),
+        (DOREMI, Variant("DoReMi (ground truth)", "doremi", {"detector": "oracle"})),
+        ("success", "exec_time"),
+        paper_seeds=4,
+        paper_episodes=6,  # 24 seeds a stack
+        paper_table=False,
+    ),
 }
 
 # The ``constraints`` suite (D.1, evaluation/consistency.py): DoReMi episodes in these settings.
@@ -225,6 +250,7 @@ def jobs(
                         task = TaskCreate(
                             task=setting.task,
                             seed=episode_seed(base_seed, seed_index, episode_index),
+                            params=level.params,
                             disturbances=level.disturbances,
                             policy=variant.policy,
                             clock="fast",

@@ -29,6 +29,23 @@ def test_suites_match_the_paper_tables() -> None:
     assert len(SUITES["table9"].settings) == 4
 
 
+def test_the_unseen_suite_runs_unseen_stacks_with_the_detector_and_with_the_ground_truth() -> None:
+    from language.scenes import UNSEEN_BLOCK_COLOURS
+
+    suite = get_suite("unseen")
+    all_jobs = list(jobs(suite, seeds=1, episodes=2))
+    assert len(all_jobs) == 3 * 2 * 2
+    for job in all_jobs:
+        assert job.task.task == "stack_in_order" and job.task.params.unseen
+        assert set(job.task.params.blocks) <= set(UNSEEN_BLOCK_COLOURS)
+        assert (job.task.disturbances.drop_p, job.task.disturbances.place_noise_cm) == (0.1, 2.0)
+    detector = {job.variant: job.task.detector for job in all_jobs}
+    assert detector == {"DoReMi": "service", "DoReMi (ground truth)": "oracle"}
+    assert {tuple(j.task.params.blocks) for j in all_jobs if j.level == "teal, maroon, gold"} == {
+        ("teal", "maroon", "gold")
+    }
+
+
 def test_jobs_share_seeds_across_variants() -> None:
     suite = get_suite("table1")
     all_jobs = list(jobs(suite, seeds=2, episodes=3, max_levels=1))
