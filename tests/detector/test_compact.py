@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -100,6 +101,14 @@ def test_calibrate_saves_the_point_with_the_weights_and_the_backend_and_eval_use
     assert evaluate(backend, root, "val", violation_confidence=0.5)["violation_confidence"] == 0.5
     with pytest.raises(ValueError, match="choose the operating point on val"):
         calibrate(weights, root, "test", encoder=encoder)
+
+
+def test_calibrated_weights_name_the_committed_splits_relative_to_the_repository():
+    from services.detector.dataset.checksums import COMMITTED_SPLITS
+    from services.detector.training.calibrate import recorded_path
+
+    assert recorded_path(COMMITTED_SPLITS / "tabletop") == "services/detector/splits/tabletop"
+    assert recorded_path(Path("/elsewhere/data")) == "/elsewhere/data"
 
 
 def test_save_and_load_round_trip_is_exact(tmp_path):
