@@ -52,8 +52,16 @@ def lifted_frame():
     return encode_frame(rgb, "jpeg", 90), held, others
 
 
-async def _detect(frame: bytes, constraints: list[str]) -> dict:
-    async with running_app(create_app(DetectorSettings())) as client:
+# The opt-in RelationNet weights (services/detector/weights/relation/README.md), served with DETECTOR_MODEL.
+RELATION_WEIGHTS = DEFAULT_COMPACT_WEIGHTS / "relation"
+
+
+def _settings(model: Path | None) -> DetectorSettings:
+    return DetectorSettings() if model is None else DetectorSettings(model=str(model), throughput_probe=False)
+
+
+async def _detect(frame: bytes, constraints: list[str], model: Path | None = None) -> dict:
+    async with running_app(create_app(_settings(model))) as client:
         ready = (await client.get("/readyz")).json()
         assert ready["backend"] == "compact" and ready["model"].startswith("doremi-compact")
         r = await client.post(
@@ -71,27 +79,35 @@ async def test_default_service_loads_the_committed_weights_and_answers(lifted_fr
     assert len(body["answers"]) == 2 and all(0.0 <= a["p_yes"] <= 1.0 for a in body["answers"])
 
 
-async def test_committed_weights_see_the_held_block(lifted_frame):
+@pytest.mark.parametrize("model", [None, RELATION_WEIGHTS], ids=["default", "relation"])
+async def test_committed_weights_see_the_held_block(lifted_frame, model):
     frame, held, others = lifted_frame
     constraints = [
         f"The robot is holding {held}",
         f"The robot is holding {others[0]}",
         f"The robot is not holding {others[1]}",
     ]
-    answers = (await _detect(frame, constraints))["answers"]
+    answers = (await _detect(frame, constraints, model))["answers"]
     assert [a["satisfied"] for a in answers] == [True, False, True], answers
 
 
-async def test_committed_weights_run_at_the_operating_point_chosen_on_their_validation_split(lifted_frame):
-    point = json.loads((DEFAULT_COMPACT_WEIGHTS / "compact.json").read_text())["operating_point"]
+@pytest.mark.parametrize("model", [None, RELATION_WEIGHTS], ids=["default", "relation"])
+async def test_committed_weights_run_at_the_operating_point_chosen_on_their_validation_split(lifted_frame, model):
+    point = json.loads(((model or DEFAULT_COMPACT_WEIGHTS) / "compact.json").read_text())["operating_point"]
     assert point["split"] == "val" and point["meets_targets"], point
     assert point["at_choice"]["TPR"] >= 0.98 and point["at_choice"]["TNR"] >= 0.95
     frame, held, _ = lifted_frame
-    async with running_app(create_app(DetectorSettings())) as client:
+    async with running_app(create_app(_settings(model))) as client:
         assert (await client.get("/readyz")).json()["violation_confidence"] == point["violation_confidence"]
-    assert (await _detect(frame, [f"The robot is holding {held}"]))["violation_confidence"] == point[
+    assert (await _detect(frame, [f"The robot is holding {held}"], model))["violation_confidence"] == point[
         "violation_confidence"
     ]
+
+
+def test_the_relation_weights_are_a_colour_blind_relation_net_grounded_by_the_xkcd_table():
+    config = json.loads((RELATION_WEIGHTS / "compact.json").read_text())
+    assert config["architecture"] == "relation" and config["colour_table"] == "xkcd", config
+    assert config["training"]["data"]["config"].get("camera", "front") == "front"
 
 
 async def test_the_committed_room_weights_answer_room_frames_beside_the_tabletop_default():
