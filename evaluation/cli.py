@@ -182,7 +182,12 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
         "levels × policies per suite: " + "; ".join(sizes) + f". For example --suite table1 --seeds 1 "
         f"--episodes 2 runs {table1} × 1 × 2 = {table1 * 2} episodes (the paper's table1: 4 seeds × 12 episodes).",
     )
-    p.add_argument("--suite", required=True, choices=[*ALL_SUITES, "all"], help="a paper table, or all of them")
+    p.add_argument(
+        "--suite",
+        required=True,
+        choices=[*ALL_SUITES, "all"],
+        help="a paper table, unseen (the learned detector on unseen colours), or all of them",
+    )
     p.add_argument("--seeds", type=int, default=1, metavar="S", help="seeds per cell (the ± spreads over seeds)")
     p.add_argument("--episodes", type=int, default=1, metavar="E", help="episodes per seed")
     p.add_argument("--out", required=True, metavar="DIR", help="folder of results.json, table.md and plots/")
