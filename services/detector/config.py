@@ -14,6 +14,9 @@ from services.detector.registry import REGISTRY
 DEFAULT_COMPACT_WEIGHTS = Path(__file__).resolve().parent / "weights"  # the tabletop's (the default)
 # The other scenes' committed compact weights, loaded beside the default ones (DETECTOR_SCENE_MODELS).
 DEFAULT_SCENE_WEIGHTS = {"room": str(DEFAULT_COMPACT_WEIGHTS / "room")}
+# The committed colour-blind weights that answer the default's questions naming a colour it never saw
+# (DETECTOR_OTHER_COLOURS_MODEL; backends/colour_routed.py).
+DEFAULT_OTHER_COLOURS_WEIGHTS = str(DEFAULT_COMPACT_WEIGHTS / "relation")
 # The paper's detector is BLIP-2 ViT-g Flan-T5-XL (B.4); the others are its VLM ablation (Table 5).
 DEFAULT_MODELS = {
     "compact": str(DEFAULT_COMPACT_WEIGHTS),
@@ -43,6 +46,12 @@ class DetectorSettings(ServiceSettings):
         description="compact: more weights folders, each answering the frames of the scene it was trained on "
         "(JSON {scene: folder}); a request's scene picks them. Default: the committed room weights when model is "
         "unset, none otherwise; {} loads none.",
+    )
+    other_colours_model: str | None = Field(
+        default=None,
+        description="compact: weights answering a frame whose questions name a colour the model's training "
+        "frames never showed (the model's learnt per-colour corrections say which it saw); 'none': the model "
+        "answers every frame. Default: the committed RelationNet weights when model is unset, none otherwise.",
     )
     lora_adapter: Path | None = Field(
         default=None, description="A peft LoRA adapter folder applied to blip-family models."
@@ -110,6 +119,10 @@ class DetectorSettings(ServiceSettings):
             raise ValueError("lora_adapter applies to the blip2, instructblip and blip backends, not compact")
         if self.lora_adapter is not None and not self.lora_adapter.is_dir():
             raise ValueError(f"lora_adapter {str(self.lora_adapter)!r} is not a folder")
+        if self.other_colours_model not in (None, "none") and self.backend != "compact":
+            raise ValueError(
+                "other_colours_model is a compact weights folder; the blip-family backends name any colour"
+            )
         if self.scene_models and self.backend != "compact":
             raise ValueError("scene_models are compact weights folders; the blip-family backends answer any scene")
         if self.device == "cpu" and self.dtype == "float16":
@@ -118,6 +131,12 @@ class DetectorSettings(ServiceSettings):
 
     def model_or_default(self) -> str:
         return self.model or DEFAULT_MODELS[self.backend]
+
+    def other_colours_model_or_default(self) -> str | None:
+        """The weights for the colours the model never saw: the setting, else the committed RelationNet."""
+        if self.other_colours_model is not None:
+            return None if self.other_colours_model == "none" else self.other_colours_model
+        return DEFAULT_OTHER_COLOURS_WEIGHTS if self.backend == "compact" and self.model is None else None
 
     def scene_models_or_default(self) -> dict[str, str]:
         """The scene weights to load beside the default model: the setting, else the committed ones."""

@@ -80,7 +80,7 @@ def create_app(settings: DetectorSettings | None = None) -> FastAPI:
 
 def load_scene_backend(factory, settings: DetectorSettings, scene: str, folder: str) -> DetectorBackend:
     """The weights in ``folder``, which must have been trained on ``scene``."""
-    backend = factory(settings.model_copy(update={"model": folder, "scene_models": {}}))
+    backend = factory(settings.model_copy(update={"model": folder, "scene_models": {}, "other_colours_model": "none"}))
     if backend.trained_scene != scene:
         raise ValueError(
             f"scene_models: the weights in {folder} were trained on {backend.trained_scene or 'no recorded'} "

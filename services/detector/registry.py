@@ -5,7 +5,7 @@ from services.common.registry import BackendRegistry
 REGISTRY = BackendRegistry(
     "detector",
     {
-        "compact": "services.detector.backends.compact:CompactDetector",
+        "compact": "services.detector.backends.colour_routed:compact_detector",
         "blip2": "services.detector.backends.vqa:Blip2Detector",
         "instructblip": "services.detector.backends.vqa:InstructBlipDetector",
         "blip": "services.detector.backends.vqa:BlipVqaDetector",

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from services.detector.backends.base import DetectorBackend, FrameQuestions, frame_index
-from services.detector.compact.grounding import question_colours
+from services.detector.compact.grounding import NO_COLOUR, question_colours
 from services.detector.compact.image import frame_tensor, split_views
 from services.detector.compact.model import load_compact
 from services.detector.compact.text import QuestionEncoder
@@ -34,6 +34,15 @@ class CompactDetector(DetectorBackend):
         self.violation_confidence = self.model.config.operating_point.get("violation_confidence")
         self.encoder = encoder or QuestionEncoder()
         self.image_size = self.model.config.image_size
+        self.trained_colours = trained_colours(self.model)
+
+    def names_untrained_colour(self, questions: Sequence[str]) -> bool:
+        """Whether a question names a colour these weights never saw in training (never, for weights that
+        learnt nothing per colour: RelationNet, CompactNet)."""
+        if self.trained_colours is None:
+            return False
+        named = question_colours(questions, self.model.config.object_colours).flatten().tolist()
+        return any(c != NO_COLOUR and c not in self.trained_colours for c in named)
 
     def preprocess(self, frames: Sequence[FrameQuestions]) -> CompactInputs:
         """The frames as one tensor; every question's (cached) embedding, colours and frame."""
@@ -56,3 +65,13 @@ class CompactDetector(DetectorBackend):
 
     def postprocess(self, outputs: torch.Tensor) -> list[float]:
         return torch.sigmoid(outputs).tolist()
+
+
+def trained_colours(model: nn.Module) -> frozenset[int] | None:
+    """The lexicon colours an ObjectNet's training questions named: those whose learnt correction is not
+    zero (it starts at zero, and only a colour a training question named ever gets a gradient); None for
+    a network that learns nothing per colour."""
+    offset = getattr(model, "colour_offset", None)
+    if offset is None:
+        return None
+    return frozenset(int(i) for i in torch.nonzero(offset.detach().abs().sum(1)).flatten())
