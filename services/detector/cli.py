@@ -90,6 +90,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the values of the colour words (compact/grounding.py): CSS named colours, or the xkcd colour survey's",
     )
     train.add_argument(
+        "--colour-masks",
+        choices=["similarity", "naming"],
+        default="similarity",
+        help="how a colour word's mask reads a pixel (compact/config.py colour_masks): its closeness to the "
+        "word's colour, or the share of it the word names against the colour table's other colours",
+    )
+    train.add_argument(
         "--warm-start",
         type=Path,
         default=None,
@@ -228,6 +235,7 @@ def _train(args: argparse.Namespace) -> int:
         views=views,
         object_colours=dict(OBJECT_COLOURS) if args.object_words else {},
         colour_table=args.colour_table,
+        colour_masks=args.colour_masks,
         training={"name": args.name, "command": command, "data": data},
     )
     record = train(

@@ -12,6 +12,7 @@ from pathlib import Path
 WEIGHTS_FILE = "compact.safetensors"
 CONFIG_FILE = "compact.json"
 ARCHITECTURES = ("film", "object", "relation")
+COLOUR_MASKS = ("similarity", "naming")
 GROUNDED_ARCHITECTURES = ("object", "relation")  # masks from the question's colour words (compact/grounding.py)
 
 
@@ -36,6 +37,10 @@ class CompactConfig:
     object_colours: dict = field(default_factory=dict)
     # The values of the colour words (compact/grounding.py COLOUR_TABLES): "css" (v3, the room's) or "xkcd"
     colour_table: str = "css"
+    # How a colour word's mask reads a pixel (object_net.py ObjectNet._colour_masks): "similarity", its
+    # closeness to the word's colour; "naming", the share of the pixel that the word names against every
+    # other colour of the table (a yellow pixel is not gold, however the light shifts both)
+    colour_masks: str = "similarity"
     training: dict = field(default_factory=dict)  # how the weights were made: command, data, metrics
     # When an answer counts as a violation, chosen on the validation split (operating_point.py):
     # {"violation_confidence": c, "rule": ..., "split": "val", "at_choice": {...}, ...}; empty: 0.5.
@@ -61,6 +66,8 @@ class CompactConfig:
         if self.colour_table not in COLOUR_TABLES:
             raise ValueError(f"colour_table {self.colour_table!r}: expected one of {', '.join(COLOUR_TABLES)}")
 
+        if self.colour_masks not in COLOUR_MASKS:
+            raise ValueError(f"colour_masks {self.colour_masks!r}: expected one of {', '.join(COLOUR_MASKS)}")
         unknown = sorted(c for c in self.object_colours.values() if c not in COLOUR_INDEX)
         if unknown:
             raise ValueError(f"object_colours: {', '.join(unknown)} not in the colour lexicon (compact/grounding.py)")

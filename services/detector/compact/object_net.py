@@ -37,6 +37,12 @@ from services.detector.compact.normalisation import register_input_statistics, s
 _EPS = 1e-4
 
 
+def _square_distance(protos: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor:
+    """[m, k, 3] colours and [m, 3, P] pixels → [m, k, P] squared distances (never negative)."""
+    dist = pixels.square().sum(1, keepdim=True) - 2 * torch.bmm(protos, pixels) + protos.square().sum(-1, keepdim=True)
+    return dist.clamp(min=0)
+
+
 def _conv_bn(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
     return nn.Sequential(
         nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
@@ -65,6 +71,9 @@ class ObjectNet(nn.Module):
         )
         self.objectness = nn.Conv2d(c, 1, 1)
         self.register_buffer("lexicon", lexicon_rgb(config.colour_table))
+        # each distinct colour of the table once ('gray' and 'grey' are one), for the naming masks' sum
+        distinct = sorted({tuple(v): i for i, v in reversed(list(enumerate(self.lexicon.tolist())))}.values())
+        self.register_buffer("distinct_colours", torch.tensor(distinct, dtype=torch.long), persistent=False)
         self.colour_transform = nn.Linear(3, 3)  # lexicon sRGB → rendered colour, shared by every colour
         nn.init.eye_(self.colour_transform.weight)
         nn.init.zeros_(self.colour_transform.bias)
@@ -191,11 +200,28 @@ class ObjectNet(nn.Module):
         b, _, s, _ = frames.shape
         pixels = frames.reshape(b, 3, s * s)[frame_index]  # [n, 3, S²]
         protos = self.colour_prototypes(colours, colour_map)  # [n, 2, 3]
-        dist = (
-            pixels.square().sum(1, keepdim=True) - 2 * torch.bmm(protos, pixels) + protos.square().sum(-1, keepdim=True)
-        )
-        sim = torch.exp(-dist.clamp(min=0) / (2 * torch.exp(self.log_width) ** 2)).view(-1, 2, s, s)
+        log_sim = -_square_distance(protos, pixels) / (2 * torch.exp(self.log_width) ** 2)  # [n, 2, S²]
+        if self.config.colour_masks == "naming":
+            log_sim = log_sim - self._log_naming_norm(frames, frame_index, colour_map)
+        sim = torch.exp(log_sim).view(-1, 2, s, s)
         return nn.functional.avg_pool2d(sim, self.downsample).flatten(2)
+
+    def _log_naming_norm(
+        self, frames: torch.Tensor, frame_index: torch.Tensor, colour_map: torch.Tensor | None
+    ) -> torch.Tensor:
+        """[n, 1, S²]: per pixel of each question's frame, log Σ over the colour table's distinct colours of
+        their similarity to it, so that a mask divided by it is the share of the pixel that the word names
+        (``CompactConfig.colour_masks == "naming"``). Computed once per frame."""
+        b, _, s, _ = frames.shape
+        table = self.colour_transform(self.lexicon[self.distinct_colours])  # [L, 3]
+        protos = table.expand(b, -1, -1)
+        if colour_map is not None:  # the frames' recolouring, one map per frame (every question of a frame shares it)
+            frame_map = colour_map.new_zeros(b, 3, 4)
+            frame_map[frame_index] = colour_map
+            protos = (protos @ frame_map[:, :, :3].transpose(1, 2) + frame_map[:, None, :, 3]).clamp(0.0, 1.0)
+        width = 2 * torch.exp(self.log_width) ** 2
+        log_norm = torch.logsumexp(-_square_distance(protos, frames.reshape(b, 3, s * s)) / width, dim=1)  # [b, S²]
+        return log_norm[frame_index].unsqueeze(1)
 
     def forward(self, images: torch.Tensor, text: torch.Tensor, colours: torch.Tensor | None = None) -> torch.Tensor:
         return self.answer_logits(self.encode_image(images), text, colours)

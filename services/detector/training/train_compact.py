@@ -189,8 +189,8 @@ def train(
     ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
     and input settings, and its own training record is kept under ``init``). ``warm_start``: a saved
     ObjectNet to start a RelationNet from (``relation_net.warm_start``; its input settings win, the
-    architecture and colour table are ``config``'s, its record is kept under ``warm_start``). ``config`` defaults to
-    ``CompactConfig()``."""
+    architecture, colour table and colour masks are ``config``'s, its record is kept under
+    ``warm_start``). ``config`` defaults to ``CompactConfig()``."""
     config = config if config is not None else CompactConfig()
     torch.manual_seed(recipe.seed)
     random.seed(recipe.seed)
@@ -212,6 +212,7 @@ def train(
             source.config,
             architecture=config.architecture,
             colour_table=config.colour_table,
+            colour_masks=config.colour_masks,
             operating_point={},
             training={**config.training, "warm_start": {"from": str(warm_start), **source.config.training}},
         )
