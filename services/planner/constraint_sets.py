@@ -108,6 +108,20 @@ def interrupted(entry: HistoryEntry) -> bool:
     return bool(misalignments(entry)) or any(failed_check(f) for f in entry.feedback)
 
 
+def grasp_stands(entry: HistoryEntry, skill: Skill | None) -> bool:
+    """A pick that ran to its end holds its block although a report came after it, when no report
+    speaks of that block: DoReMi's step-end check asks every constraint written with the pick, so
+    "[Detector: the maroon block is not on the teal block]" after "Pick the gold block" says the
+    stack below fell, not that the grasp failed, and the robot still holds the gold block (believed
+    not held, the planner would pick the maroon block with the gold one on the tool)."""
+    if skill is None or skill.verb != "pick" or stopped_mid_skill(entry):
+        return False
+    if any(failed_check(f) for f in entry.feedback):
+        return False
+    reported = [try_parse(text) for text in misalignments(entry)]
+    return all(p is not None and skill.obj not in p.args for p in reported)
+
+
 def contradicts(a: Predicate, b: Predicate) -> bool:
     return a.name == b.name and a.args == b.args and a.negated != b.negated
 

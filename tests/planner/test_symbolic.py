@@ -121,6 +121,29 @@ async def test_collapse_under_the_top_block_rebuilds_from_the_broken_level(plann
     ]
 
 
+async def test_a_pick_that_ran_to_its_end_holds_its_block_when_the_check_after_it_finds_the_stack_broken(planner):
+    """DoReMi's step-end check asks every constraint written with the pick: a report about the block
+    below is no report about the grasp, so the held block goes down before the broken level is rebuilt
+    (believed not held, the rules picked the red block with the green one on the tool, and the sim
+    refused the stalled pick)."""
+    instruction = "Stack blocks in the order of blue, red, and green"
+    written = ["The robot is holding green block", "The red block is on the blue block"]
+    history = [
+        HistoryEntry(step="Pick the red block", constraints=["The robot is holding red block"]),
+        HistoryEntry(step="Place the red block on the blue block", constraints=["The red block is on the blue block"]),
+        HistoryEntry(
+            step="Pick the green block",
+            constraints=written,
+            feedback=[Feedback(kind="detector", text="The red block is not on the blue block")],
+        ),
+    ]
+    answer = await planner.plan(request_for(instruction, history))
+    assert answer.step == "Place the green block on the table"
+    # a report about the picked block itself still says the grasp failed: the pick is repeated
+    history[-1].feedback = [Feedback(kind="detector", text="The robot is not holding green block")]
+    assert (await planner.plan(request_for(instruction, history))).step == "Pick the green block"
+
+
 async def test_scene_feedback_of_a_held_block_is_put_down_first(planner):
     history = [
         HistoryEntry(

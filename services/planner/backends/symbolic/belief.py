@@ -2,7 +2,8 @@
 
 A step's intended effect is believed when it ran to its end; a step interrupted by a
 misalignment (``[Constraint violation: ...]``, ``[Detector: ...]``) or judged failed
-(``[Success: no]``) is not, and every reported text that parses as a predicate
+(``[Success: no]``) is not, but for a pick that ran to its end while the report after it speaks of
+another object (``grasp_stands``), and every reported text that parses as a predicate
 (violations, detector reports, the sim's refusal reasons, scene descriptions) overrides what was
 believed.
 
@@ -22,6 +23,7 @@ from language import Predicate, Skill
 from schemas.planner import HistoryEntry
 from services.planner.constraint_sets import (
     MISALIGNMENT_KINDS,
+    grasp_stands,
     interrupted,
     place_released,
     refusal_facts,
@@ -146,7 +148,8 @@ def replay(history: list[HistoryEntry]) -> Belief:
         stopped = interrupted(entry)
         belief.obstacle_side = None
         if skill is not None:
-            _apply_effect(belief, skill, completed=not stopped, released=place_released(entry, skill))
+            completed = not stopped or grasp_stands(entry, skill)
+            _apply_effect(belief, skill, completed=completed, released=place_released(entry, skill))
         for feedback in entry.feedback:
             if feedback.kind in MISALIGNMENT_KINDS:
                 _apply_report(belief, feedback.text)
