@@ -137,3 +137,7 @@ def main() -> None:
         f"{len(states)} states ({sum(s.after_misalignment for s in states)} right after a misalignment) "
         f"-> {DEFAULT_PATH}"
     )
+
+
+if __name__ == "__main__":
+    main()
