@@ -43,6 +43,11 @@ def _square_distance(protos: torch.Tensor, pixels: torch.Tensor) -> torch.Tensor
     return dist.clamp(min=0)
 
 
+def _recolour(protos: torch.Tensor, colour_map: torch.Tensor) -> torch.Tensor:
+    """[m, k, 3] colours under [m, 3, 4] affine maps (train_compact.augment's recolouring), kept in [0, 1]."""
+    return (protos @ colour_map[:, :, :3].transpose(1, 2) + colour_map[:, None, :, 3]).clamp(0.0, 1.0)
+
+
 def _conv_bn(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
     return nn.Sequential(
         nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
@@ -124,13 +129,13 @@ class ObjectNet(nn.Module):
     def colour_prototypes(self, colours: torch.Tensor, colour_map: torch.Tensor | None = None) -> torch.Tensor:
         """[n, 2] lexicon indices (NO_COLOUR = -1 for none) → [n, 2, 3] rendered-colour prototypes; with
         ``colour_map`` ([n, 3, 4], the affine recolouring of each question's frame), recoloured the same way."""
-        idx = colours.clamp(min=0)
+        protos = self._rendered(colours.clamp(min=0))
+        return protos if colour_map is None else _recolour(protos, colour_map)
+
+    def _rendered(self, idx: torch.Tensor) -> torch.Tensor:
+        """Lexicon indices (any shape) → the rendered colours the network expects of them (shape + [3])."""
         protos = self.colour_transform(self.lexicon[idx])
-        if self.per_colour_offsets:
-            protos = protos + self.colour_offset[idx]
-        if colour_map is not None:
-            protos = (protos @ colour_map[:, :, :3].transpose(1, 2) + colour_map[:, None, :, 3]).clamp(0.0, 1.0)
-        return protos
+        return protos + self.colour_offset[idx] if self.per_colour_offsets else protos
 
     def answer_logits(
         self,
@@ -213,12 +218,11 @@ class ObjectNet(nn.Module):
         their similarity to it, so that a mask divided by it is the share of the pixel that the word names
         (``CompactConfig.colour_masks == "naming"``). Computed once per frame."""
         b, _, s, _ = frames.shape
-        table = self.colour_transform(self.lexicon[self.distinct_colours])  # [L, 3]
-        protos = table.expand(b, -1, -1)
+        protos = self._rendered(self.distinct_colours).expand(b, -1, -1)  # [b, L, 3]
         if colour_map is not None:  # the frames' recolouring, one map per frame (every question of a frame shares it)
             frame_map = colour_map.new_zeros(b, 3, 4)
             frame_map[frame_index] = colour_map
-            protos = (protos @ frame_map[:, :, :3].transpose(1, 2) + frame_map[:, None, :, 3]).clamp(0.0, 1.0)
+            protos = _recolour(protos, frame_map)
         width = 2 * torch.exp(self.log_width) ** 2
         log_norm = torch.logsumexp(-_square_distance(protos, frames.reshape(b, 3, s * s)) / width, dim=1)  # [b, S²]
         return log_norm[frame_index].unsqueeze(1)
