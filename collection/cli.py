@@ -50,6 +50,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="K",
         help="label every K-th frame of 0.2 s (default: every one; the committed room splits: 5, one a second)",
     )
+    collect.add_argument(
+        "--questions",
+        choices=("scene", "answerable", "all"),
+        default="scene",
+        help="which questions get labels: only those the frame can answer (what is asked about is in view), "
+        "all of them, or the scene's choice (room: answerable, tabletop: all) (default: %(default)s)",
+    )
     collect.set_defaults(func=_collect)
     detector_cli.set_split_collector(collect_missing_splits)
 
@@ -79,6 +86,7 @@ def _collect(args: argparse.Namespace) -> int:
         time_limit_s=args.time_limit,
         camera=args.camera,
         label_every=args.label_every,
+        answerable_only={"scene": None, "answerable": True, "all": False}[args.questions],
     )
     meta = collect(args.out, config, splits)
     print(json.dumps(meta["splits"], indent=2))
@@ -90,7 +98,8 @@ def collect_missing_splits(root: Path, on_disk: dict, splits: tuple[str, ...], e
     scene, camera and frame size); ``episodes`` per split, else the collect defaults."""
     from collection.detector_frames import CollectConfig, collect
 
-    config = CollectConfig(**{k: on_disk[k] for k in ("scene", "camera", "frame_size", "label_every") if k in on_disk})
+    kept = ("scene", "camera", "frame_size", "label_every", "answerable_only")
+    config = CollectConfig(**{k: on_disk[k] for k in kept if k in on_disk})
     if episodes is not None:
         config = replace(config, episodes={**config.episodes, **{s: episodes for s in splits}})
     collect(root, config, splits)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import cv2
 
+from collection.observability import answerable, in_view
 from collection.phrasing import constraint_text
 from collection.randomise import randomise_appearance
 from language import Predicate, normalize_name, question_for
@@ -50,12 +51,17 @@ class SceneRecipe:
     scene: str
     tasks: tuple[str, ...]
     camera: str
+    # Label only the questions the frame can answer (collection/observability.py): the room's camera
+    # looks ahead and misses most of the room; the tabletop's front camera sees the whole workspace.
+    answerable_only: bool = False
 
 
 # Paper 5.1/B.4: the tabletop detector sees a third-person camera, the humanoid's a first-person one.
 RECIPES = {
     "tabletop": SceneRecipe("tabletop", ("pick_place", "stack_in_order"), "front"),
-    "room": SceneRecipe("room", ("obstacle_avoidance", "move_box", "prepare_food"), "first_person"),
+    "room": SceneRecipe(
+        "room", ("obstacle_avoidance", "move_box", "prepare_food"), "first_person", answerable_only=True
+    ),
 }
 
 
@@ -76,6 +82,11 @@ class CollectConfig:
     # Every how many ticks a frame is labelled (1: every 0.2 s). The room's committed evaluation splits
     # are labelled every 5th (1 s, as B.4 labels its demonstrations), which keeps them a few MB.
     label_every: int = 1
+    # Label only what the frame can answer; None: the scene's recipe (room yes, tabletop no).
+    answerable_only: bool | None = None
+
+    def answerable_only_for(self, recipe: SceneRecipe) -> bool:
+        return recipe.answerable_only if self.answerable_only is None else self.answerable_only
 
     def __post_init__(self) -> None:
         if self.label_every < 1:
@@ -178,6 +189,12 @@ def collect_episode(
     renderers = [
         (c, mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)) for c in view_cameras(view)
     ]
+    segmenters = []
+    if config.answerable_only_for(recipe):
+        for camera in view_cameras(view):
+            segmenter = mujoco.Renderer(scene.model, height=config.frame_size, width=config.frame_size)
+            segmenter.enable_segmentation_rendering()
+            segmenters.append((camera, segmenter))
     sampler = LabelSampler(config.questions_per_frame, config.negated_fraction, rng)
     episode = f"{split}-{spec.task}-{spec.seed}"
     frame_dir = root / "frames" / split
@@ -187,20 +204,22 @@ def collect_episode(
 
     def label(session: Session, _: StepResponse) -> None:
         nonlocal rows, ticks
-        rows += _label_frame(session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, ticks)
+        rows += _label_frame(
+            session, renderers, segmenters, recipe, config, sampler, rng, root, frame_dir, episode, split, ticks
+        )
         ticks += 1
 
     try:  # open loop, and on past a collision: the frames after one are data too
         run_episode(session, time_limit_s=config.time_limit_s, monitor=False, end_on_collision=False, on_tick=label)
     finally:
-        for _, renderer in renderers:
+        for _, renderer in renderers + segmenters:
             renderer.close()
         session.close()
     return rows
 
 
 def _label_frame(
-    session, renderers, recipe, config, sampler, rng, root, frame_dir, episode, split, tick
+    session, renderers, segmenters, recipe, config, sampler, rng, root, frame_dir, episode, split, tick
 ) -> list[LabelledRow]:
     from services.sim.render import render_views
 
@@ -209,6 +228,10 @@ def _label_frame(
     if tick % config.label_every:
         sampler.observe(truth)
         return []
+    if segmenters:
+        with session.lock:
+            visible = in_view(session.scene, segmenters)
+        truth = {p: v for p, v in truth.items() if answerable(p, visible)}
     picked = sampler.sample(truth, state.held)
     if not picked:
         return []
@@ -249,6 +272,8 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
         if split not in SPLITS:
             raise ValueError(f"unknown split {split!r}; splits: {', '.join(SPLITS)}")
         start = time.perf_counter()
+        for stale in (root / "frames" / split).glob("*.jpg"):  # a split is collected whole: no frame of the last stays
+            stale.unlink()
         rng = random.Random(SPLIT_SEED_BASE[split] + config.seed)
         rows: list[LabelledRow] = []
         specs = list(episode_specs(recipe, split, config.episodes.get(split, 0), config.seed))
@@ -271,7 +296,8 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
     meta["config"] = {
         **asdict(config),
         "camera": config.camera or recipe.camera,
-    }  # the camera resolved: training reads it
+        "answerable_only": config.answerable_only_for(recipe),
+    }  # resolved: training reads the camera
     meta["frame_period_s"] = FRAME_PERIOD_S
     root.mkdir(parents=True, exist_ok=True)
     meta_path.write_text(json.dumps(meta, indent=2) + "\n")

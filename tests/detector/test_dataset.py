@@ -286,3 +286,10 @@ def test_the_committed_evaluation_splits_match_their_checksums():
     root = COMMITTED_SPLITS / "tabletop"
     assert set(read_checksums(root)) == {"val", "test", "unseen"}
     assert all(verify_split(root, split) for split in ("val", "test", "unseen"))
+
+
+def test_a_split_collected_again_keeps_none_of_the_last_collections_frames(tmp_path):
+    collect(tmp_path, CollectConfig(episodes={"test": 2}, time_limit_s=1.0), ("test",))
+    collect(tmp_path, CollectConfig(episodes={"test": 1}, time_limit_s=1.0), ("test",))
+    on_disk = {str(p.relative_to(tmp_path)) for p in (tmp_path / "frames" / "test").glob("*.jpg")}
+    assert on_disk == {r.frame for r in read_split(tmp_path, "test")}, "only the frames the labels name"

@@ -18,6 +18,8 @@ from services.sim.disturbances import DisturbanceStreams
 from services.sim.events import EventLog
 from services.sim.skills.base import SkillController
 
+HAND = "robot hand"  # bodies_showing's name for the gripper: an empty hand in view answers "holding" no
+
 
 class Task(Protocol):
     """What a scene needs of its task (``services/sim/tasks/<scene>.py``)."""
@@ -75,6 +77,15 @@ class Scene(ABC):
         velocity = np.zeros(6)  # rotational, then linear, in the world frame
         mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, self._body[name], velocity, 0)
         return float(np.linalg.norm(velocity[3:]))
+
+    def bodies_showing(self) -> dict[int, str]:
+        """MuJoCo body id → the name a question uses for what that body shows in a frame.
+
+        Collection asks a camera's segmentation which of them are in view, so a label is only put
+        on a question the frame can answer (``collection/observability.py``). Default: the movable
+        objects; a scene adds its places and the robot's hand (``HAND``).
+        """
+        return {i: n for n, i in self._body.items()}
 
     @abstractmethod
     def make_task(self, spec: TaskSpec, rng: np.random.Generator) -> Task:

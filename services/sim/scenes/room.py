@@ -32,7 +32,7 @@ from services.sim.robots.humanoid import (
     Humanoid,
 )
 from services.sim.robots.humanoid_sensing import ObstacleFan
-from services.sim.scenes.base import Scene
+from services.sim.scenes.base import HAND, Scene
 from services.sim.scenes.room_layout import (
     TABLE_HALF_DEPTH,
     TABLE_HEIGHT,
@@ -151,6 +151,19 @@ class RoomScene(RoomWorkspace, Scene):
 
     def grip_offset(self, name: str) -> float:
         return kind_of(name).grip_offset
+
+    def bodies_showing(self) -> dict[int, str]:
+        shown = super().bodies_showing()
+        for place, table in self.layout.places.items():  # a place is its table, sign included
+            shown[self.model.body(table.replace(" ", "_")).id] = place
+        hand = self.model.body(HAND_BODY).id
+        for body in range(self.model.nbody):  # the hand and what hangs from it (the suction cup)
+            ancestor = body
+            while ancestor not in (0, hand):
+                ancestor = int(self.model.body_parentid[ancestor])
+            if ancestor == hand:
+                shown[body] = HAND
+        return shown
 
     def _table_under(self, name: str) -> Table | None:
         pos = self.object_pos(name)

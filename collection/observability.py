@@ -1,0 +1,61 @@
+"""Which of a frame's questions the frame itself can answer.
+
+The sim's checker knows the whole world; a camera sees part of it. In the room the first-person
+camera looks ahead, so "the apple is on the plate" is often asked while the plate is behind the
+robot, and "the robot is near the banana" while the banana is out of view: labels no detector
+can learn from the frame, which only teach it the task's prior. B.4 labels frames a person looks
+at, so a label there is what the frame shows. Collection asks the camera's segmentation which
+named things are in view and keeps a question only where the frame can answer it:
+
+- ``holding(X)``: X in view, or the robot's hand (an empty hand or another object in it says no);
+- ``on(X, Y)`` and ``in(X, Y)``: Y in view (X on it, or not there);
+- ``near(X)``: X in view (how big and where it shows says how far);
+- a predicate without objects (``obstacle_ahead``: the camera looks where the fan looks): always.
+
+The rule reads only what is in view, never the label, so it keeps as many 'yes' as 'no' to choose
+from wherever both are answerable.
+"""
+
+from collections import Counter
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from language import Predicate, normalize_name
+from services.sim.scenes.base import HAND, Scene
+
+# A thing counts as in view from this many pixels of a 224² frame (scaled with the frame's area):
+# a food seen across the room covers 20-40, one on the plate in front 100-200, the plate 1,000+.
+MIN_PIXELS_224 = 16
+
+
+def in_view(scene: Scene, renderers: Sequence[tuple[str, mujoco.Renderer]]) -> set[str]:
+    """Names (``normalize_name`` form) shown by at least the minimum pixels in any of the cameras.
+
+    ``renderers``: segmentation renderers, one per camera of the frame's views.
+    """
+    shown = {body: normalize_name(name) for body, name in scene.bodies_showing().items()}
+    counts: Counter[str] = Counter()
+    for camera, renderer in renderers:
+        renderer.update_scene(scene.data, camera=camera)
+        seg = renderer.render()
+        geoms = seg[..., 0][seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)]
+        ids, pixels = np.unique(geoms, return_counts=True)
+        for body, n in zip(scene.model.geom_bodyid[ids], pixels, strict=True):
+            name = shown.get(int(body))
+            if name is not None:
+                counts[name] += int(n)
+    min_pixels = max(1, round(MIN_PIXELS_224 * min(r.height * r.width for _, r in renderers) / 224**2))
+    return {name for name, n in counts.items() if n >= min_pixels}
+
+
+def answerable(predicate: Predicate, visible: set[str]) -> bool:
+    """Whether a frame showing ``visible`` can answer the (positive) predicate; module docstring."""
+    if not predicate.args:
+        return True
+    if predicate.name == "holding":
+        return predicate.args[0] in visible or normalize_name(HAND) in visible
+    if predicate.name in ("on", "in"):
+        return predicate.args[1] in visible
+    return predicate.args[0] in visible

@@ -1,0 +1,81 @@
+"""Room labels only where the frame can answer them: what the camera's segmentation shows, on the real sim."""
+
+import random
+
+import mujoco
+import numpy as np
+import pytest
+
+import collection.detector_frames as frames
+from collection.detector_frames import RECIPES, CollectConfig, collect_episode
+from collection.observability import answerable, in_view
+from language import Predicate, normalize_name
+from schemas.tasks import Disturbances, TaskParams, TaskSpec
+from services.detector.dataset.format import LabelledRow
+from services.sim.runner import open_session
+from services.sim.scenes.base import HAND
+
+HAND_NAME = normalize_name(HAND)
+
+
+def test_what_a_frame_can_answer_reads_only_what_is_in_view():
+    assert answerable(Predicate("obstacle_ahead", ()), set())
+    assert answerable(Predicate("holding", ("apple",)), {"apple"})
+    assert answerable(Predicate("holding", ("apple",)), {HAND_NAME}), "an empty hand in view answers no"
+    assert not answerable(Predicate("holding", ("apple",)), {"plate"})
+    assert answerable(Predicate("on", ("apple", "plate")), {"plate"}), "the plate in view: the apple on it or not"
+    assert not answerable(Predicate("on", ("apple", "plate")), {"apple"}), "the plate behind the robot"
+    assert answerable(Predicate("near", ("place a",)), {"place a"})
+    assert not answerable(Predicate("near", ("banana",)), {"apple", HAND_NAME})
+
+
+def _segmenter(scene):
+    renderer = mujoco.Renderer(scene.model, height=224, width=224)
+    renderer.enable_segmentation_rendering()
+    return [("first_person", renderer)]
+
+
+def test_turning_the_robot_around_takes_what_it_faced_out_of_view():
+    spec = TaskSpec(scene="room", task="prepare_food", seed=200002, params=TaskParams(), disturbances=Disturbances())
+    session = open_session(spec, "view")
+    scene = session.scene
+    segmenter = _segmenter(scene)
+    try:
+        ahead = in_view(scene, segmenter)
+        things = ahead - {HAND_NAME}
+        assert things, f"the robot starts facing a table: {ahead}"
+        assert things <= {normalize_name(o) for o in scene.objects}, "names as questions write them"
+        scene.robot.set_pose(scene.robot.xy(), scene.robot.yaw() + np.pi)
+        mujoco.mj_forward(scene.model, scene.data)
+        behind = in_view(scene, segmenter)
+        assert not things & behind, f"turned around, none of {things} is in view: {behind}"
+    finally:
+        segmenter[0][1].close()
+        session.close()
+
+
+@pytest.mark.parametrize("answerable_only", [True, False])
+def test_room_collection_labels_only_answerable_questions(tmp_path, monkeypatch, answerable_only):
+    seen: list[tuple[float, set[str]]] = []
+
+    def recorded(scene, renderers):
+        visible = in_view(scene, renderers)
+        seen.append((float(scene.data.time), visible))
+        return visible
+
+    monkeypatch.setattr(frames, "in_view", recorded)
+    spec = TaskSpec(
+        scene="room", task="prepare_food", seed=7, params=TaskParams(), disturbances=Disturbances(drop_p=0.2)
+    )
+    config = CollectConfig(scene="room", time_limit_s=12.0, answerable_only=answerable_only, label_every=5)
+    rows: list[LabelledRow] = collect_episode(RECIPES["room"], spec, config, tmp_path, "train", random.Random(0))
+    assert rows
+    if not answerable_only:
+        assert not seen, "no segmentation rendered when every question is labelled"
+        return
+    assert len(seen) >= len({r.sim_time_s for r in rows}), "one look per labelled frame"
+    for row in rows:
+        _, visible = min(seen, key=lambda entry: abs(entry[0] - row.sim_time_s))
+        name, _, rest = row.predicate.partition("(")
+        args = tuple(a.strip() for a in rest.rstrip(")").split(",") if a.strip())
+        assert answerable(Predicate(name, args), visible), (row, visible)
