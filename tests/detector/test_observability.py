@@ -8,7 +8,7 @@ import pytest
 
 import collection.detector_frames as frames
 from collection.detector_frames import RECIPES, CollectConfig, collect_episode
-from collection.observability import answerable, in_view
+from collection.observability import MIN_SHARE, SUPPORT_MIN_SHARE, answerable, in_view
 from language import Predicate, normalize_name
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import LabelledRow
@@ -19,14 +19,20 @@ HAND_NAME = normalize_name(HAND)
 
 
 def test_what_a_frame_can_answer_reads_only_what_is_in_view():
-    assert answerable(Predicate("obstacle_ahead", ()), set())
-    assert answerable(Predicate("holding", ("apple",)), {"apple"})
-    assert answerable(Predicate("holding", ("apple",)), {HAND_NAME}), "an empty hand in view answers no"
-    assert not answerable(Predicate("holding", ("apple",)), {"plate"})
-    assert answerable(Predicate("on", ("apple", "plate")), {"plate"}), "the plate in view: the apple on it or not"
-    assert not answerable(Predicate("on", ("apple", "plate")), {"apple"}), "the plate behind the robot"
-    assert answerable(Predicate("near", ("place a",)), {"place a"})
-    assert not answerable(Predicate("near", ("banana",)), {"apple", HAND_NAME})
+    small, large = 0.001, 0.02  # shares of the frame: a food, a plate in front
+    assert answerable(Predicate("obstacle_ahead", ()), {})
+    assert answerable(Predicate("holding", ("apple",)), {"apple": small})
+    assert answerable(Predicate("holding", ("apple",)), {HAND_NAME: small}), "an empty hand in view answers no"
+    assert not answerable(Predicate("holding", ("apple",)), {"plate": large})
+    assert answerable(Predicate("on", ("apple", "plate")), {"plate": large}), (
+        "the plate in front: the apple on it or not"
+    )
+    assert not answerable(Predicate("on", ("apple", "plate")), {"apple": small}), "the plate behind the robot"
+    assert not answerable(Predicate("on", ("apple", "plate")), {"apple": small, "plate": SUPPORT_MIN_SHARE / 2}), (
+        "a plate across the room: what lies on it cannot be made out"
+    )
+    assert answerable(Predicate("near", ("place a",)), {"place a": large})
+    assert not answerable(Predicate("near", ("banana",)), {"apple": small, HAND_NAME: small})
 
 
 def _segmenter(scene):
@@ -42,13 +48,14 @@ def test_turning_the_robot_around_takes_what_it_faced_out_of_view():
     segmenter = _segmenter(scene)
     try:
         ahead = in_view(scene, segmenter)
-        things = ahead - {HAND_NAME}
+        assert all(share >= MIN_SHARE for share in ahead.values())
+        things = set(ahead) - {HAND_NAME}
         assert things, f"the robot starts facing a table: {ahead}"
         assert things <= {normalize_name(o) for o in scene.objects}, "names as questions write them"
         scene.robot.set_pose(scene.robot.xy(), scene.robot.yaw() + np.pi)
         mujoco.mj_forward(scene.model, scene.data)
         behind = in_view(scene, segmenter)
-        assert not things & behind, f"turned around, none of {things} is in view: {behind}"
+        assert not things & set(behind), f"turned around, none of {things} is in view: {behind}"
     finally:
         segmenter[0][1].close()
         session.close()
@@ -56,7 +63,7 @@ def test_turning_the_robot_around_takes_what_it_faced_out_of_view():
 
 @pytest.mark.parametrize("answerable_only", [True, False])
 def test_room_collection_labels_only_answerable_questions(tmp_path, monkeypatch, answerable_only):
-    seen: list[tuple[float, set[str]]] = []
+    seen: list[tuple[float, dict[str, float]]] = []
 
     def recorded(scene, renderers):
         visible = in_view(scene, renderers)
