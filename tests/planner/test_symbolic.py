@@ -216,6 +216,16 @@ async def test_an_obstacle_still_ahead_at_a_turns_end_turns_further_before_walki
     assert answer.step == "Go forward" and answer.active_constraints == ["no obstacle in the front"]
 
 
+async def test_a_turn_cut_off_by_periodic_re_planning_walks_on(planner):
+    """5.2.3's timer aborts whatever runs; a turn cut off so ("[Success: no]") saw no obstacle."""
+    history = [
+        HistoryEntry(step="Go forward", constraints=[], feedback=[Feedback(kind="success", text="no")]),
+        HistoryEntry(step="Turn right", constraints=[], feedback=[Feedback(kind="success", text="no")]),
+    ]
+    answer = await planner.plan(request_for("Reach the finish line which is 15m in front of you", history))
+    assert answer.step == "Go forward"
+
+
 async def test_without_a_plain_forward_the_task_distance_is_walked(planner):
     request = request_for("Reach the finish line which is 15m in front of you", [])
     request.admissible_skills.remove("Go forward")

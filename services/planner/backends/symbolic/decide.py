@@ -96,9 +96,12 @@ def _obstacle_step(belief: Belief) -> Skill | str:
     back = _turn("left" if heading > 0 else "right")
     if last is None or last.verb not in ("go_forward", "turn"):
         return "forward"
-    # A turn's step-end check that still sees an obstacle in front (DoReMi's check of the
-    # constraint written with the turn) blocks the way as a stopped walk does: turn further.
-    blocked = belief.last_interrupted or (last.verb == "turn" and belief.obstacle_side is not None)
+    # A walk stopped before its end was blocked. A turn is blocked only when an obstacle is reported
+    # in front at its end (DoReMi's step-end check of the constraint written with the turn): then
+    # turn further. A turn cut off for another reason (periodic re-planning's timer, 5.2.3, marks
+    # it "[Success: no]") saw no obstacle; treated as blocked, the robot turned back and forth to
+    # the step limit.
+    blocked = belief.last_interrupted if last.verb == "go_forward" else belief.obstacle_side is not None
     if last.verb == "turn" and not blocked:
         return "forward"
     if not blocked:
