@@ -1,5 +1,6 @@
 """Room labels only where the frame can answer them: what the camera's segmentation shows, on the real sim."""
 
+import json
 import random
 
 import mujoco
@@ -86,3 +87,14 @@ def test_room_collection_labels_only_answerable_questions(tmp_path, monkeypatch,
         name, _, rest = row.predicate.partition("(")
         args = tuple(a.strip() for a in rest.rstrip(")").split(",") if a.strip())
         assert answerable(Predicate(name, args), visible), (row, visible)
+
+
+@pytest.mark.parametrize(("flag", "expected"), [([], True), (["--questions", "all"], False)])
+def test_the_collect_command_records_which_questions_it_labelled(tmp_path, capsys, flag, expected):
+    from doremi.cli import main as doremi
+
+    out = tmp_path / "room"
+    args = ["dataset", "collect", "--scene", "room", "--out", str(out), "--splits", "test"]
+    assert doremi([*args, "--episodes", "test=1", "--time-limit", "1", "--label-every", "5", *flag]) == 0
+    capsys.readouterr()
+    assert json.loads((out / "meta.json").read_text())["config"]["answerable_only"] is expected
