@@ -9,7 +9,7 @@ named things are in view and keeps a question only where the frame can answer it
 
 - ``holding(X)``: X in view, or the robot's hand (an empty hand or another object in it says no);
 - ``on(X, Y)`` and ``in(X, Y)``: Y seen large enough to make out what lies on it (X on it, or not
-  there): a plate seen across the room covers 50-250 pixels of a 224² frame and a food on it a few;
+  there): a plate seen across the room covers 50-400 pixels of a 224² frame and a food on it a few;
 - ``near(X)``: X in view (how big and where it shows says how far);
 - a predicate without objects (``obstacle_ahead``: the camera looks where the fan looks): always.
 
@@ -32,6 +32,7 @@ MIN_SHARE = 16 / 224**2
 # A support (the Y of "X on Y") must cover this share (500 pixels of 224², 125 of the detector's
 # 112² input) for what lies on it to be made out.
 SUPPORT_MIN_SHARE = 0.01
+_HAND = normalize_name(HAND)
 
 
 def in_view(scene: Scene, renderers: Sequence[tuple[str, mujoco.Renderer]]) -> dict[str, float]:
@@ -63,7 +64,7 @@ def answerable(predicate: Predicate, visible: dict[str, float]) -> bool:
     if not predicate.args:
         return True
     if predicate.name == "holding":
-        return predicate.args[0] in visible or normalize_name(HAND) in visible
+        return predicate.args[0] in visible or _HAND in visible
     if predicate.name in ("on", "in"):
         return visible.get(predicate.args[1], 0.0) >= SUPPORT_MIN_SHARE
     return predicate.args[0] in visible

@@ -10,7 +10,7 @@ import pytest
 import collection.detector_frames as frames
 from collection.detector_frames import RECIPES, CollectConfig, collect_episode
 from collection.observability import MIN_SHARE, SUPPORT_MIN_SHARE, answerable, in_view
-from language import Predicate, normalize_name
+from language import Predicate, normalize_name, parse_constraint
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.format import LabelledRow
 from services.sim.runner import open_session
@@ -84,9 +84,8 @@ def test_room_collection_labels_only_answerable_questions(tmp_path, monkeypatch,
     assert len(seen) >= len({r.sim_time_s for r in rows}), "one look per labelled frame"
     for row in rows:
         _, visible = min(seen, key=lambda entry: abs(entry[0] - row.sim_time_s))
-        name, _, rest = row.predicate.partition("(")
-        args = tuple(a.strip() for a in rest.rstrip(")").split(",") if a.strip())
-        assert answerable(Predicate(name, args), visible), (row, visible)
+        asked = parse_constraint(row.constraint).positive()
+        assert str(asked) == row.predicate and answerable(asked, visible), (row, visible)
 
 
 @pytest.mark.parametrize(("flag", "expected"), [([], True), (["--questions", "all"], False)])

@@ -43,7 +43,7 @@ from services.sim.scenes.room_layout import (
     obstacle_layout,
     prepare_food_layout,
 )
-from services.sim.scenes.room_model import body_name, build_room, weld_name
+from services.sim.scenes.room_model import body_name, build_room, table_body, weld_name
 from services.sim.scenes.room_obstacles import ObstacleCourse
 from services.sim.scenes.room_workspace import RoomWorkspace
 from services.sim.skills.base import SkillController
@@ -155,15 +155,12 @@ class RoomScene(RoomWorkspace, Scene):
     def bodies_showing(self) -> dict[int, str]:
         shown = super().bodies_showing()
         for place, table in self.layout.places.items():  # a place is its table, sign included
-            shown[self.model.body(table.replace(" ", "_")).id] = place
-        hand = self.model.body(HAND_BODY).id
-        for body in range(self.model.nbody):  # the hand and what hangs from it (the suction cup)
-            ancestor = body
-            while ancestor not in (0, hand):
-                ancestor = int(self.model.body_parentid[ancestor])
-            if ancestor == hand:
-                shown[body] = HAND
-        return shown
+            shown[self.model.body(table_body(table)).id] = place
+        hand = {self.model.body(HAND_BODY).id}
+        for body in range(min(hand), self.model.nbody):  # the hand and what hangs from it (the suction cup);
+            if int(self.model.body_parentid[body]) in hand:  # MuJoCo numbers a body after its parent
+                hand.add(body)
+        return shown | dict.fromkeys(hand, HAND)
 
     def _table_under(self, name: str) -> Table | None:
         pos = self.object_pos(name)

@@ -36,6 +36,10 @@ def body_name(obj: str) -> str:
     return "obj_" + obj.replace(" ", "_")
 
 
+def table_body(table: str) -> str:
+    return table.replace(" ", "_")
+
+
 def weld_name(obj: str) -> str:
     return "suction_" + body_name(obj)
 
@@ -82,7 +86,7 @@ def _table_xml(table: Table, sign: str | None) -> str:
         <geom type="cylinder" size="0.02 0.45" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.02:.3f} 0.45" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0" group="1"/>
         <geom type="box" size="0.17 0.005 0.17" pos="{TABLE_HALF_LENGTH - 0.1:.3f} {-TABLE_HALF_DEPTH + 0.035:.3f} 0.75" material="sign_{sign}" contype="0" conaffinity="0" group="1"/>"""
     return f"""
-    <body name="{table.name.replace(" ", "_")}" pos="{table.center[0]:.4f} {table.center[1]:.4f} {TABLE_HEIGHT - 0.02:.3f}" euler="0 0 {table.yaw:.5f}">
+    <body name="{table_body(table.name)}" pos="{table.center[0]:.4f} {table.center[1]:.4f} {TABLE_HEIGHT - 0.02:.3f}" euler="0 0 {table.yaw:.5f}">
       <geom type="box" size="{TABLE_HALF_LENGTH} {TABLE_HALF_DEPTH} 0.02" material="table" group="0"/>
       {legs}{sign_xml}
     </body>"""
