@@ -196,6 +196,12 @@ def _register_eval(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--base-seed", type=int, default=0, help="offsets every episode's seed")
     p.add_argument("--max-levels", type=int, metavar="L", help="only the first L (smallest) levels of each setting")
     p.add_argument(
+        "--columns",
+        metavar="NAMES",
+        help="only these columns of the suite, comma-separated as the table names them (e.g. 'DoReMi,IM'); "
+        "each column's episodes are the same as in a full run",
+    )
+    p.add_argument(
         "--runner",
         default=None,
         metavar="MODULE:CALLABLE",
@@ -248,6 +254,7 @@ def eval_command(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         base_seed=args.base_seed,
         max_levels=args.max_levels,
+        columns=tuple(c.strip() for c in args.columns.split(",") if c.strip()) if args.columns is not None else None,
         runner=args.runner,
         planner_backend=args.planner_backend,
         detector_backend=args.detector_backend,

@@ -22,6 +22,7 @@ class SweepOptions:
     planner_backend: str | None = None
     detector_backend: str | None = None
     detector_mode: str | None = None
+    columns: tuple[str, ...] | None = None  # only these variants of the suite (None: all)
     command: str = ""
     quiet: bool = False
 

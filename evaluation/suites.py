@@ -237,13 +237,17 @@ def jobs(
     base_seed: int = 0,
     max_levels: int | None = None,
     extra_options: dict[str, Any] | None = None,
+    columns: Sequence[str] | None = None,
 ) -> Iterator[EpisodeJob]:
-    """Every episode of the sweep; ``max_levels`` keeps the first (smallest) levels of each setting."""
+    """Every episode of the sweep; ``max_levels`` keeps the first (smallest) levels of each setting,
+    ``columns`` only the variants of those names (default: all). A column's episodes are the same
+    whichever others run beside it: its seeds and options depend on it alone."""
     if seeds < 1 or episodes < 1:
         raise ValueError(f"seeds and episodes must be >= 1, got {seeds} and {episodes}")
+    variants = select_columns(suite, columns)
     for setting in suite.settings:
         for level in setting.levels[:max_levels]:
-            for variant in suite.variants:
+            for variant in variants:
                 options = {**(extra_options or {}), **variant.options}
                 for seed_index in range(seeds):
                     for episode_index in range(episodes):
@@ -259,6 +263,20 @@ def jobs(
                         yield EpisodeJob(
                             suite.name, setting.name, level.label, variant.name, seed_index, episode_index, task
                         )
+
+
+def select_columns(suite: Suite, columns: Sequence[str] | None) -> tuple[Variant, ...]:
+    """The suite's variants named in ``columns``, in the suite's order (None: all of them)."""
+    if columns is None:
+        return suite.variants
+    names = [v.name for v in suite.variants]
+    unknown = [c for c in columns if c not in names]
+    if unknown or not columns:
+        raise ValueError(
+            f"--columns: {', '.join(map(repr, unknown)) or 'none given'} not a column of {suite.name}; "
+            f"its columns: {', '.join(names)}"
+        )
+    return tuple(v for v in suite.variants if v.name in columns)
 
 
 def episodes_per_draw(name: str, max_levels: int | None = None) -> tuple[int, int]:

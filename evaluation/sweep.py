@@ -50,12 +50,22 @@ def run_grouped(job_list: list[EpisodeJob], options: SweepOptions, progress) -> 
 
 def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
     if name == "constraints":
+        if options.columns is not None:
+            raise ValueError("--columns: the constraints suite has one column (DoReMi); run it without --columns")
         return run_consistency(out, options)
     suite = get_suite(name)
     if options.detector_mode == "oracle" and any("backends" in v.options for v in suite.variants):
         raise ValueError(f"suite {name} compares detector backends; it cannot run with --detector-mode oracle")
     job_list = list(
-        jobs(suite, options.seeds, options.episodes, options.base_seed, options.max_levels, options.task_options())
+        jobs(
+            suite,
+            options.seeds,
+            options.episodes,
+            options.base_seed,
+            options.max_levels,
+            options.task_options(),
+            options.columns,
+        )
     )
     started = time.monotonic()
     with SweepProgress(name, len(job_list), quiet=options.quiet) as progress:
@@ -68,6 +78,7 @@ def run_suite(name: str, out: Path, options: SweepOptions) -> dict[str, Any]:
         "episodes_per_seed": options.episodes,
         "base_seed": options.base_seed,
         "max_levels": options.max_levels,
+        "columns": list(options.columns) if options.columns else "all",
         "workers": options.workers,
         "runner": options.runner or DEFAULT_FACTORY,
         "backends": options.factory_kwargs(),

@@ -138,3 +138,23 @@ def test_report_only_rewrites_the_table(tmp_path, capsys) -> None:
     assert "Table 8" in (tmp_path / "table.md").read_text()
     assert run_cli(["eval", "--suite", "table1", "--out", str(tmp_path), "--report-only"]) == 2
     assert "holds suite 'table8'" in capsys.readouterr().err
+
+
+def test_columns_run_only_the_named_variants_with_the_full_runs_episodes(tmp_path, capsys) -> None:
+    toy = "tests.evaluation.toy_runner:ToyRunner"
+    common = ["eval", "--suite", "table1", "--seeds", "1", "--episodes", "2", "--max-levels", "2", "--runner", toy]
+    assert run_cli([*common, "--out", str(tmp_path / "full")]) == 0
+    assert run_cli([*common, "--out", str(tmp_path / "two"), "--columns", "DoReMi, IM"]) == 0
+    full, two = load_results(tmp_path / "full"), load_results(tmp_path / "two")
+    assert {e["variant"] for e in two["episodes"]} == {"DoReMi", "IM"}
+    assert two["columns"] == ["DoReMi", "IM"] and full["columns"] == "all"
+    key = lambda e: (e["setting"], e["level"], e["variant"], e["seed_index"], e["episode_index"])  # noqa: E731
+    kept = {key(e): e for e in full["episodes"] if e["variant"] in {"DoReMi", "IM"}}
+    assert {key(e): e["task"] for e in two["episodes"]} == {k: e["task"] for k, e in kept.items()}
+    assert {key(e): e["result"] for e in two["episodes"]} == {k: e["result"] for k, e in kept.items()}
+    capsys.readouterr()
+    assert run_cli([*common, "--out", str(tmp_path / "bad"), "--columns", "DoReMi,Oracle"]) == 2
+    err = capsys.readouterr().err
+    assert "'Oracle' not a column of table1" in err and "SayCan, CLIPort, IM, DoReMi, IM-Oracle" in err
+    assert run_cli(["eval", "--suite", "constraints", "--out", str(tmp_path / "c"), "--columns", "DoReMi"]) == 2
+    assert "one column" in capsys.readouterr().err
