@@ -57,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="which questions get labels: only those the frame can answer (what is asked about is in view), "
         "all of them, or the scene's choice (room: answerable, tabletop: all) (default: %(default)s)",
     )
+    collect.add_argument(
+        "--tasks",
+        metavar="NAMES",
+        help="comma-separated task families to collect, in turn (default: all of the scene's, e.g. room: "
+        "obstacle_avoidance,move_box,prepare_food)",
+    )
     collect.set_defaults(func=_collect)
     detector_cli.set_split_collector(collect_missing_splits)
 
@@ -87,8 +93,12 @@ def _collect(args: argparse.Namespace) -> int:
         camera=args.camera,
         label_every=args.label_every,
         answerable_only={"scene": None, "answerable": True, "all": False}[args.questions],
+        tasks=tuple(t.strip() for t in args.tasks.split(",") if t.strip()) if args.tasks is not None else None,
     )
-    meta = collect(args.out, config, splits)
+    try:
+        meta = collect(args.out, config, splits)
+    except ValueError as exc:
+        raise SystemExit(f"doremi dataset collect: {exc}") from None
     print(json.dumps(meta["splits"], indent=2))
     return 0
 

@@ -84,9 +84,23 @@ class CollectConfig:
     label_every: int = 1
     # Label only what the frame can answer; None: the scene's recipe (room yes, tabletop no).
     answerable_only: bool | None = None
+    # Task families to collect, taken in turn; None: the scene's (RECIPES). More of one family's states
+    # for training (the room's move box: a box held low over its place); evaluation splits keep all.
+    tasks: tuple[str, ...] | None = None
 
     def answerable_only_for(self, recipe: SceneRecipe) -> bool:
         return recipe.answerable_only if self.answerable_only is None else self.answerable_only
+
+    def tasks_for(self, recipe: SceneRecipe) -> tuple[str, ...]:
+        if self.tasks is None:
+            return recipe.tasks
+        unknown = [t for t in self.tasks if t not in recipe.tasks]
+        if unknown or not self.tasks:
+            raise ValueError(
+                f"tasks: {', '.join(unknown) or 'none given'} not a task of the {recipe.scene} scene; "
+                f"its tasks: {', '.join(recipe.tasks)}"
+            )
+        return self.tasks
 
     def __post_init__(self) -> None:
         if self.label_every < 1:
@@ -109,13 +123,17 @@ def disturbances_for(scene: str, rng: random.Random) -> Disturbances:
     )
 
 
-def episode_specs(recipe: SceneRecipe, split: str, n: int, seed: int) -> Iterator[TaskSpec]:
+def episode_specs(
+    recipe: SceneRecipe, split: str, n: int, seed: int, tasks: tuple[str, ...] | None = None
+) -> Iterator[TaskSpec]:
+    """The split's episodes: ``tasks`` (default: the recipe's) in turn, seeds from the split's base."""
+    tasks = tasks or recipe.tasks
     base = SPLIT_SEED_BASE[split] + seed * 1000
     for i in range(n):
         rng = random.Random(base + i)
         yield TaskSpec(
             scene=recipe.scene,
-            task=recipe.tasks[i % len(recipe.tasks)],
+            task=tasks[i % len(tasks)],
             seed=base + i,
             params=TaskParams(unseen=split == "unseen"),
             disturbances=disturbances_for(recipe.scene, rng),
@@ -266,6 +284,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
     if config.scene not in RECIPES:
         raise ValueError(f"no collection recipe for scene {config.scene!r}; scenes: {', '.join(RECIPES)}")
     recipe = RECIPES[config.scene]
+    tasks = config.tasks_for(recipe)  # refused before anything on disk changes
     meta_path = root / "meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {"splits": {}}
     for split in splits:
@@ -276,7 +295,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
             stale.unlink()
         rng = random.Random(SPLIT_SEED_BASE[split] + config.seed)
         rows: list[LabelledRow] = []
-        specs = list(episode_specs(recipe, split, config.episodes.get(split, 0), config.seed))
+        specs = list(episode_specs(recipe, split, config.episodes.get(split, 0), config.seed, tasks))
         for spec in specs:
             rows += collect_episode(recipe, spec, config, root, split, rng)
         write_rows(root, split, rows)
@@ -297,6 +316,7 @@ def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[s
         **asdict(config),
         "camera": config.camera or recipe.camera,
         "answerable_only": config.answerable_only_for(recipe),
+        "tasks": list(tasks),
     }  # resolved: training reads the camera
     meta["frame_period_s"] = FRAME_PERIOD_S
     root.mkdir(parents=True, exist_ok=True)

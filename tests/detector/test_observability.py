@@ -12,7 +12,7 @@ from collection.detector_frames import RECIPES, CollectConfig, collect_episode
 from collection.observability import MIN_SHARE, SUPPORT_MIN_SHARE, answerable, in_view
 from language import Predicate, normalize_name, parse_constraint
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
-from services.detector.dataset.format import LabelledRow
+from services.detector.dataset.format import LabelledRow, read_split
 from services.sim.runner import open_session
 from services.sim.scenes.base import HAND
 
@@ -97,3 +97,20 @@ def test_the_collect_command_records_which_questions_it_labelled(tmp_path, capsy
     assert doremi([*args, "--episodes", "test=1", "--time-limit", "1", "--label-every", "5", *flag]) == 0
     capsys.readouterr()
     assert json.loads((out / "meta.json").read_text())["config"]["answerable_only"] is expected
+
+
+def test_collect_takes_only_the_task_families_named_and_refuses_one_the_scene_lacks(tmp_path, capsys):
+    from doremi.cli import main as doremi
+
+    out = tmp_path / "room"
+    args = ["dataset", "collect", "--scene", "room", "--out", str(out), "--splits", "test", "--label-every", "5"]
+    assert doremi([*args, "--episodes", "test=2", "--time-limit", "1", "--tasks", "move_box"]) == 0
+    capsys.readouterr()
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["config"]["tasks"] == ["move_box"] and meta["splits"]["test"]["episodes"] == 2
+    rows = read_split(out, "test")
+    assert rows and {r.task for r in rows} == {"move_box"}
+    frames = sorted((out / "frames" / "test").glob("*.jpg"))
+    with pytest.raises(SystemExit, match="stack_in_order not a task of the room scene"):
+        doremi([*args, "--episodes", "test=1", "--tasks", "stack_in_order"])
+    assert sorted((out / "frames" / "test").glob("*.jpg")) == frames  # refused before any frame was deleted
