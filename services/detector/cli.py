@@ -105,6 +105,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(its input settings win; compact/relation_net.py warm_start)",
     )
     train.add_argument(
+        "--more-data",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a further dataset folder whose train split is added to --data's (repeatable; validation "
+        "stays --data's), e.g. one `doremi dataset collect --tasks move_box` folder",
+    )
+    train.add_argument(
         "--questions-per-step", type=int, default=6, help="of each frame's questions, this many per step"
     )
     train.add_argument("--threads", type=int, default=2)
@@ -226,6 +235,13 @@ def _train(args: argparse.Namespace) -> int:
         )
     channels = tuple(int(c) for c in args.channels.split(",")) if args.channels else DEFAULT_CHANNELS[args.architecture]
     data = _data_meta(args.data)
+    for folder in args.more_data:
+        theirs, ours = _data_meta(folder).get("config", {}), data.get("config", {})
+        if not (folder / "train.jsonl").is_file():
+            raise SystemExit(f"--more-data: no train split in {folder}")
+        differ = [k for k in ("scene", "camera", "frame_size") if theirs.get(k) != ours.get(k)]
+        if differ:
+            raise SystemExit(f"--more-data: {folder} differs from {args.data} in {', '.join(differ)}")
     views = len(view_cameras(data.get("config", {}).get("camera") or "front"))  # frames of 'front+wrist': 2 views
     config = CompactConfig(
         image_size=args.image_size,
@@ -236,7 +252,12 @@ def _train(args: argparse.Namespace) -> int:
         object_colours=dict(OBJECT_COLOURS) if args.object_words else {},
         colour_table=args.colour_table,
         colour_masks=args.colour_masks,
-        training={"name": args.name, "command": command, "data": data},
+        training={
+            "name": args.name,
+            "command": command,
+            "data": data,
+            **({"more_data": {str(d): _data_meta(d) for d in args.more_data}} if args.more_data else {}),
+        },
     )
     record = train(
         args.data,
@@ -251,6 +272,7 @@ def _train(args: argparse.Namespace) -> int:
         ),
         init=args.init,
         warm_start=args.warm_start,
+        more_data=args.more_data,
     )
     try:
         record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen

@@ -9,7 +9,7 @@ from collection.detector_frames import CollectConfig, collect
 from collection.phrasing import constraint_text
 from doremi.cli import main as doremi
 from language import Predicate, parse_constraint, question_for
-from services.detector.dataset.format import iter_frames, read_split
+from services.detector.dataset.format import iter_frames, load_frames, read_split
 
 
 @pytest.fixture(scope="module")
@@ -293,3 +293,34 @@ def test_a_split_collected_again_keeps_none_of_the_last_collections_frames(tmp_p
     collect(tmp_path, CollectConfig(episodes={"test": 1}, time_limit_s=1.0), ("test",))
     on_disk = {str(p.relative_to(tmp_path)) for p in (tmp_path / "frames" / "test").glob("*.jpg")}
     assert on_disk == {r.frame for r in read_split(tmp_path, "test")}, "only the frames the labels name"
+
+
+def test_train_adds_the_train_splits_of_further_folders_and_refuses_one_of_another_scene(
+    dataset, tmp_path, monkeypatch, capsys
+):
+    import shutil
+
+    import services.detector.training.calibrate as calibration
+    import services.detector.training.train_compact as training
+
+    root, _ = dataset
+    more = tmp_path / "more"
+    shutil.copytree(root, more)
+    rows = training.train_split(root, [more])
+    assert len(rows) == 2 * len(read_split(root, "train"))
+    assert len(load_frames(root, rows)) == 2 * len(load_frames(root, read_split(root, "train"))), "each folder's frames"
+    seen = {}
+    monkeypatch.setattr(
+        training, "train", lambda *args, **kwargs: seen.update(kwargs, config=args[2]) or {"best_epoch": 1}
+    )
+    monkeypatch.setattr(calibration, "calibrate", lambda *args, **kwargs: {"violation_confidence": 0.5})
+    args = ["detector", "train", "--data", str(root), "--out", str(tmp_path / "w"), "--threads", "1"]
+    assert doremi([*args, "--more-data", str(more)]) == 0
+    assert seen["more_data"] == [more]
+    assert seen["config"].training["more_data"][str(more)]["splits"]["train"]["episodes"] == 2, "recorded"
+    capsys.readouterr()
+    meta = json.loads((more / "meta.json").read_text())
+    meta["config"]["scene"] = "room"
+    (more / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(SystemExit, match="differs from .* in scene"):
+        doremi([*args, "--more-data", str(more)])

@@ -67,6 +67,15 @@ def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, enco
     )
 
 
+def train_split(root: Path, more_data: Sequence[Path] = ()) -> list[LabelledRow]:
+    """``root``'s train rows, then each ``more_data`` folder's, their frames named by absolute path
+    (``root / frame`` then reads them where they are)."""
+    rows = read_split(root, "train")
+    for folder in more_data:
+        rows += [replace(r, frame=str((folder / r.frame).resolve())) for r in read_split(folder, "train")]
+    return rows
+
+
 def predicate_kind(row: LabelledRow) -> str:
     """'on(red block, table)' → 'on-table': blocks are on the table most of the time, on another block seldom."""
     name, _, args = row.predicate.partition("(")
@@ -183,8 +192,10 @@ def train(
     encoder: QuestionEncoder | None = None,
     init: Path | None = None,
     warm_start: Path | None = None,
+    more_data: Sequence[Path] = (),
 ) -> dict:
-    """Train on ``root``'s train split, select on val, save to ``out_dir``; returns the training record.
+    """Train on ``root``'s train split (and those of the ``more_data`` folders), select on ``root``'s val,
+    save to ``out_dir``; returns the training record.
 
     ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
     and input settings, and its own training record is kept under ``init``). ``warm_start``: a saved
@@ -221,10 +232,11 @@ def train(
         log.info("warm start from %s: %d tensors new (%s)", warm_start, len(fresh), ", ".join(fresh))
     else:
         model = build_compact(config)
-    train_data = prepare(root, read_split(root, "train"), config, encoder)
+    train_rows = train_split(root, more_data)
+    train_data = prepare(root, train_rows, config, encoder)
     val_data = prepare(root, read_split(root, "val"), config, encoder)
     if init is None and warm_start is None:  # a continued model keeps the standardisation it was trained under
-        model.set_text_statistics(encoder(sorted({r.question for r in read_split(root, "train")})))
+        model.set_text_statistics(encoder(sorted({r.question for r in train_rows})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
     steps_per_epoch = max(1, (len(train_data.images) + recipe.frames_per_batch - 1) // recipe.frames_per_batch)
     schedule = torch.optim.lr_scheduler.OneCycleLR(
