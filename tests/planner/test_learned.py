@@ -864,3 +864,18 @@ def test_planner_eval_reports_agreement_and_grounding_per_family_and_as_served(t
     assert all(0.0 <= a <= 1.0 for a in metrics["both_by_family"].values())
     # the rules read the held-out phrasings of the data (the service's check of every grounding)
     assert sum(read_by_rules(r) == r["canonical"] for r in rows) >= 0.9 * len(rows)
+
+
+def test_periodic_replanning_cuts_turns_off_too_and_the_expert_walks_on_after_one():
+    """The sim's 3 s re-plan ends a turn part of the way as it ends a walk. The training world cuts
+    turns too, so the adapter sees "Turn right [Success: no]" with nothing in front and learns the
+    expert's answer, to walk on (P5, never shown one, turned back and forth to the step limit)."""
+    from services.planner.backends.symbolic.belief import replay
+    from services.planner.backends.symbolic.decide import _obstacle_step
+
+    world = _room_world("Reach the finish line which is 12m in front of you", "periodic", cut=1.0)
+    turned = world.step("Turn right", [], ["no obstacle in the front"])
+    assert [(f.kind, f.text) for f in turned[:-1]] == [("success", "no")] and turned[-1].kind == "scene"
+    history = [HistoryEntry(step="Go forward", feedback=[Feedback(kind="success", text="no")])]
+    history.append(HistoryEntry(step="Turn right", feedback=turned))
+    assert _obstacle_step(replay(history)) == "forward"

@@ -69,11 +69,12 @@ class Sizes:
     grounding: dict[str, int]
     max_steps: int = 40
     train_factor: dict[str, int] = field(
-        default_factory=lambda: {"obstacle_avoidance": 3, "move_box": 3, "prepare_food": 2, "stack_in_order": 2}
+        default_factory=lambda: {"obstacle_avoidance": 6, "move_box": 3, "prepare_food": 2, "stack_in_order": 2}
     )
     """Families with several times the training episodes, for their rare states: an obstacle course
     is a few states long and a turn's step-end check finding the obstacle just passed needs the
-    episodes; a box dropped on the walk to place B, then put down with nothing held (Inner
+    episodes (24 such states at three times; P6, taught periodic re-planning's cut turns from 98
+    states, then walked on after the check's "obstacle in the front" too: six times); a box dropped on the walk to place B, then put down with nothing held (Inner
     Monologue's "no" beside a scene with the box near place B), came 13 times in 240 episodes, and
     the adapter answered "Done" to it in Table 2. Prepare food's longest episodes hold its rarest
     states (a grasp that missed unseen by periodic re-planning, then a put with nothing held: P3

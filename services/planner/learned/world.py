@@ -162,7 +162,9 @@ class World:
             return []
         if not self.describes_scene:
             return self._apply(skill, monitored, written)
-        cut = self.check_style == "periodic" and skill.verb != "turn" and self.chance(self.cut)
+        # The re-plan's timer cuts off whatever runs, a turn too (in the sim a 3 s cut ends a turn part
+        # of the way; the expert walks on after it, 439c49e, where P5, never shown one, turned again).
+        cut = self.check_style == "periodic" and self.chance(self.cut)
         if cut and self.rng.random() >= 0.3:  # cut off before its effect (else just after it)
             reported = self._interrupt(skill)
         else:
