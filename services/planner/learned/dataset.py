@@ -74,15 +74,15 @@ class Sizes:
     """Families with several times the training episodes, for their rare states: an obstacle course
     is a few states long and a turn's step-end check finding the obstacle just passed needs the
     episodes (24 such states at three times; P6, taught periodic re-planning's cut turns from 98
-    states, then walked on after the check's "obstacle in the front" too: six times); a box dropped on the walk to place B, then put down with nothing held (Inner
-    Monologue's "no" beside a scene with the box near place B), came 13 times in 240 episodes, and
-    the adapter answered "Done" to it in Table 2. Prepare food's longest episodes hold its rarest
-    states (a grasp that missed unseen by periodic re-planning, then a put with nothing held: P3
-    chose the next food over fetching the first again by 0.51 to 0.49). A stack's rarest state is
-    Inner Monologue's after a misplaced block knocked the one below off (Table 1's 3 cm noise):
-    holding the top block with the lower two free, it goes on the table first; P4, trained with
-    prepare food doubled, placed it on the base instead and lost Table 1's seed 20005. Val and test
-    keep one size for every family."""
+    states, then walked on after the check's "obstacle in the front" too: six times); a box dropped
+    on the walk to place B, then put down with nothing held (Inner Monologue's "no" beside a scene
+    with the box near place B), came 13 times in 240 episodes, and the adapter answered "Done" to it
+    in Table 2. Prepare food's longest episodes hold its rarest states (a grasp that missed unseen
+    by periodic re-planning, then a put with nothing held: P3 chose the next food over fetching the
+    first again by 0.51 to 0.49). A stack's rarest state is Inner Monologue's after a misplaced
+    block knocked the one below off (Table 1's 3 cm noise): holding the top block with the lower two
+    free, it goes on the table first; P4, trained with prepare food doubled, placed it on the base
+    instead and lost Table 1's seed 20005. Val and test keep one size for every family."""
 
 
 DEFAULT_SIZES = Sizes(
