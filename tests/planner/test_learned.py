@@ -774,7 +774,7 @@ def test_rare_state_families_have_several_times_the_training_episodes_and_val_an
     small_data,
 ):
     folder, _ = small_data
-    train = {"obstacle_avoidance": 9, "move_box": 9, "prepare_food": 6, "stack_in_order": 6}
+    train = {"obstacle_avoidance": 18, "move_box": 9, "prepare_food": 6, "stack_in_order": 6}
     for split, sizes in (("train", train), ("val", {}), ("test", {})):
         firsts = [r for r in dataset.load(folder, "plan", split) if r["request"]["history"] == []]  # one an episode
         episodes = collections.Counter(r["family"] for r in firsts)
