@@ -17,11 +17,11 @@ from typing import Any
 from fastapi import APIRouter, FastAPI
 from fastapi_offline import FastAPIOffline
 from pydantic import BaseModel
-from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from services.common.auth import credentials_of, trusted_hosts_of
 from services.common.errors import install_problem_handlers
 from services.common.health import health_router
+from services.common.hosts import TrustedHostProblemMiddleware
 from services.common.limits import BodySizeLimitMiddleware
 from services.common.logs import RequestLogMiddleware
 from services.common.metrics import MetricsMiddleware, ServiceMetrics, metrics_router
@@ -104,7 +104,7 @@ def build_app(
     app.add_middleware(MetricsMiddleware, metrics=app.state.metrics)
     app.add_middleware(BodySizeLimitMiddleware, max_body_bytes=settings.max_body_bytes)
     app.add_middleware(RequestLogMiddleware)
-    app.add_middleware(TrustedHostMiddleware, allowed_hosts=trusted_hosts_of(settings))
+    app.add_middleware(TrustedHostProblemMiddleware, allowed_hosts=trusted_hosts_of(settings))
     app.include_router(health_router())
     app.include_router(metrics_router())
     for router in routers:

@@ -121,7 +121,11 @@ async def test_only_trusted_hosts_are_served():
         assert (await client.get("/healthz")).status_code == 200
         assert (await client.get("/healthz", headers={"Host": "sim.doremi.internal"})).status_code == 200
         rebound = await client.get("/v1/client", headers={"Host": "attacker.example"})
-    assert rebound.status_code == 400
+        empty = await client.get("/healthz", headers={"Host": ""})
+    for refused, reason in ((rebound, "'attacker.example' is not among"), (empty, "missing or empty")):
+        assert refused.status_code == 400 and refused.headers["content-type"] == "application/problem+json"
+        problem = refused.json()
+        assert problem["errors"][0]["field"] == "host" and reason in problem["errors"][0]["reason"]
 
 
 async def test_a_crash_answers_500_without_the_exception_text(caplog):
