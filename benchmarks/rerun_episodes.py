@@ -1,0 +1,94 @@
+"""Some episodes of a `doremi eval` run again on the in-process stack as configured now, beside their record.
+
+For a change that should move a few episodes (new detector weights for one failure mode) without
+rerunning the whole sweep: the episodes of ``RESULTS`` whose column, setting and goal objects match
+run again with the same task (seed, disturbances, policy, clock), on the services the environment
+configures (e.g. ``DETECTOR_SCENE_MODELS='{"room": "runs/room-v5"}'``), and success, violations and
+the detector's in-loop confusion are printed before → after.
+
+    DETECTOR_SCENE_MODELS='{"room": "runs/room-v5"}' .venv/bin/python benchmarks/rerun_episodes.py \\
+        runs/table2-learned-v4-5x20 --variant DoReMi --setting Move-box --object "green box" --planner-backend symbolic
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from evaluation.engine import InProcessStack  # noqa: E402
+from evaluation.report import load_results  # noqa: E402
+from schemas.orchestrator import TaskCreate  # noqa: E402
+
+
+def selected(document: dict, variant: str, setting: str, obj: str | None, limit: int) -> list[dict]:
+    chosen = [
+        e
+        for e in document["episodes"]
+        if e["variant"] == variant
+        and e["setting"].startswith(setting)
+        and e["result"]
+        and (obj is None or obj in (e["result"]["goal"] or {}).get("objects", []))
+    ]
+    return chosen[:limit] if limit else chosen
+
+
+def summary(results: list[dict]) -> dict:
+    confusion = {k: sum(r["detector_confusion"][k] for r in results) for k in ("tp", "tn", "fp", "fn")}
+    held = confusion["tp"] + confusion["fn"]
+    return {
+        "episodes": len(results),
+        "success": sum(r["success"] for r in results),
+        "violations": sum(len(r["violations"]) for r in results),
+        "false_violated_share": round(confusion["fn"] / held, 4) if held else None,
+        "mean_exec_time_s": round(sum(r["exec_time_s"] for r in results) / max(1, len(results)), 2),
+        **confusion,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("results", help="results.json of a doremi eval run, or its folder")
+    ap.add_argument("--variant", required=True, help="the column, as the table names it (e.g. DoReMi)")
+    ap.add_argument("--setting", default="", help="the setting's name starts with this (e.g. Move-box)")
+    ap.add_argument("--object", help="only episodes whose goal names this object (e.g. 'green box')")
+    ap.add_argument("--limit", type=int, default=0, help="at most this many episodes (0: all)")
+    ap.add_argument("--planner-backend", help="planner backend of the in-process stack (default: PLANNER_BACKEND)")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    episodes = selected(load_results(args.results), args.variant, args.setting, args.object, args.limit)
+    if not episodes:
+        print("no episode of the run matches", file=sys.stderr)
+        return 1
+    stack = InProcessStack(planner_backend=args.planner_backend)
+    started = time.monotonic()
+    try:
+        after = [stack.run(TaskCreate.model_validate(e["task"])).model_dump(mode="json") for e in episodes]
+    finally:
+        stack.close()
+    out = {
+        "before": summary([e["result"] for e in episodes]),
+        "after": summary(after),
+        "per_level": {},
+        "wall_s": round(time.monotonic() - started, 1),
+    }
+    for e, result in zip(episodes, after, strict=True):
+        level = out["per_level"].setdefault(f"{e['setting']} {e['level']}", {"episodes": 0, "before": 0, "after": 0})
+        level["episodes"] += 1
+        level["before"] += e["result"]["success"]
+        level["after"] += result["success"]
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    for name in ("episodes", "success", "violations", "false_violated_share", "mean_exec_time_s", "fn", "tp"):
+        print(f"{name}: {out['before'][name]} -> {out['after'][name]}")
+    for level, counts in out["per_level"].items():
+        print(f"  {level}: {counts['before']} -> {counts['after']} of {counts['episodes']}")
+    print(f"({out['wall_s']} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
