@@ -24,7 +24,8 @@ def _key(cell: dict) -> tuple[str, str, str, str]:
     return cell["setting"], cell["level"], cell["variant"], cell["policy"]
 
 
-def _episodes(document: dict) -> dict[tuple, dict]:
+def episodes_by_key(document: dict) -> dict[tuple, dict]:
+    """A run's episodes by (setting, level, variant, policy, seed): the same draw in another run."""
     return {(*_key(e), e["seed"]): e for e in document["episodes"]}
 
 
@@ -52,7 +53,7 @@ def compare(a: dict, b: dict, tolerance: float) -> tuple[list[str], dict]:
             f"| {key[0]} | {key[1]} | {key[3]} | {sa:.1f} | {sb:.1f} | {diff:+.1f} | "
             f"{'—' if ta is None else f'{ta:.2f}'} | {'—' if tb is None else f'{tb:.2f}'} |"
         )
-    ea, eb = _episodes(a), _episodes(b)
+    ea, eb = episodes_by_key(a), episodes_by_key(b)
     paired = [k for k in ea if k in eb]
     agree = sum(_success(ea[k]) == _success(eb[k]) for k in paired)
     summary = {

@@ -25,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.compare_runs import episodes_by_key  # noqa: E402
 from evaluation.report import load_results  # noqa: E402
 
 DETECTOR_FREE = ("saycan", "im_oracle")  # policies that never ask the detector service
@@ -41,21 +42,16 @@ def paper_ordering(task: str, saycan: float, im: float, doremi: float, oracle: f
     return saycan < im < doremi <= oracle
 
 
-def _episode_key(e: dict) -> tuple:
-    return e["setting"], e["level"], e["variant"], e["seed"]
-
-
 def check_detector_free(full: dict, truth: dict) -> tuple[int, int]:
     """(episodes of the detector-free columns in ``full`` that end as in ``truth``, episodes compared)."""
-    by_key = {_episode_key(e): e for e in truth["episodes"]}
+    by_key = episodes_by_key(truth)
     same = compared = 0
-    for e in full["episodes"]:
-        other = by_key.get(_episode_key(e))
+    for key, e in episodes_by_key(full).items():
+        other = by_key.get(key)
         if e["policy"] not in DETECTOR_FREE or other is None:
             continue
-        fields = ("success", "exec_time_s", "n_plans")
         compared += 1
-        same += all(e["result"][f] == other["result"][f] for f in fields)
+        same += all(e["result"][f] == other["result"][f] for f in ("success", "exec_time_s", "n_plans"))
     return same, compared
 
 
