@@ -13,7 +13,12 @@ if TYPE_CHECKING:
     from orchestrator.engine import Episode
     from orchestrator.engine.step import StepResult
 
-__all__ = ["ask_success", "negation_of", "step_feedback", "success_constraint"]
+__all__ = ["ask_success", "holding_constraint", "negation_of", "step_feedback", "success_constraint"]
+
+
+def holding_constraint(obj: str) -> str:
+    """ "The robot is holding X", as the planner writes it."""
+    return render_constraint(parse_constraint(f"robot is holding {obj}"))
 
 
 def success_constraint(skill: str) -> str | None:
@@ -23,7 +28,7 @@ def success_constraint(skill: str) -> str | None:
     except SkillParseError:
         return None
     if parsed.verb == "pick" and parsed.obj:
-        return render_constraint(parse_constraint(f"robot is holding {parsed.obj}"))
+        return holding_constraint(parsed.obj)
     if parsed.verb == "place" and parsed.obj and parsed.target:
         relation = "in" if parsed.target == "fixture" else "on"  # the room's plate is a support, as the sim judges it
         return render_constraint(parse_constraint(f"{parsed.obj} is {relation} {parsed.target}"))

@@ -19,12 +19,18 @@ ticks and were left to the next step's monitor, which made DoReMi slower than In
   again. A wrong "yes" is caught by the check before "Done" (``DoReMi.run``). The question waits
   until a dropped block can have landed (:data:`DROP_SETTLE_S` after the drop was first seen):
   asked while the block still falls, "is it in the fixture?" is "no" for a block about to land
-  there, and the planner would fetch it back.
+  there, and the planner would fetch it back. "It fell where it belonged" is two facts, at the
+  target *and* out of the hand: when the violation was "the robot is holding X" of the step's own
+  X, a "yes" is believed only if a fresh frame still says X is not held. Otherwise the violation's
+  "no" answers were the wrong ones (docs/results.md, "Table 2, learned detector room-v5": a food
+  held low over the plate read "not holding" and then "on the plate", and the planner moved on
+  with it in the hand), and the planner re-plans from the violation alone.
 """
 
+from language import SkillParseError, parse_skill
 from orchestrator.engine import Episode
 from orchestrator.engine.step import StepResult
-from orchestrator.policies.feedback import ask_success, negation_of, success_constraint
+from orchestrator.policies.feedback import ask_success, holding_constraint, negation_of, success_constraint
 from schemas.planner import Feedback
 
 STEP_END_K = 1
@@ -65,6 +71,18 @@ async def check_effect_after_violation(
     ctx = episode.step_context
     first_no_s = result.violation.sim_time_s - (ctx.ensemble_k - 1) * ctx.detector_period_s
     await episode.idle(max(0.0, first_no_s + DROP_SETTLE_S - episode.sim_time_s))
-    if await ask_success(episode, step) is True:
-        return [Feedback(kind="detector", text=question)]
-    return []
+    if await ask_success(episode, step) is not True:
+        return []
+    held = _held_object_constraint(step)
+    if held == result.violation.constraint and await episode.check_success(step, held) is True:
+        return []  # still held: the effect cannot have happened, the violation was the wrong answer
+    return [Feedback(kind="detector", text=question)]
+
+
+def _held_object_constraint(step: str) -> str | None:
+    """ "The robot is holding X" for the object X a step carries, None for a step without one."""
+    try:
+        obj = parse_skill(step).obj
+    except SkillParseError:
+        return None
+    return holding_constraint(obj) if obj else None

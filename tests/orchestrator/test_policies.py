@@ -99,3 +99,29 @@ async def test_doremi_asks_a_violated_place_for_its_effect_once_the_dropped_bloc
     asked = [t for kind, t, data in events if kind == "success_check" and data["question"].endswith("in the fixture")]
     first_no_s = violation.raised_at_s - (spec.ensemble_k - 1) * spec.detector_period_s  # the drop first seen
     assert asked and asked[0] >= first_no_s + DROP_SETTLE_S - 1e-6 > violation.raised_at_s
+
+
+async def test_doremi_does_not_believe_an_effect_while_a_fresh_frame_says_the_object_is_still_held(fake_stack, settings):
+    """The room's failure (docs/results.md, "Table 2, learned detector room-v5"): two wrong "not
+    holding" answers abort a place with the block still in the hand, and the effect check's
+    "yes, it is in the fixture" for the block held above it would send the planner to "Done". The
+    effect is believed only when a fresh frame also says the block left the hand (step_checks)."""
+    lies = {"holding": 2}
+    stack = None
+
+    def lie(index: int, constraint: str) -> bool:
+        world = next(iter(stack.sim.worlds.values()))
+        placing = world.skill.state == "running" and world.skill.skill.startswith("Place")
+        if constraint == "The robot is holding red block" and placing and world.progress > 0.3 and lies["holding"]:
+            lies["holding"] -= 1
+            return True
+        return constraint == "The red block is in the fixture" and world.held == "red block"
+
+    events = []
+    stack = fake_stack(lie=lie)
+    _, result = await run_episode(stack_task(**PICK_PLACE, policy="doremi"), stack.services(), settings, events)
+    assert [v.ground_truth_satisfied for v in result.violations][:1] == [True]  # the wrong violation happened
+    checks = [(data["question"], data["success"]) for kind, _, data in events if kind == "success_check"]
+    assert ("The red block is in the fixture", True) in checks  # the wrong "yes" was given …
+    assert ("The robot is holding red block", True) in checks  # … and the fresh frame contradicted it
+    assert result.success, result.ended_reason  # so the block was placed, not left in the hand
