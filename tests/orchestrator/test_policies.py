@@ -101,7 +101,7 @@ async def test_doremi_asks_a_violated_place_for_its_effect_once_the_dropped_bloc
     assert asked and asked[0] >= first_no_s + DROP_SETTLE_S - 1e-6 > violation.raised_at_s
 
 
-async def test_doremi_does_not_believe_an_effect_while_a_fresh_frame_says_the_object_is_still_held(fake_stack, settings):
+async def test_doremi_believes_a_violated_effect_only_once_the_object_left_the_hand(fake_stack, settings):
     """The room's failure (docs/results.md, "Table 2, learned detector room-v5"): two wrong "not
     holding" answers abort a place with the block still in the hand, and the effect check's
     "yes, it is in the fixture" for the block held above it would send the planner to "Done". The
