@@ -89,7 +89,8 @@ def main() -> int:
     args = ap.parse_args()
     source = load_results(args.results)
     variants = [v.strip() for v in args.variant.split(",") if v.strip()]
-    if args.out and Path(args.out).resolve() == Path(args.results).resolve():
+    source_dir = Path(args.results) if Path(args.results).is_dir() else Path(args.results).parent
+    if args.out and args.out.resolve() == source_dir.resolve():
         print("--out must not be the source run", file=sys.stderr)
         return 2
     episodes = selected(source, variants, args.setting, args.object, args.limit)

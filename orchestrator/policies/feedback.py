@@ -16,9 +16,9 @@ if TYPE_CHECKING:
 __all__ = ["ask_success", "holding_constraint", "negation_of", "step_feedback", "success_constraint"]
 
 
-def holding_constraint(obj: str) -> str:
-    """ "The robot is holding X", as the planner writes it."""
-    return render_constraint(parse_constraint(f"robot is holding {obj}"))
+def holding_constraint(obj: str, *, negated: bool = False) -> str:
+    """ "The robot is [not] holding X", as the planner writes it."""
+    return render_constraint(Predicate("holding", (obj,), negated=negated))
 
 
 def success_constraint(skill: str) -> str | None:
@@ -60,11 +60,7 @@ def step_feedback(result: "StepResult") -> list[Feedback]:
     if result.violation is not None:
         out.append(Feedback(kind="violation", text=negation_of(result.violation.constraint)))
         for kind, obj in result.own_effects[-1:]:
-            out.append(
-                Feedback(
-                    kind="detector", text=render_constraint(Predicate("holding", (obj,), negated=kind == "released"))
-                )
-            )
+            out.append(Feedback(kind="detector", text=holding_constraint(obj, negated=kind == "released")))
     elif result.outcome == "failed":
         out.append(Feedback(kind="success", text=f"no, {result.reason}"[:500] if result.reason else "no"))
     return out
