@@ -63,6 +63,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated task families to collect, in turn (default: all of the scene's, e.g. room: "
         "obstacle_avoidance,move_box,prepare_food)",
     )
+    collect.add_argument(
+        "--placing-only",
+        action="store_true",
+        help="label only the frames of a running put or place (an object held low over its target, the "
+        "instants after its release): hard cases to add to a training collection",
+    )
     collect.set_defaults(func=_collect)
     detector_cli.set_split_collector(collect_missing_splits)
 
@@ -94,6 +100,7 @@ def _collect(args: argparse.Namespace) -> int:
         label_every=args.label_every,
         answerable_only={"scene": None, "answerable": True, "all": False}[args.questions],
         tasks=tuple(t.strip() for t in args.tasks.split(",") if t.strip()) if args.tasks is not None else None,
+        placing_only=args.placing_only,
     )
     try:
         meta = collect(args.out, config, splits)

@@ -37,6 +37,9 @@ from services.sim.session import Session
 
 log = logging.getLogger("doremi.detector.collect")
 
+# The skills that set a held object down: the room's "Put X on Y", the tabletop's "Place X on Y".
+PLACING_SKILLS = ("Put ", "Place ")
+
 SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
 DEFAULT_EPISODES = {
     "train": 480,
@@ -87,6 +90,10 @@ class CollectConfig:
     # Task families to collect, taken in turn; None: the scene's (RECIPES). More of one family's states
     # for training (the room's move box: a box held low over its place); evaluation splits keep all.
     tasks: tuple[str, ...] | None = None
+    # Label only the frames of a running put or place (PLACING_SKILLS): the object held low over its
+    # target and the instants after its release, the states where "holding X" and "X on Y" trade places
+    # within a few pixels. Hard cases for more training data; evaluation splits keep every frame.
+    placing_only: bool = False
 
     def answerable_only_for(self, recipe: SceneRecipe) -> bool:
         return recipe.answerable_only if self.answerable_only is None else self.answerable_only
@@ -243,7 +250,7 @@ def _label_frame(
 
     state = session.state()
     truth = {Predicate(p.name, tuple(normalize_name(a) for a in p.args)): p.value for p in state.predicates}
-    if tick % config.label_every:
+    if tick % config.label_every or (config.placing_only and not placing(state)):
         sampler.observe(truth)
         return []
     if segmenters:
@@ -277,6 +284,11 @@ def _label_frame(
             )
         )
     return rows
+
+
+def placing(state) -> bool:
+    """A put or place is running (the sim's ``StateResponse.skill``)."""
+    return state.skill.state == "running" and (state.skill.skill or "").startswith(PLACING_SKILLS)
 
 
 def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[str, ...] = SPLITS) -> dict:

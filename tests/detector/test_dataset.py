@@ -1,6 +1,7 @@
 """Dataset collection on the real tabletop sim, constraint phrasing, and the CLI end to end."""
 
 import json
+from dataclasses import replace
 
 import cv2
 import pytest
@@ -324,3 +325,19 @@ def test_train_adds_the_train_splits_of_further_folders_and_refuses_one_of_anoth
     (more / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(SystemExit, match="differs from .* in scene"):
         doremi([*args, "--more-data", str(more)])
+
+
+def test_placing_only_labels_the_frames_of_the_running_places_alone(tmp_path):
+    config = CollectConfig(episodes={"train": 1}, time_limit_s=8.0)
+    collect(tmp_path / "all", config, ("train",))
+    collect(tmp_path / "placing", replace(config, placing_only=True), ("train",))
+    every = read_split(tmp_path / "all", "train")
+    placing = read_split(tmp_path / "placing", "train")
+    assert placing, "a pick-place episode places within 8 s"
+    frames = {r.frame for r in placing}
+    assert frames < {r.frame for r in every}, "the same episode's frames, fewer of them"
+    assert any(r.predicate.startswith("holding") and r.answer_yes for r in placing), "the block held over its target"
+    times = sorted({r.sim_time_s for r in placing})
+    assert times[-1] - times[0] < 0.5 * (max(r.sim_time_s for r in every) - min(r.sim_time_s for r in every))
+    meta = json.loads((tmp_path / "placing" / "meta.json").read_text())
+    assert meta["config"]["placing_only"] is True
