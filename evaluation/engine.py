@@ -7,6 +7,9 @@ process of a sweep builds one stack and runs its episodes one by one on its own 
 ``detector``), e.g. test doubles; ``wait_ready=False`` for apps without the service kit's
 backend load.
 
+``detector_settings`` are the in-process detector's other settings (``DetectorSettings`` fields,
+e.g. ``scene_models``: Table 5 runs the room on the tabletop weights).
+
 ``detector_backend="none"`` loads no detector: every task must then ask for ``detector="oracle"``
 (ground-truth answers), which is what a machine without a usable VLM can still evaluate.
 """
@@ -27,6 +30,7 @@ class InProcessStack:
         self,
         planner_backend: str | None = None,
         detector_backend: str | None = None,
+        detector_settings: dict[str, Any] | None = None,
         orchestrator_overrides: dict[str, Any] | None = None,
         apps: dict[str, FastAPI] | None = None,
         wait_ready: bool = True,
@@ -35,6 +39,7 @@ class InProcessStack:
 
         self.planner_backend = planner_backend
         self.detector_backend = detector_backend
+        self.detector_settings = detector_settings
         self.apps = apps
         self.wait_ready = wait_ready
         self.settings = OrchestratorSettings(db_path=":memory:", **(orchestrator_overrides or {}))
@@ -61,6 +66,7 @@ class InProcessStack:
                 include=names,
                 planner_backend=self.planner_backend,
                 detector_backend=self.detector_backend,
+                detector_settings=self.detector_settings,
                 wait_ready=self.wait_ready,
             )
         )

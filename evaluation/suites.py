@@ -42,6 +42,10 @@ class Variant:
     policy: str
     options: dict[str, Any] = field(default_factory=dict)
     timed: bool = True  # the paper reports execution time for this column
+    # Settings of the in-process services this column's stack runs with, by service (Table 5: the
+    # detector's weights, {"detector": {"scene_models": {}}}: DetectorSettings fields). A column with
+    # its own settings runs on its own pool of stacks.
+    services: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,7 @@ class EpisodeJob:
     seed_index: int
     episode_index: int
     task: TaskCreate
+    services: dict[str, dict[str, Any]] = field(default_factory=dict)  # the variant's (Variant.services)
 
 
 def _levels(label: str, values: Sequence[float], **fixed: float) -> tuple[Level, ...]:
@@ -129,6 +134,9 @@ STACK_UNSEEN = Setting(
 
 DETECTION_INTERVALS_S = (0.2, 0.4, 0.6, 1.0, 1.5)
 TABLE5_DETECTORS = ("compact", "blip2")
+# Table 5's "zero-shot transferred" detector of ours: the tabletop weights answering the room's frames
+# (no room weights loaded; the refusal of an untrained scene lifted), Table 4's "before fine-tuning".
+TABLETOP_WEIGHTS_IN_THE_ROOM = {"detector": {"scene_models": {}, "allow_untrained_scene": True}}
 
 SUITES: dict[str, Suite] = {
     "table1": Suite(
@@ -153,7 +161,15 @@ SUITES: dict[str, Suite] = {
         "table5",
         "Table 5: detector backends on the same episodes (max disturbance)",
         tuple(_hardest(s) for s in (OBSTACLE, MOVE_BOX, PREPARE_FOOD)),
-        tuple(Variant(f"DoReMi ({name})", "doremi", {"backends": {"detector": name}}) for name in TABLE5_DETECTORS)
+        (
+            Variant(
+                "DoReMi (compact, tabletop weights)",
+                "doremi",
+                {"backends": {"detector": "compact"}},
+                services=TABLETOP_WEIGHTS_IN_THE_ROOM,
+            ),
+        )
+        + tuple(Variant(f"DoReMi ({name})", "doremi", {"backends": {"detector": name}}) for name in TABLE5_DETECTORS)
         + (Variant("DoReMi (oracle)", "doremi", {"detector": "oracle"}),),
         ("success", "exec_time"),
         paper_seeds=5,
@@ -261,7 +277,14 @@ def jobs(
                             **options,
                         )
                         yield EpisodeJob(
-                            suite.name, setting.name, level.label, variant.name, seed_index, episode_index, task
+                            suite.name,
+                            setting.name,
+                            level.label,
+                            variant.name,
+                            seed_index,
+                            episode_index,
+                            task,
+                            variant.services,
                         )
 
 

@@ -4,6 +4,7 @@ The ``constraints`` suite (D.1) has its own runner, ``evaluation/consistency.py`
 options of ``evaluation/options.py``."""
 
 import datetime
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -18,28 +19,30 @@ from evaluation.suites import ALL_SUITES, EpisodeJob, get_suite, jobs
 
 
 def _kwargs_for(job: EpisodeJob, base: dict[str, Any]) -> dict[str, Any]:
-    """A job that names its own backends (Table 5) gets a stack with those backends loaded."""
+    """A job that names its own backends or detector settings (Table 5) gets a stack with those loaded."""
     hints = job.task.backends
     kwargs = dict(base)
     if hints.planner:
         kwargs["planner_backend"] = hints.planner
     if hints.detector:
         kwargs["detector_backend"] = hints.detector
+    if job.services.get("detector"):
+        kwargs["detector_settings"] = job.services["detector"]
     return kwargs
 
 
 def run_grouped(job_list: list[EpisodeJob], options: SweepOptions, progress) -> list[EpisodeRecord]:
     """Jobs grouped by the stack they need, each group on its own pool; records in job order."""
-    groups: dict[tuple, list[int]] = {}
+    groups: dict[str, list[int]] = {}
     for i, job in enumerate(job_list):
-        groups.setdefault(tuple(sorted(_kwargs_for(job, options.factory_kwargs()).items())), []).append(i)
+        groups.setdefault(json.dumps(_kwargs_for(job, options.factory_kwargs()), sort_keys=True), []).append(i)
     records: list[EpisodeRecord | None] = [None] * len(job_list)
     for key, indices in groups.items():
         done = run_jobs(
             [job_list[i] for i in indices],
             options.workers,
             options.runner or DEFAULT_FACTORY,
-            dict(key),
+            json.loads(key),
             options.ray_address,
             progress,
         )

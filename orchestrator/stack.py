@@ -138,6 +138,7 @@ async def open_stack(
     planner_backend: str | None = None,
     detector_backend: str | None = None,
     planner_settings: Mapping[str, object] | None = None,
+    detector_settings: Mapping[str, object] | None = None,
     wait_ready: bool = True,
 ) -> AsyncIterator[EpisodeServices]:
     """``async with open_stack(settings, ...) as services``: the clients of the services in
@@ -145,7 +146,8 @@ async def open_stack(
 
     Each service is, first found: its URL in ``urls`` (a pooled ``httpx.AsyncClient``), its app in
     ``apps`` (e.g. a test double), or its own app (:func:`service_app`, with ``planner_backend`` /
-    ``detector_backend``, and ``planner_settings`` for an in-process planner's other settings). An
+    ``detector_backend``, and ``planner_settings`` / ``detector_settings`` for an in-process planner's
+    or detector's other settings, e.g. the detector's weights per scene). An
     in-process app's lifespan is entered and, with ``wait_ready``, its backend load awaited (a
     failed load raises ``RuntimeError`` with the reason); pass ``wait_ready=False`` for apps
     without the service kit's load.
@@ -167,7 +169,7 @@ async def open_stack(
             if urls.get(name):
                 client = url_client(name, urls[name], settings)
             else:
-                own = planner_settings if name == "planner" else None
+                own = {"planner": planner_settings, "detector": detector_settings}.get(name)
                 app = apps[name] if name in apps else service_app(name, backends.get(name), own)
                 client = running_app(app, base_url=f"http://{name}", wait_ready=wait_ready)
             http[name] = await exit_stack.enter_async_context(client)

@@ -70,12 +70,12 @@ def test_the_label_is_said_once_and_the_episode_index_is_named() -> None:
 
 
 def test_run_suites_reports_the_whole_sweep_once(tmp_path, capsys) -> None:
-    # table5 runs one pool per detector backend: the progress spans both groups
+    # table5 runs one pool per detector backend and settings: the progress spans all three groups
     run_suites("table5", tmp_path, SweepOptions(seeds=1, episodes=2, runner=TOY, max_levels=1))
     err = capsys.readouterr().err.splitlines()
-    assert err[-1].startswith("table5: 18/18 episodes in ")
-    counts = [int(re.match(r"table5: (\d+)/18", line).group(1)) for line in err if line.startswith("table5: ")]
-    assert counts == sorted(counts) and counts[-1] == 18
+    assert err[-1].startswith("table5: 24/24 episodes in ")
+    counts = [int(re.match(r"table5: (\d+)/24", line).group(1)) for line in err if line.startswith("table5: ")]
+    assert counts == sorted(counts) and counts[-1] == 24
 
 
 def test_quiet_prints_nothing(tmp_path, capsys) -> None:

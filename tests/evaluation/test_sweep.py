@@ -167,6 +167,9 @@ def test_backend_columns_get_their_own_stack(tmp_path) -> None:
     records = records_of(load_results(tmp_path))
     by_variant = {r.variant: r.result["ended_reason"] for r in records}
     assert by_variant["DoReMi (compact)"] == "detector=compact"
+    assert by_variant["DoReMi (compact, tabletop weights)"] == (
+        'detector=compact settings={"allow_untrained_scene": true, "scene_models": {}}'
+    ), "the tabletop weights answer the room: no room weights, the refusal lifted"
     assert by_variant["DoReMi (blip2)"] == "detector=blip2"
     assert by_variant["DoReMi (oracle)"] == "detector=default"
 

@@ -4,6 +4,7 @@ Success and time follow from the seed, the policy and the drop rate through a fi
 so the tests can predict every aggregate; the real engine is exercised in test_engine_sweep.
 """
 
+import json
 import zlib
 
 from schemas.confusion import Confusion
@@ -73,13 +74,14 @@ class ToyRunner:
 
 
 class BackendEchoRunner(ToyRunner):
-    """Says in ``ended_reason`` which detector backend its stack was built with."""
+    """Says in ``ended_reason`` which detector backend (and detector settings) its stack was built with."""
 
     def run(self, task: TaskCreate) -> EpisodeResult:
         result = super().run(task)
-        return result.model_copy(
-            update={"ended_reason": f"detector={self.backends.get('detector_backend', 'default')}"}
-        )
+        reason = f"detector={self.backends.get('detector_backend', 'default')}"
+        if "detector_settings" in self.backends:
+            reason += f" settings={json.dumps(self.backends['detector_settings'], sort_keys=True)}"
+        return result.model_copy(update={"ended_reason": reason})
 
 
 def engine_on_fakes(**backends: str):

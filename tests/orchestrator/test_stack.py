@@ -145,3 +145,27 @@ def test_doremi_runs_openai_flags_set_the_in_process_planners_settings():
     app = service_app("planner", "openai", planner_overrides(args, None))
     assert app.state.settings.openai_base_url == "http://llm.test/v1" and app.state.settings.openai_model == "m-1"
     assert app.state.settings.backend == "openai"
+
+
+async def test_an_in_process_detector_takes_its_settings_table_5_the_tabletop_weights_in_the_room(settings):
+    import json
+
+    from evaluation.suites import TABLETOP_WEIGHTS_IN_THE_ROOM
+    from services.detector.config import DEFAULT_COMPACT_WEIGHTS
+
+    frame = sorted((DEFAULT_COMPACT_WEIGHTS.parent / "splits" / "room" / "frames" / "test").glob("*.jpg"))[0]
+    request = {"constraints": ["The robot is holding the apple"], "scene": "room"}
+    answers = {}
+    for column, own in (("room weights", None), ("tabletop weights", TABLETOP_WEIGHTS_IN_THE_ROOM["detector"])):
+        async with open_stack(settings, include=["detector"], detector_settings=own) as services:
+            http = services.detector.http
+            r = await http.post(
+                "/v1/detect",
+                files={"frame": ("f.jpg", frame.read_bytes(), "image/jpeg")},
+                data={"request": json.dumps(request)},
+            )
+            assert r.status_code == 200, r.text
+            answers[column] = r.json()
+    tabletop = json.loads((DEFAULT_COMPACT_WEIGHTS / "compact.json").read_text())["training"]["name"]
+    assert answers["tabletop weights"]["model"].startswith(tabletop) and answers["tabletop weights"]["warnings"]
+    assert tabletop not in answers["room weights"]["model"] and answers["room weights"]["warnings"] == []
