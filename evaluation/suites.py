@@ -163,7 +163,7 @@ SUITES: dict[str, Suite] = {
         tuple(_hardest(s) for s in (OBSTACLE, MOVE_BOX, PREPARE_FOOD)),
         (
             Variant(
-                "DoReMi (compact, tabletop weights)",
+                "DoReMi (tabletop weights)",
                 "doremi",
                 {"backends": {"detector": "compact"}},
                 services=TABLETOP_WEIGHTS_IN_THE_ROOM,

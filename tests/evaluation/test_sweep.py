@@ -167,7 +167,7 @@ def test_backend_columns_get_their_own_stack(tmp_path) -> None:
     records = records_of(load_results(tmp_path))
     by_variant = {r.variant: r.result["ended_reason"] for r in records}
     assert by_variant["DoReMi (compact)"] == "detector=compact"
-    assert by_variant["DoReMi (compact, tabletop weights)"] == (
+    assert by_variant["DoReMi (tabletop weights)"] == (
         'detector=compact settings={"allow_untrained_scene": true, "scene_models": {}}'
     ), "the tabletop weights answer the room: no room weights, the refusal lifted"
     assert by_variant["DoReMi (blip2)"] == "detector=blip2"
