@@ -114,6 +114,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "stays --data's), e.g. one `doremi dataset collect --tasks move_box` folder",
     )
     train.add_argument(
+        "--more-val",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a further dataset folder whose val split joins --data's in choosing the epoch (repeatable; the "
+        "operating point is still chosen on --data's val), e.g. one `doremi dataset collect --placing-only` folder",
+    )
+    train.add_argument(
         "--questions-per-step", type=int, default=6, help="of each frame's questions, this many per step"
     )
     train.add_argument("--threads", type=int, default=2)
@@ -235,13 +244,14 @@ def _train(args: argparse.Namespace) -> int:
         )
     channels = tuple(int(c) for c in args.channels.split(",")) if args.channels else DEFAULT_CHANNELS[args.architecture]
     data = _data_meta(args.data)
-    for folder in args.more_data:
-        theirs, ours = _data_meta(folder).get("config", {}), data.get("config", {})
-        if not (folder / "train.jsonl").is_file():
-            raise SystemExit(f"--more-data: no train split in {folder}")
-        differ = [k for k in ("scene", "camera", "frame_size") if theirs.get(k) != ours.get(k)]
-        if differ:
-            raise SystemExit(f"--more-data: {folder} differs from {args.data} in {', '.join(differ)}")
+    for flag, split, folders in (("--more-data", "train", args.more_data), ("--more-val", "val", args.more_val)):
+        for folder in folders:
+            theirs, ours = _data_meta(folder).get("config", {}), data.get("config", {})
+            if not (folder / f"{split}.jsonl").is_file():
+                raise SystemExit(f"{flag}: no {split} split in {folder}")
+            differ = [k for k in ("scene", "camera", "frame_size") if theirs.get(k) != ours.get(k)]
+            if differ:
+                raise SystemExit(f"{flag}: {folder} differs from {args.data} in {', '.join(differ)}")
     views = len(view_cameras(data.get("config", {}).get("camera") or "front"))  # frames of 'front+wrist': 2 views
     config = CompactConfig(
         image_size=args.image_size,
@@ -257,6 +267,7 @@ def _train(args: argparse.Namespace) -> int:
             "command": command,
             "data": data,
             **({"more_data": {str(d): _data_meta(d) for d in args.more_data}} if args.more_data else {}),
+            **({"more_val": {str(d): _data_meta(d) for d in args.more_val}} if args.more_val else {}),
         },
     )
     record = train(
@@ -273,9 +284,10 @@ def _train(args: argparse.Namespace) -> int:
         init=args.init,
         warm_start=args.warm_start,
         more_data=args.more_data,
+        more_val=args.more_val,
     )
     try:
-        record["operating_point"] = calibrate(args.out, args.data)  # on val, as the epoch was chosen
+        record["operating_point"] = calibrate(args.out, args.data)  # on --data's val (not --more-val's)
     except ValueError as exc:  # e.g. a val split without a single violated constraint
         logging.getLogger("doremi.detector").warning("weights saved uncalibrated (the service will use 0.5): %s", exc)
         record["operating_point"] = None

@@ -341,3 +341,32 @@ def test_placing_only_labels_the_frames_of_the_running_places_alone(tmp_path):
     assert times[-1] - times[0] < 0.5 * (max(r.sim_time_s for r in every) - min(r.sim_time_s for r in every))
     meta = json.loads((tmp_path / "placing" / "meta.json").read_text())
     assert meta["config"]["placing_only"] is True
+
+
+def test_train_chooses_the_epoch_also_on_the_val_splits_of_further_folders(dataset, tmp_path, monkeypatch, capsys):
+    import shutil
+
+    import services.detector.training.calibrate as calibration
+    import services.detector.training.train_compact as training
+
+    root, _ = dataset
+    more = tmp_path / "more"
+    shutil.copytree(root, more)
+    rows = training.train_split(root, [more], "val")
+    assert len(rows) == 2 * len(read_split(root, "val")) and rows[0] == read_split(root, "val")[0], "--data's first"
+    seen, calibrated_on = {}, []
+    monkeypatch.setattr(
+        training, "train", lambda *args, **kwargs: seen.update(kwargs, config=args[2]) or {"best_epoch": 1}
+    )
+    monkeypatch.setattr(
+        calibration, "calibrate", lambda *args, **kwargs: calibrated_on.append(args[1]) or {"violation_confidence": 0.5}
+    )
+    args = ["detector", "train", "--data", str(root), "--out", str(tmp_path / "w"), "--threads", "1"]
+    assert doremi([*args, "--more-val", str(more)]) == 0
+    assert seen["more_val"] == [more] and seen["more_data"] == []
+    assert seen["config"].training["more_val"][str(more)]["splits"]["val"]["episodes"] == 1, "recorded"
+    assert calibrated_on == [root], "the operating point is chosen on --data's val alone"
+    capsys.readouterr()
+    (more / "val.jsonl").unlink()
+    with pytest.raises(SystemExit, match="--more-val: no val split"):
+        doremi([*args, "--more-val", str(more)])

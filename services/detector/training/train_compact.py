@@ -67,12 +67,12 @@ def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, enco
     )
 
 
-def train_split(root: Path, more_data: Sequence[Path] = ()) -> list[LabelledRow]:
-    """``root``'s train rows, then each ``more_data`` folder's, their frames named by absolute path
+def train_split(root: Path, more_data: Sequence[Path] = (), split: str = "train") -> list[LabelledRow]:
+    """``root``'s ``split`` rows, then each ``more_data`` folder's, their frames named by absolute path
     (``root / frame`` then reads them where they are)."""
-    rows = read_split(root, "train")
+    rows = read_split(root, split)
     for folder in more_data:
-        rows += [replace(r, frame=str((folder / r.frame).resolve())) for r in read_split(folder, "train")]
+        rows += [replace(r, frame=str((folder / r.frame).resolve())) for r in read_split(folder, split)]
     return rows
 
 
@@ -193,9 +193,10 @@ def train(
     init: Path | None = None,
     warm_start: Path | None = None,
     more_data: Sequence[Path] = (),
+    more_val: Sequence[Path] = (),
 ) -> dict:
-    """Train on ``root``'s train split (and those of the ``more_data`` folders), select on ``root``'s val,
-    save to ``out_dir``; returns the training record.
+    """Train on ``root``'s train split (and those of the ``more_data`` folders), select on ``root``'s val
+    (and those of the ``more_val`` folders), save to ``out_dir``; returns the training record.
 
     ``init``: a saved compact model to continue from (its config replaces ``config``'s architecture
     and input settings, and its own training record is kept under ``init``). ``warm_start``: a saved
@@ -234,7 +235,7 @@ def train(
         model = build_compact(config)
     train_rows = train_split(root, more_data)
     train_data = prepare(root, train_rows, config, encoder)
-    val_data = prepare(root, read_split(root, "val"), config, encoder)
+    val_data = prepare(root, train_split(root, more_val, "val"), config, encoder)
     if init is None and warm_start is None:  # a continued model keeps the standardisation it was trained under
         model.set_text_statistics(encoder(sorted({r.question for r in train_rows})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
