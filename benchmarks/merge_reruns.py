@@ -17,51 +17,35 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.compare_runs import episodes_by_key  # noqa: E402
+from benchmarks.rerun_episodes import run_dir, selected  # noqa: E402
 from evaluation.report import load_results, records_of, write_outputs  # noqa: E402
 from evaluation.suites import SUITES  # noqa: E402
 
 
-def run_dir(path: str) -> Path:
-    """A run named by its folder or its results.json: the folder, resolved."""
-    p = Path(path)
-    return (p if p.is_dir() or p.suffix != ".json" else p.parent).resolve()
-
-
-def episode_key(row: dict) -> tuple:
-    return (row["setting"], row["level"], row["variant"], row["seed_index"], row["episode_index"])
-
-
 def rerun_rows(rerun: dict) -> list[dict]:
-    """The episodes a rerun folder reran: those its recorded selection names."""
+    """The episodes a rerun folder reran: what its recorded selection picks (``rerun_episodes.selected``)."""
     selection = rerun["rerun"]
-    variants = selection["variants"]
-    variants = [v.strip() for v in variants.split(",")] if isinstance(variants, str) else variants
-    return [
-        e
-        for e in rerun["episodes"]
-        if e["variant"] in variants
-        and e["setting"].startswith(selection.get("setting") or "")
-        and e["result"]
-        and (not selection.get("object") or selection["object"] in (e["result"]["goal"] or {}).get("objects", []))
-    ]
+    variants = [v.strip() for v in selection["variants"].split(",") if v.strip()]  # as --variant gave them
+    return selected(rerun, variants, selection.get("setting") or "", selection.get("object"), 0)
 
 
 def merge(source: dict, source_path: str, reruns: list[tuple[str, dict]]) -> tuple[list, dict]:
     """SOURCE's records with each rerun's episodes replaced, and the run's meta with every rerun recorded."""
     replaced: dict[tuple, dict] = {}
+    keys = list(episodes_by_key(source))  # in the source's episode order
     for path, rerun in reruns:
         if "rerun" not in rerun:
             raise ValueError(f"{path} is not a rerun_episodes.py --out folder (no 'rerun' in its results)")
         if run_dir(rerun["rerun"]["source"]) != run_dir(source_path):
             raise ValueError(f"{path} was rerun from {rerun['rerun']['source']}, not from {source_path}")
-        for row in rerun_rows(rerun):
-            key = episode_key(row)
+        for key, row in episodes_by_key({"episodes": rerun_rows(rerun)}).items():
             if key in replaced:
                 raise ValueError(f"{path} reran an episode another rerun folder also reran: {key}")
             replaced[key] = row["result"]
     records = [
-        dataclasses.replace(record, result=replaced[episode_key(row)]) if episode_key(row) in replaced else record
-        for record, row in zip(records_of(source), source["episodes"], strict=True)
+        dataclasses.replace(record, result=replaced[key]) if key in replaced else record
+        for record, key in zip(records_of(source), keys, strict=True)
     ]
     meta = {k: v for k, v in source.items() if k not in ("suite", "title", "cells", "acceptance", "paired", "episodes")}
     meta["rerun"] = {

@@ -42,6 +42,12 @@ def selected(document: dict, variants: list[str], setting: str, obj: str | None,
     return chosen[:limit] if limit else chosen
 
 
+def run_dir(path: str | Path) -> Path:
+    """A run named by its folder or its results.json: the folder, resolved."""
+    p = Path(path)
+    return (p if p.is_dir() or p.suffix != ".json" else p.parent).resolve()
+
+
 def summary(results: list[dict]) -> dict:
     confusion = {k: sum(r["detector_confusion"][k] for r in results) for k in ("tp", "tn", "fp", "fn")}
     held = confusion["tp"] + confusion["fn"]
@@ -89,8 +95,7 @@ def main() -> int:
     args = ap.parse_args()
     source = load_results(args.results)
     variants = [v.strip() for v in args.variant.split(",") if v.strip()]
-    source_dir = Path(args.results) if Path(args.results).is_dir() else Path(args.results).parent
-    if args.out and args.out.resolve() == source_dir.resolve():
+    if args.out and args.out.resolve() == run_dir(args.results):
         print("--out must not be the source run", file=sys.stderr)
         return 2
     episodes = selected(source, variants, args.setting, args.object, args.limit)

@@ -27,7 +27,7 @@ import cv2
 from collection.observability import answerable, in_view
 from collection.phrasing import constraint_text
 from collection.randomise import randomise_appearance
-from language import Predicate, normalize_name, question_for
+from language import Predicate, SkillParseError, normalize_name, parse_skill, question_for
 from schemas.sim import StepResponse, missing_cameras, view_cameras
 from schemas.tasks import Disturbances, TaskParams, TaskSpec
 from services.detector.dataset.checksums import write_checksums
@@ -36,9 +36,6 @@ from services.sim.runner import FRAME_PERIOD_S, open_session, run_episode
 from services.sim.session import Session
 
 log = logging.getLogger("doremi.detector.collect")
-
-# The skills that set a held object down: the room's "Put X on Y", the tabletop's "Place X on Y".
-PLACING_SKILLS = ("Put ", "Place ")
 
 SPLIT_SEED_BASE = {"train": 0, "val": 100_000, "test": 200_000, "unseen": 300_000}
 DEFAULT_EPISODES = {
@@ -90,7 +87,7 @@ class CollectConfig:
     # Task families to collect, taken in turn; None: the scene's (RECIPES). More of one family's states
     # for training (the room's move box: a box held low over its place); evaluation splits keep all.
     tasks: tuple[str, ...] | None = None
-    # Label only the frames of a running put or place (PLACING_SKILLS): the object held low over its
+    # Label only the frames of a running put or place (a "place" skill to the parser): the object held low over its
     # target and the instants after its release, the states where "holding X" and "X on Y" trade places
     # within a few pixels. Hard cases for more training data; evaluation splits keep every frame.
     placing_only: bool = False
@@ -287,8 +284,14 @@ def _label_frame(
 
 
 def placing(state) -> bool:
-    """A put or place is running (the sim's ``StateResponse.skill``)."""
-    return state.skill.state == "running" and (state.skill.skill or "").startswith(PLACING_SKILLS)
+    """A put or place is running (the sim's ``StateResponse.skill``): the room's "Put X on Y" and the
+    tabletop's "Place X on Y" both parse to the verb "place"."""
+    if state.skill.state != "running" or not state.skill.skill:
+        return False
+    try:
+        return parse_skill(state.skill.skill).verb == "place"
+    except SkillParseError:
+        return False
 
 
 def collect(root: Path, config: CollectConfig = CollectConfig(), splits: tuple[str, ...] = SPLITS) -> dict:

@@ -307,7 +307,7 @@ def test_train_adds_the_train_splits_of_further_folders_and_refuses_one_of_anoth
     root, _ = dataset
     more = tmp_path / "more"
     shutil.copytree(root, more)
-    rows = training.train_split(root, [more])
+    rows = training.split_rows(root, "train", [more])
     assert len(rows) == 2 * len(read_split(root, "train"))
     assert len(load_frames(root, rows)) == 2 * len(load_frames(root, read_split(root, "train"))), "each folder's frames"
     seen = {}
@@ -352,7 +352,7 @@ def test_train_chooses_the_epoch_also_on_the_val_splits_of_further_folders(datas
     root, _ = dataset
     more = tmp_path / "more"
     shutil.copytree(root, more)
-    rows = training.train_split(root, [more], "val")
+    rows = training.split_rows(root, "val", [more])
     assert len(rows) == 2 * len(read_split(root, "val")) and rows[0] == read_split(root, "val")[0], "--data's first"
     seen, calibrated_on = {}, []
     monkeypatch.setattr(

@@ -67,11 +67,11 @@ def prepare(root: Path, rows: Sequence[LabelledRow], config: CompactConfig, enco
     )
 
 
-def train_split(root: Path, more_data: Sequence[Path] = (), split: str = "train") -> list[LabelledRow]:
-    """``root``'s ``split`` rows, then each ``more_data`` folder's, their frames named by absolute path
+def split_rows(root: Path, split: str, more: Sequence[Path] = ()) -> list[LabelledRow]:
+    """``root``'s ``split`` rows, then each ``more`` folder's, their frames named by absolute path
     (``root / frame`` then reads them where they are)."""
     rows = read_split(root, split)
-    for folder in more_data:
+    for folder in more:
         rows += [replace(r, frame=str((folder / r.frame).resolve())) for r in read_split(folder, split)]
     return rows
 
@@ -233,9 +233,9 @@ def train(
         log.info("warm start from %s: %d tensors new (%s)", warm_start, len(fresh), ", ".join(fresh))
     else:
         model = build_compact(config)
-    train_rows = train_split(root, more_data)
+    train_rows = split_rows(root, "train", more_data)
     train_data = prepare(root, train_rows, config, encoder)
-    val_data = prepare(root, train_split(root, more_val, "val"), config, encoder)
+    val_data = prepare(root, split_rows(root, "val", more_val), config, encoder)
     if init is None and warm_start is None:  # a continued model keeps the standardisation it was trained under
         model.set_text_statistics(encoder(sorted({r.question for r in train_rows})))
     optimizer = torch.optim.AdamW(model.parameters(), lr=recipe.lr, weight_decay=recipe.weight_decay)
