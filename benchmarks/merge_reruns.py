@@ -7,7 +7,7 @@ columns, setting and object), nothing else — and the cells and paired rows rec
 ``rerun_episodes.py`` run over all of them would have written it.
 
     .venv/bin/python benchmarks/merge_reruns.py runs/table2-learned-v5-5x20 \\
-        runs/t2-v7b-pf-doremi runs/t2-v7b-pf-im --out runs/table2-learned-v7b-5x20
+        runs/t2-v8-pf-doremi runs/t2-v8-pf-im --out runs/table2-learned-v8-5x20
 """
 
 import argparse
